@@ -1,0 +1,29 @@
+//! gdil-core: the numerical kernels of GD-IL (see `GDIL-SPEC.md`).
+//!
+//! Every kernel takes plain slices / nalgebra types and returns
+//! [`Result<_, GdilError>`]; nothing here depends on Python. Matrices that
+//! cross the API as slices are **row-major** (numpy order), `n × d`.
+//!
+//! Modules, one concept each:
+//! - [`gmm`]: Gaussian mixture fitted by EM (spec §3.2, Eqs. 2–12, 14–15)
+//! - [`gmr`]: Gaussian mixture regression (spec §4.5, Eqs. 42–48)
+//! - [`dtw`]: dynamic time warping and multi-demonstration alignment (spec §4.2, Eqs. 28–30)
+//! - [`dmp`]: discrete DMP with GMR/LWR forcing term (spec §4.3–4.7, Eqs. 31–50)
+//! - [`kinematics`]: serial chain, FK, Jacobian, CRBA mass matrix (spec §4.8 Eq. 51, §3.5)
+//! - [`manipulability`]: dynamic manipulability D (spec §3.5, Eq. 26) and variants
+//! - [`pso`]: adaptive PSO and the waypoint pose optimiser (spec §4.8, Eqs. 52–54)
+
+pub mod check;
+pub mod error;
+pub mod interrupt;
+
+pub mod dmp;
+pub mod dtw;
+pub mod gmm;
+pub mod gmr;
+pub mod kinematics;
+pub mod manipulability;
+pub mod pso;
+
+pub use error::{GdilError, Result};
+pub use interrupt::Interrupt;

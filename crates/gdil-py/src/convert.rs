@@ -1,0 +1,113 @@
+//! numpy ↔ Rust conversion and the detached-run helper.
+//!
+//! Inputs are **copied** into owned `Vec`s before the GIL is released:
+//! reading a numpy buffer while detached is not proven sound
+//! (rust-numpy#497) and the inputs are small compared to the work.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use gdil_core::Interrupt;
+use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+use crate::errors::{invalid, shape_err, to_py};
+
+/// A float64 array copied out of numpy: row-major data plus its shape.
+pub struct Owned {
+    pub data: Vec<f64>,
+    pub shape: Vec<usize>,
+}
+
+impl Owned {
+    /// Copy any float64 numpy array (any layout; strided views included).
+    pub fn from_array(arr: &PyReadonlyArrayDyn<'_, f64>) -> Self {
+        let shape = arr.shape().to_vec();
+        let data = match arr.as_slice() {
+            Ok(s) => s.to_vec(),
+            // Fortran order or a strided view: iterate in logical (C) order.
+            Err(_) => arr.as_array().iter().copied().collect(),
+        };
+        Owned { data, shape }
+    }
+
+    /// Require `ndim` dimensions; returns the shape.
+    pub fn require_ndim(&self, arg: &str, ndim: usize, expected: &str) -> PyResult<&[usize]> {
+        if self.shape.len() != ndim {
+            return Err(shape_err(arg, expected, &self.shape));
+        }
+        Ok(&self.shape)
+    }
+
+    /// View as `(rows, cols)`; a 1-D array is one row when `allow_1d`.
+    pub fn as_matrix(&self, arg: &str, expected: &str) -> PyResult<(usize, usize)> {
+        match self.shape.as_slice() {
+            [r, c] => Ok((*r, *c)),
+            _ => Err(shape_err(arg, expected, &self.shape)),
+        }
+    }
+}
+
+/// Extract a float64 array argument, rejecting other dtypes with a
+/// `ValueError` that names the argument (the Python layer converts
+/// int/float32 input before calling in).
+pub fn extract(arg: &str, obj: &Bound<'_, PyAny>) -> PyResult<Owned> {
+    match obj.extract::<PyReadonlyArrayDyn<'_, f64>>() {
+        Ok(a) => Ok(Owned::from_array(&a)),
+        Err(_) => Err(invalid(
+            arg,
+            "must be a float64 numpy array (use np.asarray(x, dtype=float))",
+        )),
+    }
+}
+
+/// Row-major `Vec` + shape → a new numpy array (no copy of the buffer).
+pub fn to_numpy<'py>(
+    py: Python<'py>,
+    data: Vec<f64>,
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let arr = numpy::PyArray1::from_vec(py, data);
+    arr.reshape(shape.to_vec())
+        .map_err(|e| invalid("output", e))
+}
+
+/// Polls Python for Ctrl-C at most every 50 ms from a detached kernel.
+pub struct SignalHook {
+    start: Instant,
+    last_ms: AtomicU64,
+}
+
+impl SignalHook {
+    pub fn new() -> Self {
+        SignalHook {
+            start: Instant::now(),
+            last_ms: AtomicU64::new(0),
+        }
+    }
+}
+
+impl Interrupt for SignalHook {
+    fn should_stop(&self) -> bool {
+        let now = self.start.elapsed().as_millis() as u64;
+        let last = self.last_ms.load(Ordering::Relaxed);
+        if now < last + 50 {
+            return false;
+        }
+        self.last_ms.store(now, Ordering::Relaxed);
+        // Signals are only delivered to the main thread; elsewhere this is a no-op.
+        Python::attach(|py| py.check_signals().is_err())
+    }
+}
+
+/// Run a core kernel with the GIL released and Ctrl-C polling, mapping its
+/// error to the `gdil.errors` hierarchy.
+pub fn run_detached<T, F>(py: Python<'_>, f: F) -> PyResult<T>
+where
+    T: Send,
+    F: Send + FnOnce(&SignalHook) -> gdil_core::Result<T>,
+{
+    let hook = SignalHook::new();
+    let r = py.detach(|| f(&hook));
+    to_py(r)
+}

@@ -1,0 +1,28 @@
+//! pyo3 glue for `gdil._core`. One file per concept; each exposes its
+//! classes/functions to the module through a `register` function. All
+//! numerical work happens in `gdil-core`; this crate converts arrays, checks
+//! shapes, releases the GIL and maps errors.
+
+mod convert;
+mod errors;
+
+mod dmp;
+mod dtw;
+mod gmm;
+mod gmr;
+mod pso;
+mod robot;
+
+use pyo3::prelude::*;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    gmm::register(m)?;
+    gmr::register(m)?;
+    dtw::register(m)?;
+    dmp::register(m)?;
+    robot::register(m)?;
+    pso::register(m)?;
+    Ok(())
+}

@@ -1,0 +1,75 @@
+"""Array coercion shared by the Python front: dtype, ndim and finiteness.
+
+Real numeric input (bool excluded) of any layout is converted to a
+C-contiguous float64 array; everything else raises a named error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InvalidInputError, NonFiniteError, ShapeError
+
+
+def as_float_array(
+    name: str,
+    x: object,
+    *,
+    ndim: int | tuple[int, ...] | None = None,
+    shape: tuple[int | None, ...] | None = None,
+    finite: bool = True,
+    min_rows: int = 0,
+) -> np.ndarray:
+    """Return ``x`` as a C-contiguous float64 array after checking it.
+
+    Args:
+        name: argument name used in error messages.
+        x: array-like input.
+        ndim: accepted number(s) of dimensions.
+        shape: expected shape; ``None`` entries match any size.
+        finite: reject NaN/inf.
+        min_rows: minimum length of the first axis.
+    """
+    try:
+        arr = np.asarray(x)
+    except Exception as exc:  # ragged lists and the like
+        raise InvalidInputError(f"{name}: cannot be converted to an array ({exc})") from exc
+    if arr.dtype.kind not in "iuf":
+        raise InvalidInputError(
+            f"{name}: must hold real numbers (int or float), got dtype {arr.dtype}"
+        )
+    arr = np.ascontiguousarray(arr, dtype=np.float64)
+    if ndim is not None:
+        allowed = (ndim,) if isinstance(ndim, int) else ndim
+        if arr.ndim not in allowed:
+            want = " or ".join(f"{d}-D" for d in allowed)
+            raise ShapeError(f"{name} must be {want}, got shape {arr.shape}")
+    if shape is not None:
+        if len(shape) != arr.ndim or any(
+            s is not None and s != a for s, a in zip(shape, arr.shape, strict=False)
+        ):
+            want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
+            raise ShapeError(f"{name} must have shape {want}, got {arr.shape}")
+    if min_rows and (arr.ndim == 0 or arr.shape[0] < min_rows):
+        got = 0 if arr.ndim == 0 else arr.shape[0]
+        raise InvalidInputError(f"{name}: needs at least {min_rows} row(s), got {got}")
+    if finite and arr.size and not np.isfinite(arr).all():
+        bad = int(np.flatnonzero(~np.isfinite(arr.ravel()))[0])
+        raise NonFiniteError(
+            f"{name} contains a non-finite value (NaN or inf) at flat index {bad}; "
+            "clean or drop those samples"
+        )
+    return arr
+
+
+def check_random_state(random_state: object) -> int:
+    """Turn a ``random_state`` (None or int) into a 64-bit seed for the core."""
+    if random_state is None:
+        return 0
+    if isinstance(random_state, (bool, np.bool_)) or not isinstance(
+        random_state, (int, np.integer)
+    ):
+        raise InvalidInputError(
+            f"random_state: must be None or an int, got {type(random_state).__name__}"
+        )
+    return int(random_state) & 0xFFFF_FFFF_FFFF_FFFF
