@@ -1,11 +1,16 @@
-//! criterion benches of every gdil-core kernel (`cargo bench`).
-//! Placeholder: each kernel's issue adds its group here.
+//! criterion benches of every gdil-core kernel: `cargo bench`.
+//! One module per concept (benches/bench_<concept>.rs), each exposing `benches`.
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{criterion_group, criterion_main};
 
-fn placeholder(c: &mut Criterion) {
-    c.bench_function("noop", |b| b.iter(|| std::hint::black_box(1 + 1)));
+mod bench_dmp;
+mod bench_dtw;
+mod bench_gmm;
+mod bench_robot;
+
+criterion_group! {
+    name = kernels;
+    config = criterion::Criterion::default().sample_size(20);
+    targets = bench_gmm::benches, bench_dtw::benches, bench_dmp::benches, bench_robot::benches
 }
-
-criterion_group!(benches, placeholder);
-criterion_main!(benches);
+criterion_main!(kernels);
