@@ -1,0 +1,177 @@
+"""Evaluation metrics of spec §6: CT, ET, mean manipulability, RMSE (Eq. 55), SR.
+
+A trial is one multi-object pick-and-place task; its objects succeed or fail
+individually (the paper's SR is most plausibly counted per object grasp, spec
+§7.4 note 3), and the task succeeds when every object does.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ._validation import as_float_array
+
+# Failure reasons recorded per object (issue 6).
+FAILURE_REASONS = (
+    "not detected",
+    "ungraspable",
+    "planning failed",
+    "slipped",
+    "collision",
+    "dropped outside",
+    "physics unstable",
+    "error",
+)
+
+
+def rmse(actual: object, target: object) -> float:
+    """Root-mean-square Euclidean deviation of waypoints, Eq. (55).
+
+    Args:
+        actual: array, shape (n, 3) — executed end-effector waypoints.
+        target: array, shape (n, 3) — planned end-effector waypoints.
+
+    Returns:
+        sqrt(1/n · Σ‖p_wp,i − p_target,i‖²), in the units of the inputs (metres).
+    """
+    a = as_float_array("actual", actual, ndim=2, min_rows=1)
+    t = as_float_array("target", target, shape=a.shape)
+    return float(np.sqrt(np.mean(np.sum((a - t) ** 2, axis=1))))
+
+
+@dataclass
+class ObjectOutcome:
+    """What happened to one object of a trial."""
+
+    name: str
+    kind: str
+    success: bool
+    reason: str = ""  # one of FAILURE_REASONS when not successful
+    d_max: float = 0.0  # D of the chosen grasp (Eq. 26)
+    ct_s: float = 0.0  # planning wall time for this object (detection share + TS-RIL + PSO)
+
+
+@dataclass
+class TrialResult:
+    """Metrics of one seeded trial (one row of the results file)."""
+
+    seed: int
+    variant: str
+    n_objects: int
+    objects: list[ObjectOutcome] = field(default_factory=list)
+    ct_s: float = 0.0  # wall-clock planning time of the whole task
+    et_s: float = 0.0  # simulated execution time of the whole task
+    manipulability: float = 0.0  # mean D along the executed path
+    rmse_m: float = 0.0  # Eq. 55 over every executed vs planned waypoint
+    wall_s: float = 0.0  # total wall time of the trial (planning + simulation)
+    error: str = ""  # set when the trial itself crashed
+
+    @property
+    def n_success(self) -> int:
+        return sum(o.success for o in self.objects)
+
+    @property
+    def success(self) -> bool:
+        return not self.error and self.n_objects > 0 and self.n_success == self.n_objects
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["n_success"] = self.n_success
+        d["success"] = self.success
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TrialResult:
+        objs = [ObjectOutcome(**o) for o in d.get("objects", [])]
+        keep = {k: d[k] for k in cls.__dataclass_fields__ if k in d and k != "objects"}
+        return cls(objects=objs, **keep)
+
+
+def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a success proportion k/n."""
+    if n == 0:
+        return (0.0, 0.0)
+    p = k / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+@dataclass
+class Summary:
+    """Aggregates of several trials of one variant (one Table-1 row)."""
+
+    variant: str
+    n_trials: int
+    n_objects: int
+    ct_task_s: float
+    ct_object_s: float
+    et_s: float
+    manipulability: float
+    rmse_m: float
+    sr_object: float
+    sr_task: float
+    sr_object_ci: tuple[float, float]
+    sr_task_ci: tuple[float, float]
+    failures: dict[str, int]
+
+
+def _mean(xs: Sequence[float]) -> float:
+    return float(np.mean(xs)) if len(xs) else float("nan")
+
+
+def summarize(variant: str, trials: Iterable[TrialResult]) -> Summary:
+    """Average the metrics of ``trials`` (crashed trials count as failures)."""
+    ts = list(trials)
+    ok = [t for t in ts if not t.error]
+    n_obj = sum(t.n_objects for t in ts)
+    n_obj_ok = sum(t.n_success for t in ts)
+    n_task_ok = sum(t.success for t in ts)
+    per_obj_ct = [o.ct_s for t in ok for o in t.objects]
+    failures: dict[str, int] = {}
+    for t in ts:
+        if t.error:
+            failures["error"] = failures.get("error", 0) + max(t.n_objects, 1)
+        for o in t.objects:
+            if not o.success:
+                failures[o.reason or "error"] = failures.get(o.reason or "error", 0) + 1
+    return Summary(
+        variant=variant,
+        n_trials=len(ts),
+        n_objects=n_obj,
+        ct_task_s=_mean([t.ct_s for t in ok]),
+        ct_object_s=_mean(per_obj_ct),
+        et_s=_mean([t.et_s for t in ok]),
+        manipulability=_mean([t.manipulability for t in ok]),
+        rmse_m=_mean([t.rmse_m for t in ok]),
+        sr_object=n_obj_ok / n_obj if n_obj else 0.0,
+        sr_task=n_task_ok / len(ts) if ts else 0.0,
+        sr_object_ci=wilson_interval(n_obj_ok, n_obj),
+        sr_task_ci=wilson_interval(n_task_ok, len(ts)),
+        failures=failures,
+    )
+
+
+def table_markdown(summaries: Sequence[Summary]) -> str:
+    """A Markdown table in the layout of the paper's Table 1, plus SR detail."""
+    lines = [
+        "| Variant | Trials | CT/task (s) | CT/object (s) | ET (s) | Manipulability "
+        "| RMSE (mm) | SR object (%) [95% CI] | SR task (%) [95% CI] | failures |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|",
+    ]
+    for s in summaries:
+        fails = ", ".join(f"{k}: {v}" for k, v in sorted(s.failures.items())) or "—"
+        lo, hi = s.sr_object_ci
+        tlo, thi = s.sr_task_ci
+        lines.append(
+            f"| {s.variant} | {s.n_trials} | {s.ct_task_s:.4f} | {s.ct_object_s:.4f} "
+            f"| {s.et_s:.2f} | {s.manipulability:.4f} | {s.rmse_m * 1e3:.3f} "
+            f"| {100 * s.sr_object:.1f} [{100 * lo:.0f}–{100 * hi:.0f}] "
+            f"| {100 * s.sr_task:.1f} [{100 * tlo:.0f}–{100 * thi:.0f}] | {fails} |"
+        )
+    return "\n".join(lines)
