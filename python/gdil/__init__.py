@@ -8,5 +8,7 @@ from __future__ import annotations
 
 from . import errors
 from ._core import __version__
+from .dmp import DMP
 
 __all__ = ["__version__", "errors"]
+__all__ += ["DMP"]

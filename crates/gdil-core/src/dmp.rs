@@ -1,1 +1,779 @@
-//! Placeholder: filled in by its issue.
+//! Second-order discrete DMP with a GMR- or LWR-modelled forcing term
+//! (spec §4.3–4.7, Eqs. 31–50).
+//!
+//! * Transformation system (Eq. 31, standard `g − y` spring, A15; 1/τ
+//!   restored, A16): `τ ż = α_z(β_z(g − y) − z) + f`, `τ ẏ = z`.
+//! * Canonical system (Eq. 32): `s(t) = exp(−α_s t / τ)`, evaluated in closed
+//!   form at every integration (sub)step, so it never drifts.
+//! * Forcing term (Eq. 34): `f(s) = Φ(s)·w · s (g − y₀)`, kernels of Eq. 35
+//!   (see [`crate::lwr::Basis`]).
+//! * Imitation: for every aligned demonstration `n`,
+//!   `f_target = τ² ÿ − α_z(β_z(g_n − y) − τ ẏ)` (Eq. 36, τ² per A17), with
+//!   velocities and accelerations by central differences on the common grid
+//!   (optional Savitzky–Golay smoothing first, spec §4.2 item 6). The
+//!   samples of all demonstrations are pooled raw (A18; `normalize_amplitude`
+//!   divides each by its own `g_n − y₀,n` instead), then either
+//!   - [`ForcingModel::Gmr`] (default): one GMM over `(s, f)` per dimension
+//!     (Eqs. 38–41; `K_g` components initialised with Calinon's time-based
+//!     scheme, equal slices of the time grid) and GMR at the grid phases
+//!     (Eq. 48) gives the smooth `f̂_target`; or
+//!   - [`ForcingModel::Lwr`] (ablation): `f̂_target` is the pooled raw target
+//!     itself (its mean over demonstrations, which is what a pooled LWR fit
+//!     with a common `ξ_t` reduces to).
+//!
+//!   The kernel weights are then fitted to `f̂_target` by LWR with
+//!   `ξ_t = s_t (ḡ − ȳ₀)` (Eqs. 49–50), or by global least squares.
+//! * Degenerate-amplitude guard (spec §4.6 item 2): in a dimension with
+//!   `|ḡ − ȳ₀| < ε_amp` the fit uses `ξ_t = s_t` and the rollout uses
+//!   `f = Φ(s)·w · s` (no spatial scaling there; the demonstrated motion in
+//!   that dimension is reproduced in absolute terms).
+//! * Goal at (or within ε of) the start in a non-degenerate dimension: the
+//!   forcing term is scaled by the tiny `g − y₀`, so the system simply
+//!   converges from `y₀` to `g` as a critically damped spring, with no
+//!   division anywhere and no blow-up (documented policy).
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::check;
+use crate::error::{GdilError, Result};
+use crate::interrupt::Interrupt;
+use crate::lwr::{self, Basis};
+
+/// How the target forcing term is modelled before the kernel-weight fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ForcingModel {
+    /// GMM over (s, f) per dimension and GMR (Eqs. 38–48), the paper's pipeline.
+    Gmr,
+    /// Fit the kernel weights directly to the pooled raw target (ablation).
+    Lwr,
+}
+
+/// How the kernel weights are fitted to `f̂_target` (spec §4.6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WeightFit {
+    /// One closed-form weight per kernel (Eq. 50), the default.
+    Lwr,
+    /// Global least squares over the normalised basis (faer QR), option.
+    LeastSquares,
+}
+
+/// Numerical integrator of Eq. 33.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrator {
+    /// Explicit Euler (default, spec §4.7).
+    Euler,
+    /// Classical 4th-order Runge–Kutta.
+    Rk4,
+}
+
+/// DMP settings; `Default` gives the spec's values (§4.3 item 3, §4.5, §4.6, §10).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DmpConfig {
+    /// Number of kernels `N_b` (30).
+    pub n_basis: usize,
+    /// Spring gain `α_z` (25).
+    pub alpha_z: f64,
+    /// Damper gain `β_z` (`α_z / 4` = 6.25, critical damping).
+    pub beta_z: f64,
+    /// Canonical decay `α_s` (ln 100, so that `s(τ) = 0.01`).
+    pub alpha_s: f64,
+    /// GMR (default) or direct LWR forcing model.
+    pub forcing: ForcingModel,
+    /// GMM components `K_g` per dimension (8).
+    pub n_gmm_components: usize,
+    /// EM covariance regularisation, in the standardised (s, f/σ_f) space.
+    pub gmm_reg_covar: f64,
+    /// EM tolerance and iteration cap (spec §3.2: 1e-4, 200).
+    pub gmm_tol: f64,
+    pub gmm_max_iter: usize,
+    /// Kernel-weight fit (LWR default, global least squares option).
+    pub weight_fit: WeightFit,
+    /// Relative ridge of the least-squares weight fit.
+    pub lstsq_ridge: f64,
+    /// Divide each demonstration's target by its own amplitude before pooling (A18).
+    pub normalize_amplitude: bool,
+    /// Degenerate-amplitude threshold `ε_amp` (1e-3, in the units of `y`).
+    pub eps_amp: f64,
+    /// Savitzky–Golay smoothing `(window, order)` of the positions before
+    /// differentiation (spec §4.2 item 6; `None` = off). Assumes a uniform grid.
+    pub smoothing: Option<(usize, usize)>,
+    /// Scale the forcing term by the new `g − y₀` at rollout (Eq. 34). With
+    /// `false` the demonstrated amplitude `ḡ − ȳ₀` is used instead, which is
+    /// the spec's "refit w online with ξ = s(g_new − y₀,new)" option (A22).
+    pub spatial_scaling: bool,
+}
+
+impl Default for DmpConfig {
+    fn default() -> Self {
+        DmpConfig {
+            n_basis: 30,
+            alpha_z: 25.0,
+            beta_z: 25.0 / 4.0,
+            alpha_s: 100f64.ln(),
+            forcing: ForcingModel::Gmr,
+            n_gmm_components: 8,
+            gmm_reg_covar: 1e-6,
+            gmm_tol: 1e-4,
+            gmm_max_iter: 200,
+            weight_fit: WeightFit::Lwr,
+            lstsq_ridge: 1e-10,
+            normalize_amplitude: false,
+            eps_amp: 1e-3,
+            smoothing: None,
+            spatial_scaling: true,
+        }
+    }
+}
+
+impl DmpConfig {
+    fn validate(&self) -> Result<()> {
+        let positive = |arg: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(GdilError::invalid(
+                    arg,
+                    format!("must be a finite positive number, got {v}"),
+                ))
+            }
+        };
+        positive("alpha_z", self.alpha_z)?;
+        positive("beta_z", self.beta_z)?;
+        positive("alpha_s", self.alpha_s)?;
+        if !(self.eps_amp.is_finite() && self.eps_amp >= 0.0) {
+            return Err(GdilError::invalid(
+                "eps_amp",
+                format!("must be finite and ≥ 0, got {}", self.eps_amp),
+            ));
+        }
+        if self.n_gmm_components == 0 {
+            return Err(GdilError::invalid("n_gmm_components", "must be ≥ 1"));
+        }
+        if !(self.gmm_reg_covar.is_finite() && self.gmm_reg_covar >= 0.0) {
+            return Err(GdilError::invalid(
+                "gmm_reg_covar",
+                "must be finite and ≥ 0",
+            ));
+        }
+        if let Some((w, p)) = self.smoothing
+            && (w % 2 == 0 || w <= p || w < 3)
+        {
+            return Err(GdilError::invalid(
+                "smoothing",
+                format!(
+                    "Savitzky–Golay window must be odd, ≥ 3 and larger than the order; got window {w}, order {p}"
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A fitted DMP (one per segment), ready to roll out to a new start and goal.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dmp {
+    /// Settings it was fitted with.
+    pub config: DmpConfig,
+    /// Number of dimensions `d`.
+    pub dim: usize,
+    /// Kernel basis.
+    pub basis: Basis,
+    /// Kernel weights, `d × N_b` row-major.
+    pub weights: Vec<f64>,
+    /// Temporal scaling `τ` = duration of the demonstration grid.
+    pub tau: f64,
+    /// Mean demonstrated start `ȳ₀` (length d).
+    pub start: Vec<f64>,
+    /// Mean demonstrated goal `ḡ` (length d).
+    pub goal: Vec<f64>,
+    /// Dimensions where `|ḡ − ȳ₀| < ε_amp` (degenerate-amplitude guard).
+    pub degenerate: Vec<bool>,
+    /// Times of the demonstration grid, shifted to start at 0 (length T).
+    pub times: Vec<f64>,
+    /// Phase `s_t` on the grid (length T).
+    pub phase: Vec<f64>,
+    /// The regressed (GMR) or pooled (LWR) target forcing term `f̂_target`,
+    /// `T × d` row-major, in the units of Eq. 36 (per unit amplitude when
+    /// `normalize_amplitude`).
+    pub forcing_target: Vec<f64>,
+    /// Mean (over demonstrations) aligned positions, `T × d` row-major.
+    pub mean_demo: Vec<f64>,
+}
+
+/// A rolled-out trajectory: `n` samples of a `dim`-dimensional motion.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rollout {
+    pub n: usize,
+    pub dim: usize,
+    /// Times (length n), from 0 to τ inclusive.
+    pub t: Vec<f64>,
+    /// Positions, velocities, accelerations (`n × dim` row-major).
+    pub y: Vec<f64>,
+    pub yd: Vec<f64>,
+    pub ydd: Vec<f64>,
+}
+
+/// Rollout settings (spec §4.7).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RolloutOptions {
+    /// Temporal scaling; `None` = the demonstrated τ.
+    pub tau: Option<f64>,
+    /// Integration step (2 ms). Shrunk to `τ / ceil(τ/dt)` so that the last
+    /// sample falls exactly on `t = τ`.
+    pub dt: f64,
+    /// Euler (default) or RK4.
+    pub integrator: Integrator,
+}
+
+impl Default for RolloutOptions {
+    fn default() -> Self {
+        RolloutOptions {
+            tau: None,
+            dt: 0.002,
+            integrator: Integrator::Euler,
+        }
+    }
+}
+
+/// Hard cap on the number of rollout samples (τ/dt).
+const MAX_STEPS: usize = 20_000_000;
+
+/// `np.gradient` (second-order central differences inside, first-order at
+/// the two ends) of a strided series: `y[k * stride]`, `k < t.len()`.
+fn gradient(t: &[f64], y: &[f64], stride: usize, out: &mut [f64]) {
+    let n = t.len();
+    let at = |k: usize| y[k * stride];
+    out[0] = (at(1) - at(0)) / (t[1] - t[0]);
+    out[n - 1] = (at(n - 1) - at(n - 2)) / (t[n - 1] - t[n - 2]);
+    for k in 1..n - 1 {
+        let hl = t[k] - t[k - 1];
+        let hr = t[k + 1] - t[k];
+        out[k] = (hl * hl * at(k + 1) - hr * hr * at(k - 1) + (hr * hr - hl * hl) * at(k))
+            / (hl * hr * (hl + hr));
+    }
+}
+
+/// Savitzky–Golay least-squares projector for a window of `w` samples and
+/// polynomial order `p`: `(p+1) × w` matrix mapping samples to coefficients
+/// (in `x = −m … m`, `m = (w−1)/2`).
+fn savgol_projector(w: usize, p: usize) -> Result<DMatrix<f64>> {
+    let m = (w / 2) as f64;
+    let v = DMatrix::from_fn(w, p + 1, |r, c| (r as f64 - m).powi(c as i32));
+    let vtv = v.transpose() * &v;
+    let chol = vtv.cholesky().ok_or_else(|| {
+        GdilError::Numerical("Savitzky–Golay normal matrix is not positive definite".into())
+    })?;
+    Ok(chol.solve(&v.transpose()))
+}
+
+/// Smooth one series in place with Savitzky–Golay (scipy's `mode="interp"`:
+/// the edge samples come from the polynomial fitted to the first/last window).
+fn savgol_smooth(y: &mut [f64], proj: &DMatrix<f64>) {
+    let w = proj.ncols();
+    let n = y.len();
+    if n < w {
+        return;
+    }
+    let m = w / 2;
+    let src = y.to_vec();
+    for k in m..n - m {
+        let mut acc = 0.0;
+        for i in 0..w {
+            acc += proj[(0, i)] * src[k - m + i];
+        }
+        y[k] = acc;
+    }
+    let eval = |coef: &DVector<f64>, x: f64| coef.iter().rev().fold(0.0, |a, &c| a * x + c);
+    let head = proj * DVector::from_column_slice(&src[..w]);
+    let tail = proj * DVector::from_column_slice(&src[n - w..]);
+    for k in 0..m {
+        y[k] = eval(&head, k as f64 - m as f64);
+        y[n - m + k] = eval(&tail, (k + 1) as f64);
+    }
+}
+
+/// Validate the time grid: finite, strictly increasing, ≥ 3 samples.
+fn check_times(t: &[f64]) -> Result<()> {
+    check::finite("t", t)?;
+    if t.len() < 3 {
+        return Err(GdilError::invalid(
+            "t",
+            format!(
+                "a demonstration needs at least 3 samples to differentiate twice, got {}",
+                t.len()
+            ),
+        ));
+    }
+    if let Some(k) = t.windows(2).position(|w| w[1] <= w[0]) {
+        return Err(GdilError::invalid(
+            "t",
+            format!(
+                "time stamps must be strictly increasing; t[{}] = {} is not after t[{}] = {}",
+                k + 1,
+                t[k + 1],
+                k,
+                t[k]
+            ),
+        ));
+    }
+    Ok(())
+}
+
+impl Dmp {
+    /// Learn a DMP from `n_demos` aligned demonstrations sharing the time
+    /// grid `t` (length `n_steps`); `y` is `n_demos × n_steps × dim`,
+    /// row-major. One demonstration (`n_demos = 1`) is valid.
+    pub fn imitate(
+        t: &[f64],
+        y: &[f64],
+        n_demos: usize,
+        dim: usize,
+        config: &DmpConfig,
+        intr: &dyn Interrupt,
+    ) -> Result<Dmp> {
+        config.validate()?;
+        let basis = Basis::new(config.n_basis, config.alpha_s)?;
+        if dim == 0 {
+            return Err(GdilError::invalid("Y", "needs at least one dimension"));
+        }
+        if n_demos == 0 {
+            return Err(GdilError::invalid("Y", "needs at least one demonstration"));
+        }
+        check_times(t)?;
+        let nt = t.len();
+        check::matrix("Y", y, n_demos * nt, dim)?;
+        check::finite("Y", y)?;
+
+        let tau = t[nt - 1] - t[0];
+        let times: Vec<f64> = t.iter().map(|v| v - t[0]).collect();
+        let phase: Vec<f64> = times
+            .iter()
+            .map(|v| (-config.alpha_s * v / tau).exp())
+            .collect();
+
+        // Optional smoothing, on a private copy (the caller's data is never modified).
+        let mut pos = y.to_vec();
+        if let Some((w, p)) = config.smoothing {
+            let proj = savgol_projector(w, p)?;
+            let mut series = vec![0.0; nt];
+            for n in 0..n_demos {
+                for j in 0..dim {
+                    let base = n * nt * dim + j;
+                    for k in 0..nt {
+                        series[k] = pos[base + k * dim];
+                    }
+                    savgol_smooth(&mut series, &proj);
+                    for k in 0..nt {
+                        pos[base + k * dim] = series[k];
+                    }
+                }
+            }
+        }
+
+        // Mean start, goal, aligned mean; degenerate dimensions.
+        let mut start = vec![0.0; dim];
+        let mut goal = vec![0.0; dim];
+        let mut mean_demo = vec![0.0; nt * dim];
+        let inv_n = 1.0 / n_demos as f64;
+        for n in 0..n_demos {
+            let d = &pos[n * nt * dim..(n + 1) * nt * dim];
+            for j in 0..dim {
+                start[j] += d[j] * inv_n;
+                goal[j] += d[(nt - 1) * dim + j] * inv_n;
+            }
+            for (m, v) in mean_demo.iter_mut().zip(d) {
+                *m += v * inv_n;
+            }
+        }
+        let amp: Vec<f64> = (0..dim).map(|j| goal[j] - start[j]).collect();
+        let degenerate: Vec<bool> = amp.iter().map(|a| a.abs() < config.eps_amp).collect();
+        let normalized: Vec<bool> = degenerate
+            .iter()
+            .map(|&dg| config.normalize_amplitude && !dg)
+            .collect();
+
+        // Target forcing term per demonstration (Eq. 36), n_demos × T × d.
+        let (az, bz) = (config.alpha_z, config.beta_z);
+        let mut ftarget = vec![0.0; n_demos * nt * dim];
+        let mut yd = vec![0.0; nt];
+        let mut ydd = vec![0.0; nt];
+        for n in 0..n_demos {
+            intr.check()?;
+            let d = &pos[n * nt * dim..(n + 1) * nt * dim];
+            for j in 0..dim {
+                gradient(t, &d[j..], dim, &mut yd);
+                gradient(t, &yd, 1, &mut ydd);
+                let g = d[(nt - 1) * dim + j];
+                let y0 = d[j];
+                let scale = if normalized[j] {
+                    let a = g - y0;
+                    // A demonstration whose own amplitude vanishes is scaled by
+                    // the mean amplitude instead (no division by ~0).
+                    if a.abs() >= config.eps_amp {
+                        1.0 / a
+                    } else {
+                        1.0 / amp[j]
+                    }
+                } else {
+                    1.0
+                };
+                for k in 0..nt {
+                    let yk = d[k * dim + j];
+                    let f = tau * tau * ydd[k] - az * (bz * (g - yk) - tau * yd[k]);
+                    ftarget[(n * nt + k) * dim + j] = f * scale;
+                }
+            }
+        }
+
+        // f̂_target (T × d).
+        let forcing_target = match config.forcing {
+            ForcingModel::Lwr => {
+                let mut mean = vec![0.0; nt * dim];
+                for n in 0..n_demos {
+                    for (m, v) in mean
+                        .iter_mut()
+                        .zip(&ftarget[n * nt * dim..(n + 1) * nt * dim])
+                    {
+                        *m += v * inv_n;
+                    }
+                }
+                mean
+            }
+            ForcingModel::Gmr => gmr_forcing(&phase, &ftarget, n_demos, dim, config, intr)?,
+        };
+
+        // Kernel weights against ξ_t = s_t · amp_eff (Eqs. 49–50).
+        let amp_eff: Vec<f64> = (0..dim)
+            .map(|j| {
+                if degenerate[j] || normalized[j] {
+                    1.0
+                } else {
+                    amp[j]
+                }
+            })
+            .collect();
+        let weights = match config.weight_fit {
+            WeightFit::Lwr => lwr::fit_lwr(&basis, &phase, &forcing_target, &amp_eff),
+            WeightFit::LeastSquares => lwr::fit_lstsq(
+                &basis,
+                &phase,
+                &forcing_target,
+                &amp_eff,
+                config.lstsq_ridge,
+            )?,
+        };
+        Ok(Dmp {
+            config: config.clone(),
+            dim,
+            basis,
+            weights,
+            tau,
+            start,
+            goal,
+            degenerate,
+            times,
+            phase,
+            forcing_target,
+            mean_demo,
+        })
+    }
+
+    /// Per-dimension factor multiplying `Φ(s)·w · s` at rollout.
+    fn forcing_scale(&self, start: &[f64], goal: &[f64]) -> Vec<f64> {
+        (0..self.dim)
+            .map(|j| {
+                if self.degenerate[j] {
+                    1.0
+                } else if self.config.spatial_scaling {
+                    goal[j] - start[j]
+                } else {
+                    self.goal[j] - self.start[j]
+                }
+            })
+            .collect()
+    }
+
+    /// The forcing term `f(s)` (Eq. 34) for a rollout from `start` to `goal`.
+    pub fn forcing(&self, s: f64, start: &[f64], goal: &[f64]) -> Result<Vec<f64>> {
+        check::finite_matrix("start", start, 1, self.dim)?;
+        check::finite_matrix("goal", goal, 1, self.dim)?;
+        let scale = self.forcing_scale(start, goal);
+        let mut psi = vec![0.0; self.basis.len()];
+        let mut out = vec![0.0; self.dim];
+        self.basis.mixture(s, &self.weights, &mut psi, &mut out);
+        for (o, k) in out.iter_mut().zip(&scale) {
+            *o *= s * k;
+        }
+        Ok(out)
+    }
+
+    /// Integrate Eq. 33 from `start` (at rest) towards `goal` over `[0, τ]`.
+    pub fn rollout(&self, start: &[f64], goal: &[f64], opts: &RolloutOptions) -> Result<Rollout> {
+        check::finite_matrix("start", start, 1, self.dim)?;
+        check::finite_matrix("goal", goal, 1, self.dim)?;
+        let tau = opts.tau.unwrap_or(self.tau);
+        if !(tau.is_finite() && tau > 0.0) {
+            return Err(GdilError::invalid(
+                "tau",
+                format!("must be a finite positive duration, got {tau}"),
+            ));
+        }
+        if !(opts.dt.is_finite() && opts.dt > 0.0) {
+            return Err(GdilError::invalid(
+                "dt",
+                format!("must be a finite positive step, got {}", opts.dt),
+            ));
+        }
+        let steps_f = (tau / opts.dt - 1e-9).ceil().max(1.0);
+        if steps_f > MAX_STEPS as f64 {
+            return Err(GdilError::invalid(
+                "dt",
+                format!(
+                    "tau / dt = {:.3e} steps exceeds the cap of {MAX_STEPS}; use a larger dt",
+                    tau / opts.dt
+                ),
+            ));
+        }
+        let steps = steps_f as usize;
+        let dt = tau / steps as f64;
+        let d = self.dim;
+        let n = steps + 1;
+        let (az, bz) = (self.config.alpha_z, self.config.beta_z);
+        let alpha_s = self.config.alpha_s;
+        let scale = self.forcing_scale(start, goal);
+        let nb = self.basis.len();
+        let mut psi = vec![0.0; nb];
+        let mut mix = vec![0.0; d];
+        // f at time `time`, written into `out`.
+        let mut force = |time: f64, out: &mut [f64]| {
+            let s = (-alpha_s * time / tau).exp();
+            self.basis.mixture(s, &self.weights, &mut psi, &mut mix);
+            for j in 0..d {
+                out[j] = mix[j] * s * scale[j];
+            }
+        };
+
+        let mut t_out = Vec::with_capacity(n);
+        let mut y_out = vec![0.0; n * d];
+        let mut yd_out = vec![0.0; n * d];
+        let mut ydd_out = vec![0.0; n * d];
+        let mut y = start.to_vec();
+        let mut v = vec![0.0; d]; // v = τ ẏ
+        let mut f = vec![0.0; d];
+        let inv_tau = 1.0 / tau;
+        let accel = |g: f64, y: f64, v: f64, f: f64| az * (bz * (g - y) - v) + f; // = τ v̇
+
+        match opts.integrator {
+            Integrator::Euler => {
+                for k in 0..n {
+                    let time = k as f64 * dt;
+                    t_out.push(time);
+                    force(time, &mut f);
+                    for j in 0..d {
+                        let a = accel(goal[j], y[j], v[j], f[j]);
+                        y_out[k * d + j] = y[j];
+                        yd_out[k * d + j] = v[j] * inv_tau;
+                        ydd_out[k * d + j] = a * inv_tau * inv_tau;
+                        if k + 1 < n {
+                            y[j] += dt * v[j] * inv_tau;
+                            v[j] += dt * a * inv_tau;
+                        }
+                    }
+                }
+            }
+            Integrator::Rk4 => {
+                let mut f_mid = vec![0.0; d];
+                let mut f_end = vec![0.0; d];
+                force(0.0, &mut f);
+                for k in 0..n {
+                    let time = k as f64 * dt;
+                    t_out.push(time);
+                    for j in 0..d {
+                        y_out[k * d + j] = y[j];
+                        yd_out[k * d + j] = v[j] * inv_tau;
+                        ydd_out[k * d + j] = accel(goal[j], y[j], v[j], f[j]) * inv_tau * inv_tau;
+                    }
+                    if k + 1 == n {
+                        break;
+                    }
+                    force(time + 0.5 * dt, &mut f_mid);
+                    force(time + dt, &mut f_end);
+                    let h = dt * inv_tau;
+                    for j in 0..d {
+                        let g = goal[j];
+                        let (y0, v0) = (y[j], v[j]);
+                        let k1y = v0;
+                        let k1v = accel(g, y0, v0, f[j]);
+                        let k2y = v0 + 0.5 * h * k1v;
+                        let k2v = accel(g, y0 + 0.5 * h * k1y, k2y, f_mid[j]);
+                        let k3y = v0 + 0.5 * h * k2v;
+                        let k3v = accel(g, y0 + 0.5 * h * k2y, k3y, f_mid[j]);
+                        let k4y = v0 + h * k3v;
+                        let k4v = accel(g, y0 + h * k3y, k4y, f_end[j]);
+                        y[j] = y0 + h / 6.0 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y);
+                        v[j] = v0 + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+                    }
+                    std::mem::swap(&mut f, &mut f_end);
+                }
+            }
+        }
+        if y.iter().chain(&v).any(|x| !x.is_finite()) {
+            return Err(GdilError::Numerical(
+                "DMP rollout diverged (non-finite state); reduce dt or check the weights".into(),
+            ));
+        }
+        Ok(Rollout {
+            n,
+            dim: d,
+            t: t_out,
+            y: y_out,
+            yd: yd_out,
+            ydd: ydd_out,
+        })
+    }
+}
+
+/// GMR-smoothed forcing term (Eqs. 38–48), one GMM over `(s, f)` per dimension.
+fn gmr_forcing(
+    _phase: &[f64],
+    _ftarget: &[f64],
+    _n_demos: usize,
+    _dim: usize,
+    _config: &DmpConfig,
+    _intr: &dyn Interrupt,
+) -> Result<Vec<f64>> {
+    Err(GdilError::invalid(
+        "forcing",
+        "the GMR forcing model is not available in this build; use forcing=\"lwr\"",
+    ))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+mod tests {
+    use super::*;
+    use crate::interrupt::Never;
+
+    /// Minimum-jerk demo from a to b over [0, T], n samples, 3-D.
+    fn minjerk(a: [f64; 3], b: [f64; 3], n: usize, dur: f64) -> (Vec<f64>, Vec<f64>) {
+        let t: Vec<f64> = (0..n).map(|k| dur * k as f64 / (n - 1) as f64).collect();
+        let mut y = Vec::with_capacity(n * 3);
+        for &tk in &t {
+            let x = tk / dur;
+            let s = 10.0 * x.powi(3) - 15.0 * x.powi(4) + 6.0 * x.powi(5);
+            for j in 0..3 {
+                // a little bump so the forcing term has work to do
+                y.push(a[j] + (b[j] - a[j]) * s + 0.05 * (std::f64::consts::PI * x).sin());
+            }
+        }
+        (t, y)
+    }
+
+    fn lwr_cfg() -> DmpConfig {
+        DmpConfig {
+            forcing: ForcingModel::Lwr,
+            ..DmpConfig::default()
+        }
+    }
+
+    fn rmse(a: &[f64], b: &[f64], d: usize) -> f64 {
+        let n = a.len() / d;
+        let s: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+        (s / n as f64).sqrt()
+    }
+
+    #[test]
+    fn reproduces_the_demonstration() {
+        let (t, y) = minjerk([0.3, 0.0, 0.5], [0.5, 0.2, 0.2], 1001, 2.0);
+        for integ in [Integrator::Euler, Integrator::Rk4] {
+            for wf in [WeightFit::Lwr, WeightFit::LeastSquares] {
+                let cfg = DmpConfig {
+                    weight_fit: wf,
+                    ..lwr_cfg()
+                };
+                let dmp = Dmp::imitate(&t, &y, 1, 3, &cfg, &Never).unwrap();
+                let opts = RolloutOptions {
+                    integrator: integ,
+                    ..Default::default()
+                };
+                let r = dmp.rollout(&y[..3], &y[y.len() - 3..], &opts).unwrap();
+                assert_eq!(r.n, 1001);
+                let e = rmse(&r.y, &y, 3);
+                eprintln!("{integ:?} {wf:?} rmse {e}");
+                assert!(e < 5e-3, "{integ:?} {wf:?} rmse {e}");
+            }
+        }
+    }
+
+    #[test]
+    fn goal_equal_start_stays_finite() {
+        let (t, y) = minjerk([0.3, 0.0, 0.5], [0.5, 0.2, 0.2], 200, 1.0);
+        let dmp = Dmp::imitate(&t, &y, 1, 3, &lwr_cfg(), &Never).unwrap();
+        let p = [0.4, 0.1, 0.3];
+        let r = dmp.rollout(&p, &p, &RolloutOptions::default()).unwrap();
+        assert!(r.y.iter().all(|v| v.is_finite()));
+        for row in r.y.chunks(3) {
+            for (a, b) in row.iter().zip(&p) {
+                assert!((a - b).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn degenerate_dimension_reproduces_absolute_motion() {
+        // x returns to its start (a loop): amplitude 0 ⇒ guard.
+        let n = 500;
+        let t: Vec<f64> = (0..n).map(|k| k as f64 / (n - 1) as f64).collect();
+        let y: Vec<f64> = t
+            .iter()
+            .map(|&x| 0.1 * (std::f64::consts::PI * x).sin().powi(2))
+            .collect();
+        let dmp = Dmp::imitate(&t, &y, 1, 1, &lwr_cfg(), &Never).unwrap();
+        assert!(dmp.degenerate[0]);
+        let r = dmp
+            .rollout(&[0.0], &[0.0], &RolloutOptions::default())
+            .unwrap();
+        let peak = r.y.iter().cloned().fold(f64::MIN, f64::max);
+        assert!((peak - 0.1).abs() < 0.01, "{peak}");
+    }
+
+    #[test]
+    fn bad_input_is_rejected() {
+        let (t, y) = minjerk([0.0; 3], [1.0; 3], 50, 1.0);
+        let c = lwr_cfg();
+        let mut tb = t.clone();
+        tb[10] = tb[9];
+        assert!(Dmp::imitate(&tb, &y, 1, 3, &c, &Never).is_err());
+        let mut yb = y.clone();
+        yb[7] = f64::NAN;
+        assert!(matches!(
+            Dmp::imitate(&t, &yb, 1, 3, &c, &Never),
+            Err(GdilError::NonFinite { .. })
+        ));
+        assert!(Dmp::imitate(&t, &y, 2, 3, &c, &Never).is_err());
+        assert!(Dmp::imitate(&t[..2], &y[..6], 1, 3, &c, &Never).is_err());
+        let dmp = Dmp::imitate(&t, &y, 1, 3, &c, &Never).unwrap();
+        let o = RolloutOptions {
+            dt: 0.0,
+            ..Default::default()
+        };
+        assert!(dmp.rollout(&[0.0; 3], &[1.0; 3], &o).is_err());
+        assert!(
+            dmp.rollout(&[0.0; 2], &[1.0; 3], &RolloutOptions::default())
+                .is_err()
+        );
+    }
+
+    #[test]
+    fn savgol_keeps_a_cubic() {
+        let proj = savgol_projector(11, 3).unwrap();
+        let mut y: Vec<f64> = (0..40)
+            .map(|k| (k as f64 * 0.1).powi(3) - k as f64)
+            .collect();
+        let orig = y.clone();
+        savgol_smooth(&mut y, &proj);
+        for (a, b) in y.iter().zip(&orig) {
+            assert!((a - b).abs() < 1e-9);
+        }
+    }
+}

@@ -22,6 +22,7 @@ pub mod dtw;
 pub mod gmm;
 pub mod gmr;
 pub mod kinematics;
+pub mod lwr;
 pub mod manipulability;
 pub mod pso;
 
