@@ -8,5 +8,7 @@ from __future__ import annotations
 
 from . import errors
 from ._core import __version__
+from .dtw import align, dtw, dtw_distance  # noqa: E402  (the function shadows the module name)
 
 __all__ = ["__version__", "errors"]
+__all__ += ["align", "dtw", "dtw_distance"]

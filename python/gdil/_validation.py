@@ -38,7 +38,8 @@ def as_float_array(
         raise InvalidInputError(
             f"{name}: must hold real numbers (int or float), got dtype {arr.dtype}"
         )
-    arr = np.ascontiguousarray(arr, dtype=np.float64)
+    # (not ascontiguousarray: it turns 0-D input into 1-D)
+    arr = np.asarray(arr, dtype=np.float64, order="C")
     if ndim is not None:
         allowed = (ndim,) if isinstance(ndim, int) else ndim
         if arr.ndim not in allowed:

@@ -23,10 +23,12 @@ impl Owned {
     /// Copy any float64 numpy array (any layout; strided views included).
     pub fn from_array(arr: &PyReadonlyArrayDyn<'_, f64>) -> Self {
         let shape = arr.shape().to_vec();
+        // `as_slice` also succeeds for Fortran-ordered arrays (in memory
+        // order), so take the fast path only for C order.
         let data = match arr.as_slice() {
-            Ok(s) => s.to_vec(),
+            Ok(s) if arr.is_c_contiguous() => s.to_vec(),
             // Fortran order or a strided view: iterate in logical (C) order.
-            Err(_) => arr.as_array().iter().copied().collect(),
+            _ => arr.as_array().iter().copied().collect(),
         };
         Owned { data, shape }
     }
