@@ -6,9 +6,9 @@ package holds the Python front (estimators, robot model, camera, MuJoCo scene).
 
 from __future__ import annotations
 
-from . import errors
+from . import demos, errors
 from ._core import __version__
 from .dtw import align, dtw, dtw_distance  # noqa: E402  (the function shadows the module name)
 
 __all__ = ["__version__", "errors"]
-__all__ += ["align", "dtw", "dtw_distance"]
+__all__ += ["align", "demos", "dtw", "dtw_distance"]
