@@ -71,7 +71,9 @@ impl Basis {
         let mut sum = 0.0;
         for ((o, &c), &h) in out.iter_mut().zip(&self.centers).zip(&self.widths) {
             let d = s - c;
-            let v = (-h * d * d).exp();
+            let a = h * d * d;
+            // exp(−60) ≈ 1e-26: skip the far kernels (only a few are active at any s).
+            let v = if a > 60.0 { 0.0 } else { (-a).exp() };
             *o = v;
             sum += v;
         }
