@@ -8,14 +8,9 @@ from __future__ import annotations
 
 from . import demos, errors
 from ._core import __version__
-<<<<<<< HEAD
 from .dmp import DMP
-
-__all__ = ["__version__", "errors"]
-__all__ += ["DMP"]
-=======
 from .dtw import align, dtw, dtw_distance  # noqa: E402  (the function shadows the module name)
 
 __all__ = ["__version__", "errors"]
+__all__ += ["DMP"]
 __all__ += ["align", "demos", "dtw", "dtw_distance"]
->>>>>>> dtw
