@@ -1,0 +1,787 @@
+"""TS-RIL: two-stage robot imitation learning (spec §4, Eqs. 28–55).
+
+Stage 1 (trajectory learning, §4.1–4.7): every segment of a pick-and-place
+task (approach, grasp descent, lift, transport, place, retreat by default) has
+its own demonstrations, aligned to a common grid with DTW (:func:`gdil.align`;
+linear resampling as an ablation) and learned by its own :class:`gdil.DMP`
+(GMR forcing term + LWR weights). At planning time the segment DMPs are rolled
+out in order, each one starting where the previous one ended, towards goals
+derived from the detected grasp and the place pose.
+
+Stage 2 (pose optimisation, §4.8): each rollout is resampled to ``n_wp``
+waypoints evenly spaced in time (keeping the time stamps); target orientations
+follow spec §4.8 item 5 (slerp from the start orientation to the grasp
+orientation on the approach; the grasp orientation, and so the grasp yaw, held
+from then on); the direction p_ee of the manipulability term is the DMP
+acceleration direction (fallbacks: velocity direction, segment displacement,
+previous direction, +z). :meth:`gdil.PoseOptimizer.solve_path` turns the
+waypoints into joint configurations (``use_optimizer=False``: damped
+least-squares IK, :meth:`gdil.Robot.ik`, as an ablation). The result is a
+timed :class:`JointTrajectory` that stays inside the joint position limits,
+respects the joint velocity limits (a segment is slowed down uniformly when a
+limit would be exceeded) and carries the end-effector path, D along it, the
+per-waypoint pose errors and the gripper events.
+
+Demonstration policy: a TS-RIL segment needs at least ``min_demos`` (2)
+demonstrations (it models their variability); a single demonstration raises
+:class:`~gdil.errors.InvalidInputError` (use :class:`gdil.DMP` directly to
+learn from one).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from ._validation import as_float_array
+from .dmp import DMP
+from .errors import InvalidInputError, NotFittedError, ShapeError
+
+__all__ = [
+    "DEFAULT_SEGMENTS",
+    "GraspTarget",
+    "GripperEvent",
+    "JointTrajectory",
+    "Segment",
+    "TSRIL",
+    "TSRILConfig",
+    "default_segments",
+    "top_down_rotation",
+]
+
+Goal = Literal["pregrasp", "grasp", "lift", "above_place", "place", "retreat"]
+_GOALS = ("pregrasp", "grasp", "lift", "above_place", "place", "retreat")
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One sub-motion of the task (spec §4.1).
+
+    Attributes:
+        name: label (key of ``demos_by_segment``).
+        goal: where the segment ends, one of ``"pregrasp"`` (grasp + pre-grasp
+            height), ``"grasp"``, ``"lift"`` (grasp + lift height),
+            ``"above_place"``, ``"place"``, ``"retreat"`` (place + retreat height).
+        orientation: ``"slerp"`` (from the segment's start orientation to the
+            grasp orientation) or ``"grasp"`` (the grasp orientation held).
+        gripper: ``"close"``/``"open"`` issued when the segment ends, or None.
+    """
+
+    name: str
+    goal: Goal
+    orientation: Literal["slerp", "grasp"] = "grasp"
+    gripper: Literal["close", "open"] | None = None
+
+    def __post_init__(self) -> None:
+        if self.goal not in _GOALS:
+            raise InvalidInputError(f"Segment.goal: must be one of {_GOALS}, got {self.goal!r}")
+        if self.orientation not in ("slerp", "grasp"):
+            raise InvalidInputError(
+                f"Segment.orientation: must be 'slerp' or 'grasp', got {self.orientation!r}"
+            )
+        if self.gripper not in (None, "close", "open"):
+            raise InvalidInputError(
+                f"Segment.gripper: must be None, 'close' or 'open', got {self.gripper!r}"
+            )
+
+
+#: The default pick-and-place segments, in execution order (spec §4.1, §4.7).
+DEFAULT_SEGMENTS: tuple[Segment, ...] = (
+    Segment("approach", "pregrasp", orientation="slerp"),
+    Segment("grasp_descent", "grasp", gripper="close"),
+    Segment("lift", "lift"),
+    Segment("transport", "above_place"),
+    Segment("place", "place", gripper="open"),
+    Segment("retreat", "retreat"),
+)
+
+
+def default_segments() -> list[Segment]:
+    """A fresh list of :data:`DEFAULT_SEGMENTS`."""
+    return list(DEFAULT_SEGMENTS)
+
+
+@dataclass(frozen=True)
+class GraspTarget:
+    """Minimal grasp protocol: TCP position (3,), hand yaw (rad), jaw opening (m).
+
+    Anything with ``pose`` (4, 4) (e.g. ``gdil.grasp.Grasp``) or with
+    ``position``/``yaw`` or ``x, y, z, yaw`` attributes (or such dict keys) is
+    accepted by :meth:`TSRIL.plan` as well.
+    """
+
+    position: np.ndarray
+    yaw: float = 0.0
+    opening: float | None = None
+
+
+@dataclass(frozen=True)
+class GripperEvent:
+    """A gripper command at ``time`` (after waypoint ``index``, end of ``segment``)."""
+
+    time: float
+    action: Literal["open", "close"]
+    width: float | None
+    segment: str
+    index: int
+
+
+@dataclass
+class TSRILConfig:
+    """Settings of both stages (spec §4, §10 defaults).
+
+    Attributes:
+        n_wp: waypoints per segment, evenly spaced in time (20).
+        dt: DMP integration step (2 ms).
+        use_dtw: DTW alignment (True) or linear time resampling (ablation).
+        dtw_window: optional Sakoe–Chiba radius (samples) of the alignment.
+        forcing: ``"gmr"`` (paper) or ``"lwr"`` (ablation) forcing model.
+        dmp: further :class:`gdil.DMP` keyword arguments (n_basis, alpha_z,
+            integrator, smoothing, normalize_amplitude, ...).
+        tau_scale: temporal scaling of every segment relative to its
+            demonstrated duration (1 = demonstrated speed).
+        min_demos: demonstrations required per segment (2).
+        use_optimizer: A-PSO pose optimiser (True) or DLS IK (ablation).
+        optimizer: a ``gdil.PoseOptimizerConfig`` (None = defaults).
+        ik: keyword arguments of :meth:`gdil.Robot.ik` for the ablation.
+        pregrasp_height, lift_height, above_place_height, retreat_height: the
+            goal offsets along +z_B (m; spec §4.1: 0.10 m pre-grasp).
+        velocity_margin: fraction of the joint velocity limits the trajectory
+            may use; a segment whose waypoint-to-waypoint joint speed would
+            exceed it is slowed down uniformly.
+        direction_eps: below this norm an acceleration/velocity is "zero"
+            for the p_ee fallbacks.
+    """
+
+    n_wp: int = 20
+    dt: float = 0.002
+    use_dtw: bool = True
+    dtw_window: int | None = None
+    forcing: Literal["gmr", "lwr"] = "gmr"
+    dmp: dict[str, Any] = field(default_factory=dict)
+    tau_scale: float = 1.0
+    min_demos: int = 2
+    use_optimizer: bool = True
+    optimizer: Any = None
+    ik: dict[str, Any] = field(default_factory=dict)
+    pregrasp_height: float = 0.10
+    lift_height: float = 0.10
+    above_place_height: float = 0.15
+    retreat_height: float = 0.10
+    velocity_margin: float = 0.9
+    direction_eps: float = 1e-6
+
+    def validate(self) -> None:
+        if not isinstance(self.n_wp, (int, np.integer)) or self.n_wp < 2:
+            raise InvalidInputError(f"n_wp: must be an int ≥ 2, got {self.n_wp!r}")
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise InvalidInputError(f"dt: must be a finite positive step, got {self.dt!r}")
+        if self.forcing not in ("gmr", "lwr"):
+            raise InvalidInputError(f"forcing: must be 'gmr' or 'lwr', got {self.forcing!r}")
+        if not (np.isfinite(self.tau_scale) and self.tau_scale > 0):
+            raise InvalidInputError(f"tau_scale: must be positive, got {self.tau_scale!r}")
+        if not (0 < self.velocity_margin <= 1):
+            raise InvalidInputError(
+                f"velocity_margin: must be in (0, 1], got {self.velocity_margin!r}"
+            )
+        if not isinstance(self.min_demos, (int, np.integer)) or self.min_demos < 1:
+            raise InvalidInputError(f"min_demos: must be an int ≥ 1, got {self.min_demos!r}")
+        for k in ("pregrasp_height", "lift_height", "above_place_height", "retreat_height"):
+            v = getattr(self, k)
+            if not np.isfinite(v):
+                raise InvalidInputError(f"{k}: must be finite, got {v!r}")
+
+
+@dataclass
+class JointTrajectory:
+    """A timed joint trajectory with everything needed to inspect or plot it.
+
+    Attributes:
+        times: array, shape (n,): time stamps (s), strictly increasing.
+        q: array, shape (n, dof): joint positions at the waypoints.
+        qd: array, shape (n, dof): joint velocities (central differences,
+            zero at both ends).
+        labels: list of n segment names.
+        segments: ``{name: slice}`` of each segment's waypoints.
+        target_poses: array, shape (n, 4, 4): waypoint targets (p*, R*).
+        ee_path: array, shape (n, 3): target end-effector positions Γ_Gen.
+        ee_actual: array, shape (n, 3): FK positions of ``q``.
+        directions: array, shape (n, 3): p_ee (unit) per waypoint.
+        manipulability: array, shape (n,): D (Eq. 26) along the path.
+        position_error, orientation_error: arrays, shape (n,): per waypoint (m, rad).
+        pose_error: array, shape (n,): F2 (Eq. 52c).
+        converged: array of bool, shape (n,).
+        gripper_events: list of :class:`GripperEvent`.
+        time_scale: ``{segment: factor}`` applied to respect velocity limits (≥ 1).
+        rollouts: ``{segment: (t, Y, Yd, Ydd)}`` dense DMP rollouts (segment-local time).
+        max_joint_step: largest |Δq| between consecutive waypoints (rad).
+    """
+
+    times: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    labels: list[str]
+    segments: dict[str, slice]
+    target_poses: np.ndarray
+    ee_path: np.ndarray
+    ee_actual: np.ndarray
+    directions: np.ndarray
+    manipulability: np.ndarray
+    position_error: np.ndarray
+    orientation_error: np.ndarray
+    pose_error: np.ndarray
+    converged: np.ndarray
+    gripper_events: list[GripperEvent]
+    time_scale: dict[str, float]
+    rollouts: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+    max_joint_step: float
+
+    def __len__(self) -> int:
+        return int(self.times.shape[0])
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1] - self.times[0])
+
+    @property
+    def rmse(self) -> float:
+        """Eq. 55: RMSE between the actual and target waypoint positions (m)."""
+        d = self.ee_actual - self.ee_path
+        return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
+
+    @property
+    def mean_manipulability(self) -> float:
+        return float(np.mean(self.manipulability))
+
+    def plot(self, axes=None):
+        """Plot the end-effector path (3-D), D and the position error over time."""
+        import matplotlib.pyplot as plt
+
+        if axes is None:
+            fig = plt.figure(figsize=(12, 4))
+            axes = [
+                fig.add_subplot(1, 3, 1, projection="3d"),
+                fig.add_subplot(1, 3, 2),
+                fig.add_subplot(1, 3, 3),
+            ]
+        ax3, axd, axe = axes
+        for name, sl in self.segments.items():
+            p = self.ee_path[sl]
+            ax3.plot(p[:, 0], p[:, 1], p[:, 2], label=name)
+            axd.plot(self.times[sl], self.manipulability[sl], label=name)
+            axe.plot(self.times[sl], 1e3 * self.position_error[sl], label=name)
+        a = self.ee_actual
+        ax3.plot(a[:, 0], a[:, 1], a[:, 2], "k.", ms=3, label="actual")
+        ax3.set_title("end-effector path")
+        axd.set_title("dynamic manipulability D")
+        axd.set_xlabel("t (s)")
+        axe.set_title("position error (mm)")
+        axe.set_xlabel("t (s)")
+        ax3.legend(fontsize=7)
+        return axes
+
+
+# ---------------------------------------------------------------- rotations
+
+
+def top_down_rotation(yaw: float) -> np.ndarray:
+    """Tool z along −z_B, tool x at angle ``yaw`` in the base XY plane, shape (3, 3)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
+
+
+def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method)."""
+    m = R
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+    q = np.asarray(q)
+    return q / np.linalg.norm(q)
+
+
+def _matrix_from_quat(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def slerp_rotations(R0: np.ndarray, R1: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Rotations along the shortest arc from R0 to R1 at fractions ``u``, shape (n, 3, 3)."""
+    q0, q1 = _quat_from_matrix(R0), _quat_from_matrix(R1)
+    dot = float(q0 @ q1)
+    if dot < 0:
+        q1, dot = -q1, -dot
+    dot = min(1.0, dot)
+    theta = math.acos(dot)
+    out = []
+    for a in np.asarray(u, dtype=float):
+        if theta < 1e-9:
+            q = q0
+        else:
+            q = (math.sin((1 - a) * theta) * q0 + math.sin(a * theta) * q1) / math.sin(theta)
+        out.append(_matrix_from_quat(q / np.linalg.norm(q)))
+    return np.stack(out)
+
+
+def _orthonormalize(R: np.ndarray) -> np.ndarray:
+    u, _, vt = np.linalg.svd(R)
+    r = u @ vt
+    if np.linalg.det(r) < 0:
+        u[:, -1] *= -1
+        r = u @ vt
+    return r
+
+
+# ------------------------------------------------------------------ inputs
+
+
+def _get(obj: Any, name: str, default: Any = None) -> Any:
+    if isinstance(obj, Mapping):
+        return obj.get(name, default)
+    return getattr(obj, name, default)
+
+
+def _grasp_pose(grasp: Any) -> tuple[np.ndarray, np.ndarray, float | None, float | None]:
+    """(position (3,), R_grasp (3, 3), closing width, approach width) of a grasp."""
+    if grasp is None:
+        raise InvalidInputError("grasp: required (a GraspTarget, gdil.grasp.Grasp or dict)")
+    opening = _get(grasp, "opening")
+    approach = _get(grasp, "approach_opening")
+    pose = _get(grasp, "pose")
+    if pose is not None:
+        T = as_float_array("grasp.pose", pose, shape=(4, 4))
+        return T[:3, 3].copy(), _orthonormalize(T[:3, :3]), opening, approach
+    pos = _get(grasp, "position")
+    if pos is None and all(_get(grasp, k) is not None for k in ("x", "y", "z")):
+        pos = [_get(grasp, "x"), _get(grasp, "y"), _get(grasp, "z")]
+    if pos is None:
+        raise InvalidInputError(
+            "grasp: needs a 'pose' (4, 4), or a 'position' (3,) / x, y, z and a 'yaw'"
+        )
+    p = as_float_array("grasp.position", pos, shape=(3,))
+    yaw = _get(grasp, "yaw", 0.0)
+    if yaw is None or not np.isfinite(float(yaw)):
+        raise InvalidInputError(f"grasp.yaw: must be a finite angle, got {yaw!r}")
+    return p, top_down_rotation(float(yaw)), opening, approach
+
+
+def _pose_or_point(name: str, x: object) -> tuple[np.ndarray, np.ndarray | None]:
+    a = as_float_array(name, x, ndim=(1, 2))
+    if a.shape == (4, 4):
+        return a[:3, 3].copy(), _orthonormalize(a[:3, :3])
+    if a.shape == (3,):
+        return a, None
+    raise ShapeError(f"{name} must be a pose (4, 4) or a position (3,), got {a.shape}")
+
+
+def _demo_arrays(name: str, demos: object) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Demonstrations of one segment → [(t (n,), positions (n, 3))]."""
+    if demos is None or (isinstance(demos, Sequence) and len(demos) == 0):
+        raise InvalidInputError(
+            f"segment {name!r}: has no demonstrations; record some (or gdil.demos.synthetic)"
+        )
+    if not isinstance(demos, Sequence) or isinstance(demos, (str, bytes)):
+        demos = [demos]
+    out = []
+    for k, d in enumerate(demos):
+        label = f"segment {name!r}, demonstration {k}"
+        if hasattr(d, "times") and hasattr(d, "positions"):
+            t, p = d.times, d.positions
+        elif isinstance(d, Sequence) and len(d) == 2:
+            t, p = d
+        else:
+            raise InvalidInputError(
+                f"{label}: must be a gdil.demos.Demonstration or a (times, positions) pair"
+            )
+        t = as_float_array(f"{label}: times", t, ndim=1)
+        p = as_float_array(f"{label}: positions", p, ndim=2)
+        if p.shape[1] != 3:
+            raise ShapeError(
+                f"{label}: positions must have shape (n, 3) (x, y, z), got {p.shape}; "
+                "every demonstration must record the same 3 coordinates"
+            )
+        if p.shape[0] != t.shape[0]:
+            raise ShapeError(f"{label}: {p.shape[0]} positions but {t.shape[0]} time stamps")
+        if t.shape[0] < 3:
+            raise InvalidInputError(f"{label}: needs at least 3 samples, got {t.shape[0]}")
+        dt = np.diff(t)
+        if (dt <= 0).any():
+            i = int(np.flatnonzero(dt <= 0)[0])
+            raise InvalidInputError(
+                f"{label}: time stamps must be strictly increasing (t[{i + 1}] = {t[i + 1]!r} "
+                f"after t[{i}] = {t[i]!r}); sort the samples or drop duplicates"
+            )
+        out.append((t, p))
+    return out
+
+
+def _median_index(lengths: Sequence[int]) -> int:
+    order = sorted(range(len(lengths)), key=lambda k: (int(lengths[k]), k))
+    return order[(len(order) - 1) // 2]
+
+
+def _direction(
+    acc: np.ndarray, vel: np.ndarray, disp: np.ndarray, prev: np.ndarray | None, eps: float
+):
+    for v in (acc, vel, disp):
+        n = float(np.linalg.norm(v))
+        if n > eps:
+            return v / n
+    if prev is not None:
+        return prev
+    return np.array([0.0, 0.0, 1.0])
+
+
+# -------------------------------------------------------------------- TSRIL
+
+
+class TSRIL:
+    """Two-stage robot imitation learning for a pick-and-place task.
+
+    Args:
+        robot: a :class:`gdil.Robot` (e.g. :func:`gdil.robots.panda`).
+        segments: the task's segments in execution order: :class:`Segment`
+            objects, or names of :data:`DEFAULT_SEGMENTS`; ``None`` = all six
+            defaults.
+        config: :class:`TSRILConfig`.
+
+    Usage::
+
+        tsril = TSRIL(robot).fit(demos_by_segment)      # {segment: [Demonstration, ...]}
+        traj = tsril.plan(start_pose, grasp, place_pose, q_start)
+    """
+
+    def __init__(
+        self,
+        robot: Any,
+        segments: Sequence[Segment | str] | None = None,
+        config: TSRILConfig | None = None,
+    ) -> None:
+        self.robot = robot
+        self.config = TSRILConfig() if config is None else config
+        if not isinstance(self.config, TSRILConfig):
+            raise InvalidInputError("config: must be a TSRILConfig")
+        self.config.validate()
+        by_name = {s.name: s for s in DEFAULT_SEGMENTS}
+        segs: list[Segment] = []
+        for s in DEFAULT_SEGMENTS if segments is None else segments:
+            if isinstance(s, str):
+                if s not in by_name:
+                    raise InvalidInputError(
+                        f"segments: unknown segment name {s!r}; use one of {tuple(by_name)} "
+                        "or a Segment(name, goal, ...)"
+                    )
+                s = by_name[s]
+            if not isinstance(s, Segment):
+                raise InvalidInputError(
+                    f"segments: items must be Segment or str, got {type(s).__name__}"
+                )
+            segs.append(s)
+        if not segs:
+            raise InvalidInputError("segments: needs at least one segment")
+        names = [s.name for s in segs]
+        if len(set(names)) != len(names):
+            raise InvalidInputError(f"segments: names must be unique, got {names}")
+        self.segments = segs
+
+    # ---------------------------------------------------------------- Stage 1
+    def _align(self, arrays: list[tuple[np.ndarray, np.ndarray]]):
+        ref = _median_index([len(t) for t, _ in arrays])
+        t_ref = arrays[ref][0]
+        duration = float(t_ref[-1] - t_ref[0])
+        n = len(t_ref)
+        if self.config.use_dtw:
+            from .dtw import align
+
+            Y = align([p for _, p in arrays], ref, window=self.config.dtw_window)
+        else:
+            u = np.linspace(0.0, 1.0, n)
+            Y = np.stack(
+                [
+                    np.stack(
+                        [np.interp(u, (t - t[0]) / (t[-1] - t[0]), p[:, j]) for j in range(3)], 1
+                    )
+                    for t, p in arrays
+                ]
+            )
+        return np.linspace(0.0, duration, Y.shape[1]), Y
+
+    def fit(self, demos_by_segment: Mapping[str, object]) -> TSRIL:
+        """Learn one DMP per segment from its demonstrations (Stage 1).
+
+        demos_by_segment : mapping ``{segment name: demonstrations}``; each value
+            a list of :class:`gdil.demos.Demonstration` or ``(times (n,),
+            positions (n, 3))`` pairs, of any lengths and speeds, at least
+            ``config.min_demos`` of them. The inputs are never modified.
+        """
+        if not isinstance(demos_by_segment, Mapping):
+            raise InvalidInputError(
+                "demos_by_segment: must be a mapping {segment name: list of demonstrations}"
+            )
+        cfg = self.config
+        dmps: dict[str, DMP] = {}
+        aligned: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for seg in self.segments:
+            arrays = _demo_arrays(seg.name, demos_by_segment.get(seg.name))
+            if len(arrays) < cfg.min_demos:
+                raise InvalidInputError(
+                    f"segment {seg.name!r}: has {len(arrays)} demonstration(s) but TS-RIL needs "
+                    f"at least {cfg.min_demos} (config.min_demos) to model their variability; "
+                    "record more, or learn a single one with gdil.DMP"
+                )
+            t, Y = self._align(arrays)
+            kw = {"forcing": cfg.forcing, "dt": cfg.dt, **cfg.dmp}
+            dmps[seg.name] = DMP(n_dims=3, **kw).imitate(t, Y)
+            aligned[seg.name] = (t, Y)
+        unknown = set(demos_by_segment) - {s.name for s in self.segments}
+        if unknown:
+            raise InvalidInputError(
+                f"demos_by_segment: unknown segment(s) {sorted(unknown)}; the segments are "
+                f"{[s.name for s in self.segments]}"
+            )
+        self.dmps_ = dmps
+        self.aligned_ = aligned
+        return self
+
+    # ---------------------------------------------------------------- Stage 2
+    def _goals(self, p_grasp: np.ndarray, p_place: np.ndarray) -> dict[str, np.ndarray]:
+        c = self.config
+        up = np.array([0.0, 0.0, 1.0])
+        return {
+            "pregrasp": p_grasp + c.pregrasp_height * up,
+            "grasp": p_grasp,
+            "lift": p_grasp + c.lift_height * up,
+            "above_place": p_place + c.above_place_height * up,
+            "place": p_place,
+            "retreat": p_place + c.retreat_height * up,
+        }
+
+    def _solve(self, poses: np.ndarray, dirs: np.ndarray, q0: np.ndarray):
+        """(q, D, position error, orientation error, pose error, converged)."""
+        robot = self.robot
+        if self.config.use_optimizer:
+            from .pso import PoseOptimizer
+
+            opt = PoseOptimizer(robot, self.config.optimizer)
+            sol = opt.solve_path(poses, dirs, q0)
+            return (
+                np.asarray(sol.q),
+                np.asarray(sol.manipulability),
+                np.asarray(sol.position_error),
+                np.asarray(sol.orientation_error),
+                np.asarray(sol.pose_error),
+                np.asarray(sol.converged, dtype=bool),
+            )
+        qs, pe, oe, conv = [], [], [], []
+        q = q0
+        for T in poses:
+            r = robot.ik(T, q, **self.config.ik)
+            q = np.asarray(r.q)
+            qs.append(q)
+            pe.append(float(r.position_error))
+            oe.append(float(r.orientation_error))
+            conv.append(bool(r.converged))
+        Q = np.stack(qs)
+        D = np.asarray(robot.manipulability(Q, dirs), dtype=float)
+        fk = np.asarray(robot.fk(Q))
+        f2 = np.sqrt(
+            np.sum((fk[:, :3, 3] - poses[:, :3, 3]) ** 2, axis=1)
+            + np.sum((fk[:, :3, :3] - poses[:, :3, :3]) ** 2, axis=(1, 2))
+        )
+        return Q, D, np.asarray(pe), np.asarray(oe), f2, np.asarray(conv)
+
+    def plan(
+        self,
+        start_pose: object,
+        grasp: Any,
+        place_pose: object,
+        q_start: object | None = None,
+    ) -> JointTrajectory:
+        """Plan the whole task (Stage 1 rollouts + Stage 2 poses).
+
+        Args:
+            start_pose: array, shape (4, 4) (or None: FK of ``q_start``): the
+                current end-effector pose.
+            grasp: the detected grasp: a ``gdil.grasp.Grasp`` (its ``pose``,
+                ``opening``), a :class:`GraspTarget` (position, yaw, opening)
+                or a dict with those keys.
+            place_pose: array, shape (4, 4) or (3,): where the object is put
+                down (its position is used; the held object keeps the grasp
+                orientation).
+            q_start: array, shape (dof,): the current joint configuration
+                (default ``robot.q_home``); warm start of the first waypoint.
+
+        Returns:
+            :class:`JointTrajectory`.
+        """
+        dmps = getattr(self, "dmps_", None)
+        if dmps is None:
+            raise NotFittedError("TSRIL is not fitted yet: call fit(demos_by_segment) first")
+        cfg = self.config
+        robot = self.robot
+        dof = int(robot.dof)
+        q0 = (
+            np.asarray(robot.q_home, dtype=float)
+            if q_start is None
+            else as_float_array("q_start", q_start, shape=(dof,))
+        )
+        if start_pose is None:
+            start_pose = np.asarray(robot.fk(q0))
+        T0 = as_float_array("start_pose", start_pose, shape=(4, 4))
+        p_start, R_start = T0[:3, 3].copy(), _orthonormalize(T0[:3, :3])
+        p_grasp, R_grasp, opening, approach_opening = _grasp_pose(grasp)
+        p_place, _ = _pose_or_point("place_pose", place_pose)
+        goals = self._goals(p_grasp, p_place)
+
+        # Stage 1: chained rollouts and waypoints.
+        seg_t, seg_p, seg_R, seg_dir, labels = [], [], [], [], []
+        rollouts = {}
+        y0 = p_start
+        R_seg_start = R_start
+        prev_dir = None
+        t_offset = 0.0
+        seg_durations = []
+        for k, seg in enumerate(self.segments):
+            dmp = dmps[seg.name]
+            goal = goals[seg.goal]
+            tau = dmp.tau_ * cfg.tau_scale
+            t, Y, Yd, Ydd = dmp.rollout(y0, goal, tau=tau, dt=cfg.dt)
+            rollouts[seg.name] = (t, Y, Yd, Ydd)
+            tw = np.linspace(0.0, t[-1], cfg.n_wp)
+            idx = np.clip(np.searchsorted(t, tw - 1e-12), 0, len(t) - 1)
+            if k > 0:  # the first waypoint repeats the previous segment's last one
+                tw, idx = tw[1:], idx[1:]
+            disp = goal - y0
+            for i in idx:
+                d = _direction(Ydd[i], Yd[i], disp, prev_dir, cfg.direction_eps)
+                seg_dir.append(d)
+                prev_dir = d
+            seg_p.append(Y[idx])
+            u = tw / t[-1]
+            if seg.orientation == "slerp":
+                seg_R.append(slerp_rotations(R_seg_start, R_grasp, u))
+            else:
+                seg_R.append(np.repeat(R_grasp[None], len(tw), axis=0))
+            seg_t.append(t_offset + tw)
+            labels += [seg.name] * len(tw)
+            seg_durations.append(float(t[-1]))
+            t_offset += float(t[-1])
+            y0 = Y[-1].copy()
+            R_seg_start = seg_R[-1][-1]
+
+        times = np.concatenate(seg_t)
+        P = np.concatenate(seg_p)
+        R = np.concatenate(seg_R)
+        dirs = np.stack(seg_dir)
+        n = len(times)
+        poses = np.zeros((n, 4, 4))
+        poses[:, :3, :3] = R
+        poses[:, :3, 3] = P
+        poses[:, 3, 3] = 1.0
+
+        # Stage 2: joint configurations.
+        Q, D, pe, oe, f2, conv = self._solve(poses, dirs, q0)
+        Q = np.clip(Q, robot.lower, robot.upper)
+
+        # Segment slices.
+        slices: dict[str, slice] = {}
+        start = 0
+        for seg, ts in zip(self.segments, seg_t, strict=True):
+            slices[seg.name] = slice(start, start + len(ts))
+            start += len(ts)
+
+        # Velocity limits: slow a segment down uniformly when needed.
+        vlim = cfg.velocity_margin * np.asarray(robot.velocity_limits, dtype=float)
+        dq = np.abs(np.diff(Q, axis=0))
+        dt_int = np.diff(times)
+        scale = {}
+        new_dt = dt_int.copy()
+        for seg in self.segments:
+            sl = slices[seg.name]
+            # Intervals ending at this segment's waypoints.
+            lo, hi = max(sl.start - 1, 0), sl.stop - 1
+            if hi <= lo:
+                scale[seg.name] = 1.0
+                continue
+            ratio = np.max(dq[lo:hi] / (dt_int[lo:hi, None] * vlim[None]))
+            f = max(1.0, float(ratio))
+            scale[seg.name] = f
+            new_dt[lo:hi] *= f
+        times = np.concatenate([[0.0], np.cumsum(new_dt)])
+        qd = np.zeros_like(Q)
+        if n > 2:
+            qd = np.gradient(Q, times, axis=0)
+        qd[0] = 0.0
+        qd[-1] = 0.0
+
+        # Gripper events at the end of a segment.
+        events: list[GripperEvent] = []
+        for seg in self.segments:
+            if seg.gripper is None:
+                continue
+            last = slices[seg.name].stop - 1
+            width = opening if seg.gripper == "close" else approach_opening
+            if width is None and seg.gripper == "open":
+                width = getattr(robot, "gripper_max_opening", None)
+            events.append(
+                GripperEvent(
+                    float(times[last]),
+                    seg.gripper,
+                    None if width is None else float(width),
+                    seg.name,
+                    int(last),
+                )
+            )
+
+        fk = np.asarray(robot.fk(Q))
+        return JointTrajectory(
+            times=times,
+            q=Q,
+            qd=qd,
+            labels=labels,
+            segments=slices,
+            target_poses=poses,
+            ee_path=P,
+            ee_actual=fk[:, :3, 3].copy(),
+            directions=dirs,
+            manipulability=np.asarray(D, dtype=float),
+            position_error=np.asarray(pe, dtype=float),
+            orientation_error=np.asarray(oe, dtype=float),
+            pose_error=np.asarray(f2, dtype=float),
+            converged=np.asarray(conv, dtype=bool),
+            gripper_events=events,
+            time_scale=scale,
+            rollouts=rollouts,
+            max_joint_step=float(dq.max()) if len(dq) else 0.0,
+        )
+
+    def __repr__(self) -> str:
+        names = ", ".join(s.name for s in self.segments)
+        fitted = "fitted" if hasattr(self, "dmps_") else "not fitted"
+        return f"TSRIL([{names}], {fitted})"
+
+
+def replace_config(config: TSRILConfig, **changes: object) -> TSRILConfig:
+    """A copy of ``config`` with ``changes`` (ablations: use_dtw, forcing, use_optimizer)."""
+    return dataclasses.replace(config, **changes)
