@@ -10,6 +10,7 @@
 //! - [`dtw`]: dynamic time warping and multi-demonstration alignment (spec §4.2, Eqs. 28–30)
 //! - [`dmp`]: discrete DMP with GMR/LWR forcing term (spec §4.3–4.7, Eqs. 31–50)
 //! - [`kinematics`]: serial chain, FK, Jacobian, CRBA mass matrix (spec §4.8 Eq. 51, §3.5)
+//! - [`ik`]: damped-least-squares inverse kinematics (spec §3.5, §10)
 //! - [`manipulability`]: dynamic manipulability D (spec §3.5, Eq. 26) and variants
 //! - [`pso`]: adaptive PSO and the waypoint pose optimiser (spec §4.8, Eqs. 52–54)
 
@@ -21,6 +22,7 @@ pub mod dmp;
 pub mod dtw;
 pub mod gmm;
 pub mod gmr;
+pub mod ik;
 pub mod kinematics;
 pub mod manipulability;
 pub mod pso;
