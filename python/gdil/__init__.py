@@ -6,7 +6,9 @@ package holds the Python front (estimators, robot model, camera, MuJoCo scene).
 
 from __future__ import annotations
 
-from . import errors
+from . import errors, robots
 from ._core import __version__
+from .robot import IkSolution, Robot, RobotModelError, RobotState
 
 __all__ = ["__version__", "errors"]
+__all__ += ["IkSolution", "Robot", "RobotModelError", "RobotState", "robots"]
