@@ -6,11 +6,13 @@ package holds the Python front (estimators, robot model, camera, MuJoCo scene).
 
 from __future__ import annotations
 
-from . import demos, errors
+from . import demos, errors, robots
 from ._core import __version__
 from .dmp import DMP
 from .dtw import align, dtw, dtw_distance  # noqa: E402  (the function shadows the module name)
+from .robot import IkSolution, Robot, RobotModelError, RobotState
 
 __all__ = ["__version__", "errors"]
 __all__ += ["DMP"]
 __all__ += ["align", "demos", "dtw", "dtw_distance"]
+__all__ += ["IkSolution", "Robot", "RobotModelError", "RobotState", "robots"]
