@@ -353,7 +353,7 @@ pub fn optimize<P: Problem>(
         return Err(GdilError::invalid("dim", "the decision vector is empty"));
     }
     check_box(lower, upper, d)?;
-    if warm.len() % d != 0 {
+    if !warm.len().is_multiple_of(d) {
         return Err(GdilError::Shape {
             arg: "warm",
             expected: format!("(k, {d})"),
@@ -495,8 +495,8 @@ pub fn optimize<P: Problem>(
         if cfg.n_stall > 0 && history.len() > cfg.n_stall {
             let old = problem.score(&history[history.len() - 1 - cfg.n_stall]);
             let improvement = old - pbest_score[g];
-            if !(improvement >= cfg.delta) {
-                // NaN-safe: an undefined improvement counts as a stall.
+            // NaN-safe: an undefined improvement counts as a stall.
+            if improvement.is_nan() || improvement < cfg.delta {
                 stalled = true;
                 break;
             }
