@@ -1,1 +1,1100 @@
-//! Waypoint pose optimiser (spec §4.8): filled in once the robot chain lands.
+//! Stage-2 waypoint pose optimiser (spec §4.8, Eqs. 51–54; A23–A28).
+//!
+//! For a target pose `T* = (R*, p*)` and an acceleration direction `p_ee`,
+//! each waypoint solves
+//!
+//! ```text
+//! θ* = argmin F(θ),  F = w₁·F̄₁ + w₂·F̄₂                               (52a)
+//! F₁ = [p_eeᵀ (M J_v⁺)ᵀ (M J_v⁺) p_ee]^(−1/2) = D                     (52b)
+//! F₂ = [Σ_ξ (p_ξ − p*_ξ)² + w_rot·Σ_kj (r_kj − r*_kj)²]^(1/2)           (52c)
+//! F̄₁ = (F₁,max − F₁)/(F₁,max − F₁,min)                                (53)
+//! F̄₂ = (F₂ − F₂,min)/(F₂,max − F₂,min)   (sign corrected, A24)         (54)
+//! ```
+//!
+//! over the box `[θ_min, θ_max] ∩ [θ_prev − Δ, θ_prev + Δ]` (Δ = 0.3 rad),
+//! with the A-PSO of [`crate::pso`] and particle 0 = `θ_prev`.
+//!
+//! Every RESOLVED/ASSUMED choice is a field of [`PoseConfig`]:
+//! normalisation ([`Normalisation`]: running per-waypoint bounds with
+//! re-scoring (A25, default) or fixed Monte-Carlo bounds), the printed sign
+//! of Eq. 54 (`paper_literal_norm`), the rotation weight (A26), the pose
+//! guard ([`PoseGuard`], spec item 7) and the final local refinement.
+//!
+//! **Accuracy and the defaults.** With w₁ = w₂ = 0.5 and min–max
+//! normalisation the paper's objective trades pose accuracy for
+//! manipulability (spec item 7): a millimetre of F₂ is worth very little
+//! against the normalised D range. The defaults therefore add two
+//! documented deviations, both switchable off for the paper-literal
+//! behaviour ([`PoseConfig::paper_literal`]):
+//! - [`PoseGuard::Constraint`] with ε_pose = 5 mm: during the search a particle
+//!   with F₂ > ε_pose ranks below every particle within ε_pose (Deb's
+//!   feasibility rule), so the swarm maximises D among accurate poses;
+//! - `refine_steps` damped-least-squares steps from gbest, projected into the
+//!   search box, that remove the remaining sub-5-mm error (D barely changes).
+
+use nalgebra::{DMatrix, Isometry3, Matrix3, Matrix6, Vector3, Vector6};
+
+use super::{Problem, PsoConfig, optimize};
+use crate::error::{GdilError, Result};
+use crate::ik::log_rotation;
+use crate::interrupt::Interrupt;
+use crate::kinematics::Chain;
+use crate::manipulability::{self, Kind};
+
+/// An end-effector pose as rotation matrix + position (base frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    pub rotation: Matrix3<f64>,
+    pub translation: Vector3<f64>,
+}
+
+impl Pose {
+    /// From an isometry.
+    pub fn from_isometry(iso: &Isometry3<f64>) -> Self {
+        Pose {
+            rotation: iso.rotation.to_rotation_matrix().into_inner(),
+            translation: iso.translation.vector,
+        }
+    }
+}
+
+/// What the optimiser needs from a robot model: joint limits, the pose with
+/// the manipulability (the hot path), and the pose with the 6×n Jacobian
+/// (refinement). Implemented by [`crate::kinematics::Chain`].
+pub trait ArmModel: Sync {
+    /// Number of joints n.
+    fn dof(&self) -> usize;
+    /// Lower joint limits (n).
+    fn lower(&self) -> &[f64];
+    /// Upper joint limits (n).
+    fn upper(&self) -> &[f64];
+    /// End-effector pose and the manipulability of `kind` along the unit
+    /// direction `p` (D of spec Eq. 26 for [`Kind::Dynamic`]). `q` has
+    /// `dof()` finite entries (checked by the caller).
+    fn pose_and_manipulability(
+        &self,
+        q: &[f64],
+        p: &Vector3<f64>,
+        kind: Kind,
+        rcond: f64,
+    ) -> Result<(Pose, f64)>;
+    /// End-effector pose and the 6×n Jacobian (linear rows first, world-aligned).
+    fn pose_and_jacobian(&self, q: &[f64]) -> Result<(Pose, DMatrix<f64>)>;
+}
+
+impl ArmModel for Chain {
+    fn dof(&self) -> usize {
+        Chain::dof(self)
+    }
+    fn lower(&self) -> &[f64] {
+        Chain::lower(self)
+    }
+    fn upper(&self) -> &[f64] {
+        Chain::upper(self)
+    }
+    fn pose_and_manipulability(
+        &self,
+        q: &[f64],
+        p: &Vector3<f64>,
+        kind: Kind,
+        rcond: f64,
+    ) -> Result<(Pose, f64)> {
+        if let Ok(q7) = <&[f64; 7]>::try_from(q)
+            && Chain::dof(self) == 7
+        {
+            // Zero-allocation path of the 7-DoF arm.
+            let s = self.evaluate_fixed_unchecked(q7);
+            let jv = s.jacobian.fixed_rows::<3>(0);
+            let d = match kind {
+                Kind::Dynamic => manipulability::dynamic_unchecked(&jv, &s.mass, p, rcond)?,
+                Kind::Chiacchio => manipulability::chiacchio_unchecked(&jv, &s.mass, p, rcond)?,
+                Kind::Yoshikawa => manipulability::yoshikawa_unchecked(&jv, rcond),
+            };
+            let pose = Pose {
+                rotation: s.rotation,
+                translation: s.translation,
+            };
+            return Ok((pose, d));
+        }
+        let s = self.evaluate(q)?;
+        let d = manipulability::of_state(&s.jacobian, &s.mass, Some(p), kind, rcond)?;
+        Ok((Pose::from_isometry(&s.pose), d))
+    }
+    fn pose_and_jacobian(&self, q: &[f64]) -> Result<(Pose, DMatrix<f64>)> {
+        let (r, t) = self.fk_parts(q)?;
+        Ok((
+            Pose {
+                rotation: r,
+                translation: t,
+            },
+            self.jacobian(q)?,
+        ))
+    }
+}
+
+/// How F₁ and F₂ are normalised (spec §4.8 item 4, A25).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Normalisation {
+    /// Running per-waypoint minima/maxima over every evaluated particle, with
+    /// the stored bests re-scored under the current bounds (default).
+    #[default]
+    Running,
+    /// Fixed bounds: F₁,min = F₂,min = 0, maxima from `samples` uniform
+    /// Monte-Carlo configurations of the search box (seeded).
+    Fixed { samples: usize },
+}
+
+/// Pose-accuracy guard (spec §4.8 item 7).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PoseGuard {
+    /// No guard: the objective of Eq. 52 alone (paper-literal).
+    Off,
+    /// Spec item 7 as written: if the final gbest has F₂ > `eps`, return the
+    /// lowest-F₂ particle evaluated instead.
+    Fallback { eps: f64 },
+    /// Feasibility rule during the search: particles with F₂ ≤ `eps` rank
+    /// first, by F; the others rank after them by F₂ alone (default,
+    /// ε_pose = 5 mm).
+    Constraint { eps: f64 },
+}
+
+impl Default for PoseGuard {
+    fn default() -> Self {
+        PoseGuard::Constraint {
+            eps: Self::DEFAULT_EPS,
+        }
+    }
+}
+
+impl PoseGuard {
+    /// The 5 mm ε_pose of spec §10 ("5 mm if enabled").
+    pub const DEFAULT_EPS: f64 = 5e-3;
+
+    fn constraint_eps(&self) -> Option<f64> {
+        match *self {
+            PoseGuard::Constraint { eps } => Some(eps),
+            _ => None,
+        }
+    }
+}
+
+/// Configuration of the waypoint optimiser. Defaults: spec §10 plus the
+/// accuracy guard and refinement described in the module docs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PoseConfig {
+    /// A-PSO parameters (80 particles, ω 0.3 → 0.1, c₁ = c₂ = 1.5, δ = 1e-3, …).
+    pub pso: PsoConfig,
+    /// w_F1 (PAPER 0.5).
+    pub w_manipulability: f64,
+    /// w_F2 (PAPER 0.5).
+    pub w_pose: f64,
+    /// Weight of the rotation-entry sum inside F₂ (A26; default 1).
+    pub rotation_weight: f64,
+    /// Normalisation bounds (A25).
+    pub normalisation: Normalisation,
+    /// Use Eq. 54 as printed ((F₂,max − F₂)/range: maximises the error; ablation only).
+    pub paper_literal_norm: bool,
+    /// Local search half-width Δ (rad, ASSUMED 0.3).
+    pub search_halfwidth: f64,
+    /// Relative SVD cutoff of the pseudo-inverse in D (1e-6).
+    pub rcond: f64,
+    /// Manipulability measure used as F₁ (spec §3.5 `dme_form`; default the
+    /// paper's D, Chiacchio's exact radius or Yoshikawa's index as options).
+    pub manipulability: Kind,
+    /// Pose-accuracy guard.
+    pub guard: PoseGuard,
+    /// Damped-least-squares refinement steps after the swarm (0 = off).
+    pub refine_steps: usize,
+    /// Damping λ of the refinement steps.
+    pub refine_damping: f64,
+    /// Refinement stops below this position error (m) …
+    pub refine_position_tol: f64,
+    /// … and this orientation error (rad).
+    pub refine_orientation_tol: f64,
+    /// `converged` requires a position error below this (m, 1 mm).
+    pub position_tol: f64,
+    /// `converged` requires an orientation error below this (rad, 0.01).
+    pub orientation_tol: f64,
+    /// Add the warm start projected onto the target by `refine_steps` DLS
+    /// steps as a second seed particle (gives the guard a feasible particle
+    /// from iteration 0).
+    pub project_warm_start: bool,
+    /// In a path, waypoint k uses seed `pso.seed + k` (else the same seed everywhere).
+    pub seed_per_waypoint: bool,
+}
+
+impl Default for PoseConfig {
+    fn default() -> Self {
+        PoseConfig {
+            pso: PsoConfig::default(),
+            w_manipulability: 0.5,
+            w_pose: 0.5,
+            rotation_weight: 1.0,
+            normalisation: Normalisation::Running,
+            paper_literal_norm: false,
+            search_halfwidth: 0.3,
+            rcond: 1e-6,
+            manipulability: Kind::Dynamic,
+            guard: PoseGuard::default(),
+            refine_steps: 10,
+            refine_damping: 1e-3,
+            refine_position_tol: 1e-7,
+            refine_orientation_tol: 1e-7,
+            position_tol: 1e-3,
+            orientation_tol: 1e-2,
+            project_warm_start: true,
+            seed_per_waypoint: true,
+        }
+    }
+}
+
+impl PoseConfig {
+    /// The spec's behaviour without this crate's accuracy additions: no
+    /// guard, no refinement (normalisation and sign as in §4.8, corrected).
+    pub fn paper_literal() -> Self {
+        PoseConfig {
+            guard: PoseGuard::Off,
+            refine_steps: 0,
+            project_warm_start: false,
+            ..PoseConfig::default()
+        }
+    }
+
+    /// Check every parameter's domain.
+    pub fn validate(&self) -> Result<()> {
+        self.pso.validate()?;
+        let nonneg = |arg: &'static str, v: f64| -> Result<()> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(GdilError::invalid(
+                    arg,
+                    format!("must be finite and ≥ 0, got {v}"),
+                ))
+            }
+        };
+        nonneg("w_manipulability", self.w_manipulability)?;
+        nonneg("w_pose", self.w_pose)?;
+        nonneg("rotation_weight", self.rotation_weight)?;
+        nonneg("rcond", self.rcond)?;
+        nonneg("refine_damping", self.refine_damping)?;
+        nonneg("refine_position_tol", self.refine_position_tol)?;
+        nonneg("refine_orientation_tol", self.refine_orientation_tol)?;
+        nonneg("position_tol", self.position_tol)?;
+        nonneg("orientation_tol", self.orientation_tol)?;
+        if !(self.search_halfwidth.is_finite() && self.search_halfwidth > 0.0) {
+            return Err(GdilError::invalid(
+                "search_halfwidth",
+                format!("must be finite and > 0, got {}", self.search_halfwidth),
+            ));
+        }
+        match self.guard {
+            PoseGuard::Fallback { eps } | PoseGuard::Constraint { eps } => {
+                nonneg("pose_guard", eps)?
+            }
+            _ => {}
+        }
+        if let Normalisation::Fixed { samples } = self.normalisation
+            && samples == 0
+        {
+            return Err(GdilError::invalid(
+                "normalisation",
+                "fixed bounds need at least one Monte-Carlo sample",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Result of one waypoint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PoseSolution {
+    /// Joint configuration (n).
+    pub q: Vec<f64>,
+    /// F₁ = D at `q` (Eq. 26).
+    pub manipulability: f64,
+    /// F₂ at `q` (Eq. 52c, with the configured rotation weight).
+    pub pose_error: f64,
+    /// ‖p − p*‖ (m).
+    pub position_error: f64,
+    /// Angle of R*ᵀR (rad).
+    pub orientation_error: f64,
+    /// A-PSO update iterations.
+    pub iterations: usize,
+    /// Objective evaluations (swarm + refinement).
+    pub evaluations: usize,
+    /// Stopped by the stall criterion (δ over N_stall iterations).
+    pub stalled: bool,
+    /// Position and orientation errors below the `converged` tolerances.
+    pub converged: bool,
+}
+
+/// Raw evaluation of one configuration.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PoseRaw {
+    /// D (NaN when the model failed to evaluate).
+    pub f1: f64,
+    /// F₂.
+    pub f2: f64,
+}
+
+/// F₂ of Eq. 52c: `√(‖p − p*‖² + w_rot·‖R − R*‖_F²)`.
+#[inline]
+pub fn pose_error(pose: &Pose, target: &Pose, rotation_weight: f64) -> f64 {
+    let pos2 = (pose.translation - target.translation).norm_squared();
+    let rot2 = (pose.rotation - target.rotation).norm_squared();
+    (pos2 + rotation_weight * rot2).sqrt()
+}
+
+/// Pose errors of `pose` against `target`: (F₂, position error (m),
+/// orientation error = angle of R*ᵀR (rad)).
+pub fn pose_errors(pose: &Pose, target: &Pose, rotation_weight: f64) -> (f64, f64, f64) {
+    let pe = (pose.translation - target.translation).norm();
+    let oe = rotation_angle(&(target.rotation.transpose() * pose.rotation));
+    (pose_error(pose, target, rotation_weight), pe, oe)
+}
+
+/// Rotation angle of a rotation matrix, accurate near 0 and π.
+pub fn rotation_angle(rel: &Matrix3<f64>) -> f64 {
+    let s = Vector3::new(
+        rel[(2, 1)] - rel[(1, 2)],
+        rel[(0, 2)] - rel[(2, 0)],
+        rel[(1, 0)] - rel[(0, 1)],
+    )
+    .norm()
+        * 0.5;
+    let c = 0.5 * (rel.trace() - 1.0);
+    s.atan2(c)
+}
+
+/// Build a rigid transform from a row-major 4×4 matrix, rejecting anything
+/// that is not a proper rigid motion within `tol` (orthonormality of R,
+/// det R = +1, last row `[0 0 0 1]`).
+pub fn pose_from_matrix(arg: &'static str, m: &[f64], tol: f64) -> Result<Pose> {
+    crate::check::finite_matrix(arg, m, 4, 4)?;
+    let bottom = [m[12], m[13], m[14], m[15] - 1.0];
+    if bottom.iter().any(|v| v.abs() > tol) {
+        return Err(GdilError::invalid(
+            arg,
+            format!(
+                "is not a rigid transform: last row must be [0, 0, 0, 1], got [{}, {}, {}, {}]",
+                m[12], m[13], m[14], m[15]
+            ),
+        ));
+    }
+    let r = Matrix3::new(m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]);
+    let ortho = (r.transpose() * r - Matrix3::identity()).amax();
+    if ortho > tol || r.determinant() <= 0.0 {
+        return Err(GdilError::invalid(
+            arg,
+            format!(
+                "is not a rigid transform: its rotation block is not a proper rotation \
+                 (max |RᵀR − I| = {ortho:.3e}, det = {:.6})",
+                r.determinant()
+            ),
+        ));
+    }
+    Ok(Pose {
+        rotation: r,
+        translation: Vector3::new(m[3], m[7], m[11]),
+    })
+}
+
+/// Unit direction from a 3-vector (rejects NaN and zero length).
+pub fn unit_direction(arg: &'static str, p: &[f64]) -> Result<Vector3<f64>> {
+    crate::check::finite_matrix(arg, p, 1, 3)?;
+    let v = Vector3::new(p[0], p[1], p[2]);
+    let n = v.norm();
+    if n < 1e-12 {
+        return Err(GdilError::invalid(
+            arg,
+            "must be a non-zero vector (the acceleration direction p_ee of Eq. 23)",
+        ));
+    }
+    Ok(v / n)
+}
+
+/// Running (or fixed) min–max state of Eqs. 53–54.
+#[derive(Debug, Clone, Copy)]
+struct Bounds {
+    f1: (f64, f64),
+    f2: (f64, f64),
+}
+
+impl Bounds {
+    fn empty() -> Self {
+        Bounds {
+            f1: (f64::INFINITY, f64::NEG_INFINITY),
+            f2: (f64::INFINITY, f64::NEG_INFINITY),
+        }
+    }
+    fn update(&mut self, r: &PoseRaw) {
+        if r.f1.is_finite() && r.f2.is_finite() {
+            self.f1 = (self.f1.0.min(r.f1), self.f1.1.max(r.f1));
+            self.f2 = (self.f2.0.min(r.f2), self.f2.1.max(r.f2));
+        }
+    }
+}
+
+/// Min–max normalisation with the `range < 1e-12 → 0` rule.
+fn norm_term(num: f64, lo: f64, hi: f64) -> f64 {
+    let range = hi - lo;
+    if range.is_finite() && range >= 1e-12 {
+        num / range
+    } else {
+        0.0
+    }
+}
+
+/// The Eq. 52 problem of one waypoint.
+struct WaypointProblem<'a, A: ArmModel> {
+    arm: &'a A,
+    target: Pose,
+    dir: Vector3<f64>,
+    cfg: &'a PoseConfig,
+    bounds: Bounds,
+    fixed: bool,
+    /// Lowest-F₂ configuration seen (for the fallback guard).
+    best_f2: (f64, Vec<f64>),
+}
+
+impl<A: ArmModel> WaypointProblem<'_, A> {
+    fn eval(&self, q: &[f64]) -> PoseRaw {
+        match self.arm.pose_and_manipulability(
+            q,
+            &self.dir,
+            self.cfg.manipulability,
+            self.cfg.rcond,
+        ) {
+            Ok((pose, d)) => PoseRaw {
+                f1: d,
+                f2: pose_error(&pose, &self.target, self.cfg.rotation_weight),
+            },
+            Err(_) => PoseRaw {
+                f1: f64::NAN,
+                f2: f64::NAN,
+            },
+        }
+    }
+
+    /// F = w₁F̄₁ + w₂F̄₂ under the current bounds (without the guard).
+    fn objective(&self, r: &PoseRaw) -> f64 {
+        let b = &self.bounds;
+        let f1n = norm_term(b.f1.1 - r.f1, b.f1.0, b.f1.1);
+        let f2n = if self.cfg.paper_literal_norm {
+            norm_term(b.f2.1 - r.f2, b.f2.0, b.f2.1)
+        } else {
+            norm_term(r.f2 - b.f2.0, b.f2.0, b.f2.1)
+        };
+        self.cfg.w_manipulability * f1n + self.cfg.w_pose * f2n
+    }
+}
+
+impl<A: ArmModel> Problem for WaypointProblem<'_, A> {
+    type Raw = PoseRaw;
+
+    fn dim(&self) -> usize {
+        self.arm.dof()
+    }
+
+    fn evaluate_batch(&mut self, xs: &[f64], out: &mut Vec<PoseRaw>) -> Result<()> {
+        let this = &*self;
+        super::evaluate_rows(
+            xs,
+            this.arm.dof(),
+            this.cfg.pso.parallel_threshold,
+            |q| this.eval(q),
+            out,
+        );
+        Ok(())
+    }
+
+    fn observe(&mut self, xs: &[f64], raws: &[PoseRaw]) {
+        let d = self.arm.dof();
+        for (i, r) in raws.iter().enumerate() {
+            if !self.fixed {
+                self.bounds.update(r);
+            }
+            if r.f2 < self.best_f2.0 {
+                self.best_f2 = (r.f2, xs[i * d..(i + 1) * d].to_vec());
+            }
+        }
+    }
+
+    fn score(&self, r: &PoseRaw) -> f64 {
+        if !(r.f1.is_finite() && r.f2.is_finite()) {
+            return f64::INFINITY;
+        }
+        let f = self.objective(r);
+        match self.cfg.guard.constraint_eps() {
+            Some(eps) if r.f2 > eps => {
+                // Infeasible: after every feasible particle (F ≤ w₁ + w₂),
+                // ordered by pose error alone.
+                let top = self.cfg.w_manipulability + self.cfg.w_pose;
+                top + 1.0 + r.f2
+            }
+            _ => f,
+        }
+    }
+
+    fn rescores(&self) -> bool {
+        !self.fixed
+    }
+}
+
+/// The search box `[θ_min, θ_max] ∩ [θ_prev − Δ, θ_prev + Δ]`; `θ_prev` is
+/// first clipped into the joint limits. Returns (lower, upper, clipped θ_prev).
+pub fn search_box(
+    lower: &[f64],
+    upper: &[f64],
+    q_prev: &[f64],
+    halfwidth: f64,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let qc: Vec<f64> = q_prev
+        .iter()
+        .zip(lower.iter().zip(upper))
+        .map(|(&q, (&lo, &hi))| q.clamp(lo, hi))
+        .collect();
+    let lo = qc
+        .iter()
+        .zip(lower)
+        .map(|(&q, &l)| (q - halfwidth).max(l))
+        .collect();
+    let hi = qc
+        .iter()
+        .zip(upper)
+        .map(|(&q, &u)| (q + halfwidth).min(u))
+        .collect();
+    (lo, hi, qc)
+}
+
+/// 6-D task error `[p* − p; log(R* Rᵀ)]` (world frame).
+fn task_error(pose: &Pose, target: &Pose) -> Vector6<f64> {
+    let dp = target.translation - pose.translation;
+    let dr = log_rotation(&(target.rotation * pose.rotation.transpose()));
+    Vector6::new(dp[0], dp[1], dp[2], dr[0], dr[1], dr[2])
+}
+
+/// Damped-least-squares steps from `q`, each projected into `[lo, hi]`.
+/// Returns the refined configuration and the number of model evaluations.
+fn refine<A: ArmModel>(
+    arm: &A,
+    target: &Pose,
+    q: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    cfg: &PoseConfig,
+) -> (Vec<f64>, usize) {
+    let mut q = q.to_vec();
+    let mut evals = 0;
+    let lambda2 = cfg.refine_damping * cfg.refine_damping;
+    for _ in 0..cfg.refine_steps {
+        let Ok((pose, j)) = arm.pose_and_jacobian(&q) else {
+            break;
+        };
+        evals += 1;
+        let e = task_error(&pose, target);
+        let (ep, er) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
+        if ep < cfg.refine_position_tol && er < cfg.refine_orientation_tol {
+            break;
+        }
+        let jjt: Matrix6<f64> = Matrix6::from_iterator((&j * j.transpose()).iter().copied())
+            + Matrix6::identity() * lambda2;
+        let Some(y) = jjt.cholesky().map(|c| c.solve(&e)) else {
+            break;
+        };
+        let dq = j.transpose() * DMatrix::from_column_slice(6, 1, y.as_slice());
+        for (k, qk) in q.iter_mut().enumerate() {
+            *qk = (*qk + dq[k]).clamp(lo[k], hi[k]);
+        }
+    }
+    (q, evals)
+}
+
+/// Solve one waypoint (spec §4.8): target pose, acceleration direction
+/// (any non-zero 3-vector, normalised here) and the previous configuration.
+/// An unreachable target returns the best configuration found with
+/// `converged = false`.
+pub fn solve<A: ArmModel>(
+    arm: &A,
+    target: &Pose,
+    direction: &[f64],
+    q_prev: &[f64],
+    cfg: &PoseConfig,
+    intr: &dyn Interrupt,
+) -> Result<PoseSolution> {
+    cfg.validate()?;
+    let dir = unit_direction("direction", direction)?;
+    check_q(arm, "q_prev", q_prev)?;
+    solve_unchecked(arm, target, &dir, q_prev, cfg, cfg.pso.seed, intr)
+}
+
+fn check_q<A: ArmModel>(arm: &A, arg: &'static str, q: &[f64]) -> Result<()> {
+    if q.len() != arm.dof() {
+        return Err(GdilError::Shape {
+            arg,
+            expected: format!("({},)", arm.dof()),
+            got: format!("({},)", q.len()),
+        });
+    }
+    crate::check::finite(arg, q)
+}
+
+fn solve_unchecked<A: ArmModel>(
+    arm: &A,
+    target: &Pose,
+    dir: &Vector3<f64>,
+    q_prev: &[f64],
+    cfg: &PoseConfig,
+    seed: u64,
+    intr: &dyn Interrupt,
+) -> Result<PoseSolution> {
+    let (lo, hi, qc) = search_box(arm.lower(), arm.upper(), q_prev, cfg.search_halfwidth);
+    let mut prob = WaypointProblem {
+        arm,
+        target: *target,
+        dir: *dir,
+        cfg,
+        bounds: Bounds::empty(),
+        fixed: false,
+        best_f2: (f64::INFINITY, qc.clone()),
+    };
+    let pso_cfg = PsoConfig {
+        seed,
+        ..cfg.pso.clone()
+    };
+    let mut extra_evals = 0;
+    if let Normalisation::Fixed { samples } = cfg.normalisation {
+        let d = lo.len();
+        let mut rng = super::particle_rng(seed ^ 0x9E37_79B9_7F4A_7C15, 0);
+        let mut xs = Vec::with_capacity(samples * d);
+        for _ in 0..samples {
+            for j in 0..d {
+                let u: f64 = rand::RngExt::random(&mut rng);
+                xs.push(lo[j] + (hi[j] - lo[j]) * u);
+            }
+        }
+        let mut raws = Vec::new();
+        prob.evaluate_batch(&xs, &mut raws)?;
+        let mut b = Bounds::empty();
+        raws.iter().for_each(|r| b.update(r));
+        prob.bounds = Bounds {
+            f1: (0.0, b.f1.1),
+            f2: (0.0, b.f2.1),
+        };
+        prob.fixed = true;
+        extra_evals += samples;
+    }
+    let mut warm = qc.clone();
+    if cfg.project_warm_start && cfg.refine_steps > 0 {
+        let (qp, ev) = refine(arm, target, &qc, &lo, &hi, cfg);
+        extra_evals += ev;
+        warm.extend_from_slice(&qp);
+    }
+    let out = optimize(&mut prob, &lo, &hi, &warm, &pso_cfg, intr)?;
+    let mut q = out.x;
+    if let PoseGuard::Fallback { eps } = cfg.guard
+        && out.raw.f2 > eps
+        && prob.best_f2.0 < out.raw.f2
+    {
+        q = prob.best_f2.1.clone();
+    }
+    if cfg.refine_steps > 0 {
+        let (qr, ev) = refine(arm, target, &q, &lo, &hi, cfg);
+        extra_evals += ev;
+        // Keep the refinement only when it reduces the pose error.
+        let before = prob.eval(&q);
+        let after = prob.eval(&qr);
+        extra_evals += 2;
+        if after.f2 < before.f2 {
+            q = qr;
+        }
+    }
+    let (pose, d) = arm.pose_and_manipulability(&q, dir, cfg.manipulability, cfg.rcond)?;
+    let (f2, pe, oe) = pose_errors(&pose, target, cfg.rotation_weight);
+    Ok(PoseSolution {
+        converged: pe < cfg.position_tol && oe < cfg.orientation_tol,
+        q,
+        manipulability: d,
+        pose_error: f2,
+        position_error: pe,
+        orientation_error: oe,
+        iterations: out.iterations,
+        evaluations: out.evaluations + extra_evals + 1,
+        stalled: out.stalled,
+    })
+}
+
+/// Solve a discretised trajectory waypoint after waypoint, each warm-started
+/// from the previous solution (`q0` for the first). `directions` holds one
+/// 3-vector per target (row-major). `intr` is polled every waypoint and
+/// every A-PSO iteration.
+pub fn solve_path<A: ArmModel>(
+    arm: &A,
+    targets: &[Pose],
+    directions: &[f64],
+    q0: &[f64],
+    cfg: &PoseConfig,
+    intr: &dyn Interrupt,
+) -> Result<Vec<PoseSolution>> {
+    cfg.validate()?;
+    check_q(arm, "q0", q0)?;
+    crate::check::matrix("directions", directions, targets.len(), 3)?;
+    let dirs = directions
+        .chunks_exact(3)
+        .map(|p| unit_direction("directions", p))
+        .collect::<Result<Vec<_>>>()?;
+    let mut out = Vec::with_capacity(targets.len());
+    let mut q_prev = q0.to_vec();
+    for (k, (target, dir)) in targets.iter().zip(&dirs).enumerate() {
+        intr.check()?;
+        let seed = if cfg.seed_per_waypoint {
+            cfg.pso.seed.wrapping_add(k as u64)
+        } else {
+            cfg.pso.seed
+        };
+        let sol = solve_unchecked(arm, target, dir, &q_prev, cfg, seed, intr)?;
+        q_prev.clone_from(&sol.q);
+        out.push(sol);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::interrupt::Never;
+    use rand::{RngExt, SeedableRng};
+    use std::f64::consts::FRAC_PI_2;
+
+    /// Test double: the Franka Panda by its published modified-DH table
+    /// (Craig convention) with a configuration-dependent diagonal "mass
+    /// matrix", enough to exercise the optimiser without the robot module.
+    pub(crate) struct DhPanda {
+        lower: Vec<f64>,
+        upper: Vec<f64>,
+    }
+
+    const DH: [(f64, f64, f64); 7] = [
+        (0.0, 0.333, 0.0),
+        (0.0, 0.0, -FRAC_PI_2),
+        (0.0, 0.316, FRAC_PI_2),
+        (0.0825, 0.0, FRAC_PI_2),
+        (-0.0825, 0.384, -FRAC_PI_2),
+        (0.0, 0.0, FRAC_PI_2),
+        (0.088, 0.0, FRAC_PI_2),
+    ];
+
+    impl DhPanda {
+        pub(crate) fn new() -> Self {
+            DhPanda {
+                lower: vec![
+                    -2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973,
+                ],
+                upper: vec![2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973],
+            }
+        }
+
+        fn frames(&self, q: &[f64]) -> (Vec<Isometry3<f64>>, Pose) {
+            let mut t = Isometry3::identity();
+            let mut frames = Vec::with_capacity(7);
+            for (i, &(a, d, alpha)) in DH.iter().enumerate() {
+                t = t
+                    * Isometry3::rotation(Vector3::x() * alpha)
+                    * Isometry3::translation(a, 0.0, d)
+                    * Isometry3::rotation(Vector3::z() * q[i]);
+                frames.push(t);
+            }
+            let ee = t * Isometry3::translation(0.0, 0.0, 0.107 + 0.1034);
+            (frames, Pose::from_isometry(&ee))
+        }
+    }
+
+    impl ArmModel for DhPanda {
+        fn dof(&self) -> usize {
+            7
+        }
+        fn lower(&self) -> &[f64] {
+            &self.lower
+        }
+        fn upper(&self) -> &[f64] {
+            &self.upper
+        }
+        fn pose_and_manipulability(
+            &self,
+            q: &[f64],
+            p: &Vector3<f64>,
+            _kind: Kind,
+            rcond: f64,
+        ) -> Result<(Pose, f64)> {
+            let (pose, j) = self.pose_and_jacobian(q)?;
+            let jv = nalgebra::SMatrix::<f64, 3, 7>::from_fn(|r, c| j[(r, c)]);
+            let g = jv * jv.transpose();
+            let _ = rcond;
+            let Some(ginv) = g.try_inverse() else {
+                return Ok((pose, 0.0));
+            };
+            let y = jv.transpose() * (ginv * p);
+            let m =
+                nalgebra::SVector::<f64, 7>::from_fn(|i, _| 1.0 + 0.3 * (q[i] + i as f64).cos());
+            let v = m.component_mul(&y);
+            Ok((pose, 1.0 / v.norm()))
+        }
+        fn pose_and_jacobian(&self, q: &[f64]) -> Result<(Pose, DMatrix<f64>)> {
+            let (frames, ee) = self.frames(q);
+            let pe = ee.translation;
+            let mut j = DMatrix::zeros(6, 7);
+            for (i, f) in frames.iter().enumerate() {
+                let z = f.rotation * Vector3::z();
+                let lin = z.cross(&(pe - f.translation.vector));
+                for r in 0..3 {
+                    j[(r, i)] = lin[r];
+                    j[(r + 3, i)] = z[r];
+                }
+            }
+            Ok((ee, j))
+        }
+    }
+
+    fn random_q(arm: &DhPanda, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
+        (0..7)
+            .map(|k| {
+                let (lo, hi) = (arm.lower[k] + 0.2, arm.upper[k] - 0.2);
+                lo + (hi - lo) * rng.random::<f64>()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn pose_error_definitions() {
+        let a = Pose::from_isometry(&Isometry3::new(
+            Vector3::new(0.1, 0.2, 0.3),
+            Vector3::new(0.0, 0.0, 0.2),
+        ));
+        let b = Pose::from_isometry(&Isometry3::translation(0.1, 0.2, 0.4));
+        let (f2, pe, oe) = pose_errors(&a, &b, 1.0);
+        assert!((pe - 0.1).abs() < 1e-12);
+        assert!((oe - 0.2).abs() < 1e-12);
+        // ‖R − R*‖_F² = 8 sin²(θ/2).
+        let fro2 = 8.0 * (0.1f64).sin().powi(2);
+        assert!((f2 - (0.01 + fro2).sqrt()).abs() < 1e-12);
+        assert!(rotation_angle(&Matrix3::identity()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn matrix_and_direction_checks() {
+        let mut m = [
+            1.0, 0.0, 0.0, 0.1, 0.0, 1.0, 0.0, 0.2, 0.0, 0.0, 1.0, 0.3, 0.0, 0.0, 0.0, 1.0,
+        ];
+        let iso = pose_from_matrix("t", &m, 1e-6).unwrap();
+        assert_eq!(iso.translation, Vector3::new(0.1, 0.2, 0.3));
+        m[0] = 2.0;
+        assert!(pose_from_matrix("t", &m, 1e-6).is_err());
+        m[0] = -1.0; // reflection
+        assert!(pose_from_matrix("t", &m, 1e-6).is_err());
+        m[0] = 1.0;
+        m[14] = 0.5;
+        assert!(pose_from_matrix("t", &m, 1e-6).is_err());
+        assert!(pose_from_matrix("t", &m[..15], 1e-6).is_err());
+        assert!(unit_direction("d", &[0.0, 0.0, 0.0]).is_err());
+        assert!(unit_direction("d", &[f64::NAN, 0.0, 1.0]).is_err());
+        assert!((unit_direction("d", &[0.0, 3.0, 4.0]).unwrap().norm() - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn reaches_targets_within_box_and_raises_d() {
+        let arm = DhPanda::new();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let dir = [0.0, 0.0, -1.0];
+        let mut ok = 0;
+        let n = 20;
+        for _ in 0..n {
+            let qs = random_q(&arm, &mut rng);
+            let target = arm.frames(&qs).1;
+            let q_prev: Vec<f64> = qs
+                .iter()
+                .map(|v| v + 0.15 * (2.0 * rng.random::<f64>() - 1.0))
+                .collect();
+            let sol = solve(&arm, &target, &dir, &q_prev, &PoseConfig::default(), &Never).unwrap();
+            let (lo, hi, _) = search_box(&arm.lower, &arm.upper, &q_prev, 0.3);
+            for k in 0..7 {
+                assert!(sol.q[k] >= lo[k] && sol.q[k] <= hi[k]);
+            }
+            if sol.converged {
+                ok += 1;
+            }
+        }
+        assert!(ok >= n - 1, "{ok}/{n} converged");
+    }
+
+    #[test]
+    fn unreachable_target_is_not_an_error() {
+        let arm = DhPanda::new();
+        let target = Pose::from_isometry(&Isometry3::translation(3.0, 0.0, 0.5));
+        let q0 = [0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.8];
+        let sol = solve(
+            &arm,
+            &target,
+            &[1.0, 0.0, 0.0],
+            &q0,
+            &PoseConfig::default(),
+            &Never,
+        )
+        .unwrap();
+        assert!(!sol.converged);
+        assert!(sol.position_error > 1.0);
+        assert!(sol.manipulability.is_finite());
+    }
+
+    #[test]
+    fn path_is_deterministic_and_continuous() {
+        let arm = DhPanda::new();
+        let q0 = vec![0.0, -0.4, 0.0, -2.2, 0.0, 1.8, 0.8];
+        let start = arm.frames(&q0).1;
+        let targets: Vec<Pose> = (0..8)
+            .map(|k| {
+                let mut t = start;
+                t.translation += Vector3::new(0.01 * k as f64, 0.005 * k as f64, -0.01 * k as f64);
+                t
+            })
+            .collect();
+        let dirs: Vec<f64> = (0..8).flat_map(|_| [0.0, 0.0, -1.0]).collect();
+        let cfg = PoseConfig::default();
+        let a = solve_path(&arm, &targets, &dirs, &q0, &cfg, &Never).unwrap();
+        let b = solve_path(&arm, &targets, &dirs, &q0, &cfg, &Never).unwrap();
+        assert_eq!(a, b);
+        let mut prev = q0.clone();
+        for s in &a {
+            assert!(s.converged);
+            for (a, b) in s.q.iter().zip(&prev) {
+                assert!((a - b).abs() <= 0.3 + 1e-12);
+            }
+            prev.clone_from(&s.q);
+        }
+        // Paper-literal variants run too.
+        for cfg in [
+            PoseConfig::paper_literal(),
+            PoseConfig {
+                paper_literal_norm: true,
+                ..PoseConfig::paper_literal()
+            },
+            PoseConfig {
+                normalisation: Normalisation::Fixed { samples: 64 },
+                guard: PoseGuard::Fallback { eps: 5e-3 },
+                ..PoseConfig::default()
+            },
+        ] {
+            let r = solve_path(&arm, &targets[..2], &dirs[..6], &q0, &cfg, &Never).unwrap();
+            assert_eq!(r.len(), 2);
+        }
+    }
+
+    #[test]
+    fn bad_inputs() {
+        let arm = DhPanda::new();
+        let t = Pose::from_isometry(&Isometry3::identity());
+        let cfg = PoseConfig::default();
+        assert!(solve(&arm, &t, &[0.0; 3], &[0.0; 7], &cfg, &Never).is_err());
+        assert!(solve(&arm, &t, &[0.0, 0.0, 1.0], &[0.0; 6], &cfg, &Never).is_err());
+        assert!(solve(&arm, &t, &[0.0, 0.0, 1.0], &[f64::NAN; 7], &cfg, &Never).is_err());
+        let stop = || true;
+        assert_eq!(
+            solve_path(&arm, &[t], &[0.0, 0.0, 1.0], &[0.0; 7], &cfg, &stop).unwrap_err(),
+            GdilError::Interrupted
+        );
+        assert!(solve_path(&arm, &[t], &[0.0, 0.0], &[0.0; 7], &cfg, &Never).is_err());
+        let bad = PoseConfig {
+            search_halfwidth: 0.0,
+            ..PoseConfig::default()
+        };
+        assert!(solve(&arm, &t, &[0.0, 0.0, 1.0], &[0.0; 7], &bad, &Never).is_err());
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+mod experiments {
+    use super::tests::DhPanda;
+    use super::*;
+    use crate::interrupt::Never;
+    use rand::{RngExt, SeedableRng};
+
+    #[test]
+    #[ignore]
+    fn accuracy_study() {
+        let arm = DhPanda::new();
+        let mut configs = vec![("default".to_string(), PoseConfig::default())];
+        for eps in [0.01, 0.02, 0.05, 0.1] {
+            for steps in [10, 20] {
+                configs.push((
+                    format!("eps{eps}-r{steps}"),
+                    PoseConfig {
+                        guard: PoseGuard::Constraint { eps },
+                        refine_steps: steps,
+                        ..PoseConfig::default()
+                    },
+                ));
+            }
+        }
+        configs.push((
+            "refine20".into(),
+            PoseConfig {
+                guard: PoseGuard::Off,
+                refine_steps: 20,
+                ..PoseConfig::default()
+            },
+        ));
+
+        for (name, cfg) in configs {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+            let n = 200;
+            let (mut ok, mut sd, mut it, mut pe_sum) = (0, 0.0, 0, 0.0);
+            let (mut dls_ok, mut dls_d) = (0, 0.0);
+            let t0 = std::time::Instant::now();
+            for _ in 0..n {
+                let qs: Vec<f64> = (0..7)
+                    .map(|k| {
+                        let (lo, hi) = (arm.lower()[k], arm.upper()[k]);
+                        lo + (hi - lo) * rng.random::<f64>()
+                    })
+                    .collect();
+                let target = arm.pose_and_jacobian(&qs).unwrap().0;
+                let q_prev: Vec<f64> = qs
+                    .iter()
+                    .map(|v| v + 0.15 * (2.0 * rng.random::<f64>() - 1.0))
+                    .collect();
+                let s = solve(&arm, &target, &[0.0, 0.0, -1.0], &q_prev, &cfg, &Never).unwrap();
+                let dls_cfg = PoseConfig {
+                    refine_steps: 100,
+                    refine_damping: 0.05,
+                    ..PoseConfig::default()
+                };
+                let (qd, _) = refine(&arm, &target, &q_prev, arm.lower(), arm.upper(), &dls_cfg);
+                let (pd, dd) = arm
+                    .pose_and_manipulability(
+                        &qd,
+                        &Vector3::new(0.0, 0.0, -1.0),
+                        Kind::Dynamic,
+                        1e-6,
+                    )
+                    .unwrap();
+                let (_, pe, oe) = pose_errors(&pd, &target, 1.0);
+                dls_ok += (pe < 1e-3 && oe < 1e-2) as usize;
+                dls_d += dd;
+                ok += s.converged as usize;
+                sd += s.manipulability;
+                it += s.iterations;
+                pe_sum += s.position_error;
+            }
+            println!(
+                "{name:12} ok {ok}/{n}  mean D {:.4}  mean iters {:.1}  mean pos err {:.2e}  {:.2} ms/solve",
+                sd / n as f64,
+                it as f64 / n as f64,
+                pe_sum / n as f64,
+                t0.elapsed().as_secs_f64() * 1e3 / n as f64
+            );
+            println!("    dls ok {dls_ok}/{n} mean D {:.4}", dls_d / n as f64);
+        }
+    }
+}
