@@ -10,10 +10,9 @@ skipped when missing.
 
 from __future__ import annotations
 
+import gdil
 import numpy as np
 from compare import Row, median_time
-
-import gdil
 
 
 def _demo(n: int = 1000, duration: float = 2.0):

@@ -44,6 +44,7 @@ class DmpModel:
         tau: float | None = None,
         dt: float = 0.002,
         integrator: str = "euler",
+        duration: float | None = None,
     ) -> tuple[Array, Array, Array, Array]:
         """(t (n,), Y (n, d), Yd (n, d), Ydd (n, d))."""
     def forcing(self, s: float, start: Array, goal: Array) -> Array: ...

@@ -309,6 +309,7 @@ class DMP:
         tau: float | None = None,
         dt: float | None = None,
         integrator: str | None = None,
+        duration: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Generate a motion from ``start`` (at rest) to ``goal`` (spec §4.7).
 
@@ -323,6 +324,10 @@ class DMP:
             Integration step (default ``self.dt``); shrunk slightly so that the
             last sample is exactly at ``t = tau``.
         integrator : {"euler", "rk4"}, optional
+        duration : float, optional
+            Integrate over [0, duration] instead of [0, tau]; a longer duration
+            lets the motion settle on the goal (the phase keeps decaying, so the
+            forcing term fades and the critically damped spring takes over).
 
         Returns
         -------
@@ -342,8 +347,15 @@ class DMP:
         integ = self.integrator if integrator is None else integrator
         if integ not in _INTEGRATORS:
             raise InvalidInputError(f"integrator: must be one of {_INTEGRATORS}, got {integ!r}")
+        if duration is not None and not (np.isfinite(duration) and duration > 0):
+            raise InvalidInputError(f"duration: must be a finite positive time, got {duration!r}")
         return model.rollout(
-            start, goal, tau=None if tau is None else float(tau), dt=float(dt), integrator=integ
+            start,
+            goal,
+            tau=None if tau is None else float(tau),
+            dt=float(dt),
+            integrator=integ,
+            duration=None if duration is None else float(duration),
         )
 
     def forcing_term(self, s: float, start: object | None = None, goal: object | None = None):

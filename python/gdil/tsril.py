@@ -141,10 +141,17 @@ class TSRILConfig:
         use_dtw: DTW alignment (True) or linear time resampling (ablation).
         dtw_window: optional Sakoe–Chiba radius (samples) of the alignment.
         forcing: ``"gmr"`` (paper) or ``"lwr"`` (ablation) forcing model.
+        smoothing: Savitzky–Golay smoothing of the aligned demonstrations
+            before differentiation (spec §4.2 item 6; "savgol" = window 11,
+            order 3; None = off). On by default: human demonstrations are
+            noisy and Eq. 36 differentiates them twice.
         dmp: further :class:`gdil.DMP` keyword arguments (n_basis, alpha_z,
             integrator, smoothing, normalize_amplitude, ...).
         tau_scale: temporal scaling of every segment relative to its
             demonstrated duration (1 = demonstrated speed).
+        settle: every rollout runs for ``(1 + settle)·τ`` so that the segment
+            comes to rest on its goal before the next one starts (the phase
+            keeps decaying after τ; 0 = stop at τ as in spec §4.7).
         min_demos: demonstrations required per segment (2).
         use_optimizer: A-PSO pose optimiser (True) or DLS IK (ablation).
         optimizer: a ``gdil.PoseOptimizerConfig`` (None = defaults).
@@ -163,8 +170,10 @@ class TSRILConfig:
     use_dtw: bool = True
     dtw_window: int | None = None
     forcing: Literal["gmr", "lwr"] = "gmr"
+    smoothing: str | tuple[int, int] | None = "savgol"
     dmp: dict[str, Any] = field(default_factory=dict)
     tau_scale: float = 1.0
+    settle: float = 0.0
     min_demos: int = 2
     use_optimizer: bool = True
     optimizer: Any = None
@@ -183,6 +192,8 @@ class TSRILConfig:
             raise InvalidInputError(f"dt: must be a finite positive step, got {self.dt!r}")
         if self.forcing not in ("gmr", "lwr"):
             raise InvalidInputError(f"forcing: must be 'gmr' or 'lwr', got {self.forcing!r}")
+        if not (np.isfinite(self.settle) and self.settle >= 0):
+            raise InvalidInputError(f"settle: must be finite and ≥ 0, got {self.settle!r}")
         if not (np.isfinite(self.tau_scale) and self.tau_scale > 0):
             raise InvalidInputError(f"tau_scale: must be positive, got {self.tau_scale!r}")
         if not (0 < self.velocity_margin <= 1):
@@ -551,7 +562,7 @@ class TSRIL:
                     "record more, or learn a single one with gdil.DMP"
                 )
             t, Y = self._align(arrays)
-            kw = {"forcing": cfg.forcing, "dt": cfg.dt, **cfg.dmp}
+            kw = {"forcing": cfg.forcing, "dt": cfg.dt, "smoothing": cfg.smoothing, **cfg.dmp}
             dmps[seg.name] = DMP(n_dims=3, **kw).imitate(t, Y)
             aligned[seg.name] = (t, Y)
         unknown = set(demos_by_segment) - {s.name for s in self.segments}
@@ -666,7 +677,9 @@ class TSRIL:
             dmp = dmps[seg.name]
             goal = goals[seg.goal]
             tau = dmp.tau_ * cfg.tau_scale
-            t, Y, Yd, Ydd = dmp.rollout(y0, goal, tau=tau, dt=cfg.dt)
+            t, Y, Yd, Ydd = dmp.rollout(
+                y0, goal, tau=tau, dt=cfg.dt, duration=(1.0 + cfg.settle) * tau
+            )
             rollouts[seg.name] = (t, Y, Yd, Ydd)
             tw = np.linspace(0.0, t[-1], cfg.n_wp)
             idx = np.clip(np.searchsorted(t, tw - 1e-12), 0, len(t) - 1)

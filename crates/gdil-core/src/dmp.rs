@@ -223,6 +223,10 @@ pub struct RolloutOptions {
     pub dt: f64,
     /// Euler (default) or RK4.
     pub integrator: Integrator,
+    /// Integrate over `[0, duration]` (`None` = `[0, τ]`). A duration past τ
+    /// lets the motion settle on the goal: the phase keeps decaying, so the
+    /// forcing term fades and the critically damped spring takes over.
+    pub duration: Option<f64>,
 }
 
 impl Default for RolloutOptions {
@@ -231,6 +235,7 @@ impl Default for RolloutOptions {
             tau: None,
             dt: 0.002,
             integrator: Integrator::Euler,
+            duration: None,
         }
     }
 }
@@ -507,7 +512,8 @@ impl Dmp {
         Ok(out)
     }
 
-    /// Integrate Eq. 33 from `start` (at rest) towards `goal` over `[0, τ]`.
+    /// Integrate Eq. 33 from `start` (at rest) towards `goal` over `[0, τ]`
+    /// (or `[0, duration]`).
     pub fn rollout(&self, start: &[f64], goal: &[f64], opts: &RolloutOptions) -> Result<Rollout> {
         check::finite_matrix("start", start, 1, self.dim)?;
         check::finite_matrix("goal", goal, 1, self.dim)?;
@@ -524,18 +530,25 @@ impl Dmp {
                 format!("must be a finite positive step, got {}", opts.dt),
             ));
         }
-        let steps_f = (tau / opts.dt - 1e-9).ceil().max(1.0);
+        let span = opts.duration.unwrap_or(tau);
+        if !(span.is_finite() && span > 0.0) {
+            return Err(GdilError::invalid(
+                "duration",
+                format!("must be a finite positive duration, got {span}"),
+            ));
+        }
+        let steps_f = (span / opts.dt - 1e-9).ceil().max(1.0);
         if steps_f > MAX_STEPS as f64 {
             return Err(GdilError::invalid(
                 "dt",
                 format!(
-                    "tau / dt = {:.3e} steps exceeds the cap of {MAX_STEPS}; use a larger dt",
-                    tau / opts.dt
+                    "duration / dt = {:.3e} steps exceeds the cap of {MAX_STEPS}; use a larger dt",
+                    span / opts.dt
                 ),
             ));
         }
         let steps = steps_f as usize;
-        let dt = tau / steps as f64;
+        let dt = span / steps as f64;
         let d = self.dim;
         let n = steps + 1;
         let (az, bz) = (self.config.alpha_z, self.config.beta_z);

@@ -115,8 +115,9 @@ type Arr<'py> = Bound<'py, PyArrayDyn<f64>>;
 
 #[pymethods]
 impl DmpModel {
-    /// Integrate Eq. 33 from `start` to `goal`: returns (t, Y, Yd, Ydd).
-    #[pyo3(signature = (start, goal, tau = None, dt = 0.002, integrator = "euler"))]
+    /// Integrate Eq. 33 from `start` to `goal` over [0, tau] (or [0, duration]):
+    /// returns (t, Y, Yd, Ydd).
+    #[pyo3(signature = (start, goal, tau = None, dt = 0.002, integrator = "euler", duration = None))]
     #[allow(clippy::type_complexity)]
     fn rollout<'py>(
         &self,
@@ -126,6 +127,7 @@ impl DmpModel {
         tau: Option<f64>,
         dt: f64,
         integrator: &str,
+        duration: Option<f64>,
     ) -> PyResult<(Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>)> {
         let d = self.inner.dim;
         let start = extract("start", start)?;
@@ -139,6 +141,7 @@ impl DmpModel {
             tau,
             dt,
             integrator: parse_integrator(integrator)?,
+            duration,
         };
         let r = to_py(self.inner.rollout(&start.data, &goal.data, &opts))?;
         let (n, d) = (r.n, r.dim);
