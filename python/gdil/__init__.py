@@ -10,3 +10,6 @@ from . import errors
 from ._core import __version__
 
 __all__ = ["__version__", "errors"]
+from .gmm import GaussianMixture  # noqa: E402
+
+__all__ += ["GaussianMixture"]
