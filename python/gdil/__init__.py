@@ -16,3 +16,6 @@ __all__ = ["__version__", "errors"]
 __all__ += ["DMP"]
 __all__ += ["align", "demos", "dtw", "dtw_distance"]
 __all__ += ["IkSolution", "Robot", "RobotModelError", "RobotState", "robots"]
+from .gmm import GaussianMixture  # noqa: E402
+
+__all__ += ["GaussianMixture"]
