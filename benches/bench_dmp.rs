@@ -1,5 +1,58 @@
-//! Placeholder: filled in by its issue.
+//! DMP fit + rollout (spec §4.3–4.7): a 1,000-step 3-D segment, 50 kernels.
+//! Target (issue 4): under 2 ms for fit + rollout with the LWR forcing path.
+
+use std::hint::black_box;
 
 use criterion::Criterion;
+use gdil_core::dmp::{Dmp, DmpConfig, ForcingModel, RolloutOptions};
+use gdil_core::interrupt::Never;
 
-pub fn benches(_c: &mut Criterion) {}
+/// One minimum-jerk reach with a lateral arc: t (1000,), y (1000 × 3), 2 s.
+pub fn demo(n: usize) -> (Vec<f64>, Vec<f64>) {
+    let dur = 2.0;
+    let t: Vec<f64> = (0..n).map(|k| dur * k as f64 / (n - 1) as f64).collect();
+    let (a, b) = ([0.4, -0.2, 0.35], [0.55, 0.15, 0.12]);
+    let mut y = Vec::with_capacity(n * 3);
+    for &tk in &t {
+        let x = tk / dur;
+        let s = 10.0 * x.powi(3) - 15.0 * x.powi(4) + 6.0 * x.powi(5);
+        let arc = 0.04 * (std::f64::consts::PI * x).sin().powi(2);
+        for j in 0..3 {
+            y.push(a[j] + (b[j] - a[j]) * s + if j == 2 { arc } else { 0.0 });
+        }
+    }
+    (t, y)
+}
+
+pub fn benches(c: &mut Criterion) {
+    let (t, y) = demo(1000);
+    let start = [y[0], y[1], y[2]];
+    let goal = [y[2997], y[2998], y[2999]];
+    let opts = RolloutOptions::default(); // dt = 2 ms ⇒ 1,001 steps over τ = 2 s
+    for (name, forcing) in [("lwr", ForcingModel::Lwr), ("gmr", ForcingModel::Gmr)] {
+        let cfg = DmpConfig {
+            n_basis: 50,
+            forcing,
+            ..DmpConfig::default()
+        };
+        if Dmp::imitate(&t, &y, 1, 3, &cfg, &Never).is_err() {
+            continue; // GMR forcing not built in
+        }
+        c.bench_function(&format!("dmp/fit+rollout/{name}/T1000_d3_nb50"), |b| {
+            b.iter(|| {
+                let dmp = Dmp::imitate(black_box(&t), black_box(&y), 1, 3, &cfg, &Never);
+                dmp.and_then(|d| d.rollout(&start, &goal, &opts))
+            })
+        });
+    }
+    let cfg = DmpConfig {
+        n_basis: 50,
+        forcing: ForcingModel::Lwr,
+        ..DmpConfig::default()
+    };
+    if let Ok(dmp) = Dmp::imitate(&t, &y, 1, 3, &cfg, &Never) {
+        c.bench_function("dmp/rollout/T1000_d3_nb50", |b| {
+            b.iter(|| dmp.rollout(black_box(&start), black_box(&goal), &opts))
+        });
+    }
+}

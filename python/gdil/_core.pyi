@@ -7,3 +7,157 @@ import numpy.typing as npt
 __version__: str
 
 Array = npt.NDArray[np.float64]
+
+# --- DMP (crates/gdil-py/src/dmp.rs; spec §4.3–4.7) ---------------------------
+
+class DmpModel:
+    """A fitted DMP: weights (d, n_basis), τ, demonstrated start/goal."""
+
+    @property
+    def weights(self) -> Array: ...
+    @property
+    def centers(self) -> Array: ...
+    @property
+    def widths(self) -> Array: ...
+    @property
+    def tau(self) -> float: ...
+    @property
+    def dim(self) -> int: ...
+    @property
+    def start(self) -> Array: ...
+    @property
+    def goal(self) -> Array: ...
+    @property
+    def degenerate(self) -> list[bool]: ...
+    @property
+    def times(self) -> Array: ...
+    @property
+    def phase(self) -> Array: ...
+    @property
+    def forcing_target(self) -> Array: ...
+    @property
+    def mean_demo(self) -> Array: ...
+    def rollout(
+        self,
+        start: Array,
+        goal: Array,
+        tau: float | None = None,
+        dt: float = 0.002,
+        integrator: str = "euler",
+        duration: float | None = None,
+    ) -> tuple[Array, Array, Array, Array]:
+        """(t (n,), Y (n, d), Yd (n, d), Ydd (n, d))."""
+    def forcing(self, s: float, start: Array, goal: Array) -> Array: ...
+
+def dmp_imitate(
+    t: Array,
+    y: Array,
+    *,
+    n_basis: int = 30,
+    alpha_z: float = 25.0,
+    beta_z: float = 6.25,
+    alpha_s: float = 4.605170185988092,
+    forcing: str = "gmr",
+    n_gmm_components: int = 8,
+    gmm_reg_covar: float = 1e-6,
+    gmm_tol: float = 1e-4,
+    gmm_max_iter: int = 200,
+    weight_fit: str = "lwr",
+    lstsq_ridge: float = 1e-10,
+    normalize_amplitude: bool = False,
+    eps_amp: float = 1e-3,
+    smoothing: tuple[int, int] | None = None,
+    spatial_scaling: bool = True,
+) -> DmpModel:
+    """Fit a DMP to aligned demonstrations y (n_demos, T, d) on the grid t (T,)."""
+# --- DTW (crates/gdil-py/src/dtw.rs; spec §4.2) ---
+def dtw(
+    a: Array, b: Array, window: int | None = None, metric: str = "euclidean"
+) -> tuple[float, npt.NDArray[np.int64]]:
+    """a (n, d), b (m, d) -> (distance, path (k, 2) int64)."""
+
+def dtw_distance(a: Array, b: Array, window: int | None = None, metric: str = "euclidean") -> float:
+    """a (n, d), b (m, d) -> distance (O(min(n, m)) memory)."""
+
+def align(
+    demos: list[Array],
+    reference: int | None = None,
+    window: int | None = None,
+    metric: str = "euclidean",
+) -> Array:
+    """demos: list of (n_i, d) -> (n_demos, T, d) on the reference's grid."""
+# --- robot (crates/gdil-py/src/robot.rs) -----------------------------------
+class Chain:
+    """Serial revolute chain: q (dof,) or (n, dof) → stacked results."""
+
+    def __init__(
+        rotations: Array,  # (n, 3, 3) joint placement rotations (parent joint frame)
+        translations: Array,  # (n, 3)
+        axes: Array,  # (n, 3) unit axes in the joint frame
+        lower: Array,  # (n,)
+        upper: Array,  # (n,)
+        velocity_limits: Array,  # (n,)
+        effort_limits: Array,  # (n,)
+        masses: Array,  # (n,)
+        coms: Array,  # (n, 3) in the joint frame
+        inertias: Array,  # (n, 3, 3) about the com
+        ee_rotation: Array,  # (3, 3) in the last joint frame
+        ee_translation: Array,  # (3,)
+    ) -> None: ...
+    def dof(self) -> int: ...
+    def lower(self) -> Array: ...
+    def upper(self) -> Array: ...
+    def velocity_limits(self) -> Array: ...
+    def effort_limits(self) -> Array: ...
+    def fk(self, q: Array) -> Array:
+        """(4, 4) or (n, 4, 4)."""
+    def jacobian(self, q: Array) -> Array:
+        """(6, dof) or (n, 6, dof), linear rows first, LOCAL_WORLD_ALIGNED."""
+    def mass_matrix(self, q: Array) -> Array:
+        """(dof, dof) or (n, dof, dof)."""
+    def manipulability(
+        self, q: Array, direction: Array | None = None, kind: str = "dynamic", rcond: float = 1e-6
+    ) -> float | Array: ...
+    def evaluate(
+        self, q: Array, direction: Array | None = None, kind: str | None = None, rcond: float = 1e-6
+    ) -> tuple[Array, Array, Array, float | Array | None]: ...
+    def ik(
+        target: Array,
+        q0: Array,
+        damping: float = 0.05,
+        max_iter: int = 300,
+        pos_tol: float = 1e-4,
+        rot_tol: float = 1e-3,
+        max_step: float = 0.2,
+        rotation_weight: float = 1.0,
+        rest: Array | None = None,
+        null_gain: float = 0.0,
+    ) -> tuple[Array, bool | Array, float | Array, float | Array, int | Array]: ...
+# --- gmm (crates/gdil-py/src/gmm.rs) -------------------------------------------------
+def gmm_fit(
+    x: Array,
+    n_components: int,
+    tol: float,
+    max_iter: int,
+    reg_covar: float,
+    n_init: int,
+    init_params: str,
+    weights_init: Array | None,
+    means_init: Array | None,
+    precisions_init: Array | None,
+    seed: int,
+) -> tuple[Array, Array, Array, Array, bool, int, float]:
+    """EM fit: (weights (K,), means (K,d), covariances (K,d,d), precisions_cholesky (K,d,d),
+    converged, n_iter, lower_bound)."""
+
+def gmm_weighted_log_prob(weights: Array, means: Array, covariances: Array, x: Array) -> Array:
+    """ln w_k + ln N(x | mu_k, Sigma_k), shape (n, K)."""
+
+def gmm_score_samples(weights: Array, means: Array, covariances: Array, x: Array) -> Array:
+    """ln p(x) of every row, shape (n,)."""
+
+def gmm_predict_proba(weights: Array, means: Array, covariances: Array, x: Array) -> Array:
+    """Responsibilities, shape (n, K)."""
+
+def gmm_precisions_cholesky(weights: Array, means: Array, covariances: Array) -> Array:
+    """Upper-triangular U_k with inv(Sigma_k) = U_k U_k^T, shape (K, d, d)."""
