@@ -1,0 +1,59 @@
+"""Manipulability–GMM grasp detection (spec §3).
+
+- :mod:`~gdil.grasp.geometry`: grasp boxes (Eqs. 1, 13), Criterion 1, exact
+  oriented-box overlap (Criterion 2).
+- :mod:`~gdil.grasp.kloop`: the K-increment loop with K_max, fallback and the
+  three Criterion-1 modes.
+- :mod:`~gdil.grasp.detector`: :class:`GraspDetector` (IK + dynamic manipulability
+  scoring, g_opt, grasp depth, pick order), :class:`GraspConfig`.
+- :mod:`~gdil.grasp.plot`: :func:`plot_detection` (like Figs. 3/6 of the paper).
+"""
+
+from __future__ import annotations
+
+from .camera import detect_from_camera
+from .config import GraspConfig
+from .detector import (
+    DetectionResult,
+    Grasp,
+    GraspCandidate,
+    GraspDetector,
+    ObjectDetection,
+    dynamic_manipulability,
+    plane_points,
+    top_down_pose,
+)
+from .geometry import (
+    GraspBox,
+    boxes_overlap,
+    criterion1,
+    criterion2,
+    intersection_area,
+    wrap_half_pi,
+)
+from .kloop import KLoopResult, KStep, run_kloop, sample_gaussian
+from .plot import plot_detection
+
+__all__ = [
+    "DetectionResult",
+    "Grasp",
+    "GraspBox",
+    "GraspCandidate",
+    "GraspConfig",
+    "GraspDetector",
+    "KLoopResult",
+    "KStep",
+    "ObjectDetection",
+    "boxes_overlap",
+    "criterion1",
+    "criterion2",
+    "detect_from_camera",
+    "dynamic_manipulability",
+    "intersection_area",
+    "plane_points",
+    "plot_detection",
+    "run_kloop",
+    "sample_gaussian",
+    "top_down_pose",
+    "wrap_half_pi",
+]

@@ -1,0 +1,143 @@
+"""Configuration of the manipulability–GMM grasp detector (spec §3, §10 defaults)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from ..errors import InvalidInputError
+
+DirectionPolicy = Literal["toward_candidate", "fixed"]
+YawPolicy = Literal["closest", "best_d"]
+NanPolicy = Literal["drop", "reject"]
+DmeForm = Literal["yoshikawa", "chiacchio"]
+
+
+@dataclass
+class GraspConfig:
+    """Every parameter of grasp detection; defaults are spec §10.
+
+    Box and criteria (spec §3.3–3.4):
+        f_s: long-side scale factor of Eq. (13) [PAPER 1.25].
+        k_max: largest number of GMM components tried [ASSUMED 8].
+        l_max: gripper maximum opening L_max (m); ``None`` takes
+            ``robot.gripper_max_opening`` (0.08 m for the Panda, the spec's stand-in).
+        criterion1_mode: ``both_all`` (default), ``literal`` or ``filter`` (spec A5).
+        criterion1_side: ``W`` (paper) or ``H``: which side Criterion 1 tests.
+        overlap_eps: ε_A, intersection area (m²) above which two boxes overlap;
+            0 = exact positive-area separating-axis test (spec A6).
+        overlap_iou: optional IoU threshold (0 = off).
+
+    EM (spec §3.2, ASSUMED): em_tol 1e-4 (mean log-likelihood change per point),
+        em_max_iter 200, em_reg_covar 1e-6 m², em_n_init 3 with k-means++ and the
+        fixed ``seed``.
+
+    Point preparation (spec §2.2):
+        plane_grid: cell size (m) of the table-plane occupancy grid the projected
+            points are reduced to (one averaged point per cell), so that side walls
+            seen obliquely do not bias the planar density; ``None`` keeps every point.
+        max_points: cap on the planar points (evenly strided subsample).
+        min_points: fewer finite points than this → ``ungraspable``.
+        min_extent: if the planar spread along the minor axis (√λ_min of the
+            sample covariance) is below this (m) the points are collinear → ``ungraspable``.
+        nan_policy: ``drop`` non-finite points (noted), or ``reject`` the object.
+        workspace: ``(x_min, x_max, y_min, y_max)`` in the base frame; an object
+            whose planar centroid lies outside is ``ungraspable``; ``None`` disables.
+
+    Grasp pose and depth (spec §3.5–3.6):
+        table_z: table-top height z_table in the base frame (m).
+        grasp_depth_offset: Δz_grasp below the top surface [ASSUMED 0.01 m].
+        min_finger_clearance: the TCP stays at least this far above the table (m).
+        pre_grasp_height: approach offset above the grasp [ASSUMED 0.10 m].
+        yaw_policy: ``closest`` (the hand yaw branch closest to the current one,
+            the other branch only if IK fails) or ``best_d`` (solve both, keep the larger D).
+
+    Scoring (spec §3.5):
+        direction_policy: ``toward_candidate`` (p_ee = unit vector from the current EE
+            to the grasp point, −z_B if zero) or ``fixed`` (``fixed_direction``).
+        dme_form: ``yoshikawa`` (paper, Eq. 26) or ``chiacchio``.
+        rcond: relative SVD cutoff of the pseudo-inverse.
+        torque_scaling: weight torques by their limits (off, faithful to the paper).
+        ik_damping, ik_max_iter, ik_tol_pos, ik_tol_rot: DLS IK (spec A13).
+    """
+
+    # box and criteria
+    f_s: float = 1.25
+    k_max: int = 8
+    l_max: float | None = None
+    criterion1_mode: str = "both_all"
+    criterion1_side: str = "W"
+    overlap_eps: float = 0.0
+    overlap_iou: float = 0.0
+    # EM
+    em_tol: float = 1e-4
+    em_max_iter: int = 200
+    em_reg_covar: float = 1e-6
+    em_n_init: int = 3
+    em_init: str = "k-means++"
+    seed: int = 0
+    # points
+    plane_grid: float | None = 0.002
+    max_points: int = 5000
+    min_points: int = 10
+    min_extent: float = 1e-3
+    nan_policy: str = "drop"
+    workspace: tuple[float, float, float, float] | None = (0.1, 1.0, -0.5, 0.5)
+    # pose and depth
+    table_z: float = 0.0
+    grasp_depth_offset: float = 0.01
+    min_finger_clearance: float = 0.01
+    pre_grasp_height: float = 0.10
+    yaw_policy: str = "closest"
+    # scoring
+    direction_policy: str = "toward_candidate"
+    fixed_direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    dme_form: str = "yoshikawa"
+    rcond: float = 1e-6
+    torque_scaling: bool = False
+    ik_damping: float = 0.05
+    ik_max_iter: int = 300
+    ik_tol_pos: float = 1e-4
+    ik_tol_rot: float = 1e-3
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise :class:`gdil.errors.InvalidInputError` on an out-of-domain field."""
+        choices = {
+            "criterion1_mode": ("both_all", "literal", "filter"),
+            "criterion1_side": ("W", "H"),
+            "nan_policy": ("drop", "reject"),
+            "yaw_policy": ("closest", "best_d"),
+            "direction_policy": ("toward_candidate", "fixed"),
+            "dme_form": ("yoshikawa", "chiacchio"),
+        }
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise InvalidInputError(
+                    f"GraspConfig.{name}: must be one of {allowed}, got {getattr(self, name)!r}"
+                )
+        positive = ("f_s", "em_tol", "rcond", "ik_damping")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise InvalidInputError(f"GraspConfig.{name}: must be > 0")
+        nonneg = (
+            "overlap_eps",
+            "overlap_iou",
+            "em_reg_covar",
+            "min_extent",
+            "grasp_depth_offset",
+            "min_finger_clearance",
+            "pre_grasp_height",
+        )
+        for name in nonneg:
+            if not getattr(self, name) >= 0:
+                raise InvalidInputError(f"GraspConfig.{name}: must be >= 0")
+        for name in ("k_max", "em_max_iter", "em_n_init", "max_points", "ik_max_iter"):
+            if int(getattr(self, name)) < 1:
+                raise InvalidInputError(f"GraspConfig.{name}: must be >= 1")
+        if self.l_max is not None and not self.l_max > 0:
+            raise InvalidInputError("GraspConfig.l_max: must be > 0 (or None)")
+        if self.plane_grid is not None and not self.plane_grid > 0:
+            raise InvalidInputError("GraspConfig.plane_grid: must be > 0 (or None)")

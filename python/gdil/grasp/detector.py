@@ -1,0 +1,597 @@
+"""Manipulability–GMM grasp detection (spec §3): points → ranked top-down grasps.
+
+For every object: project its base-frame points onto the table plane, run the
+K loop (:func:`gdil.grasp.kloop.run_kloop`), give every candidate box a
+top-down grasp pose (tool z along −z_B, jaws closing along the box's minor axis
+v_min), solve its arm configuration by DLS IK seeded at the current
+configuration (spec A13), score it by the dynamic manipulability D of Eq. (26),
+keep g_opt = argmax D (§3.6), and sort the objects by descending D_max.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_float_array
+from ..errors import GdilError
+from .config import GraspConfig
+from .geometry import GraspBox, eig_sym2
+from .kloop import GmmFitter, KLoopResult, run_kloop
+
+DEFAULT_L_MAX = 0.08
+
+
+# ============================================================================ results
+@dataclass(frozen=True)
+class GraspCandidate:
+    """One candidate box of an object, with its grasp pose and score.
+
+    Attributes:
+        box: the planar box (x, y, θ_t, W, H).
+        K: number of GMM components of the fit it came from.
+        index: component index within that fit.
+        s_w, s_o: Criterion-1 and Criterion-2 flags.
+        z: grasp height of the TCP (m, base frame); ``z_top`` the top surface.
+        yaw: hand yaw (angle of the tool x axis in the base XY plane).
+        pose: target TCP pose, shape (4, 4).
+        q: IK configuration, shape (n,) (the last iterate when IK failed).
+        ik_success: IK converged within tolerances and joint limits.
+        d: dynamic manipulability D (Eq. 26); 0 when IK failed.
+        direction: p_ee used for D, shape (3,).
+    """
+
+    box: GraspBox
+    K: int
+    index: int
+    s_w: bool
+    s_o: bool
+    z: float
+    z_top: float
+    yaw: float
+    pose: np.ndarray
+    q: np.ndarray
+    ik_success: bool
+    d: float
+    direction: np.ndarray
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """The optimal grasp g_opt = (x, y, z, θ, W, H) of one object (Eq. 1, §3.6).
+
+    Attributes:
+        x, y, z: TCP grasp position (z = z_top − Δz_grasp, clamped above the table).
+        theta: box angle θ_t of the long side, (−π/2, π/2].
+        W, H: box long and short sides.
+        yaw: hand yaw (tool x axis); the jaws close along v_min ⟂ θ_t.
+        z_top: top-surface height (median z inside the box footprint).
+        opening: closing width command min(H, L_max).
+        approach_opening: opening during the approach (L_max).
+        d: D_max.
+        q: arm configuration at the grasp, shape (n,) (seed for Stage 2).
+        pose: TCP grasp pose, shape (4, 4); ``pre_grasp_pose`` the same raised by
+            the pre-grasp height.
+        box, K: the chosen box and its number of components.
+    """
+
+    x: float
+    y: float
+    z: float
+    theta: float
+    W: float
+    H: float
+    yaw: float
+    z_top: float
+    opening: float
+    approach_opening: float
+    d: float
+    q: np.ndarray
+    pose: np.ndarray
+    pre_grasp_pose: np.ndarray
+    box: GraspBox
+    K: int
+
+    @property
+    def g(self) -> tuple[float, float, float, float, float, float]:
+        """g_opt = (x, y, z, θ, W, H)."""
+        return (self.x, self.y, self.z, self.theta, self.W, self.H)
+
+
+@dataclass(frozen=True)
+class ObjectDetection:
+    """Detection outcome for one object.
+
+    Attributes:
+        key: the object's key (dict key or list index of the input).
+        status: ``"ok"`` or ``"ungraspable"``.
+        reason: ``"ungraspable: ..."`` when not graspable, else ``None``.
+        points: the finite input points used, shape (n, 3).
+        xy: the planar data the GMM saw, shape (m, 2).
+        kloop: record of the K loop (every K tried, its boxes and flags).
+        candidates: the scored candidates (descending D).
+        grasp: g_opt, or ``None``.
+        notes: informational messages (e.g. dropped non-finite points, fallback used).
+    """
+
+    key: Any
+    status: str
+    reason: str | None
+    points: np.ndarray
+    xy: np.ndarray
+    kloop: KLoopResult | None = None
+    candidates: tuple[GraspCandidate, ...] = ()
+    grasp: Grasp | None = None
+    notes: tuple[str, ...] = ()
+    time_s: float = 0.0
+
+    @property
+    def graspable(self) -> bool:
+        return self.grasp is not None
+
+    @property
+    def d_max(self) -> float:
+        """D_max of the object (0 when ungraspable)."""
+        return 0.0 if self.grasp is None else self.grasp.d
+
+    @property
+    def K(self) -> int:
+        return 0 if self.kloop is None else self.kloop.K
+
+
+@dataclass(frozen=True)
+class DetectionResult:
+    """Detections of all objects plus the pick sequence.
+
+    Attributes:
+        objects: per-object results, in input order.
+        order: indices into ``objects`` of the graspable objects by descending D_max.
+        q_current: the configuration used as IK seed, shape (n,).
+        ee_position: current TCP position, shape (3,).
+        time_s: wall time of :meth:`GraspDetector.detect`.
+    """
+
+    objects: tuple[ObjectDetection, ...]
+    order: tuple[int, ...]
+    q_current: np.ndarray
+    ee_position: np.ndarray
+    time_s: float = 0.0
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def ranked(self) -> list[ObjectDetection]:
+        """Graspable objects in pick order (descending D_max)."""
+        return [self.objects[i] for i in self.order]
+
+    @property
+    def grasps(self) -> list[Grasp]:
+        """g_opt of each graspable object, in pick order."""
+        return [o.grasp for o in self.ranked if o.grasp is not None]
+
+    @property
+    def ungraspable(self) -> list[ObjectDetection]:
+        return [o for o in self.objects if not o.graspable]
+
+    def __len__(self) -> int:
+        return len(self.objects)
+
+
+# ============================================================================ helpers
+def dynamic_manipulability(
+    jv: np.ndarray,
+    mass: np.ndarray,
+    direction: np.ndarray,
+    *,
+    rcond: float = 1e-6,
+    form: str = "yoshikawa",
+    tau_max: np.ndarray | None = None,
+) -> float:
+    """D of Eq. (26) from a translational Jacobian and the inertia matrix (NumPy).
+
+    ``D = 1 / ‖M J_v⁺ p‖`` (Yoshikawa) or ``[pᵀ (J M⁻² Jᵀ)⁻¹ p]^{-1/2}`` (Chiacchio);
+    0 when the SVD cutoff removes a direction that ``p`` excites. Used when the
+    robot object offers no ``manipulability`` method.
+
+    Args:
+        jv: array, shape (3, n). mass: array, shape (n, n). direction: array, shape (3,).
+    """
+    p = np.asarray(direction, float)
+    nrm = np.linalg.norm(p)
+    if not nrm > 0:
+        return 0.0
+    p = p / nrm
+    m = np.asarray(mass, float)
+    if tau_max is not None:
+        m = m / np.asarray(tau_max, float)[:, None]
+    if form == "chiacchio":
+        try:
+            minv = np.linalg.inv(m)
+        except np.linalg.LinAlgError:
+            return 0.0
+        a = jv @ minv @ minv @ jv.T
+        u, s, vt = np.linalg.svd(a)
+        keep = s > rcond * s[0] if s[0] > 0 else np.zeros_like(s, bool)
+        c = u.T @ p
+        if np.any(np.abs(c[~keep]) > 1e-9):
+            return 0.0
+        val = float(np.sum(c[keep] ** 2 / s[keep]))
+        return 0.0 if not val > 0 else 1.0 / math.sqrt(val)
+    u, s, vt = np.linalg.svd(jv, full_matrices=False)
+    if s[0] <= 0:
+        return 0.0
+    keep = s > rcond * s[0]
+    c = u.T @ p
+    if np.any(np.abs(c[~keep]) > 1e-9):
+        return 0.0
+    x = vt[keep].T @ (c[keep] / s[keep])
+    val = float(np.linalg.norm(m @ x))
+    return 0.0 if not (val > 0 and math.isfinite(val)) else 1.0 / val
+
+
+def _attr(obj: Any, name: str, default: Any = None) -> Any:
+    v = getattr(obj, name, default)
+    return v() if callable(v) else v
+
+
+def top_down_pose(x: float, y: float, z: float, theta: float, sign: float) -> np.ndarray:
+    """TCP pose with the tool z axis along −z_B and the closing (tool y) axis along
+    ``sign · v_min`` of a box at angle ``theta``; shape (4, 4)."""
+    ydir = sign * np.array([-math.sin(theta), math.cos(theta), 0.0])
+    zdir = np.array([0.0, 0.0, -1.0])
+    xdir = np.cross(ydir, zdir)
+    t = np.eye(4)
+    t[:3, 0], t[:3, 1], t[:3, 2] = xdir, ydir, zdir
+    t[:3, 3] = (x, y, z)
+    return t
+
+
+def _yaw_of(rot: np.ndarray) -> float:
+    """Hand yaw: angle of the tool x axis projected on the base XY plane."""
+    if math.hypot(rot[0, 0], rot[1, 0]) > 1e-6:
+        return math.atan2(rot[1, 0], rot[0, 0])
+    # tool x vertical: use the y axis (rotated back by 90°)
+    return math.atan2(rot[1, 1], rot[0, 1]) - math.pi / 2
+
+
+def _angdiff(a: float, b: float) -> float:
+    return abs((a - b + math.pi) % (2 * math.pi) - math.pi)
+
+
+def plane_points(points: np.ndarray, grid: float | None, max_points: int) -> np.ndarray:
+    """Project base-frame points onto the table plane (x, y) (spec §2.2 step 6).
+
+    With ``grid`` set, the projection is reduced to one averaged point per
+    occupied grid cell, i.e. the object's silhouette is sampled uniformly.
+
+    Args:
+        points: array, shape (n, 3). Returns array, shape (m, 2).
+    """
+    xy = points[:, :2]
+    if grid is not None and len(xy) > 1:
+        cells = np.floor(xy / grid).astype(np.int64)
+        cells -= cells.min(axis=0)
+        key = cells[:, 0] * (int(cells[:, 1].max()) + 1) + cells[:, 1]
+        _, inv, counts = np.unique(key, return_inverse=True, return_counts=True)
+        sx = np.bincount(inv, weights=xy[:, 0])
+        sy = np.bincount(inv, weights=xy[:, 1])
+        xy = np.column_stack([sx / counts, sy / counts])
+    if len(xy) > max_points:
+        idx = np.linspace(0, len(xy) - 1, max_points).round().astype(int)
+        xy = xy[idx]
+    return np.ascontiguousarray(xy)
+
+
+# ============================================================================ detector
+class GraspDetector:
+    """Manipulability–GMM grasp detector (spec §3).
+
+    Args:
+        robot: a :class:`gdil.Robot` (FK, Jacobian, mass matrix, manipulability,
+            DLS IK); ``gdil.robots.panda()`` for the Franka Panda.
+        config: :class:`GraspConfig`; defaults are spec §10.
+        fitter: optional EM fitter ``(xy, K) -> (weights, means, covariances)``
+            for K ≥ 2; default :class:`gdil.GaussianMixture` with the config's EM options.
+    """
+
+    def __init__(
+        self, robot: Any, config: GraspConfig | None = None, fitter: GmmFitter | None = None
+    ) -> None:
+        self.robot = robot
+        self.config = config if config is not None else GraspConfig()
+        self.config.validate()
+        lm = self.config.l_max
+        if lm is None:
+            lm = _attr(robot, "gripper_max_opening", None)
+        self.l_max = float(lm) if lm is not None else DEFAULT_L_MAX
+        self.fitter = fitter if fitter is not None else self._default_fitter()
+        self._tau_max = None
+        if self.config.torque_scaling:
+            tm = _attr(robot, "effort_limits", None)
+            self._tau_max = None if tm is None else np.asarray(tm, float)
+
+    # ------------------------------------------------------------------ public API
+    def detect(
+        self,
+        points_by_object: Mapping[Any, object] | Sequence[object],
+        q_current: object,
+    ) -> DetectionResult:
+        """Detect the optimal grasp of every object and the pick sequence.
+
+        Args:
+            points_by_object: per-object point sets in the robot base frame, each
+                array-like of shape (n_i, 3); a mapping (keys kept) or a sequence.
+            q_current: current arm configuration, shape (n,) (IK seed, p_ee origin).
+
+        Returns:
+            :class:`DetectionResult`. Bad objects (empty, one point, collinear, all
+            NaN, outside the workspace, unreachable) are reported with a reason
+            ``"ungraspable: ..."``; the others are still detected.
+        """
+        t0 = time.perf_counter()
+        q0 = as_float_array("q_current", q_current, ndim=1)
+        ee = np.asarray(self._fk(q0), float)
+        if isinstance(points_by_object, Mapping):
+            items = list(points_by_object.items())
+        else:
+            items = list(enumerate(points_by_object))
+        objs = tuple(self.detect_object(pts, q0, key=key, ee_pose=ee) for key, pts in items)
+        order = sorted(
+            (i for i, o in enumerate(objs) if o.graspable), key=lambda i: (-objs[i].d_max, i)
+        )
+        return DetectionResult(objs, tuple(order), q0, ee[:3, 3].copy(), time.perf_counter() - t0)
+
+    def detect_object(
+        self,
+        points: object,
+        q_current: object,
+        *,
+        key: Any = 0,
+        ee_pose: np.ndarray | None = None,
+    ) -> ObjectDetection:
+        """Detect the grasp candidates and g_opt of one object (never raises on bad points).
+
+        Args:
+            points: array-like, shape (n, 3), base frame.
+            q_current: shape (n_dof,).
+        """
+        t0 = time.perf_counter()
+        cfg = self.config
+        q0 = as_float_array("q_current", q_current, ndim=1)
+        ee = np.asarray(self._fk(q0), float) if ee_pose is None else ee_pose
+        empty3, empty2 = np.zeros((0, 3)), np.zeros((0, 2))
+        notes: list[str] = []
+
+        def bad(reason: str, pts=empty3, xy=empty2, kl=None, cands=()) -> ObjectDetection:
+            return ObjectDetection(
+                key,
+                "ungraspable",
+                "ungraspable: " + reason,
+                pts,
+                xy,
+                kl,
+                tuple(cands),
+                None,
+                tuple(notes),
+                time.perf_counter() - t0,
+            )
+
+        try:
+            pts = np.asarray(points, dtype=float)
+        except (TypeError, ValueError) as exc:
+            return bad(f"points cannot be read as a float array ({exc})")
+        if pts.size == 0:
+            return bad("empty point cloud")
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            return bad(f"points must have shape (n, 3), got {pts.shape}")
+        finite = np.isfinite(pts).all(axis=1)
+        if not finite.all():
+            n_bad = int((~finite).sum())
+            if cfg.nan_policy == "reject":
+                return bad(f"{n_bad} non-finite (NaN/inf) point(s)", pts)
+            if not finite.any():
+                return bad("all points are non-finite (NaN/inf)")
+            notes.append(f"dropped {n_bad} non-finite point(s)")
+            pts = pts[finite]
+        pts = np.ascontiguousarray(pts)
+        if len(pts) < cfg.min_points:
+            return bad(f"only {len(pts)} point(s); at least {cfg.min_points} needed", pts)
+        cx, cy = pts[:, 0].mean(), pts[:, 1].mean()
+        if cfg.workspace is not None:
+            x0, x1, y0, y1 = cfg.workspace
+            if not (x0 <= cx <= x1 and y0 <= cy <= y1):
+                return bad(
+                    f"outside the workspace (centroid at x={cx:.3f}, y={cy:.3f} m; "
+                    f"workspace x∈[{x0}, {x1}], y∈[{y0}, {y1}])",
+                    pts,
+                )
+        xy = plane_points(pts, cfg.plane_grid, cfg.max_points)
+        d = xy - xy.mean(axis=0)
+        _, lam_min, _ = eig_sym2((d.T @ d) / len(xy))
+        if len(xy) < 3 or math.sqrt(lam_min) < cfg.min_extent:
+            return bad(
+                f"collinear points (minor-axis spread {math.sqrt(lam_min):.2e} m < "
+                f"min_extent {cfg.min_extent:.1e} m)",
+                pts,
+                xy,
+            )
+        try:
+            kl = run_kloop(
+                xy,
+                self.fitter,
+                l_max=self.l_max,
+                f_s=cfg.f_s,
+                k_max=cfg.k_max,
+                mode=cfg.criterion1_mode,
+                side=cfg.criterion1_side,
+                eps_area=cfg.overlap_eps,
+                iou=cfg.overlap_iou,
+            )
+        except GdilError as exc:
+            return bad(f"grasp-box fitting failed ({exc})", pts, xy)
+        if kl.status == "ungraspable":
+            return bad(kl.reason or "no acceptable box", pts, xy, kl)
+        if kl.status == "fallback":
+            notes.append(
+                f"K loop reached K_max={cfg.k_max} without meeting both criteria; "
+                f"fallback to K={kl.K} ({len(kl.candidates)} box(es) fit the gripper)"
+            )
+        step = kl.step
+        assert step is not None
+        cands = [
+            self._score(box, step.K, i, bool(step.s_w[i]), step.s_o, pts, q0, ee)
+            for i, box in ((i, step.boxes[i]) for i in kl.candidates)
+        ]
+        cands.sort(key=lambda c: -c.d)
+        best = cands[0] if cands else None
+        if best is None or not best.ik_success or not best.d > 0:
+            return bad(
+                f"unreachable (IK failed or D = 0 for all {len(cands)} candidate(s))",
+                pts,
+                xy,
+                kl,
+                cands,
+            )
+        pre = best.pose.copy()
+        pre[2, 3] += cfg.pre_grasp_height
+        b = best.box
+        grasp = Grasp(
+            x=b.x,
+            y=b.y,
+            z=best.z,
+            theta=b.theta,
+            W=b.W,
+            H=b.H,
+            yaw=best.yaw,
+            z_top=best.z_top,
+            opening=min(b.H, self.l_max),
+            approach_opening=self.l_max,
+            d=best.d,
+            q=best.q,
+            pose=best.pose,
+            pre_grasp_pose=pre,
+            box=b,
+            K=best.K,
+        )
+        return ObjectDetection(
+            key, "ok", None, pts, xy, kl, tuple(cands), grasp, tuple(notes), time.perf_counter() - t0
+        )
+
+    # ------------------------------------------------------------------ internals
+    def grasp_height(self, box: GraspBox, points: np.ndarray) -> tuple[float, float]:
+        """(z_grasp, z_top): median z inside the box footprint minus Δz_grasp, clamped (§3.6)."""
+        cfg = self.config
+        inside = box.contains(points[:, :2])
+        if not inside.any():
+            inside = box.contains(points[:, :2], margin=0.005)
+        z = points[inside, 2] if inside.any() else points[:, 2]
+        z_top = float(np.median(z))
+        z_grasp = max(z_top - cfg.grasp_depth_offset, cfg.table_z + cfg.min_finger_clearance)
+        return z_grasp, z_top
+
+    def _score(
+        self,
+        box: GraspBox,
+        K: int,
+        index: int,
+        s_w: bool,
+        s_o: bool,
+        points: np.ndarray,
+        q0: np.ndarray,
+        ee: np.ndarray,
+    ) -> GraspCandidate:
+        cfg = self.config
+        z, z_top = self.grasp_height(box, points)
+        target = np.array([box.x, box.y, z])
+        if cfg.direction_policy == "fixed":
+            p = np.asarray(cfg.fixed_direction, float)
+        else:
+            p = target - ee[:3, 3]
+        n = np.linalg.norm(p)
+        p = p / n if n > 1e-9 else np.array([0.0, 0.0, -1.0])
+        cur_yaw = _yaw_of(ee[:3, :3])
+        branches = []
+        for sign in (1.0, -1.0):
+            pose = top_down_pose(box.x, box.y, z, box.theta, sign)
+            branches.append((_angdiff(_yaw_of(pose[:3, :3]), cur_yaw), sign, pose))
+        branches.sort(key=lambda b: b[0])
+        best: GraspCandidate | None = None
+        for _, _sign, pose in branches:
+            q, ok = self._ik(pose, q0)
+            d = self._manipulability(q, p) if ok else 0.0
+            cand = GraspCandidate(
+                box, K, index, s_w, s_o, z, z_top, _yaw_of(pose[:3, :3]), pose, q, ok, d, p
+            )
+            if best is None or cand.d > best.d:
+                best = cand
+            if ok and cfg.yaw_policy == "closest":
+                break
+        assert best is not None
+        return best
+
+    # ---- robot adapters (gdil.Robot API, tolerant of small signature differences)
+    def _fk(self, q: np.ndarray) -> np.ndarray:
+        t = self.robot.fk(q)
+        return np.asarray(getattr(t, "homogeneous", t), float)
+
+    def _ik(self, pose: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, bool]:
+        cfg = self.config
+        try:
+            res = self.robot.ik(
+                pose,
+                q0,
+                damping=cfg.ik_damping,
+                max_iter=cfg.ik_max_iter,
+                tol_pos=cfg.ik_tol_pos,
+                tol_rot=cfg.ik_tol_rot,
+            )
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            return q0.copy(), False
+        if isinstance(res, tuple):
+            q, ok = res[0], bool(res[1])
+        else:
+            q, ok = res.q, bool(res.success)
+        q = np.asarray(q, float)
+        lo, hi = _attr(self.robot, "lower", None), _attr(self.robot, "upper", None)
+        if ok and lo is not None and hi is not None:
+            ok = bool(np.all(q >= np.asarray(lo) - 1e-9) and np.all(q <= np.asarray(hi) + 1e-9))
+        return q, ok and bool(np.isfinite(q).all())
+
+    def _manipulability(self, q: np.ndarray, p: np.ndarray) -> float:
+        cfg = self.config
+        fn = getattr(self.robot, "manipulability", None)
+        if fn is not None:
+            try:
+                d = float(fn(q, p, form=cfg.dme_form, rcond=cfg.rcond, tau_max=self._tau_max))
+            except TypeError:
+                d = float(fn(q, p))
+        else:
+            jv = np.asarray(self.robot.jacobian(q), float)[:3]
+            m = np.asarray(self.robot.mass_matrix(q), float)
+            d = dynamic_manipulability(
+                jv, m, p, rcond=cfg.rcond, form=cfg.dme_form, tau_max=self._tau_max
+            )
+        return d if math.isfinite(d) and d > 0 else 0.0
+
+    def _default_fitter(self) -> GmmFitter:
+        cfg = self.config
+
+        def fit(xy: np.ndarray, k: int):
+            from ..gmm import GaussianMixture  # stats branch
+
+            gm = GaussianMixture(
+                n_components=k,
+                tol=cfg.em_tol,
+                max_iter=cfg.em_max_iter,
+                reg_covar=cfg.em_reg_covar,
+                n_init=cfg.em_n_init,
+                init_params=cfg.em_init,
+                random_state=cfg.seed,
+            ).fit(xy)
+            return gm.weights_, gm.means_, gm.covariances_
+
+        return fit

@@ -1,0 +1,206 @@
+"""The K-increment loop of spec §3.4 (Criteria 1–2, K_max, fallback, three modes).
+
+K = 1 uses the sample mean and covariance (Eqs. 14–15); K ≥ 2 fits a K-component
+planar GMM by EM (Eqs. 2–12) through a pluggable *fitter* (by default
+:class:`gdil.GaussianMixture`). Every K tried is recorded as a :class:`KStep`
+so that the boxes of rejected K values can be plotted too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from ..errors import InvalidInputError
+from .geometry import Criterion1Side, GraspBox, criterion1, criterion2
+
+Criterion1Mode = Literal["both_all", "literal", "filter"]
+
+#: ``fitter(xy (n, 2), K) -> (weights (K,), means (K, 2), covariances (K, 2, 2))``
+GmmFitter = Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class KStep:
+    """One iteration of the K loop: the K boxes and their criteria flags.
+
+    Attributes:
+        K: number of components.
+        weights, means, covariances: the fitted mixture, shapes (K,), (K, 2), (K, 2, 2).
+        boxes: the K grasp boxes (Eq. 13).
+        s_w: Criterion-1 flag per box.
+        s_o: Criterion-2 flag (True when no two boxes overlap; True for K = 1).
+        overlaps: index pairs of overlapping boxes.
+        accepted: this K ended the loop.
+        error: why the fit failed (then ``boxes`` is empty).
+    """
+
+    K: int
+    weights: np.ndarray
+    means: np.ndarray
+    covariances: np.ndarray
+    boxes: tuple[GraspBox, ...]
+    s_w: tuple[bool, ...]
+    s_o: bool
+    overlaps: tuple[tuple[int, int], ...] = ()
+    accepted: bool = False
+    error: str | None = None
+
+
+@dataclass(frozen=True)
+class KLoopResult:
+    """Outcome of the K loop for one object.
+
+    Attributes:
+        status: ``"accepted"`` (criteria met), ``"fallback"`` or ``"ungraspable"``.
+        K: the K whose boxes are the candidates (0 when ungraspable).
+        candidates: indices into ``steps[-1 or fallback].boxes`` of the candidate boxes.
+        steps: every K tried, in order.
+        reason: set when ungraspable.
+    """
+
+    status: str
+    K: int
+    step: KStep | None
+    candidates: tuple[int, ...]
+    steps: tuple[KStep, ...] = field(default_factory=tuple)
+    reason: str | None = None
+
+    @property
+    def boxes(self) -> list[GraspBox]:
+        """The candidate boxes g^c = {g^c_1 … g^c_{N_c}}."""
+        if self.step is None:
+            return []
+        return [self.step.boxes[i] for i in self.candidates]
+
+
+def sample_gaussian(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sample mean and ML (1/N) covariance, Eqs. (14)–(15)."""
+    mu = xy.mean(axis=0)
+    d = xy - mu
+    return mu, (d.T @ d) / len(xy)
+
+
+def _step(
+    K: int,
+    weights: np.ndarray,
+    means: np.ndarray,
+    covs: np.ndarray,
+    *,
+    f_s: float,
+    l_max: float,
+    side: Criterion1Side,
+    eps_area: float,
+    iou: float,
+) -> KStep:
+    boxes = tuple(GraspBox.from_gaussian(m, c, f_s) for m, c in zip(means, covs, strict=True))
+    s_w = tuple(criterion1(b, l_max, side) for b in boxes)
+    if K == 1:
+        s_o, pairs = True, []
+    else:
+        s_o, pairs = criterion2(list(boxes), eps_area, iou)
+    return KStep(K, weights, means, covs, boxes, s_w, s_o, tuple(pairs))
+
+
+def run_kloop(
+    xy: np.ndarray,
+    fitter: GmmFitter,
+    *,
+    l_max: float,
+    f_s: float = 1.25,
+    k_max: int = 8,
+    mode: Criterion1Mode = "both_all",
+    side: Criterion1Side = "W",
+    eps_area: float = 0.0,
+    iou: float = 0.0,
+) -> KLoopResult:
+    """Run the K-increment loop of spec §3.4 on planar points.
+
+    Args:
+        xy: array, shape (n, 2), finite table-plane coordinates.
+        fitter: EM fitter used for K ≥ 2.
+        l_max: gripper maximum opening L_max (m), Criterion 1.
+        f_s: Eq. (13) scale factor.
+        k_max: largest K tried (spec A7, default 8).
+        mode: ``both_all`` (every box meets Criterion 1 and no overlap; default),
+            ``literal`` (for K ≥ 2 only Criterion 2), ``filter`` (no overlap, keep the
+            boxes meeting Criterion 1 if any remain).
+        side: which box side Criterion 1 tests (``W`` paper, ``H`` option).
+        eps_area, iou: Criterion-2 thresholds (0 = exact positive-area test).
+
+    Returns:
+        The candidates and the record of every K tried. When no K meets the
+        criteria, the fallback of §3.4 keeps, among the K values with S_O = 1,
+        the one with most boxes meeting Criterion 1 (those boxes are the
+        candidates); if there is none the object is ungraspable.
+    """
+    if mode not in ("both_all", "literal", "filter"):
+        raise InvalidInputError(
+            f"criterion1_mode: must be 'both_all', 'literal' or 'filter', got {mode!r}"
+        )
+    if k_max < 1:
+        raise InvalidInputError(f"k_max: must be >= 1, got {k_max}")
+    opts = dict(f_s=f_s, l_max=l_max, side=side, eps_area=eps_area, iou=iou)
+    mu, cov = sample_gaussian(xy)
+    first = _step(1, np.ones(1), mu[None], cov[None], **opts)
+    steps: list[KStep] = [first]
+    if first.s_w[0]:
+        first = _accept(first)
+        return KLoopResult("accepted", 1, first, (0,), (first,))
+    n = len(xy)
+    for K in range(2, k_max + 1):
+        if n < K:
+            break
+        try:
+            w, m, c = fitter(xy, K)
+            st = _step(K, np.asarray(w), np.asarray(m), np.asarray(c), **opts)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            e = np.zeros((0, 2))
+            steps.append(KStep(K, np.zeros(0), e, np.zeros((0, 2, 2)), (), (), False, (), False, str(exc)))
+            continue
+        if not st.s_o:
+            steps.append(st)
+            continue
+        keep: tuple[int, ...] = ()
+        if mode == "both_all" and all(st.s_w):
+            keep = tuple(range(K))
+        elif mode == "literal":
+            keep = tuple(range(K))
+        elif mode == "filter" and any(st.s_w):
+            keep = tuple(i for i, ok in enumerate(st.s_w) if ok)
+        if keep:
+            st = _accept(st)
+            steps.append(st)
+            return KLoopResult("accepted", K, st, keep, tuple(steps))
+        steps.append(st)
+    # fallback: among the K tried with S_O = 1, the one with the most S_W = 1 boxes
+    best: KStep | None = None
+    for st in steps:
+        if st.error is None and st.s_o and sum(st.s_w) > 0:
+            if best is None or sum(st.s_w) > sum(best.s_w):
+                best = st
+    if best is None:
+        tried = steps[-1].K
+        return KLoopResult(
+            "ungraspable",
+            0,
+            None,
+            (),
+            tuple(steps),
+            f"no K in 1..{tried} gives a non-overlapping box that fits the gripper "
+            f"(L_max = {l_max:.3f} m)",
+        )
+    idx = steps.index(best)
+    best = _accept(best)
+    steps[idx] = best
+    keep = tuple(i for i, ok in enumerate(best.s_w) if ok)
+    return KLoopResult("fallback", best.K, best, keep, tuple(steps))
+
+
+def _accept(st: KStep) -> KStep:
+    from dataclasses import replace
+
+    return replace(st, accepted=True)
