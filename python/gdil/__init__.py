@@ -6,7 +6,15 @@ package holds the Python front (estimators, robot model, camera, MuJoCo scene).
 
 from __future__ import annotations
 
-from . import errors
-from ._core import __version__
+import os as _os
+
+# Headless rendering: with no display, MuJoCo must use EGL (Mesa llvmpipe works
+# without a GPU). This runs before anything in gdil imports mujoco; a user who
+# imports mujoco first, or wants OSMesa, sets MUJOCO_GL themselves.
+if not _os.environ.get("DISPLAY") and not _os.environ.get("WAYLAND_DISPLAY"):
+    _os.environ.setdefault("MUJOCO_GL", "egl")
+
+from . import errors  # noqa: E402
+from ._core import __version__  # noqa: E402
 
 __all__ = ["__version__", "errors"]

@@ -1,0 +1,366 @@
+"""Object extraction from a depth image without simulator segmentation (spec §2.2).
+
+Pipeline (:func:`segment_depth`, or :func:`observe` which renders first):
+
+1. Back-project every valid depth pixel by Eq. (27) (:func:`gdil.camera.backproject`)
+   and transform to the base frame with ^B T_C. Pixels nearer than ``min_depth``
+   (0.1 m, a D435's minimum range; it also masks the gripper fingers that the
+   wrist camera sees) or missing (0/NaN) are dropped.
+2. Crop to the workspace box (the table footprint plus a height band).
+3. Remove the table plane. Default ``plane="known"``: the table height is known
+   in the base frame (z = ``table_height``), so every point within
+   ``plane_threshold`` (5 mm) above it, or below it, is table. Option
+   ``plane="ransac"``: fit the dominant plane by RANSAC (threshold 5 mm, seeded,
+   refined by least squares on its inliers) and drop its inliers and everything
+   below it; use it when the table height is unknown or the camera pose is off.
+4. Euclidean clustering with tolerance 1 cm and at least 100 points, implemented
+   as connected components of the occupied voxel grid (numpy only, no scipy):
+   points are binned into cubic cells of ``cluster_tolerance / 2``, cells sharing
+   a face, edge or corner (26-connectivity) are joined by union-find with path
+   halving. Gaps wider than ``sqrt(3) * cluster_tolerance`` (1.7 cm) never join
+   two clusters, gaps narrower than half the tolerance always do, so objects
+   separated by 3 cm stay apart while a surface sampled every few mm stays whole.
+5. Each cluster is downsampled on a 2 mm voxel grid (centroid per voxel) and
+   capped at 5000 points by a seeded random subset.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._validation import as_float_array
+from .camera import Intrinsics, backproject, camera_pose, make_renderer, render_depth, to_base
+from .errors import InvalidInputError
+
+
+@dataclass
+class PerceptionConfig:
+    """Parameters of the object-extraction pipeline (spec §2.2 defaults).
+
+    Attributes:
+        workspace_min, workspace_max: crop box in the base frame (m); default the
+            0.9 m x 0.6 m table of :mod:`gdil.scene` from 1 cm below its top to
+            0.35 m above it.
+        table_height: z of the table top in the base frame (``plane="known"``).
+        plane: ``"known"`` (default) or ``"ransac"``.
+        plane_threshold: distance to the plane counted as table (m).
+        ransac_iterations, seed: RANSAC budget and seed.
+        cluster_tolerance: Euclidean clustering tolerance (m).
+        min_cluster_points: smallest cluster kept (raw points).
+        max_cluster_points: largest cluster kept (raw points; bigger = not an object).
+        voxel_size: downsampling voxel (m); 0 disables it.
+        max_points: cap on points per object after downsampling.
+        min_depth, max_depth: valid depth range (m).
+    """
+
+    workspace_min: tuple[float, float, float] = (0.1, -0.3, -0.01)
+    workspace_max: tuple[float, float, float] = (1.0, 0.3, 0.35)
+    table_height: float = 0.0
+    plane: str = "known"
+    plane_threshold: float = 0.005
+    ransac_iterations: int = 200
+    seed: int = 0
+    cluster_tolerance: float = 0.01
+    min_cluster_points: int = 100
+    max_cluster_points: int = 400_000
+    voxel_size: float = 0.002
+    max_points: int = 5000
+    min_depth: float = 0.1
+    max_depth: float = 3.0
+
+    def __post_init__(self) -> None:
+        if self.plane not in ("known", "ransac"):
+            raise InvalidInputError(f"plane must be 'known' or 'ransac', got {self.plane!r}")
+        for name in ("plane_threshold", "cluster_tolerance"):
+            if not getattr(self, name) > 0:
+                raise InvalidInputError(f"{name} must be positive")
+        if self.voxel_size < 0 or self.max_points < 1 or self.min_cluster_points < 1:
+            raise InvalidInputError("voxel_size >= 0, max_points >= 1, min_cluster_points >= 1")
+
+
+@dataclass
+class Segmentation:
+    """Result of object extraction.
+
+    Attributes:
+        objects: per-object point sets, base frame, each (n_i, 3), downsampled.
+        pixels: per object, the flat pixel indices (v * W + u) of its raw points
+            (only when segmenting a depth image; empty arrays otherwise).
+        raw_counts: raw points per cluster before downsampling.
+        plane: table plane as (a, b, c, d) with a x + b y + c z + d = 0, c > 0.
+        n_points: valid points after cropping and before table removal.
+    """
+
+    objects: list[np.ndarray]
+    pixels: list[np.ndarray] = field(default_factory=list)
+    raw_counts: list[int] = field(default_factory=list)
+    plane: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0, 0.0]))
+    n_points: int = 0
+
+    def __len__(self) -> int:
+        return len(self.objects)
+
+
+def crop(points: np.ndarray, lower, upper) -> np.ndarray:
+    """Boolean mask of the points (n, 3) inside the axis-aligned box [lower, upper]."""
+    lo, hi = np.asarray(lower, float), np.asarray(upper, float)
+    m = (points[:, 0] >= lo[0]) & (points[:, 0] <= hi[0])
+    for i in (1, 2):
+        m &= (points[:, i] >= lo[i]) & (points[:, i] <= hi[i])
+    return m
+
+
+def fit_plane_ransac(
+    points: np.ndarray,
+    threshold: float = 0.005,
+    iterations: int = 200,
+    seed: int = 0,
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0),
+) -> tuple[np.ndarray, np.ndarray]:
+    """RANSAC plane fit; returns (plane (4,), inlier mask (n,)).
+
+    The plane (a, b, c, d) has a unit normal oriented along ``up``. The best
+    sample's inliers are refitted by least squares (SVD).
+    """
+    p = as_float_array("points", points, ndim=2, shape=(None, 3))
+    n = len(p)
+    if n < 3:
+        raise InvalidInputError("fit_plane_ransac: needs at least 3 points")
+    rng = np.random.default_rng(seed)
+    sub = p if n <= 20000 else p[rng.choice(n, 20000, replace=False)]
+    best, best_count = None, -1
+    for _ in range(int(iterations)):
+        a, b, c = sub[rng.choice(len(sub), 3, replace=False)]
+        nrm = np.cross(b - a, c - a)
+        norm = np.linalg.norm(nrm)
+        if norm < 1e-12:
+            continue
+        nrm /= norm
+        count = int((np.abs((sub - a) @ nrm) < threshold).sum())
+        if count > best_count:
+            best, best_count = (nrm, a), count
+    if best is None:
+        raise InvalidInputError("fit_plane_ransac: the points are degenerate (collinear)")
+    nrm, a = best
+    inl = np.abs((p - a) @ nrm) < threshold
+    q = p[inl]
+    c = q.mean(axis=0)
+    _, _, vt = np.linalg.svd(q - c, full_matrices=False)
+    nrm = vt[-1]
+    if nrm @ np.asarray(up) < 0:
+        nrm = -nrm
+    plane = np.r_[nrm, -nrm @ c]
+    inl = np.abs(p @ nrm + plane[3]) < threshold
+    return plane, inl
+
+
+def _voxel_keys(points: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """Integer voxel coordinates (n, 3) (>= 1, padded) and the padded grid dims (3,)."""
+    k = np.floor(points / cell).astype(np.int64)
+    k -= k.min(axis=0) - 1
+    dims = k.max(axis=0) + 2
+    return k, dims
+
+
+def euclidean_clusters(
+    points: np.ndarray,
+    tolerance: float = 0.01,
+    min_points: int = 100,
+    max_points: int | None = None,
+) -> list[np.ndarray]:
+    """Cluster points (n, 3) by voxel-grid connected components (see module doc).
+
+    Returns:
+        A list of index arrays into ``points``, one per cluster with
+        ``min_points`` <= size (<= ``max_points``), largest first (ties by lowest index).
+    """
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise InvalidInputError(f"points must have shape (n, 3), got {p.shape}")
+    if len(p) == 0:
+        return []
+    cell = tolerance / 2.0
+    k, dims = _voxel_keys(p, cell)
+    lin = (k[:, 0] * dims[1] + k[:, 1]) * dims[2] + k[:, 2]
+    vox, inv = np.unique(lin, return_inverse=True)
+    nv = len(vox)
+    a_list, b_list = [], []
+    for dx in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            for dz in (-1, 0, 1):
+                if (dx, dy, dz) <= (0, 0, 0):
+                    continue  # each unordered neighbour pair once (13 offsets)
+                off = (dx * dims[1] + dy) * dims[2] + dz
+                tgt = vox + off
+                pos = np.searchsorted(vox, tgt)
+                pos[pos >= nv] = nv - 1
+                hit = vox[pos] == tgt
+                a_list.append(np.flatnonzero(hit))
+                b_list.append(pos[hit])
+    a = np.concatenate(a_list)
+    b = np.concatenate(b_list)
+    parent = np.arange(nv)
+    while a.size:
+        ra, rb = parent[a], parent[b]
+        lo, hi = np.minimum(ra, rb), np.maximum(ra, rb)
+        diff = lo != hi
+        if not diff.any():
+            break
+        np.minimum.at(parent, hi[diff], lo[diff])
+        while True:  # pointer jumping to the roots
+            nxt = parent[parent]
+            if np.array_equal(nxt, parent):
+                break
+            parent = nxt
+        a, b = a[diff], b[diff]
+    labels = parent[inv]
+    uniq, counts = np.unique(labels, return_counts=True)
+    keep = counts >= min_points
+    if max_points is not None:
+        keep &= counts <= max_points
+    order = np.argsort(-counts[keep], kind="stable")
+    out = []
+    for lab in uniq[keep][order]:
+        out.append(np.flatnonzero(labels == lab))
+    return out
+
+
+def voxel_downsample(
+    points: np.ndarray, voxel: float = 0.002, max_points: int = 5000, seed: int = 0
+) -> np.ndarray:
+    """Centroid per ``voxel`` cell, then a seeded random subset of at most ``max_points``."""
+    p = np.asarray(points, dtype=float)
+    if len(p) == 0:
+        return p.reshape(0, 3)
+    if voxel > 0:
+        k, dims = _voxel_keys(p, voxel)
+        lin = (k[:, 0] * dims[1] + k[:, 1]) * dims[2] + k[:, 2]
+        _, inv, counts = np.unique(lin, return_inverse=True, return_counts=True)
+        sums = np.zeros((len(counts), 3))
+        np.add.at(sums, inv, p)
+        p = sums / counts[:, None]
+    if len(p) > max_points:
+        rng = np.random.default_rng(seed)
+        p = p[np.sort(rng.choice(len(p), max_points, replace=False))]
+    return p
+
+
+def extract_objects(
+    points: np.ndarray,
+    config: PerceptionConfig | None = None,
+    *,
+    index: np.ndarray | None = None,
+) -> Segmentation:
+    """Steps 2-5 of the pipeline on base-frame points (n, 3).
+
+    Args:
+        points: base-frame points; non-finite rows are ignored.
+        config: :class:`PerceptionConfig` (defaults if ``None``).
+        index: optional per-point labels (e.g. pixel indices) reported per object.
+    """
+    cfg = PerceptionConfig() if config is None else config
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise InvalidInputError(f"points must have shape (n, 3), got {p.shape}")
+    idx = np.arange(len(p)) if index is None else np.asarray(index)
+    good = crop(p, cfg.workspace_min, cfg.workspace_max)  # False for NaN rows too
+    p, idx = p[good], idx[good]
+    n_points = len(p)
+    plane = np.array([0.0, 0.0, 1.0, -cfg.table_height])
+    if cfg.plane == "ransac" and len(p) >= 3:
+        plane, _ = fit_plane_ransac(p, cfg.plane_threshold, cfg.ransac_iterations, cfg.seed)
+    dist = p[:, 0] * plane[0] + p[:, 1] * plane[1] + p[:, 2] * plane[2] + plane[3]
+    above = dist > cfg.plane_threshold
+    p, idx = p[above], idx[above]
+    seg = Segmentation(objects=[], plane=plane, n_points=n_points)
+    clusters = euclidean_clusters(
+        p, cfg.cluster_tolerance, cfg.min_cluster_points, cfg.max_cluster_points
+    )
+    for i, c in enumerate(clusters):
+        seg.objects.append(voxel_downsample(p[c], cfg.voxel_size, cfg.max_points, cfg.seed + i))
+        seg.pixels.append(idx[c])
+        seg.raw_counts.append(len(c))
+    return seg
+
+
+def segment_depth(
+    depth: np.ndarray,
+    intrinsics: Intrinsics,
+    T_base_cam: np.ndarray,
+    config: PerceptionConfig | None = None,
+) -> Segmentation:
+    """The whole pipeline on a depth image (H, W) seen from ^B T_C (4, 4)."""
+    cfg = PerceptionConfig() if config is None else config
+    pts, pix = backproject(
+        depth, intrinsics, min_depth=cfg.min_depth, max_depth=cfg.max_depth, return_index=True
+    )
+    T = as_float_array("T_base_cam", T_base_cam, shape=(4, 4))
+    if cfg.plane == "known":
+        # Fast path: base-frame z first, so the table pixels (most of the image)
+        # are dropped before the full transform.
+        zb = pts[:, 0] * T[2, 0] + pts[:, 1] * T[2, 1] + pts[:, 2] * T[2, 2] + T[2, 3]
+        keep = (zb > cfg.table_height + cfg.plane_threshold) & (zb <= cfg.workspace_max[2])
+        n_total = len(pts)
+        seg = extract_objects(to_base(pts[keep], T), cfg, index=pix[keep])
+        seg.n_points = n_total
+        return seg
+    return extract_objects(to_base(pts, T), cfg, index=pix)
+
+
+@dataclass
+class Observation:
+    """One look: the depth image, the camera model and pose, and the segmentation."""
+
+    depth: np.ndarray
+    intrinsics: Intrinsics
+    T_base_cam: np.ndarray
+    segmentation: Segmentation
+
+    @property
+    def objects(self) -> list[np.ndarray]:
+        return self.segmentation.objects
+
+
+def observe(
+    model,
+    data,
+    camera: str | int,
+    config: PerceptionConfig | None = None,
+    *,
+    renderer=None,
+    base: str | None = None,
+    noise=None,
+) -> Observation:
+    """Render ``camera``'s depth in the current state and extract the objects.
+
+    Works on any MuJoCo model; ``base`` names the robot base body (default
+    ``panda_link0`` when present, else the world). ``noise`` is an optional
+    callable on the depth image (e.g. :class:`gdil.camera.DepthNoise`).
+    ``data`` must be forward-evaluated (``mj_forward``) for the current state.
+    """
+    if renderer is not None:
+        K = Intrinsics.from_mujoco(model, camera, renderer.width, renderer.height)
+    else:
+        K = Intrinsics.from_mujoco(model, camera)
+        renderer = make_renderer(model, K)
+    depth = render_depth(model, data, camera, renderer)
+    if noise is not None:
+        depth = noise(depth)
+    T = camera_pose(model, data, camera, base=base)
+    return Observation(depth, K, T, segment_depth(depth, K, T, config))
+
+
+__all__ = [
+    "Observation",
+    "PerceptionConfig",
+    "Segmentation",
+    "crop",
+    "euclidean_clusters",
+    "extract_objects",
+    "fit_plane_ransac",
+    "observe",
+    "segment_depth",
+    "voxel_downsample",
+]

@@ -1,0 +1,93 @@
+"""Look-out poses: arm configurations from which the wrist camera sees the table.
+
+The wrist camera (fovy 58 deg at 640 x 480, so 72.9 deg horizontally) looking
+straight down from height h sees a 1.48 h x 1.11 h patch. Covering the whole
+0.9 m x 0.6 m table needs h >= 0.61 m with the image width along the table's
+length; :func:`look_pose` puts the camera 0.68 m above the table centre by default.
+:func:`coverage` measures the visible fraction of the table for any configuration.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..camera import Intrinsics, camera_pose
+from ..errors import NumericalError
+from .ik import SiteIK
+
+#: Default camera height above the table for :func:`look_pose` (m).
+LOOK_HEIGHT = 0.68
+
+
+def look_pose(
+    scene,
+    *,
+    center: tuple[float, float] | None = None,
+    height: float = LOOK_HEIGHT,
+    q0: np.ndarray | None = None,
+) -> np.ndarray:
+    """A Panda configuration (7,) whose wrist camera looks straight down at ``center``.
+
+    The camera's optical axis is vertical, ``height`` above the table top, over
+    ``center`` (default: the table centre), with the image x axis along world +x
+    (the table's 0.9 m side). Solved by DLS IK on the TCP site.
+    """
+    m = scene.model
+    if scene.camera is None:
+        raise NumericalError("the scene has no wrist camera")
+    cx, cy = scene.table.center if center is None else center
+    ik = SiteIK(m, scene.tcp_site, scene.arm_joints, q_rest=scene.home)
+    # Camera-to-TCP transform (rigid, both on the hand), from any configuration.
+    import mujoco
+
+    d = ik.data
+    d.qpos[:] = scene.data.qpos
+    d.qpos[ik.qadr] = scene.home
+    mujoco.mj_kinematics(m, d)
+    T_w_cam = camera_pose(m, d, scene.camera, base=None)
+    T_w_tcp = ik.fk(scene.home)
+    T_cam_tcp = np.linalg.inv(T_w_cam) @ T_w_tcp
+    # Desired optical frame: z down, x = world +x, y = world -y.
+    T_des = np.eye(4)
+    T_des[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    T_des[:3, 3] = (cx, cy, scene.table.height + height)
+    target = T_des @ T_cam_tcp
+    start = scene.home if q0 is None else np.asarray(q0, dtype=float)
+    res = ik.solve(target, start, iterations=500, qpos=scene.data.qpos)
+    if not res.success:
+        raise NumericalError(
+            f"look_pose: no IK solution (error {res.pos_err * 1000:.1f} mm, {res.rot_err:.3f} rad)"
+        )
+    return res.q
+
+
+def coverage(scene, q: np.ndarray, *, step: float = 0.01, margin_px: int = 0) -> float:
+    """Fraction of the table top inside the wrist camera's image at configuration ``q``.
+
+    Samples the table on a ``step`` grid, projects it with the camera pose of
+    ``q`` (frustum test only, no occlusion).
+    """
+    import mujoco
+
+    m = scene.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = scene.data.qpos
+    d.qpos[scene.arm_qpos_adr] = q
+    mujoco.mj_kinematics(m, d)
+    T = camera_pose(m, d, scene.camera)
+    K = Intrinsics.from_mujoco(m, scene.camera)
+    lo, hi = scene.table.lower, scene.table.upper
+    xs = np.arange(lo[0] + step / 2, hi[0], step)
+    ys = np.arange(lo[1] + step / 2, hi[1], step)
+    X, Y = np.meshgrid(xs, ys)
+    P = np.c_[X.ravel(), Y.ravel(), np.full(X.size, scene.table.height)]
+    Pc = (P - T[:3, 3]) @ T[:3, :3]
+    front = Pc[:, 2] > 0
+    uv = K.project(Pc[front])
+    inside = (
+        (uv[:, 0] >= -0.5 + margin_px)
+        & (uv[:, 0] <= K.width - 0.5 - margin_px)
+        & (uv[:, 1] >= -0.5 + margin_px)
+        & (uv[:, 1] <= K.height - 0.5 - margin_px)
+    )
+    return float(inside.sum() / len(P))
