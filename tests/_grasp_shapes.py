@@ -78,34 +78,36 @@ def composite_cloud(
 
 
 def em_shim(seed: int = 0, n_init: int = 3, max_iter: int = 200, tol: float = 1e-4):
-    """A tiny NumPy k-means++ + EM fitter (test-only stand-in for gdil.GaussianMixture)."""
+    """A small NumPy k-means++ + EM fitter for 2-D data (test-only stand-in for
+    gdil.GaussianMixture while the stats branch is not merged)."""
 
     def fit(x: np.ndarray, k: int):
         best = None
         rng = np.random.default_rng(seed)
         n = len(x)
+        x0, x1 = x[:, 0], x[:, 1]
         for _ in range(n_init):
             centers = [x[rng.integers(n)]]
             for _j in range(1, k):
-                d2 = np.min(((x[:, None] - np.array(centers)[None]) ** 2).sum(-1), axis=1)
+                c = np.array(centers)
+                d2 = ((x[:, None, :] - c[None]) ** 2).sum(-1).min(1)
                 centers.append(x[rng.choice(n, p=d2 / d2.sum())])
             mu = np.array(centers)
-            lab = np.argmin(((x[:, None] - mu[None]) ** 2).sum(-1), axis=1)
+            lab = ((x[:, None, :] - mu[None]) ** 2).sum(-1).argmin(1)
             resp = np.eye(k)[lab]
             prev = -np.inf
             for _it in range(max_iter):
                 nk = resp.sum(0) + 1e-12
                 w = nk / n
                 mu = resp.T @ x / nk[:, None]
-                cov = np.empty((k, 2, 2))
-                for j in range(k):
-                    d = x - mu[j]
-                    cov[j] = (resp[:, j, None] * d).T @ d / nk[j] + 1e-6 * np.eye(2)
-                inv = np.linalg.inv(cov)
-                logdet = np.log(np.linalg.det(cov))
-                d = x[:, None] - mu[None]
-                maha = np.einsum("nki,kij,nkj->nk", d, inv, d)
-                logp = np.log(w) - 0.5 * (maha + logdet + 2 * math.log(2 * math.pi))
+                d0 = x0[:, None] - mu[None, :, 0]
+                d1 = x1[:, None] - mu[None, :, 1]
+                a = (resp * d0 * d0).sum(0) / nk + 1e-6
+                b = (resp * d0 * d1).sum(0) / nk
+                c = (resp * d1 * d1).sum(0) / nk + 1e-6
+                det = a * c - b * b
+                maha = (c * d0 * d0 - 2 * b * d0 * d1 + a * d1 * d1) / det
+                logp = np.log(w) - 0.5 * (maha + np.log(det)) - math.log(2 * math.pi)
                 m = logp.max(1, keepdims=True)
                 lse = m[:, 0] + np.log(np.exp(logp - m).sum(1))
                 resp = np.exp(logp - lse[:, None])
@@ -113,6 +115,7 @@ def em_shim(seed: int = 0, n_init: int = 3, max_iter: int = 200, tol: float = 1e
                 if abs(ll - prev) < tol:
                     break
                 prev = ll
+            cov = np.stack([np.stack([a, b], -1), np.stack([b, c], -1)], -2)
             if best is None or ll > best[0]:
                 best = (ll, w, mu, cov)
         return best[1], best[2], best[3]

@@ -27,6 +27,14 @@ class GraspConfig:
         overlap_eps: ε_A, intersection area (m²) above which two boxes overlap;
             0 = exact positive-area separating-axis test (spec A6).
         overlap_iou: optional IoU threshold (0 = off).
+        min_fill: [ADDED] footprint-fill check joined to Criterion 1: a box also
+            needs at least this fraction of its footprint covered by the object's
+            points (occupancy grid of ``fill_grid`` cells). The 1-σ box of a convex,
+            uniformly filled part lies inside the part (fill ≈ 1), while for an
+            L/T/U part the K = 1 box straddles empty space (a T-shape's box can pass
+            W ≤ L_max although its jaws would close across the stem), so the loop
+            goes on to K ≥ 2. ``None`` gives the paper's Criterion 1 exactly.
+        fill_grid: cell size (m) of the occupancy grid used by the fill check.
 
     EM (spec §3.2, ASSUMED): em_tol 1e-4 (mean log-likelihood change per point),
         em_max_iter 200, em_reg_covar 1e-6 m², em_n_init 3 with k-means++ and the
@@ -43,6 +51,7 @@ class GraspConfig:
         nan_policy: ``drop`` non-finite points (noted), or ``reject`` the object.
         workspace: ``(x_min, x_max, y_min, y_max)`` in the base frame; an object
             whose planar centroid lies outside is ``ungraspable``; ``None`` disables.
+            Default: the 0.9 m × 0.6 m table of :mod:`gdil.scene`.
 
     Grasp pose and depth (spec §3.5–3.6):
         table_z: table-top height z_table in the base frame (m).
@@ -69,6 +78,8 @@ class GraspConfig:
     criterion1_side: str = "W"
     overlap_eps: float = 0.0
     overlap_iou: float = 0.0
+    min_fill: float | None = 0.9
+    fill_grid: float = 0.004
     # EM
     em_tol: float = 1e-4
     em_max_iter: int = 200
@@ -82,7 +93,7 @@ class GraspConfig:
     min_points: int = 10
     min_extent: float = 1e-3
     nan_policy: str = "drop"
-    workspace: tuple[float, float, float, float] | None = (0.1, 1.0, -0.5, 0.5)
+    workspace: tuple[float, float, float, float] | None = (0.1, 1.0, -0.3, 0.3)
     # pose and depth
     table_z: float = 0.0
     grasp_depth_offset: float = 0.01
@@ -139,5 +150,9 @@ class GraspConfig:
                 raise InvalidInputError(f"GraspConfig.{name}: must be >= 1")
         if self.l_max is not None and not self.l_max > 0:
             raise InvalidInputError("GraspConfig.l_max: must be > 0 (or None)")
+        if self.min_fill is not None and not 0.0 <= self.min_fill <= 1.0:
+            raise InvalidInputError("GraspConfig.min_fill: must be in [0, 1] (or None)")
+        if not self.fill_grid > 0:
+            raise InvalidInputError("GraspConfig.fill_grid: must be > 0")
         if self.plane_grid is not None and not self.plane_grid > 0:
             raise InvalidInputError("GraspConfig.plane_grid: must be > 0 (or None)")

@@ -286,6 +286,42 @@ def plane_points(points: np.ndarray, grid: float | None, max_points: int) -> np.
     return np.ascontiguousarray(xy)
 
 
+class Occupancy:
+    """Occupancy grid of planar points, for the footprint-fill check.
+
+    Args:
+        xy: array, shape (n, 2). cell: grid cell size (m).
+    """
+
+    def __init__(self, xy: np.ndarray, cell: float) -> None:
+        self.cell = float(cell)
+        self.origin = xy.min(axis=0) - cell
+        idx = np.floor((xy - self.origin) / cell).astype(np.int64)
+        shape = idx.max(axis=0) + 2
+        self.grid = np.zeros((int(shape[0]), int(shape[1])), dtype=bool)
+        self.grid[idx[:, 0], idx[:, 1]] = True
+
+    def fill(self, box: GraspBox) -> float:
+        """Fraction of the box footprint (sampled at half-cell spacing) that is occupied."""
+        step = 0.5 * self.cell
+        nu = max(int(math.ceil(box.W / step)), 3)
+        nv = max(int(math.ceil(box.H / step)), 3)
+        u = (np.arange(nu) + 0.5) / nu - 0.5
+        v = (np.arange(nv) + 0.5) / nv - 0.5
+        uu, vv = np.meshgrid(u * box.W, v * box.H, indexing="ij")
+        pts = box.center + np.outer(uu.ravel(), box.v_max) + np.outer(vv.ravel(), box.v_min)
+        idx = np.floor((pts - self.origin) / self.cell).astype(np.int64)
+        ok = (
+            (idx[:, 0] >= 0)
+            & (idx[:, 1] >= 0)
+            & (idx[:, 0] < self.grid.shape[0])
+            & (idx[:, 1] < self.grid.shape[1])
+        )
+        hit = np.zeros(len(pts), dtype=bool)
+        hit[ok] = self.grid[idx[ok, 0], idx[ok, 1]]
+        return float(hit.mean())
+
+
 # ============================================================================ detector
 class GraspDetector:
     """Manipulability–GMM grasp detector (spec §3).
@@ -419,6 +455,9 @@ class GraspDetector:
                 pts,
                 xy,
             )
+        fill_fn = None
+        if cfg.min_fill is not None:
+            fill_fn = Occupancy(xy, cfg.fill_grid).fill
         try:
             kl = run_kloop(
                 xy,
@@ -430,6 +469,8 @@ class GraspDetector:
                 side=cfg.criterion1_side,
                 eps_area=cfg.overlap_eps,
                 iou=cfg.overlap_iou,
+                fill_fn=fill_fn,
+                min_fill=0.0 if cfg.min_fill is None else cfg.min_fill,
             )
         except GdilError as exc:
             return bad(f"grasp-box fitting failed ({exc})", pts, xy)
@@ -477,9 +518,17 @@ class GraspDetector:
             box=b,
             K=best.K,
         )
-        return ObjectDetection(
-            key, "ok", None, pts, xy, kl, tuple(cands), grasp, tuple(notes), time.perf_counter() - t0
-        )
+        dt = time.perf_counter() - t0
+        return ObjectDetection(key, "ok", None, pts, xy, kl, tuple(cands), grasp, tuple(notes), dt)
+
+    def detect_from_camera(
+        self, model: Any, data: Any, camera: str | int, q_current: Any = None, **kwargs: Any
+    ) -> DetectionResult:
+        """Depth image → segmented objects → ranked grasps; see
+        :func:`gdil.grasp.camera.detect_from_camera` for the keyword options."""
+        from .camera import detect_from_camera
+
+        return detect_from_camera(self, model, data, camera, q_current, **kwargs)
 
     # ------------------------------------------------------------------ internals
     def grasp_height(self, box: GraspBox, points: np.ndarray) -> tuple[float, float]:
@@ -581,17 +630,22 @@ class GraspDetector:
         cfg = self.config
 
         def fit(xy: np.ndarray, k: int):
+            import warnings
+
             from ..gmm import GaussianMixture  # stats branch
 
-            gm = GaussianMixture(
-                n_components=k,
-                tol=cfg.em_tol,
-                max_iter=cfg.em_max_iter,
-                reg_covar=cfg.em_reg_covar,
-                n_init=cfg.em_n_init,
-                init_params=cfg.em_init,
-                random_state=cfg.seed,
-            ).fit(xy)
+            with warnings.catch_warnings():
+                # a non-converged fit is still a valid candidate set (spec: max_iter cap)
+                warnings.simplefilter("ignore", UserWarning)
+                gm = GaussianMixture(
+                    n_components=k,
+                    tol=cfg.em_tol,
+                    max_iter=cfg.em_max_iter,
+                    reg_covar=cfg.em_reg_covar,
+                    n_init=cfg.em_n_init,
+                    init_params=cfg.em_init,
+                    random_state=cfg.seed,
+                ).fit(xy)
             return gm.weights_, gm.means_, gm.covariances_
 
         return fit

@@ -21,6 +21,8 @@ Criterion1Mode = Literal["both_all", "literal", "filter"]
 
 #: ``fitter(xy (n, 2), K) -> (weights (K,), means (K, 2), covariances (K, 2, 2))``
 GmmFitter = Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
+#: ``fill(box) -> fraction of the box footprint covered by the object``
+FillFn = Callable[[GraspBox], float]
 
 
 @dataclass(frozen=True)
@@ -31,11 +33,14 @@ class KStep:
         K: number of components.
         weights, means, covariances: the fitted mixture, shapes (K,), (K, 2), (K, 2, 2).
         boxes: the K grasp boxes (Eq. 13).
-        s_w: Criterion-1 flag per box.
+        s_w: Criterion-1 flag per box (W ≤ L_max, and fill ≥ min_fill when the
+            footprint-fill check is on).
         s_o: Criterion-2 flag (True when no two boxes overlap; True for K = 1).
         overlaps: index pairs of overlapping boxes.
         accepted: this K ended the loop.
         error: why the fit failed (then ``boxes`` is empty).
+        fill: per box, the fraction of its footprint covered by the object (empty
+            when the fill check is off).
     """
 
     K: int
@@ -48,6 +53,7 @@ class KStep:
     overlaps: tuple[tuple[int, int], ...] = ()
     accepted: bool = False
     error: str | None = None
+    fill: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -95,14 +101,20 @@ def _step(
     side: Criterion1Side,
     eps_area: float,
     iou: float,
+    fill_fn: FillFn | None,
+    min_fill: float,
 ) -> KStep:
     boxes = tuple(GraspBox.from_gaussian(m, c, f_s) for m, c in zip(means, covs, strict=True))
     s_w = tuple(criterion1(b, l_max, side) for b in boxes)
+    fill: tuple[float, ...] = ()
+    if fill_fn is not None:
+        fill = tuple(float(fill_fn(b)) for b in boxes)
+        s_w = tuple(ok and f >= min_fill for ok, f in zip(s_w, fill, strict=True))
     if K == 1:
         s_o, pairs = True, []
     else:
         s_o, pairs = criterion2(list(boxes), eps_area, iou)
-    return KStep(K, weights, means, covs, boxes, s_w, s_o, tuple(pairs))
+    return KStep(K, weights, means, covs, boxes, s_w, s_o, tuple(pairs), fill=fill)
 
 
 def run_kloop(
@@ -116,6 +128,8 @@ def run_kloop(
     side: Criterion1Side = "W",
     eps_area: float = 0.0,
     iou: float = 0.0,
+    fill_fn: FillFn | None = None,
+    min_fill: float = 0.0,
 ) -> KLoopResult:
     """Run the K-increment loop of spec §3.4 on planar points.
 
@@ -130,6 +144,8 @@ def run_kloop(
             boxes meeting Criterion 1 if any remain).
         side: which box side Criterion 1 tests (``W`` paper, ``H`` option).
         eps_area, iou: Criterion-2 thresholds (0 = exact positive-area test).
+        fill_fn, min_fill: optional footprint-fill check added to Criterion 1: a
+            box also needs ``fill_fn(box) >= min_fill`` (see ``GraspConfig.min_fill``).
 
     Returns:
         The candidates and the record of every K tried. When no K meets the
@@ -143,7 +159,15 @@ def run_kloop(
         )
     if k_max < 1:
         raise InvalidInputError(f"k_max: must be >= 1, got {k_max}")
-    opts = dict(f_s=f_s, l_max=l_max, side=side, eps_area=eps_area, iou=iou)
+    opts = dict(
+        f_s=f_s,
+        l_max=l_max,
+        side=side,
+        eps_area=eps_area,
+        iou=iou,
+        fill_fn=fill_fn,
+        min_fill=min_fill,
+    )
     mu, cov = sample_gaussian(xy)
     first = _step(1, np.ones(1), mu[None], cov[None], **opts)
     steps: list[KStep] = [first]
@@ -158,8 +182,8 @@ def run_kloop(
             w, m, c = fitter(xy, K)
             st = _step(K, np.asarray(w), np.asarray(m), np.asarray(c), **opts)
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-            e = np.zeros((0, 2))
-            steps.append(KStep(K, np.zeros(0), e, np.zeros((0, 2, 2)), (), (), False, (), False, str(exc)))
+            e2, e3 = np.zeros((0, 2)), np.zeros((0, 2, 2))
+            steps.append(KStep(K, np.zeros(0), e2, e3, (), (), False, (), False, str(exc)))
             continue
         if not st.s_o:
             steps.append(st)

@@ -1,0 +1,474 @@
+"""Manipulability–GMM grasp detection (spec §3): geometry, K loop, detector, plot."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from _grasp_shapes import box_cloud, composite_cloud, disk_cloud, em_shim
+from gdil.errors import InvalidInputError
+from gdil.grasp import (
+    GraspBox,
+    GraspConfig,
+    GraspDetector,
+    boxes_overlap,
+    criterion1,
+    criterion2,
+    dynamic_manipulability,
+    intersection_area,
+    plane_points,
+    plot_detection,
+    run_kloop,
+    sample_gaussian,
+    wrap_half_pi,
+)
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+L_MAX = 0.08
+
+
+# ----------------------------------------------------------------------------- fixtures
+def _have_gmm() -> bool:
+    try:
+        from gdil.gmm import GaussianMixture  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _fitter():
+    """gdil.GaussianMixture once the stats branch is merged, else a NumPy EM shim."""
+    if _have_gmm():
+        from gdil.gmm import GaussianMixture
+
+        def fit(xy, k):
+            gm = GaussianMixture(
+                n_components=k, tol=1e-4, max_iter=200, reg_covar=1e-6, n_init=3, random_state=0
+            ).fit(xy)
+            return gm.weights_, gm.means_, gm.covariances_
+
+        return fit
+    return em_shim()
+
+
+@pytest.fixture(scope="module")
+def fitter():
+    return _fitter()
+
+
+@pytest.fixture(scope="module")
+def robot():
+    try:
+        from gdil import robots
+
+        return robots.panda()
+    except (ImportError, AttributeError):
+        from _pin_robot import PinPanda
+
+        return PinPanda()
+
+
+@pytest.fixture(scope="module")
+def q_home():
+    return np.array([0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398])
+
+
+@pytest.fixture(scope="module")
+def detector(robot):
+    return GraspDetector(robot, GraspConfig(), fitter=None if _have_gmm() else em_shim())
+
+
+def _angle_err(a: float, b: float) -> float:
+    """Distance between two axis angles (mod π), in degrees."""
+    return abs((a - b + math.pi / 2) % math.pi - math.pi / 2) * 180 / math.pi
+
+
+# ----------------------------------------------------------------------------- Eq. 13
+def test_box_from_gaussian_eq13_known_covariance():
+    th = 0.3
+    R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    lam_max, lam_min = 4e-4, 1e-4
+    cov = R @ np.diag([lam_max, lam_min]) @ R.T
+    b = GraspBox.from_gaussian([0.5, -0.1], cov, f_s=1.25)
+    assert b.W == pytest.approx(2 * 1.25 * math.sqrt(lam_max))
+    assert b.H == pytest.approx(math.sqrt(lam_min / lam_max) * b.W)
+    assert b.H == pytest.approx(2 * 1.25 * math.sqrt(lam_min))
+    assert b.theta == pytest.approx(th)
+    assert (b.x, b.y) == pytest.approx((0.5, -0.1))
+    c = b.corners
+    # corners = μ ± W/2 v_max ± H/2 v_min; sides W and H
+    assert np.linalg.norm(c[1] - c[0]) == pytest.approx(b.W)
+    assert np.linalg.norm(c[2] - c[1]) == pytest.approx(b.H)
+    assert c.mean(axis=0) == pytest.approx([0.5, -0.1])
+    assert b.v_max @ b.v_min == pytest.approx(0.0)
+
+
+@pytest.mark.parametrize("th", [-1.5, -0.8, 0.0, 0.7, 1.5, 2.0, -2.5, math.pi / 2])
+def test_theta_wrapped_to_half_open_interval(th):
+    R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    b = GraspBox.from_gaussian([0, 0], R @ np.diag([9e-4, 1e-4]) @ R.T)
+    assert -math.pi / 2 < b.theta <= math.pi / 2
+    assert _angle_err(b.theta, th) < 1e-6
+    assert wrap_half_pi(-math.pi / 2) == pytest.approx(math.pi / 2)
+
+
+def test_box_degenerate_and_validation():
+    b = GraspBox.from_gaussian([0, 0], np.zeros((2, 2)))
+    assert b.W == 0 and b.H == 0
+    with pytest.raises(InvalidInputError):
+        GraspBox.from_gaussian([0, 0], np.eye(2), f_s=-1)
+    with pytest.raises(InvalidInputError):
+        GraspBox(0, 0, 0, -1.0, 0.0)
+    with pytest.raises(InvalidInputError):
+        GraspBox(0, 0, float("nan"), 1.0, 0.5)
+    sw = GraspBox(0, 0, 0.0, 0.02, 0.05)  # H > W: swapped so that W is the long side
+    assert (sw.W, sw.H) == (0.05, 0.02) and sw.theta == pytest.approx(math.pi / 2)
+
+
+def test_criterion1_sides():
+    b = GraspBox(0, 0, 0, 0.10, 0.03)
+    assert not criterion1(b, L_MAX, "W")
+    assert criterion1(b, L_MAX, "H")
+    assert criterion1(GraspBox(0, 0, 0, 0.08, 0.03), L_MAX)  # W = L_max still fits
+    with pytest.raises(InvalidInputError):
+        criterion1(b, L_MAX, "X")  # type: ignore[arg-type]
+
+
+# ----------------------------------------------------------------------------- Criterion 2
+def test_overlap_separated_touching_overlapping():
+    a = GraspBox(0, 0, 0, 0.04, 0.02)
+    assert not boxes_overlap(a, GraspBox(0.1, 0, 0, 0.04, 0.02))  # separated
+    assert not boxes_overlap(a, GraspBox(0.04, 0, 0, 0.04, 0.02))  # share an edge: touching
+    assert not boxes_overlap(a, GraspBox(0.04, 0.02, 0, 0.04, 0.02))  # share a corner
+    assert boxes_overlap(a, GraspBox(0.039, 0, 0, 0.04, 0.02))  # 1 mm overlap
+    assert boxes_overlap(a, GraspBox(0.0, 0, 0, 0.01, 0.005))  # contained
+    assert boxes_overlap(a, a)
+
+
+def test_overlap_rotated_boxes():
+    sq = GraspBox(0, 0, 0, 0.02, 0.02)
+    # a 45° square along the diagonal: its bounding box overlaps the square, but the
+    # diagonal axis (the rotated box's own edge normal) separates them
+    reach = 0.01 * math.sqrt(2) + 0.01  # square corner + diamond half-side
+    for t, expect in ((reach + 0.001, False), (reach - 0.001, True)):
+        dia = GraspBox(t / math.sqrt(2), t / math.sqrt(2), math.pi / 4, 0.02, 0.02)
+        assert boxes_overlap(sq, dia) is expect
+    touching = GraspBox(reach / math.sqrt(2), reach / math.sqrt(2), math.pi / 4, 0.02, 0.02)
+    assert not boxes_overlap(sq, touching, tol=1e-9)
+    # a thin rotated bar crossing the square
+    assert boxes_overlap(sq, GraspBox(0, 0, 1.0, 0.1, 0.001))
+
+
+def test_intersection_area_and_thresholds():
+    a = GraspBox(0, 0, 0, 0.04, 0.04)
+    b = GraspBox(0.02, 0, 0, 0.04, 0.04)
+    assert intersection_area(a, b) == pytest.approx(0.02 * 0.04)
+    assert intersection_area(a, GraspBox(0.05, 0, 0, 0.04, 0.04)) == 0.0
+    # a square and its 45° turn about the same centre meet in an octagon of 2(√2−1)s²
+    r = GraspBox(0, 0, math.pi / 4, 0.04, 0.04)
+    assert intersection_area(a, r) == pytest.approx(0.04**2 * 2 * (math.sqrt(2) - 1))
+    assert boxes_overlap(a, b, eps_area=1e-4)
+    assert not boxes_overlap(a, b, eps_area=1e-3)  # 8e-4 m² < ε_A
+    iou = 8e-4 / (2 * 16e-4 - 8e-4)
+    assert boxes_overlap(a, b, iou=iou - 0.01)
+    assert not boxes_overlap(a, b, iou=iou + 0.01)
+    ok, pairs = criterion2([a, b, GraspBox(0.2, 0, 0, 0.01, 0.01)])
+    assert not ok and pairs == [(0, 1)]
+
+
+boxes_st = st.builds(
+    GraspBox,
+    st.floats(-0.05, 0.05),
+    st.floats(-0.05, 0.05),
+    st.floats(-1.5, 1.5),
+    st.floats(0.005, 0.06),
+    st.floats(0.005, 0.06),
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(boxes_st, boxes_st)
+def test_sat_agrees_with_polygon_clipping(a, b):
+    area = intersection_area(a, b)
+    if area > 1e-9:
+        assert boxes_overlap(a, b)
+    if not boxes_overlap(a, b):
+        assert area == pytest.approx(0.0, abs=1e-12)
+    assert boxes_overlap(a, b) == boxes_overlap(b, a)
+
+
+def test_contains():
+    b = GraspBox(0.5, 0.1, 0.4, 0.06, 0.02)
+    inside = b.center + 0.02 * b.v_max + 0.009 * b.v_min
+    outside = b.center + 0.02 * b.v_max + 0.011 * b.v_min
+    assert b.contains(np.array([inside, outside])).tolist() == [True, False]
+
+
+# ----------------------------------------------------------------------------- K loop
+def test_k1_uses_sample_mean_and_covariance(rng):
+    xy = rng.normal([0.5, 0.0], [0.01, 0.005], (500, 2))
+    r = run_kloop(xy, lambda x, k: pytest.fail("EM must not run at K = 1"), l_max=L_MAX)
+    mu, cov = sample_gaussian(xy)
+    assert np.allclose(cov, np.cov(xy.T, bias=True))
+    assert r.status == "accepted" and r.K == 1
+    assert r.boxes == [GraspBox.from_gaussian(mu, cov)]
+
+
+@pytest.mark.parametrize("length", [0.16, 0.30])
+def test_kloop_long_bar(rng, fitter, length):
+    xy = plane_points(box_cloud(rng, (0.5, 0.0), (length, 0.03, 0.03), 0.4), 0.002, 5000)
+    r = run_kloop(xy, fitter, l_max=L_MAX)
+    assert r.status in ("accepted", "fallback")
+    assert r.K >= 2
+    assert r.steps[0].K == 1 and not r.steps[0].s_w[0]  # one box is longer than L_max
+    assert len(r.boxes) >= 2 and all(b.W <= L_MAX for b in r.boxes)
+    assert criterion2(r.boxes)[0]
+    for b in r.boxes:  # every box lies along the bar
+        assert _angle_err(b.theta, 0.4) < 5
+
+
+@pytest.mark.parametrize("kind,yaw", [("L", 0.0), ("T", 0.3), ("U", 1.0), ("L", -2.0)])
+def test_kloop_composites_give_k2_nonoverlapping(rng, detector, kind, yaw):
+    pts = composite_cloud(rng, kind, (0.5, 0.05), yaw)
+    o = detector.detect_object(pts, np.zeros(7) + [0, -0.785, 0, -2.356, 0, 1.571, 0.785])
+    assert o.graspable, o.reason
+    assert o.K >= 2
+    boxes = [c.box for c in o.candidates]
+    assert len(boxes) >= 2
+    assert criterion2(boxes)[0]
+    assert all(b.W <= L_MAX for b in boxes)
+
+
+def test_kloop_modes_and_fallback(rng, fitter):
+    xy = plane_points(box_cloud(rng, (0.5, 0.0), (0.30, 0.03, 0.03)), 0.002, 5000)
+    lit = run_kloop(xy, fitter, l_max=L_MAX, mode="literal")
+    assert lit.status == "accepted" and lit.K == 2  # Criterion 2 only once K ≥ 2
+    assert len(lit.boxes) == 2 and not all(b.W <= L_MAX for b in lit.boxes)
+    filt = run_kloop(xy, fitter, l_max=L_MAX, mode="filter")
+    assert filt.status == "accepted" and all(b.W <= L_MAX for b in filt.boxes)
+    assert 1 <= len(filt.boxes) <= filt.K
+    # side H: the 3 cm short side fits at K = 1
+    h = run_kloop(xy, fitter, l_max=L_MAX, side="H")
+    assert h.K == 1 and h.status == "accepted"
+    # nothing fits a 1 cm gripper: ungraspable after K_max, every K recorded
+    bad = run_kloop(xy, fitter, l_max=0.01, k_max=4)
+    assert bad.status == "ungraspable" and bad.boxes == [] and "no K" in bad.reason
+    assert [s.K for s in bad.steps] == [1, 2, 3, 4]
+    # K_max = 1: no split possible
+    assert run_kloop(xy, fitter, l_max=L_MAX, k_max=1).status == "ungraspable"
+    with pytest.raises(InvalidInputError):
+        run_kloop(xy, fitter, l_max=L_MAX, mode="nope")  # type: ignore[arg-type]
+
+
+def test_kloop_fallback_selects_most_fitting(rng):
+    xy = rng.uniform([0, 0], [0.3, 0.03], (600, 2))
+
+    def fitter(x, k):  # K = 2: no box fits; K = 3: two fit; K ≥ 4: overlapping
+        if k >= 4:
+            return np.ones(k) / k, np.zeros((k, 2)), np.tile(np.eye(2) * 1e-4, (k, 1, 1))
+        cuts = {2: [0.0, 0.15, 0.3], 3: [0.0, 0.05, 0.1, 0.3]}[k]
+        means, covs = [], []
+        for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
+            s = x[(x[:, 0] >= lo) & (x[:, 0] < hi)]
+            m, c = sample_gaussian(s)
+            means.append(m)
+            covs.append(c)
+        return np.ones(k) / k, np.array(means), np.array(covs)
+
+    r = run_kloop(xy, fitter, l_max=L_MAX, k_max=5)
+    assert r.status == "fallback" and r.K == 3
+    assert len(r.boxes) == 2 and all(b.W <= L_MAX for b in r.boxes)
+    assert [s.s_o for s in r.steps] == [True, True, True, False, False]
+    assert r.step is not None and r.step.accepted
+
+
+def test_kloop_fitter_failure_is_recorded(rng):
+    xy = rng.uniform([0, 0], [0.3, 0.03], (300, 2))
+
+    def boom(x, k):
+        raise ValueError("EM diverged")
+
+    r = run_kloop(xy, boom, l_max=L_MAX, k_max=3)
+    assert r.status == "ungraspable"
+    assert [s.error for s in r.steps[1:]] == ["EM diverged"] * 2
+
+
+# ----------------------------------------------------------------------------- detector
+def _check_pose(robot, cand):
+    T = np.asarray(robot.fk(cand.q))
+    assert np.linalg.norm(T[:3, 3] - cand.pose[:3, 3]) < 1e-3
+    assert T[:3, 2] @ np.array([0, 0, -1.0]) > 0.999  # tool z along −z_B
+    closing = T[:3, 1]  # Panda jaws close along the hand y axis
+    assert abs(closing[:2] @ cand.box.v_min) > 0.999  # ... along v_min ⟂ θ_t
+
+
+def test_detect_synthetic_accuracy(rng, robot, detector, q_home):
+    objs, truth = {}, {}
+    for i in range(12):
+        kind = ["box", "cyl", "bar"][i % 3]
+        cx, cy = rng.uniform(0.35, 0.7), rng.uniform(-0.25, 0.25)
+        yaw = rng.uniform(-math.pi, math.pi)
+        if kind == "box":
+            size = (rng.uniform(0.03, 0.06), rng.uniform(0.02, 0.04), rng.uniform(0.03, 0.06))
+            objs[i] = box_cloud(rng, (cx, cy), size, yaw, noise=0.0005)
+            ar = size[0] / size[1]
+        elif kind == "cyl":
+            objs[i] = disk_cloud(rng, (cx, cy), rng.uniform(0.015, 0.03), 0.05)
+            ar = 1.0
+        else:
+            size = (rng.uniform(0.06, 0.1), rng.uniform(0.02, 0.035), 0.03)
+            objs[i] = box_cloud(rng, (cx, cy), size, yaw)
+            ar = size[0] / size[1]
+        truth[i] = (cx, cy, yaw, ar)
+    res = detector.detect(objs, q_home)
+    assert len(res.ranked) == 12
+    for o in res.objects:
+        cx, cy, yaw, ar = truth[o.key]
+        g = o.grasp
+        assert g.K == 1
+        assert math.hypot(g.x - cx, g.y - cy) < 0.005
+        if ar > 1.5:
+            assert _angle_err(g.theta, yaw) < 5
+        assert g.W <= L_MAX and g.opening == pytest.approx(min(g.H, L_MAX))
+        assert g.approach_opening == pytest.approx(L_MAX)
+        assert g.pre_grasp_pose[2, 3] == pytest.approx(g.z + 0.10)
+        _check_pose(robot, o.candidates[0])
+    d = [o.d_max for o in res.ranked]
+    assert d == sorted(d, reverse=True) and all(v > 0 for v in d)
+    assert res.grasps[0] is res.ranked[0].grasp
+
+
+def test_grasp_height_median_top_and_clamp(rng, detector, q_home):
+    pts = box_cloud(rng, (0.5, 0.0), (0.04, 0.03, 0.05), 0.2)
+    g = detector.detect_object(pts, q_home).grasp
+    assert g.z_top == pytest.approx(0.05, abs=1e-6)
+    assert g.z == pytest.approx(0.04, abs=1e-6)
+    flat = box_cloud(rng, (0.5, 0.0), (0.04, 0.03, 0.012), 0.2)
+    g = detector.detect_object(flat, q_home).grasp
+    assert g.z == pytest.approx(0.0 + 0.01)  # clamped at table + finger clearance
+
+
+def test_bad_inputs_reported_others_detected(rng, detector, q_home):
+    good = box_cloud(rng, (0.5, 0.0), (0.04, 0.03, 0.04))
+    nanpts = good.copy()
+    nanpts[::7] = np.nan
+    line = np.c_[np.linspace(0.45, 0.55, 60), np.zeros(60), np.full(60, 0.03)]
+    objs = {
+        "good": good,
+        "empty": np.zeros((0, 3)),
+        "one": [[0.5, 0.0, 0.03]],
+        "line": line,
+        "allnan": np.full((30, 3), np.nan),
+        "nan": nanpts,
+        "far": box_cloud(rng, (1.6, 0.0), (0.04, 0.03, 0.04)),
+        "shape": np.zeros((10, 2)),
+        "text": "abc",
+        "unreachable": box_cloud(rng, (0.9, 0.28), (0.04, 0.03, 0.04)),
+    }
+    cfg = GraspConfig(workspace=None)
+    det2 = GraspDetector(detector.robot, cfg, fitter=detector.fitter)
+    res = det2.detect(objs, q_home)
+    by = {o.key: o for o in res.objects}
+    assert by["good"].graspable and by["nan"].graspable
+    assert any("non-finite" in n for n in by["nan"].notes)
+    expect = {
+        "empty": "empty",
+        "one": "only 1 point",
+        "line": "collinear",
+        "allnan": "non-finite",
+        "shape": "shape (n, 3)",
+        "text": "float array",
+    }
+    for k, word in expect.items():
+        assert not by[k].graspable
+        assert by[k].reason.startswith("ungraspable: ") and word in by[k].reason, by[k].reason
+    assert [res.objects[i].key for i in res.order][0] in ("good", "nan")
+    # the workspace check (default: the table of gdil.scene)
+    far = detector.detect_object(objs["far"], q_home)
+    assert not far.graspable and "outside the workspace" in far.reason
+    # NaN rejection policy
+    rej = GraspDetector(detector.robot, GraspConfig(nan_policy="reject"), fitter=detector.fitter)
+    o = rej.detect_object(nanpts, q_home)
+    assert not o.graspable and "non-finite" in o.reason
+    # the far corner of the table without workspace check is beyond the Panda's reach
+    far_reach = det2.detect_object(box_cloud(rng, (1.3, 0.5), (0.04, 0.03, 0.04)), q_home)
+    assert not far_reach.graspable and "unreachable" in far_reach.reason
+    assert far_reach.candidates and not far_reach.candidates[0].ik_success
+    assert far_reach.candidates[0].d == 0.0
+
+
+def test_config_validation():
+    with pytest.raises(InvalidInputError):
+        GraspConfig(criterion1_mode="all")
+    with pytest.raises(InvalidInputError):
+        GraspConfig(f_s=0)
+    with pytest.raises(InvalidInputError):
+        GraspConfig(k_max=0)
+    with pytest.raises(InvalidInputError):
+        GraspConfig(min_fill=1.5)
+    cfg = GraspConfig()
+    assert (cfg.f_s, cfg.k_max, cfg.criterion1_mode, cfg.criterion1_side) == (
+        1.25,
+        8,
+        "both_all",
+        "W",
+    )
+    assert (cfg.em_tol, cfg.em_max_iter, cfg.em_reg_covar, cfg.em_n_init) == (1e-4, 200, 1e-6, 3)
+    assert (cfg.grasp_depth_offset, cfg.pre_grasp_height, cfg.rcond) == (0.01, 0.10, 1e-6)
+
+
+def test_l_max_from_robot(detector):
+    assert detector.l_max == pytest.approx(0.08)
+
+
+def test_dynamic_manipulability_numpy(robot, q_home):
+    jv = np.asarray(robot.jacobian(q_home))[:3]
+    m = np.asarray(robot.mass_matrix(q_home))
+    p = np.array([0.3, -0.2, -0.9])
+    p /= np.linalg.norm(p)
+    d = dynamic_manipulability(jv, m, p)
+    assert d == pytest.approx(1 / np.linalg.norm(m @ np.linalg.pinv(jv) @ p), rel=1e-9)
+    dc = dynamic_manipulability(jv, m, p, form="chiacchio")
+    minv = np.linalg.inv(m)
+    assert dc == pytest.approx((p @ np.linalg.inv(jv @ minv @ minv @ jv.T) @ p) ** -0.5)
+    assert dc >= d - 1e-12  # Chiacchio's exact radius is never smaller
+    sing = jv.copy()
+    sing[2] = 0  # remove the z row: D along z is 0
+    assert dynamic_manipulability(sing, m, [0, 0, 1.0]) == 0.0
+    assert dynamic_manipulability(jv, m, [0, 0, 0.0]) == 0.0
+
+
+def test_yaw_policy_and_fixed_direction(rng, robot, q_home, detector):
+    pts = box_cloud(rng, (0.5, 0.1), (0.06, 0.025, 0.04), 1.2)
+    a = detector.detect_object(pts, q_home).grasp
+    cfg = GraspConfig(yaw_policy="best_d", direction_policy="fixed")
+    b = GraspDetector(robot, cfg, fitter=detector.fitter).detect_object(pts, q_home).grasp
+    assert a is not None and b is not None
+    cur = np.asarray(robot.fk(q_home))[:3, :3]
+    cur_yaw = math.atan2(cur[1, 0], cur[0, 0])
+    # "closest": the hand yaw branch within 90° of the current hand yaw
+    assert abs((a.yaw - cur_yaw + math.pi) % (2 * math.pi) - math.pi) <= math.pi / 2 + 1e-9
+    assert b.d > 0
+
+
+def test_determinism(rng, detector, q_home):
+    pts = composite_cloud(rng, "U", (0.5, 0.0), 0.5)
+    a = detector.detect_object(pts, q_home)
+    b = detector.detect_object(pts, q_home)
+    assert a.grasp.g == b.grasp.g and a.K == b.K
+
+
+def test_plot_detection(tmp_path, rng, detector, q_home):
+    objs = [
+        composite_cloud(rng, "L", (0.45, 0.1), 0.3),
+        box_cloud(rng, (0.6, -0.1), (0.04, 0.03, 0.04)),
+        np.zeros((0, 3)),
+    ]
+    res = detector.detect(objs, q_home)
+    out = plot_detection(res, tmp_path / "det.png")
+    assert out.exists() and out.stat().st_size > 10_000
+    out2 = plot_detection(res, tmp_path / "per.png", per_object=True)
+    assert out2.exists()
+    assert plot_detection(res.objects[0], tmp_path / "one.png").exists()
