@@ -62,7 +62,7 @@ def composite_cloud(
     if kind == "L":
         rects = [((a / 2, w / 2), (a, w)), ((w / 2, a / 2 + w / 2), (w, a - w))]
     elif kind == "T":
-        rects = [((0, 0), (a, w)), ((0, -a / 2 + w / 2 - w), (w, a - w))]
+        rects = [((0, 0), (a, w)), ((0, -a / 2), (w, a - w))]
     elif kind == "U":
         rects = [
             ((0, 0), (a, w)),

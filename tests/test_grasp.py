@@ -472,3 +472,44 @@ def test_plot_detection(tmp_path, rng, detector, q_home):
     out2 = plot_detection(res, tmp_path / "per.png", per_object=True)
     assert out2.exists()
     assert plot_detection(res.objects[0], tmp_path / "one.png").exists()
+
+
+# ----------------------------------------------------------------------------- scenes
+def test_detect_from_camera_random_scene(robot, detector):
+    import mujoco
+    from gdil.scene import random_scene
+    from gdil.scene.look import look_pose
+
+    scene = random_scene(4, 3)
+    q = look_pose(scene)
+    scene.data.qpos[scene.arm_qpos_adr] = q
+    mujoco.mj_forward(scene.model, scene.data)
+    res = detector.detect_from_camera(scene.model, scene.data, scene.camera)  # q from data
+    assert len(res) == 4 and len(res.ranked) == 4
+    assert np.allclose(res.q_current, q)
+    assert "observation" in res.extras and res.extras["perception_s"] > 0
+    from gdil.grasp import score_detection
+
+    assert all(s.ok for s in score_detection(scene, res)), score_detection(scene, res)
+
+
+def test_accuracy_random_scenes_fast(detector):
+    from gdil.grasp import evaluate_random_scenes
+
+    summ = evaluate_random_scenes(detector, range(10), n_objects=6)
+    assert summ.n_detected == summ.n_objects == 60
+    convex = ("box", "cylinder", "sphere", "bar")
+    assert summ.rate(convex) == 1.0, summ.table()
+    assert all(s.w_ok for s in summ.scores if s.graspable)
+    assert summ.rate() >= 0.9, summ.table()
+
+
+@pytest.mark.slow
+def test_accuracy_random_scenes_200(detector):
+    from gdil.grasp import evaluate_random_scenes
+
+    summ = evaluate_random_scenes(detector, range(1000, 1200))
+    print(summ.table())
+    assert summ.rate(("box", "cylinder", "sphere", "bar")) >= 0.98, summ.table()
+    assert all(s.w_ok for s in summ.scores if s.graspable)
+    assert summ.rate() >= 0.9, summ.table()

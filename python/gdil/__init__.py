@@ -18,3 +18,22 @@ from . import errors  # noqa: E402
 from ._core import __version__  # noqa: E402
 
 __all__ = ["__version__", "errors"]
+
+# grasp detection (spec §3)
+from .grasp import (  # noqa: E402
+    Grasp,
+    GraspBox,
+    GraspConfig,
+    GraspDetector,
+    detect_from_camera,
+    plot_detection,
+)
+
+__all__ += [
+    "Grasp",
+    "GraspBox",
+    "GraspConfig",
+    "GraspDetector",
+    "detect_from_camera",
+    "plot_detection",
+]

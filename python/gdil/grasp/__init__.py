@@ -7,6 +7,8 @@
 - :mod:`~gdil.grasp.detector`: :class:`GraspDetector` (IK + dynamic manipulability
   scoring, g_opt, grasp depth, pick order), :class:`GraspConfig`.
 - :mod:`~gdil.grasp.plot`: :func:`plot_detection` (like Figs. 3/6 of the paper).
+- :mod:`~gdil.grasp.camera`: :func:`detect_from_camera` (depth → objects → grasps).
+- :mod:`~gdil.grasp.evaluate`: scoring against true object poses of :mod:`gdil.scene`.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from .detector import (
     plane_points,
     top_down_pose,
 )
+from .evaluate import EvaluationSummary, ObjectScore, evaluate_random_scenes, score_detection
 from .geometry import (
     GraspBox,
     boxes_overlap,
@@ -37,6 +40,7 @@ from .plot import plot_detection
 
 __all__ = [
     "DetectionResult",
+    "EvaluationSummary",
     "Grasp",
     "GraspBox",
     "GraspCandidate",
@@ -45,17 +49,20 @@ __all__ = [
     "KLoopResult",
     "KStep",
     "ObjectDetection",
+    "ObjectScore",
     "Occupancy",
     "boxes_overlap",
     "criterion1",
     "criterion2",
     "detect_from_camera",
     "dynamic_manipulability",
+    "evaluate_random_scenes",
     "intersection_area",
     "plane_points",
     "plot_detection",
     "run_kloop",
     "sample_gaussian",
+    "score_detection",
     "top_down_pose",
     "wrap_half_pi",
 ]

@@ -241,11 +241,9 @@ def _attr(obj: Any, name: str, default: Any = None) -> Any:
 def top_down_pose(x: float, y: float, z: float, theta: float, sign: float) -> np.ndarray:
     """TCP pose with the tool z axis along −z_B and the closing (tool y) axis along
     ``sign · v_min`` of a box at angle ``theta``; shape (4, 4)."""
-    ydir = sign * np.array([-math.sin(theta), math.cos(theta), 0.0])
-    zdir = np.array([0.0, 0.0, -1.0])
-    xdir = np.cross(ydir, zdir)
-    t = np.eye(4)
-    t[:3, 0], t[:3, 1], t[:3, 2] = xdir, ydir, zdir
+    ya, yb = -sign * math.sin(theta), sign * math.cos(theta)
+    # columns: x = y × z, y = ±v_min, z = −z_B
+    t = np.array([[-yb, ya, 0.0, 0.0], [ya, yb, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0, 0, 0, 1.0]])
     t[:3, 3] = (x, y, z)
     return t
 
