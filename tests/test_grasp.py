@@ -491,6 +491,17 @@ def test_detect_from_camera_random_scene(robot, detector):
     from gdil.grasp import score_detection
 
     assert all(s.ok for s in score_detection(scene, res)), score_detection(scene, res)
+    # D435-like depth noise and dropout: still every object found and graspable
+    from gdil.camera import DepthNoise
+
+    noisy = detector.detect_from_camera(
+        scene.model, scene.data, scene.camera, q, noise=DepthNoise()
+    )
+    assert len(noisy.ranked) == 4
+    for s in score_detection(scene, noisy):
+        assert s.graspable and s.w_ok
+        if s.kind in ("box", "cylinder", "sphere") and s.K == 1:
+            assert s.center_err < 0.005
 
 
 def test_accuracy_random_scenes_fast(detector):

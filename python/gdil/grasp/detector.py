@@ -343,6 +343,7 @@ class GraspDetector:
             lm = _attr(robot, "gripper_max_opening", None)
         self.l_max = float(lm) if lm is not None else DEFAULT_L_MAX
         self.fitter = fitter if fitter is not None else self._default_fitter()
+        self._ik_kwargs = True
         self._tau_max = None
         if self.config.torque_scaling:
             tm = _attr(robot, "effort_limits", None)
@@ -587,15 +588,21 @@ class GraspDetector:
 
     def _ik(self, pose: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, bool]:
         cfg = self.config
+        kwargs = {
+            "damping": cfg.ik_damping,
+            "max_iter": cfg.ik_max_iter,
+            "tol_pos": cfg.ik_tol_pos,
+            "tol_rot": cfg.ik_tol_rot,
+        }
         try:
-            res = self.robot.ik(
-                pose,
-                q0,
-                damping=cfg.ik_damping,
-                max_iter=cfg.ik_max_iter,
-                tol_pos=cfg.ik_tol_pos,
-                tol_rot=cfg.ik_tol_rot,
-            )
+            if self._ik_kwargs:
+                try:
+                    res = self.robot.ik(pose, q0, **kwargs)
+                except TypeError:  # a robot whose ik() takes other option names
+                    self._ik_kwargs = False
+                    res = self.robot.ik(pose, q0)
+            else:
+                res = self.robot.ik(pose, q0)
         except (ValueError, ArithmeticError, np.linalg.LinAlgError):
             return q0.copy(), False
         if isinstance(res, tuple):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from itertools import combinations
 from typing import Literal
 
@@ -22,6 +23,11 @@ from ..errors import InvalidInputError
 TOUCH_TOL = 1e-12
 
 Criterion1Side = Literal["W", "H"]
+
+
+def _ro(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
 
 def wrap_half_pi(theta: float) -> float:
@@ -104,30 +110,30 @@ class GraspBox:
         return cls(float(mu[0]), float(mu[1]), theta, w, min(h, w))
 
     # ------------------------------------------------------------------ derived geometry
-    @property
+    @cached_property
     def center(self) -> np.ndarray:
         """Centre (x, y), shape (2,)."""
-        return np.array([self.x, self.y])
+        return _ro(np.array([self.x, self.y]))
 
-    @property
+    @cached_property
     def v_max(self) -> np.ndarray:
         """Unit major axis (along W), shape (2,)."""
-        return np.array([math.cos(self.theta), math.sin(self.theta)])
+        return _ro(np.array([math.cos(self.theta), math.sin(self.theta)]))
 
-    @property
+    @cached_property
     def v_min(self) -> np.ndarray:
         """Unit minor axis (along H, the jaw closing direction), shape (2,)."""
-        return np.array([-math.sin(self.theta), math.cos(self.theta)])
+        return _ro(np.array([-math.sin(self.theta), math.cos(self.theta)]))
 
     @property
     def area(self) -> float:
         return self.W * self.H
 
-    @property
+    @cached_property
     def corners(self) -> np.ndarray:
         """Corners μ ± (W/2) v_max ± (H/2) v_min, counter-clockwise, shape (4, 2)."""
         c, u, v = self.center, 0.5 * self.W * self.v_max, 0.5 * self.H * self.v_min
-        return np.array([c - u - v, c + u - v, c + u + v, c - u + v])
+        return _ro(np.array([c - u - v, c + u - v, c + u + v, c - u + v]))
 
     def contains(self, xy: object, margin: float = 0.0) -> np.ndarray:
         """Boolean mask of the points inside the box (grown by ``margin``).
@@ -163,6 +169,10 @@ def criterion1(box: GraspBox, l_max: float, side: Criterion1Side = "W") -> bool:
 # ---------------------------------------------------------------------- Criterion 2
 def _sat_overlap(a: GraspBox, b: GraspBox, tol: float) -> bool:
     """Separating-axis test on the 4 edge normals; positive-area overlap only."""
+    # quick reject: bounding circles apart
+    r = 0.5 * (math.hypot(a.W, a.H) + math.hypot(b.W, b.H))
+    if math.hypot(a.x - b.x, a.y - b.y) >= r + tol:
+        return False
     ca, cb = a.corners, b.corners
     for axis in (a.v_max, a.v_min, b.v_max, b.v_min):
         pa, pb = ca @ axis, cb @ axis
