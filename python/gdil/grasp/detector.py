@@ -343,7 +343,7 @@ class GraspDetector:
             lm = _attr(robot, "gripper_max_opening", None)
         self.l_max = float(lm) if lm is not None else DEFAULT_L_MAX
         self.fitter = fitter if fitter is not None else self._default_fitter()
-        self._ik_kwargs = True
+        self._ik_kw: dict[str, Any] | None = None
         self._tau_max = None
         if self.config.torque_scaling:
             tm = _attr(robot, "effort_limits", None)
@@ -586,29 +586,41 @@ class GraspDetector:
         t = self.robot.fk(q)
         return np.asarray(getattr(t, "homogeneous", t), float)
 
-    def _ik(self, pose: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, bool]:
+    def _ik_options(self) -> dict[str, Any]:
+        """The IK options of the config, under the names ``robot.ik`` accepts."""
+        import inspect
+
         cfg = self.config
-        kwargs = {
-            "damping": cfg.ik_damping,
-            "max_iter": cfg.ik_max_iter,
-            "tol_pos": cfg.ik_tol_pos,
-            "tol_rot": cfg.ik_tol_rot,
+        synonyms = {
+            ("damping", "lam", "lambda_"): cfg.ik_damping,
+            ("max_iter", "max_iters", "max_iterations", "iterations"): cfg.ik_max_iter,
+            ("tol_pos", "pos_tol", "position_tol", "tol_position"): cfg.ik_tol_pos,
+            ("tol_rot", "rot_tol", "rotation_tol", "tol_rotation"): cfg.ik_tol_rot,
         }
         try:
-            if self._ik_kwargs:
-                try:
-                    res = self.robot.ik(pose, q0, **kwargs)
-                except TypeError:  # a robot whose ik() takes other option names
-                    self._ik_kwargs = False
-                    res = self.robot.ik(pose, q0)
-            else:
-                res = self.robot.ik(pose, q0)
+            params = inspect.signature(self.robot.ik).parameters
+        except (TypeError, ValueError):  # builtins without a signature
+            return {}
+        out = {}
+        for names, value in synonyms.items():
+            for n in names:
+                if n in params:
+                    out[n] = value
+                    break
+        return out
+
+    def _ik(self, pose: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, bool]:
+        if self._ik_kw is None:
+            self._ik_kw = self._ik_options()
+        try:
+            res = self.robot.ik(pose, q0, **self._ik_kw)
         except (ValueError, ArithmeticError, np.linalg.LinAlgError):
             return q0.copy(), False
         if isinstance(res, tuple):
             q, ok = res[0], bool(res[1])
         else:
-            q, ok = res.q, bool(res.success)
+            q = res.q
+            ok = bool(getattr(res, "success", getattr(res, "converged", False)))
         q = np.asarray(q, float)
         lo, hi = _attr(self.robot, "lower", None), _attr(self.robot, "upper", None)
         if ok and lo is not None and hi is not None:

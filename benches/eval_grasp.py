@@ -1,0 +1,72 @@
+"""Grasp-detection accuracy over seeded random scenes (issue 5 acceptance figures).
+
+For each seed: build :func:`gdil.scene.random_scene` (1–6 objects, or ``--objects``),
+move the wrist camera over the table, render depth, segment, detect, and score
+against the true object poses (:func:`gdil.grasp.evaluate.score_detection`).
+
+Usage: ``python benches/eval_grasp.py [--scenes 200] [--start 1000] [--objects N]
+[--out bench-out/eval_grasp.md] [--config key=value ...]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+HERE = Path(__file__).resolve().parent
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", type=int, default=200)
+    ap.add_argument("--start", type=int, default=1000)
+    ap.add_argument("--objects", type=int, default=None)
+    ap.add_argument("--out", default="bench-out/eval_grasp.md")
+    ap.add_argument("--config", nargs="*", default=[], help="GraspConfig overrides k=v")
+    ap.add_argument("--sklearn", action="store_true", help="EM by scikit-learn (reference)")
+    args = ap.parse_args(argv)
+
+    from gdil.grasp import GraspConfig, GraspDetector, evaluate_random_scenes
+
+    try:
+        from gdil import robots
+
+        robot = robots.panda()
+    except (ImportError, AttributeError):
+        sys.path.insert(0, str(HERE.parent / "tests"))
+        from _pin_robot import PinPanda
+
+        robot = PinPanda()
+    kw = {}
+    for item in args.config:
+        k, v = item.split("=", 1)
+        kw[k] = eval(v, {}, {})  # noqa: S307 - local benchmark script
+    fitter = None
+    if args.sklearn:
+        from sklearn.mixture import GaussianMixture
+
+        def fitter(x, k):
+            g = GaussianMixture(
+                k, tol=1e-4, max_iter=200, reg_covar=1e-6, n_init=3, random_state=0
+            ).fit(x)
+            return g.weights_, g.means_, g.covariances_
+
+    det = GraspDetector(robot, GraspConfig(**kw), fitter=fitter)
+    summ = evaluate_random_scenes(
+        det, range(args.start, args.start + args.scenes), n_objects=args.objects
+    )
+    text = summ.table()
+    bad = [s for s in summ.scores if not s.ok]
+    text += f"\n\nfailures ({len(bad)}):\n" + "\n".join(f"- {s}" for s in bad[:40])
+    print(text)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
