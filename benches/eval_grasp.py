@@ -50,7 +50,13 @@ def main(argv: list[str] | None = None) -> int:
 
         def fitter(x, k):
             g = GaussianMixture(
-                k, tol=1e-4, max_iter=200, reg_covar=1e-6, n_init=3, random_state=0
+                k,
+                tol=1e-4,
+                max_iter=200,
+                reg_covar=1e-6,
+                n_init=3,
+                random_state=0,
+                init_params=os.environ.get("GRASP_SK_INIT", "kmeans"),
             ).fit(x)
             return g.weights_, g.means_, g.covariances_
 

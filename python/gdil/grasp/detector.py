@@ -295,29 +295,25 @@ class Occupancy:
         self.cell = float(cell)
         self.origin = xy.min(axis=0) - cell
         idx = np.floor((xy - self.origin) / cell).astype(np.int64)
-        shape = idx.max(axis=0) + 2
+        shape = idx.max(axis=0) + 3  # ≥ one empty cell on every side
         self.grid = np.zeros((int(shape[0]), int(shape[1])), dtype=bool)
         self.grid[idx[:, 0], idx[:, 1]] = True
 
     def fill(self, box: GraspBox) -> float:
         """Fraction of the box footprint (sampled at half-cell spacing) that is occupied."""
-        step = 0.5 * self.cell
-        nu = max(int(math.ceil(box.W / step)), 3)
-        nv = max(int(math.ceil(box.H / step)), 3)
-        u = (np.arange(nu) + 0.5) / nu - 0.5
-        v = (np.arange(nv) + 0.5) / nv - 0.5
-        uu, vv = np.meshgrid(u * box.W, v * box.H, indexing="ij")
-        pts = box.center + np.outer(uu.ravel(), box.v_max) + np.outer(vv.ravel(), box.v_min)
-        idx = np.floor((pts - self.origin) / self.cell).astype(np.int64)
-        ok = (
-            (idx[:, 0] >= 0)
-            & (idx[:, 1] >= 0)
-            & (idx[:, 0] < self.grid.shape[0])
-            & (idx[:, 1] < self.grid.shape[1])
-        )
-        hit = np.zeros(len(pts), dtype=bool)
-        hit[ok] = self.grid[idx[ok, 0], idx[ok, 1]]
-        return float(hit.mean())
+        c = self.cell
+        nu = max(int(math.ceil(2.0 * box.W / c)), 3)
+        nv = max(int(math.ceil(2.0 * box.H / c)), 3)
+        u = ((np.arange(nu) + 0.5) / nu - 0.5) * box.W
+        v = ((np.arange(nv) + 0.5) / nv - 0.5) * box.H
+        ct, st = math.cos(box.theta), math.sin(box.theta)
+        # p = centre + u v_max + v v_min, v_max = (ct, st), v_min = (−st, ct)
+        px = (box.x - self.origin[0]) / c + (u[:, None] * ct - v[None, :] * st) / c
+        py = (box.y - self.origin[1]) / c + (u[:, None] * st + v[None, :] * ct) / c
+        # the grid has an empty one-cell border, so clipping maps outside samples to misses
+        ix = np.clip(np.floor(px).astype(np.int64), 0, self.grid.shape[0] - 1)
+        iy = np.clip(np.floor(py).astype(np.int64), 0, self.grid.shape[1] - 1)
+        return float(self.grid[ix, iy].mean())
 
 
 # ============================================================================ detector

@@ -181,7 +181,7 @@ def run_kloop(
         try:
             w, m, c = fitter(xy, K)
             st = _step(K, np.asarray(w), np.asarray(m), np.asarray(c), **opts)
-        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        except Exception as exc:  # noqa: BLE001 - a failed fit only rejects this K
             e2, e3 = np.zeros((0, 2)), np.zeros((0, 2, 2))
             steps.append(KStep(K, np.zeros(0), e2, e3, (), (), False, (), False, str(exc)))
             continue
