@@ -14,10 +14,12 @@ import os as _os
 if not _os.environ.get("DISPLAY") and not _os.environ.get("WAYLAND_DISPLAY"):
     _os.environ.setdefault("MUJOCO_GL", "egl")
 
-from . import errors  # noqa: E402
+from . import errors, robots  # noqa: E402
 from ._core import __version__  # noqa: E402
+from .robot import IkSolution, Robot, RobotModelError, RobotState  # noqa: E402
 
 __all__ = ["__version__", "errors"]
+__all__ += ["IkSolution", "Robot", "RobotModelError", "RobotState", "robots"]
 
 # grasp detection (spec §3)
 from .grasp import (  # noqa: E402
