@@ -352,6 +352,59 @@ def observe(
     return Observation(depth, K, T, segment_depth(depth, K, T, config))
 
 
+@dataclass
+class SegmentationScore:
+    """Comparison of a :class:`Segmentation` with ground-truth labels.
+
+    Attributes:
+        found: object names matched by a cluster (majority label of the cluster).
+        missed: object names no cluster matched.
+        mixed: indices of clusters holding pixels of two or more objects.
+        extra: indices of clusters whose majority is not an object (or duplicates).
+    """
+
+    found: list[str]
+    missed: list[str]
+    mixed: list[int]
+    extra: list[int]
+
+    @property
+    def ok(self) -> bool:
+        """Every object found and no cluster mixes two objects."""
+        return not self.missed and not self.mixed
+
+
+def score_segmentation(
+    seg: Segmentation, body_image: np.ndarray, objects: dict
+) -> SegmentationScore:
+    """Score clusters against a ground-truth body-id image (evaluation only).
+
+    Args:
+        seg: the segmentation of a depth image (its ``pixels`` are used).
+        body_image: (H, W) body id per pixel, e.g. from
+            :func:`gdil.camera.render_segmentation` (simulator ground truth).
+        objects: body id -> object name, for the objects that should be found.
+    """
+    flat = np.asarray(body_image).ravel()
+    found: list[str] = []
+    mixed, extra = [], []
+    for i, pix in enumerate(seg.pixels):
+        labs, cnt = np.unique(flat[pix], return_counts=True)
+        is_obj = np.array([int(lab) in objects for lab in labs], dtype=bool)
+        if is_obj.sum() > 1:
+            mixed.append(i)
+        if not is_obj.any():
+            extra.append(i)
+            continue
+        best = objects[int(labs[is_obj][np.argmax(cnt[is_obj])])]
+        if best in found:
+            extra.append(i)
+        else:
+            found.append(best)
+    missed = [n for n in objects.values() if n not in found]
+    return SegmentationScore(found, missed, mixed, extra)
+
+
 __all__ = [
     "Observation",
     "PerceptionConfig",
@@ -361,6 +414,8 @@ __all__ = [
     "extract_objects",
     "fit_plane_ransac",
     "observe",
+    "SegmentationScore",
+    "score_segmentation",
     "segment_depth",
     "voxel_downsample",
 ]

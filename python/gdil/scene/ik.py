@@ -132,3 +132,62 @@ def top_down(x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
     T[:3, :3] = np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
     T[:3, 3] = (x, y, z)
     return T
+
+
+def min_jerk(s: np.ndarray) -> np.ndarray:
+    """Min-jerk time scaling 10 s^3 - 15 s^4 + 6 s^5 on s in [0, 1]."""
+    s = np.clip(s, 0.0, 1.0)
+    return s**3 * (10 - 15 * s + 6 * s * s)
+
+
+def cartesian_segment(
+    ik: SiteIK,
+    T0: np.ndarray,
+    T1: np.ndarray,
+    duration: float,
+    q0: np.ndarray,
+    *,
+    dt: float = 0.01,
+    t0: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint waypoints of a min-jerk straight-line TCP motion from ``T0`` to ``T1``.
+
+    Position is interpolated on the line, orientation by slerp (MuJoCo quaternion
+    helpers); each waypoint is solved by :meth:`SiteIK.solve`, warm-started from the
+    previous one.
+
+    Returns:
+        times (n,) starting at ``t0`` and q (n, 7).
+    """
+    n = max(2, round(duration / dt) + 1)
+    ts = np.linspace(0.0, duration, n)
+    s = min_jerk(ts / duration) if duration > 0 else np.ones(n)
+    q0_ = np.zeros(4)
+    q1_ = np.zeros(4)
+    mujoco.mju_mat2Quat(q0_, np.ascontiguousarray(T0[:3, :3]).ravel())
+    mujoco.mju_mat2Quat(q1_, np.ascontiguousarray(T1[:3, :3]).ravel())
+    if q0_ @ q1_ < 0:
+        q1_ = -q1_
+    dq = np.zeros(4)
+    neg = np.zeros(4)
+    mujoco.mju_negQuat(neg, q0_)
+    mujoco.mju_mulQuat(dq, neg, q1_)
+    axis_angle = np.zeros(3)
+    mujoco.mju_quat2Vel(axis_angle, dq, 1.0)
+    qs = np.empty((n, len(q0)))
+    q = np.asarray(q0, dtype=float)
+    quat = np.zeros(4)
+    R = np.zeros(9)
+    for i, si in enumerate(s):
+        T = np.eye(4)
+        T[:3, 3] = (1 - si) * T0[:3, 3] + si * T1[:3, 3]
+        step = np.zeros(4)
+        mujoco.mju_axisAngle2Quat(
+            step, axis_angle / (np.linalg.norm(axis_angle) or 1.0), si * np.linalg.norm(axis_angle)
+        )
+        mujoco.mju_mulQuat(quat, q0_, step)
+        mujoco.mju_quat2Mat(R, quat)
+        T[:3, :3] = R.reshape(3, 3)
+        q = ik.solve(T, q, iterations=50).q
+        qs[i] = q
+    return ts + t0, qs

@@ -1,0 +1,212 @@
+"""The MuJoCo scene: model building, names, random scenes, execution primitives."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+from gdil.errors import InvalidInputError
+from gdil.scene import (
+    GRASPABLE_WIDTH,
+    GRIP_MAX,
+    HOME,
+    KINDS,
+    PLACEMENT_REGION,
+    bar,
+    box,
+    build_scene,
+    cylinder,
+    footprint_distance,
+    l_shape,
+    random_objects,
+    random_scene,
+    sphere,
+    t_shape,
+    u_shape,
+)
+from gdil.scene.execution import Executor
+from gdil.scene.ik import SiteIK, cartesian_segment, top_down
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return build_scene([box("cube", (0.04, 0.04, 0.04), x=0.5, y=0.1)], overhead=True)
+
+
+def test_model_names_and_settings(scene):
+    m = scene.model
+    assert m.nu == 8
+    for j in scene.arm_joints:
+        assert m.joint(j).type == mujoco.mjtJoint.mjJNT_HINGE
+    kp = [m.actuator(a).gainprm[0] for a in scene.arm_actuators]
+    np.testing.assert_allclose(kp, [4500, 4500, 3500, 3500, 2000, 2000, 2000])
+    kv = [-m.actuator(a).biasprm[2] for a in scene.arm_actuators]
+    np.testing.assert_allclose(np.divide(kv, kp), 0.03)
+    grip = m.actuator(scene.gripper_actuator)
+    np.testing.assert_allclose(grip.forcerange, [-20, 20])
+    np.testing.assert_allclose(grip.ctrlrange, [0, GRIP_MAX])
+    assert m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert m.opt.impratio == 10 and m.opt.timestep == 0.002
+    for j in scene.finger_joints:
+        assert m.dof_armature[m.joint(j).dofadr[0]] == pytest.approx(0.1)
+    np.testing.assert_allclose(m.eq_solref[0], [0.005, 1.0])
+    assert m.site(scene.tcp_site).bodyid == m.body("panda_hand_tcp").id
+    assert scene.camera == "wrist" and scene.overhead_camera == "overhead"
+    assert m.camera("wrist").bodyid == m.body(scene.hand_body).id
+    assert m.cam_fovy[m.camera("wrist").id] == pytest.approx(58)
+    np.testing.assert_array_equal(m.cam_resolution[m.camera("wrist").id], [640, 480])
+    assert all(m.body_gravcomp[m.body(b).id] == 1 for b in ("panda_link3", "panda_hand"))
+    # every robot geom is named, finger geoms carry the FINAL contact settings
+    for i in range(m.ngeom):
+        assert m.geom(i).name
+    g = m.geom("panda_leftfinger_col0")
+    np.testing.assert_allclose(g.solref, [0.004, 1.0])
+    np.testing.assert_allclose(g.solimp, [0.95, 0.99, 0.001, 0.5, 2.0])
+
+
+def test_initial_state(scene):
+    m, d = scene.model, scene.data
+    np.testing.assert_allclose(d.qpos[scene.arm_qpos_adr], HOME)
+    robot = {i for i in range(m.nbody) if m.body(i).name.startswith("panda_")}
+    for c in d.contact[: d.ncon]:
+        assert m.geom_bodyid[c.geom1] not in robot and m.geom_bodyid[c.geom2] not in robot
+    T = scene.true_poses["cube"]
+    np.testing.assert_allclose(T[:3, 3], [0.5, 0.1, 0.02])
+    np.testing.assert_allclose(scene.object_pose("cube"), T, atol=1e-12)
+
+
+def test_objects_rest_and_reset():
+    s = random_scene(6, 11)
+    ex = Executor(s)
+    ex.settle(0.5)
+    for name in s.object_names:
+        moved = np.linalg.norm(s.object_pose(name)[:3, 3] - s.true_poses[name][:3, 3])
+        assert moved < 1e-3, name
+        assert ex.at_rest(name) and ex.object_on_table(name)
+    assert np.abs(ex.arm_q() - HOME).max() < 1e-3
+    s.reset()
+    assert s.data.time == 0.0
+
+
+def test_random_scene_deterministic():
+    a, b = random_scene(5, 7), random_scene(5, 7)
+    assert a.objects == b.objects
+    np.testing.assert_array_equal(a.data.qpos, b.data.qpos)
+    assert random_scene(5, 8).objects != a.objects
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_random_objects_valid(seed):
+    n = 1 + seed % 6
+    objs = random_objects(n, seed)
+    assert len(objs) == n
+    (x0, x1), (y0, y1) = PLACEMENT_REGION
+    for i, o in enumerate(objs):
+        assert o.kind in KINDS
+        assert 0.05 <= o.mass <= 0.2
+        assert o.graspable_width() <= GRASPABLE_WIDTH
+        pts = np.vstack(o.footprint())
+        assert pts[:, 0].min() >= x0 and pts[:, 0].max() <= x1
+        assert pts[:, 1].min() >= y0 and pts[:, 1].max() <= y1
+        for other in objs[i + 1 :]:
+            assert footprint_distance(o, other) >= 0.03
+
+
+def test_object_kinds():
+    rng_kinds = {o.kind for s in range(12) for o in random_objects(6, s)}
+    assert rng_kinds == set(KINDS)
+    assert bar("b").geoms[0].size[0] > GRIP_MAX
+    for make, n in ((l_shape, 2), (t_shape, 2), (u_shape, 3)):
+        o = make("c")
+        assert len(o.geoms) == n
+    s = build_scene([u_shape("u"), sphere("s", x=0.4), cylinder("c", x=0.6)])
+    m = s.model
+    u = m.body("u").id
+    assert sum(m.geom_bodyid == u) == 3
+    assert m.body_mass[u] == pytest.approx(0.1)
+    only = random_objects(4, 3, kinds=["bar"])
+    assert {o.kind for o in only} == {"bar"}
+
+
+def test_bad_input():
+    with pytest.raises(InvalidInputError):
+        build_scene([box("a"), box("a", x=0.7)])
+    with pytest.raises(InvalidInputError):
+        build_scene([], home=np.zeros(6))
+    with pytest.raises(InvalidInputError):
+        random_objects(0, 1)
+    with pytest.raises(InvalidInputError):
+        random_objects(7, 1)
+    with pytest.raises(InvalidInputError):
+        random_objects(2, 1, kinds=["torus"])
+
+
+def test_set_arm_track_and_gripper():
+    s = build_scene([])
+    ex = Executor(s)
+    q1 = HOME + np.array([0.2, 0.1, -0.1, 0.2, 0.1, -0.2, 0.3])
+    t = np.linspace(0.0, 1.0, 51)
+    s_ = 3 * (t / t[-1]) ** 2 - 2 * (t / t[-1]) ** 3
+    Q = HOME + s_[:, None] * (q1 - HOME)
+    log = ex.track(t, Q, hold=0.3)
+    assert log.completed and not log.unstable and log.collision is None
+    assert len(log.t) == 650
+    assert log.max_error < 0.01
+    assert np.abs(ex.arm_q() - q1).max() < 2e-3
+    assert log.tcp_pos.shape == (650, 3) and log.tcp_rot.shape == (650, 3, 3)
+    assert ex.time == pytest.approx(1.3)
+    assert ex.close_gripper() < 0.002
+    assert ex.open_gripper() == pytest.approx(GRIP_MAX, abs=1e-3)
+    ex.set_arm(HOME)
+    assert np.abs(ex.arm_q() - HOME).max() < 1e-3
+    with pytest.raises(InvalidInputError):
+        ex.track([0.0, 0.0], np.zeros((2, 7)))
+
+
+def test_object_in_basket():
+    s = build_scene([box("cube", (0.04, 0.04, 0.04), x=0.5, y=0.1)])
+    ex = Executor(s)
+    assert not ex.object_in_basket("cube")
+    m, d = s.model, s.data
+    adr = m.jnt_qposadr[m.body("cube").jntadr[0]]
+    d.qpos[adr : adr + 3] = (*s.basket.center, s.basket.floor_z + 0.05)
+    mujoco.mj_forward(m, d)
+    ex.settle(0.8)
+    assert ex.object_in_basket("cube") and ex.at_rest("cube")
+
+
+def _pick(obj, width):
+    s = build_scene([obj])
+    ex = Executor(s)
+    ik = SiteIK(s.model, s.tcp_site, s.arm_joints, q_rest=s.home)
+    c = s.object_pose(obj.name)[:3, 3]
+    zg = max(c[2] + obj.height / 2 - 0.015, 0.012)
+    Tpre, Tg = top_down(c[0], c[1], zg + 0.1, obj.yaw), top_down(c[0], c[1], zg, obj.yaw)
+    Tl = top_down(c[0], c[1], zg + 0.2, obj.yaw)
+    t1, q1 = cartesian_segment(ik, ik.fk(s.home), Tpre, 1.5, s.home, dt=0.02)
+    t2, q2 = cartesian_segment(ik, Tpre, Tg, 1.0, q1[-1], dt=0.02)
+    t3, q3 = cartesian_segment(ik, Tg, Tl, 1.0, q2[-1], dt=0.02)
+    ex.track(t1, q1)
+    ex.track(t2, q2, hold=0.2)
+    ex.close_gripper(width)
+    rel0 = np.linalg.inv(ex.tcp_pose()) @ ex.object_pose(obj.name)
+    log = ex.track(t3, q3, hold=1.0)
+    rel1 = np.linalg.inv(ex.tcp_pose()) @ ex.object_pose(obj.name)
+    return ex, log, np.linalg.norm(rel1[:3, 3] - rel0[:3, 3]), c
+
+
+@pytest.mark.parametrize(
+    "obj,width",
+    [
+        (box("b", (0.04, 0.05, 0.04), x=0.5, y=0.1, yaw=0.3, mass=0.2), 0.05),
+        (cylinder("b", 0.02, 0.07, x=0.45, y=-0.1), 0.04),
+    ],
+)
+def test_scripted_grasp_and_lift_holds(obj, width):
+    ex, log, slip, c0 = _pick(obj, width)
+    assert log.completed and log.collision is None
+    assert slip < 0.002
+    lifted = ex.object_pose("b")[2, 3] - c0[2]
+    assert lifted == pytest.approx(0.2, abs=0.005)
+    assert 0.03 < ex.gripper_width() < width
