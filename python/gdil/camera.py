@@ -84,12 +84,13 @@ class Intrinsics:
         sensor = model.cam_sensorsize[cid]
         if sensor[0] > 0 and sensor[1] > 0:
             # MuJoCo: intrinsic = [fx, fy, px, py] in length units on a sensor of
-            # sensorsize; the principal point offset is measured from the centre.
+            # sensorsize; the principal offset moves the principal point left/up
+            # (measured against renders in the tests).
             fl = model.cam_intrinsic[cid]
             fx = fl[0] / sensor[0] * w
             fy = fl[1] / sensor[1] * h
             cx = w / 2 - 0.5 - fl[2] / sensor[0] * w
-            cy = h / 2 - 0.5 + fl[3] / sensor[1] * h
+            cy = h / 2 - 0.5 - fl[3] / sensor[1] * h
             return cls(float(fx), float(fy), float(cx), float(cy), w, h)
         fovy = math.radians(float(model.cam_fovy[cid]))
         f = (h / 2) / math.tan(fovy / 2)
