@@ -160,6 +160,8 @@ def test_set_arm_track_and_gripper():
     assert ex.open_gripper() == pytest.approx(GRIP_MAX, abs=1e-3)
     ex.set_arm(HOME)
     assert np.abs(ex.arm_q() - HOME).max() < 1e-3
+    log = ex.move_joints(q1, 0.8)
+    assert log.completed and np.abs(ex.arm_q() - q1).max() < 2e-3
     with pytest.raises(InvalidInputError):
         ex.track([0.0, 0.0], np.zeros((2, 7)))
 

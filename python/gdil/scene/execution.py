@@ -292,6 +292,18 @@ class Executor:
             collision=collision,
         )
 
+    def move_joints(self, q, duration: float = 2.0, *, hold: float = 0.2, dt: float = 0.01):
+        """Move the arm from its current configuration to ``q`` (7,) along a min-jerk
+        joint-space path of ``duration`` seconds, then hold; returns the :class:`TrackLog`."""
+        q1 = as_float_array("q", q, shape=(7,))
+        if duration <= 0:
+            raise InvalidInputError("duration must be positive")
+        q0 = self.arm_q()
+        t = np.linspace(0.0, duration, max(2, round(duration / dt) + 1))
+        s = t / duration
+        s = s**3 * (10 - 15 * s + 6 * s * s)
+        return self.track(t, q0 + s[:, None] * (q1 - q0), hold=hold)
+
     def _run_gripper(self, target: float, timeout: float, min_time: float = 0.1) -> float:
         d = self.data
         d.ctrl[self.grip] = float(np.clip(target, 0.0, _panda.GRIP_MAX))
