@@ -34,7 +34,7 @@ from gdil.scene.look import look_pose  # noqa: E402
 def evaluate(n_scenes: int, *, noise: bool = False, start: int = 0, verbose: bool = False):
     """Return a dict of figures over seeds ``start .. start + n_scenes - 1``."""
     ok = 0
-    t_render, t_seg, extras, failures = [], [], 0, []
+    t_render, t_seg, extras, failures, extra_seeds = [], [], 0, [], []
     for seed in range(start, start + n_scenes):
         scene = random_scene(1 + seed % 6, seed)
         m, d = scene.model, scene.data
@@ -57,6 +57,8 @@ def evaluate(n_scenes: int, *, noise: bool = False, start: int = 0, verbose: boo
         ids = {m.body(n).id: n for n in scene.object_names}
         score = score_segmentation(seg, gt, ids)
         extras += len(score.extra)
+        if score.extra:
+            extra_seeds.append(seed)
         if score.ok:
             ok += 1
         else:
@@ -71,6 +73,7 @@ def evaluate(n_scenes: int, *, noise: bool = False, start: int = 0, verbose: boo
         "render_depth_ms": 1000 * float(np.median(t_render)),
         "segment_ms": 1000 * float(np.median(t_seg)),
         "failures": failures,
+        "extra_seeds": extra_seeds,
     }
 
 
@@ -84,7 +87,8 @@ def main() -> None:
     print(
         f"{res['success']}/{res['scenes']} scenes ok ({100 * res['rate']:.1f} %), "
         f"{res['extra_clusters']} extra clusters; depth render {res['render_depth_ms']:.1f} ms, "
-        f"segmentation {res['segment_ms']:.1f} ms (medians)"
+        f"segmentation {res['segment_ms']:.1f} ms (medians); extra clusters in seeds "
+        f"{res['extra_seeds']}"
     )
 
 

@@ -31,7 +31,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._validation import as_float_array
-from .camera import Intrinsics, backproject, camera_pose, make_renderer, render_depth, to_base
+from .camera import (
+    Intrinsics,
+    _rays,
+    backproject,
+    camera_pose,
+    make_renderer,
+    render_depth,
+    to_base,
+)
 from .errors import InvalidInputError
 
 
@@ -90,7 +98,7 @@ class Segmentation:
             (only when segmenting a depth image; empty arrays otherwise).
         raw_counts: raw points per cluster before downsampling.
         plane: table plane as (a, b, c, d) with a x + b y + c z + d = 0, c > 0.
-        n_points: valid points after cropping and before table removal.
+        n_points: valid points considered (valid depth pixels for a depth image).
     """
 
     objects: list[np.ndarray]
@@ -293,19 +301,41 @@ def segment_depth(
 ) -> Segmentation:
     """The whole pipeline on a depth image (H, W) seen from ^B T_C (4, 4)."""
     cfg = PerceptionConfig() if config is None else config
+    T = as_float_array("T_base_cam", T_base_cam, shape=(4, 4))
+    if cfg.plane == "known":
+        # Fast path: the base-frame height of every pixel is z_C * a(u, v) + t_z with
+        # a = R_2 . ((u - cx)/fx, (v - cy)/fy, 1), so the table pixels (most of the
+        # image) are dropped before any point is formed. Same result as Eq. (27) on
+        # every pixel followed by the crop.
+        d = np.asarray(depth)
+        if d.shape != (intrinsics.height, intrinsics.width):
+            raise InvalidInputError(
+                f"depth has shape {d.shape}, the intrinsics are "
+                f"{intrinsics.height} x {intrinsics.width}"
+            )
+        flat = d.astype(np.float64, copy=False).ravel()
+        rx, ry = _rays(intrinsics)
+        a = rx * T[2, 0] + ry * T[2, 1] + T[2, 2]
+        with np.errstate(invalid="ignore"):
+            zb = flat * a + T[2, 3]
+            keep = (
+                (zb > cfg.table_height + cfg.plane_threshold)
+                & (zb <= cfg.workspace_max[2])
+                & (flat > cfg.min_depth)
+                & (flat < cfg.max_depth)
+            )
+        pix = np.flatnonzero(keep)
+        z = flat[pix]
+        pts = np.empty((pix.size, 3))
+        pts[:, 0] = rx[pix] * z
+        pts[:, 1] = ry[pix] * z
+        pts[:, 2] = z
+        seg = extract_objects(to_base(pts, T), cfg, index=pix)
+        seg.n_points = int(np.count_nonzero(flat > cfg.min_depth))
+        return seg
     pts, pix = backproject(
         depth, intrinsics, min_depth=cfg.min_depth, max_depth=cfg.max_depth, return_index=True
     )
-    T = as_float_array("T_base_cam", T_base_cam, shape=(4, 4))
-    if cfg.plane == "known":
-        # Fast path: base-frame z first, so the table pixels (most of the image)
-        # are dropped before the full transform.
-        zb = pts[:, 0] * T[2, 0] + pts[:, 1] * T[2, 1] + pts[:, 2] * T[2, 2] + T[2, 3]
-        keep = (zb > cfg.table_height + cfg.plane_threshold) & (zb <= cfg.workspace_max[2])
-        n_total = len(pts)
-        seg = extract_objects(to_base(pts[keep], T), cfg, index=pix[keep])
-        seg.n_points = n_total
-        return seg
     return extract_objects(to_base(pts, T), cfg, index=pix)
 
 
