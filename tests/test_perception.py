@@ -99,11 +99,12 @@ def _score(scene, config=None, noise=None):
     return obs, score_segmentation(obs.segmentation, gt, ids)
 
 
-@pytest.mark.parametrize("seed", range(10))
+@pytest.mark.parametrize("seed", [*range(9), 79])  # 79: a sparse side face (regression)
 def test_scene_segmentation_matches_ground_truth(seed):
     scene = _look(seed, 1 + seed % 6)
     obs, score = _score(scene)
     assert score.ok, (score.missed, score.mixed)
+    assert not score.extra
     assert len(obs.objects) == len(scene.objects)
     for pts in obs.objects:
         assert pts.shape[1] == 3 and 0 < len(pts) <= 5000

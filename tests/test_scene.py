@@ -191,10 +191,12 @@ def _pick(obj, width):
     t3, q3 = cartesian_segment(ik, Tg, Tl, 1.0, q2[-1], dt=0.02)
     ex.track(t1, q1)
     ex.track(t2, q2, hold=0.2)
+    assert not ex.holding(obj.name)
     ex.close_gripper(width)
-    rel0 = np.linalg.inv(ex.tcp_pose()) @ ex.object_pose(obj.name)
+    assert ex.holding(obj.name)
+    rel0 = ex.object_in_tcp(obj.name)
     log = ex.track(t3, q3, hold=1.0)
-    rel1 = np.linalg.inv(ex.tcp_pose()) @ ex.object_pose(obj.name)
+    rel1 = ex.object_in_tcp(obj.name)
     return ex, log, np.linalg.norm(rel1[:3, 3] - rel0[:3, 3]), c
 
 

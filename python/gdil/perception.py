@@ -13,7 +13,9 @@ Pipeline (:func:`segment_depth`, or :func:`observe` which renders first):
    ``plane="ransac"``: fit the dominant plane by RANSAC (threshold 5 mm, seeded,
    refined by least squares on its inliers) and drop its inliers and everything
    below it; use it when the table height is unknown or the camera pose is off.
-4. Euclidean clustering with tolerance 1 cm and at least 100 points, implemented
+4. Euclidean clustering with tolerance 1 cm and at least 100 points (by default of
+   the points projected on the table plane, see
+   :attr:`PerceptionConfig.cluster_on_plane`), implemented
    as connected components of the occupied voxel grid (numpy only, no scipy):
    points are binned into cubic cells of ``cluster_tolerance / 2``, cells sharing
    a face, edge or corner (26-connectivity) are joined by union-find with path
@@ -60,6 +62,12 @@ class PerceptionConfig:
         max_cluster_points: largest cluster kept (raw points; bigger = not an object).
         voxel_size: downsampling voxel (m); 0 disables it.
         max_points: cap on points per object after downsampling.
+        cluster_on_plane: cluster the points' projections on the table plane
+            (default) instead of the raw 3-D points. For objects standing apart on
+            the table this only joins what 3-D clustering splits: side faces seen
+            at grazing angles are sampled more sparsely than the tolerance and
+            came out as separate small clusters (3 of 200 scenes). Set False for
+            plain 3-D Euclidean clustering (e.g. stacked objects).
         min_depth, max_depth: valid depth range (m).
     """
 
@@ -75,6 +83,7 @@ class PerceptionConfig:
     max_cluster_points: int = 400_000
     voxel_size: float = 0.002
     max_points: int = 5000
+    cluster_on_plane: bool = True
     min_depth: float = 0.1
     max_depth: float = 3.0
 
@@ -283,8 +292,12 @@ def extract_objects(
     above = dist > cfg.plane_threshold
     p, idx = p[above], idx[above]
     seg = Segmentation(objects=[], plane=plane, n_points=n_points)
+    q = p
+    if cfg.cluster_on_plane and len(p):
+        dist = p[:, 0] * plane[0] + p[:, 1] * plane[1] + p[:, 2] * plane[2] + plane[3]
+        q = p - dist[:, None] * plane[None, :3]
     clusters = euclidean_clusters(
-        p, cfg.cluster_tolerance, cfg.min_cluster_points, cfg.max_cluster_points
+        q, cfg.cluster_tolerance, cfg.min_cluster_points, cfg.max_cluster_points
     )
     for i, c in enumerate(clusters):
         seg.objects.append(voxel_downsample(p[c], cfg.voxel_size, cfg.max_points, cfg.seed + i))

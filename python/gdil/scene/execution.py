@@ -161,6 +161,14 @@ class Executor:
             ).sum()
         )
 
+    def object_in_tcp(self, name: str) -> np.ndarray:
+        """Pose (4, 4) of object ``name`` in the TCP frame (slip = its change while held)."""
+        return np.linalg.inv(self.tcp_pose()) @ self.object_pose(name)
+
+    def holding(self, name: str) -> bool:
+        """Both fingers touch object ``name``."""
+        return all(self.contacts_between(f, name) > 0 for f in _panda.FINGER_BODIES)
+
     def robot_collision(self) -> tuple[str, str] | None:
         """A current contact of the robot with its environment, as geom names, or None.
 
