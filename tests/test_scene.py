@@ -214,3 +214,16 @@ def test_scripted_grasp_and_lift_holds(obj, width):
     lifted = ex.object_pose("b")[2, 3] - c0[2]
     assert lifted == pytest.approx(0.2, abs=0.005)
     assert 0.03 < ex.gripper_width() < width
+
+
+def test_executor_look_and_observe():
+    s = random_scene(3, 5)
+    ex = Executor(s)
+    log = ex.look(duration=1.5)
+    assert log.completed and log.collision is None
+    obs = ex.observe()
+    ex.close()
+    assert len(obs.objects) == 3
+    for name in s.object_names:
+        c = s.true_poses[name][:2, 3]
+        assert min(np.linalg.norm(p[:, :2].mean(0) - c) for p in obs.objects) < 0.05

@@ -82,6 +82,7 @@ class Executor:
         # kv/kp of each arm servo: gainprm[0] = kp, biasprm[2] = -kv.
         self.kv_over_kp = -m.actuator_biasprm[self.act, 2] / m.actuator_gainprm[self.act, 0]
         self.collision_check_every = int(collision_check_every)
+        self._renderer = None
         body_names = [m.body(i).name for i in range(m.nbody)]
         robot_body = np.array([n.startswith("panda_") for n in body_names])
         finger_body = np.array([n in _panda.FINGER_BODIES for n in body_names])
@@ -194,8 +195,8 @@ class Executor:
     # --------------------------------------------------------------- actions
     def step(self, n: int = 1) -> None:
         """Advance the physics ``n`` steps with the current controls."""
-        for _ in range(int(n)):
-            mujoco.mj_step(self.model, self.data)
+        if int(n) > 0:
+            mujoco.mj_step(self.model, self.data, nstep=int(n))
 
     def settle(self, duration: float = 0.3) -> None:
         """Run ``duration`` seconds with the current controls."""
@@ -311,6 +312,45 @@ class Executor:
         s = t / duration
         s = s**3 * (10 - 15 * s + 6 * s * s)
         return self.track(t, q0 + s[:, None] * (q1 - q0), hold=hold)
+
+    def look(self, *, duration: float = 2.0, teleport: bool = False, q=None):
+        """Bring the arm to the look-out pose (:func:`gdil.scene.look_pose`, or ``q``).
+
+        Moves with :meth:`move_joints` (``duration`` s, then 0.3 s hold so the arm is
+        still when the image is taken), or teleports with :meth:`set_arm`.
+        """
+        from .look import look_pose
+
+        target = look_pose(self.scene, q0=self.arm_q()) if q is None else q
+        if teleport:
+            self.set_arm(target)
+            return None
+        return self.move_joints(target, duration, hold=0.3)
+
+    def observe(self, config=None, *, noise=None):
+        """Render the wrist camera in the current state and extract the objects.
+
+        Returns a :class:`gdil.perception.Observation` (base-frame point sets).
+        The renderer is created once per executor and reused.
+        """
+        from ..camera import Intrinsics, make_renderer
+        from ..perception import observe
+
+        if self.scene.camera is None:
+            raise InvalidInputError("the scene has no wrist camera")
+        if self._renderer is None:
+            K = Intrinsics.from_mujoco(self.model, self.scene.camera)
+            self._renderer = make_renderer(self.model, K)
+        mujoco.mj_forward(self.model, self.data)
+        return observe(
+            self.model, self.data, self.scene.camera, config, renderer=self._renderer, noise=noise
+        )
+
+    def close(self) -> None:
+        """Release the renderer (GL context), if one was made."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     def _run_gripper(self, target: float, timeout: float, min_time: float = 0.1) -> float:
         d = self.data
