@@ -5,7 +5,7 @@ pose, one wrist depth image, :func:`gdil.perception.segment_depth`, scored
 against the simulator's segmentation render (ground truth, evaluation only).
 A scene succeeds when every object is found and no cluster mixes two objects.
 
-Usage: ``python benches/perception_eval.py [--n 200] [--noise]``
+Usage: ``python benches/perception_eval.py [--n 200] [--noise] [--ransac]``
 """
 
 from __future__ import annotations
@@ -26,13 +26,16 @@ from gdil.camera import (  # noqa: E402
     render_depth,
     render_segmentation,
 )
-from gdil.perception import score_segmentation, segment_depth  # noqa: E402
+from gdil.perception import PerceptionConfig, score_segmentation, segment_depth  # noqa: E402
 from gdil.scene import random_scene  # noqa: E402
 from gdil.scene.look import look_pose  # noqa: E402
 
 
-def evaluate(n_scenes: int, *, noise: bool = False, start: int = 0, verbose: bool = False):
+def evaluate(
+    n_scenes: int, *, noise: bool = False, ransac: bool = False, start: int = 0, verbose=False
+):
     """Return a dict of figures over seeds ``start .. start + n_scenes - 1``."""
+    cfg = PerceptionConfig(plane="ransac" if ransac else "known")
     ok = 0
     t_render, t_seg, extras, failures, extra_seeds = [], [], 0, [], []
     for seed in range(start, start + n_scenes):
@@ -50,7 +53,7 @@ def evaluate(n_scenes: int, *, noise: bool = False, start: int = 0, verbose: boo
             depth = DepthNoise(seed=seed)(depth)
         T = camera_pose(m, d, scene.camera)
         t0 = time.perf_counter()
-        seg = segment_depth(depth, K, T)
+        seg = segment_depth(depth, K, T, cfg)
         t_seg.append(time.perf_counter() - t0)
         gt = render_segmentation(m, d, scene.camera, r)
         r.close()
@@ -82,8 +85,9 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--start", type=int, default=0)
     ap.add_argument("--noise", action="store_true", help="apply DepthNoise")
+    ap.add_argument("--ransac", action="store_true", help="RANSAC table plane")
     args = ap.parse_args()
-    res = evaluate(args.n, noise=args.noise, start=args.start, verbose=True)
+    res = evaluate(args.n, noise=args.noise, ransac=args.ransac, start=args.start, verbose=True)
     print(
         f"{res['success']}/{res['scenes']} scenes ok ({100 * res['rate']:.1f} %), "
         f"{res['extra_clusters']} extra clusters; depth render {res['render_depth_ms']:.1f} ms, "

@@ -227,3 +227,18 @@ def test_executor_look_and_observe():
     for name in s.object_names:
         c = s.true_poses[name][:2, 3]
         assert min(np.linalg.norm(p[:, :2].mean(0) - c) for p in obs.objects) < 0.05
+
+
+def test_object_parts_ground_truth():
+    o = bar("b", 0.16, 0.03, 0.03, x=0.5, y=0.1, yaw=0.4)
+    (p,) = o.parts()
+    np.testing.assert_allclose(p.center, [0.5, 0.1, 0.015])
+    assert p.major_yaw == pytest.approx(0.4) and p.minor_yaw == pytest.approx(0.4 - np.pi / 2)
+    assert p.aspect_ratio == pytest.approx(16 / 3)
+    u = u_shape("u", span=0.12, depth=0.08, width=0.03, x=0.5, y=0.0, yaw=np.pi / 2)
+    parts = u.parts()
+    assert len(parts) == 3
+    # the base runs along the object's x axis, i.e. world y after a quarter turn
+    assert abs(parts[0].major_yaw) == pytest.approx(np.pi / 2)
+    for q in parts:
+        assert q.width == pytest.approx(0.03)

@@ -57,6 +57,34 @@ class GeomSpec:
         return (sx / 2, 0.0, 0.0)
 
 
+def _wrap_half_turn(a: float) -> float:
+    """Angle wrapped to [-pi/2, pi/2) (an axis direction, sign-free)."""
+    return (a + math.pi / 2) % math.pi - math.pi / 2
+
+
+@dataclass(frozen=True)
+class Part:
+    """One geom of an object in the base frame (see :meth:`ObjectSpec.parts`).
+
+    Attributes:
+        type: geom type. center: (3,) centre (m). major_yaw, minor_yaw: axis
+        directions in [-pi/2, pi/2) (rad). length, width: longer / shorter
+        horizontal extent (m). height: vertical extent (m).
+    """
+
+    type: str
+    center: np.ndarray
+    major_yaw: float
+    minor_yaw: float
+    length: float
+    width: float
+    height: float
+
+    @property
+    def aspect_ratio(self) -> float:
+        return self.length / self.width
+
+
 @dataclass(frozen=True)
 class ObjectSpec:
     """An object to place on the table.
@@ -132,6 +160,28 @@ class ObjectSpec:
         """Radius of the footprint's bounding circle about the object origin (m)."""
         pts = np.vstack(self.footprint()) - np.array([self.x, self.y])
         return float(np.linalg.norm(pts, axis=1).max())
+
+    def parts(self, table_height: float = 0.0) -> list[Part]:
+        """Each geom as a :class:`Part` in the base frame (ground truth for tests).
+
+        For a box part, ``major_yaw`` is the direction of its longer horizontal side
+        and ``minor_yaw`` the direction across it (the one a gripper closes along);
+        for round parts both equal the object yaw (any direction is a minor axis).
+        """
+        T = self.pose(table_height)
+        out = []
+        for g in self.geoms:
+            c = T[:3, :3] @ np.asarray(g.pos) + T[:3, 3]
+            long_x = g.size[0] >= g.size[1]
+            major = self.yaw if long_x else self.yaw + math.pi / 2
+            minor = major + math.pi / 2
+            w, length = sorted(g.size[:2])
+            out.append(
+                Part(
+                    g.type, c, _wrap_half_turn(major), _wrap_half_turn(minor), length, w, g.size[2]
+                )
+            )
+        return out
 
     def graspable_width(self) -> float:
         """Smallest full width across one axis of any geom (m)."""
@@ -288,6 +338,7 @@ __all__ = [
     "PALETTE",
     "GeomSpec",
     "ObjectSpec",
+    "Part",
     "bar",
     "box",
     "cylinder",
