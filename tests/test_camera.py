@@ -180,3 +180,23 @@ def test_intrinsics_sensorsize_camera_matches_render():
     T = camera_pose(m, d, "c")
     p = (np.array([0.05, 0.03, 0.02]) - T[:3, 3]) @ T[:3, :3]
     np.testing.assert_allclose(K.project(p[None])[0], [u.mean(), v.mean()], atol=0.6)
+
+
+def test_headless_rendering_when_mujoco_is_imported_first():
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import mujoco\n"
+        "from gdil.scene import build_scene\n"
+        "from gdil.camera import Intrinsics, make_renderer, render_depth\n"
+        "s = build_scene([])\n"
+        "r = make_renderer(s.model, Intrinsics.from_mujoco(s.model, 'wrist', 64, 48))\n"
+        "print(render_depth(s.model, s.data, 'wrist', r).shape)\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
+    env.pop("PYOPENGL_PLATFORM", None)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "(48, 64)" in out.stdout

@@ -32,6 +32,38 @@ import numpy as np
 from ._validation import as_float_array
 from .errors import InvalidInputError
 
+
+def _ensure_headless_gl() -> None:
+    """Switch MuJoCo's renderer to EGL when mujoco was imported before gdil, headless.
+
+    ``gdil/__init__`` sets ``MUJOCO_GL=egl`` when there is no display, but that only
+    works if mujoco is imported afterwards. If a user script imported mujoco first
+    (so MuJoCo picked GLFW, which cannot open a context without a display), the
+    renderer's context class is replaced by the EGL one, provided PyOpenGL has not
+    been initialised for another platform yet.
+    """
+    import os
+    import sys
+
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return
+    try:
+        from mujoco.rendering.classic import gl_context
+    except ImportError:  # pragma: no cover - other mujoco layouts
+        return
+    if getattr(gl_context, "_MUJOCO_GL", None) != "":  # the user chose a backend
+        return
+    if "OpenGL" in sys.modules and os.environ.get("PYOPENGL_PLATFORM", "egl") != "egl":
+        return
+    try:
+        from mujoco.egl import GLContext
+    except Exception:  # noqa: BLE001 - no EGL: leave MuJoCo's choice alone
+        return
+    gl_context.GLContext = GLContext
+
+
+_ensure_headless_gl()
+
 #: Rotation from MuJoCo's camera frame (x right, y up, looking along -z) to the
 #: optical frame (x right, y down, z forward), as columns: R_opt = R_mj @ _FLIP.
 _FLIP = np.diag([1.0, -1.0, -1.0])

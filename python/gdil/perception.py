@@ -28,6 +28,7 @@ Pipeline (:func:`segment_depth`, or :func:`observe` which renders first):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -146,30 +147,41 @@ def fit_plane_ransac(
     if n < 3:
         raise InvalidInputError("fit_plane_ransac: needs at least 3 points")
     rng = np.random.default_rng(seed)
-    sub = p if n <= 20000 else p[rng.choice(n, 20000, replace=False)]
+    sub = p if n <= 5000 else p[rng.choice(n, 5000, replace=False)]
+    sx, sy, sz = sub[:, 0].copy(), sub[:, 1].copy(), sub[:, 2].copy()
     best, best_count = None, -1
-    for _ in range(int(iterations)):
-        a, b, c = sub[rng.choice(len(sub), 3, replace=False)]
-        nrm = np.cross(b - a, c - a)
-        norm = np.linalg.norm(nrm)
+    samples = rng.integers(0, len(sub), size=(int(iterations), 3))
+    for i, j, k in samples:
+        if i == j or j == k or i == k:
+            continue
+        a, b, c = sub[i], sub[j], sub[k]
+        u, v = b - a, c - a
+        nrm = np.array(
+            [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
+        )
+        norm = math.sqrt(nrm @ nrm)
         if norm < 1e-12:
             continue
         nrm /= norm
-        count = int((np.abs((sub - a) @ nrm) < threshold).sum())
+        off = nrm @ a
+        # column arithmetic: BLAS with an inner size of 3 is slow here
+        dist = np.abs(sx * nrm[0] + sy * nrm[1] + sz * nrm[2] - off)
+        count = int(np.count_nonzero(dist < threshold))
         if count > best_count:
             best, best_count = (nrm, a), count
     if best is None:
         raise InvalidInputError("fit_plane_ransac: the points are degenerate (collinear)")
     nrm, a = best
-    inl = np.abs((p - a) @ nrm) < threshold
+    inl = np.abs(p[:, 0] * nrm[0] + p[:, 1] * nrm[1] + p[:, 2] * nrm[2] - nrm @ a) < threshold
     q = p[inl]
     c = q.mean(axis=0)
-    _, _, vt = np.linalg.svd(q - c, full_matrices=False)
-    nrm = vt[-1]
+    qc = q - c
+    _, vecs = np.linalg.eigh(qc.T @ qc)  # smallest eigenvector = plane normal
+    nrm = vecs[:, 0]
     if nrm @ np.asarray(up) < 0:
         nrm = -nrm
     plane = np.r_[nrm, -nrm @ c]
-    inl = np.abs(p @ nrm + plane[3]) < threshold
+    inl = np.abs(p[:, 0] * nrm[0] + p[:, 1] * nrm[1] + p[:, 2] * nrm[2] + plane[3]) < threshold
     return plane, inl
 
 
