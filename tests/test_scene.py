@@ -170,12 +170,17 @@ def test_object_in_basket():
     s = build_scene([box("cube", (0.04, 0.04, 0.04), x=0.5, y=0.1)])
     ex = Executor(s)
     assert not ex.object_in_basket("cube")
+    assert ex.object_location("cube") == "table"
     m, d = s.model, s.data
     adr = m.jnt_qposadr[m.body("cube").jntadr[0]]
     d.qpos[adr : adr + 3] = (*s.basket.center, s.basket.floor_z + 0.05)
     mujoco.mj_forward(m, d)
     ex.settle(0.8)
     assert ex.object_in_basket("cube") and ex.at_rest("cube")
+    assert ex.object_location("cube") == "basket"
+    d.qpos[adr : adr + 3] = (0.5, 0.5, -0.7)  # on the floor
+    mujoco.mj_forward(m, d)
+    assert ex.object_location("cube") == "outside"
 
 
 def _pick(obj, width):
@@ -193,7 +198,7 @@ def _pick(obj, width):
     ex.track(t2, q2, hold=0.2)
     assert not ex.holding(obj.name)
     ex.close_gripper(width)
-    assert ex.holding(obj.name)
+    assert ex.holding(obj.name) and ex.object_location(obj.name) == "gripper"
     rel0 = ex.object_in_tcp(obj.name)
     log = ex.track(t3, q3, hold=1.0)
     rel1 = ex.object_in_tcp(obj.name)

@@ -105,6 +105,25 @@ OVERHEAD = CameraSpec(
     name="overhead", body="world", pos=(0.55, 0.0, 1.1), quat=(1.0, 0.0, 0.0, 0.0)
 )
 
+#: An oblique fixed camera for figures and videos (always added; rendering is opt-in).
+VIEW_CAMERA = "view"
+_VIEW_EYE = (1.75, -1.25, 1.2)
+_VIEW_TARGET = (0.35, -0.1, 0.22)
+
+
+def _look_at_quat(eye, target) -> list[float]:
+    """Quaternion of a MuJoCo camera at ``eye`` looking at ``target`` (world z up)."""
+    f = np.subtract(target, eye)
+    f /= np.linalg.norm(f)
+    x = np.cross(f, (0.0, 0.0, 1.0))
+    x /= np.linalg.norm(x)
+    y = np.cross(x, f)
+    R = np.column_stack([x, y, -f])  # MuJoCo camera: x right, y up, looks along -z
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, R.ravel())
+    return q.tolist()
+
+
 #: Region where :func:`random_scene` puts objects (x range, y range), inside the
 #: part of the table the Panda reaches top-down; footprints stay inside it.
 PLACEMENT_REGION = ((0.33, 0.72), (-0.25, 0.25))
@@ -124,6 +143,7 @@ class Scene:
         base_body, hand_body: robot base body and hand body names.
         camera: name of the eye-in-hand camera (or ``None``).
         overhead_camera: name of the overhead camera (or ``None``).
+        view_camera: name of the oblique fixed camera for figures and videos.
         objects: the object specifications.
         true_poses: object name -> 4x4 pose at build time (base frame).
         table, basket: geometry of the table and basket.
@@ -147,6 +167,7 @@ class Scene:
     table: Table
     basket: Basket
     home: np.ndarray
+    view_camera: str = VIEW_CAMERA
     _qpos0: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     _ctrl0: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
 
@@ -289,6 +310,14 @@ def build_scene(
             name=cam.name, pos=cam.pos, quat=cam.quat, fovy=cam.fovy, resolution=cam.resolution
         )
         cams.append(cam.name)
+
+    world.add_camera(
+        name=VIEW_CAMERA,
+        pos=_VIEW_EYE,
+        quat=_look_at_quat(_VIEW_EYE, _VIEW_TARGET),
+        fovy=45.0,
+        resolution=(640, 480),
+    )
 
     poses = {}
     for i, obj in enumerate(objects):

@@ -148,6 +148,17 @@ class Executor:
         h = self.scene.table.height
         return bool(lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1] and h < p[2] < h + 0.2)
 
+    def object_location(self, name: str) -> str:
+        """Where object ``name`` is: ``"basket"``, ``"gripper"`` (held by both fingers),
+        ``"table"``, or ``"outside"`` (fell off: floor, elsewhere)."""
+        if self.object_in_basket(name):
+            return "basket"
+        if self.holding(name):
+            return "gripper"
+        if self.object_on_table(name):
+            return "table"
+        return "outside"
+
     def contacts_between(self, a: str, b: str) -> int:
         """Number of active contacts between bodies ``a`` and ``b``."""
         ia, ib = self.model.body(a).id, self.model.body(b).id
