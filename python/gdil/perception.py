@@ -13,7 +13,9 @@ Pipeline (:func:`segment_depth`, or :func:`observe` which renders first):
    ``plane="ransac"``: fit the dominant plane by RANSAC (threshold 5 mm, seeded,
    refined by least squares on its inliers) and drop its inliers and everything
    below it; use it when the table height is unknown or the camera pose is off.
-4. Euclidean clustering with tolerance 1 cm and at least 100 points, implemented
+4. Euclidean clustering with tolerance 1 cm and at least 100 points (by default of
+   the points projected on the table plane, see
+   :attr:`PerceptionConfig.cluster_on_plane`), implemented
    as connected components of the occupied voxel grid (numpy only, no scipy):
    points are binned into cubic cells of ``cluster_tolerance / 2``, cells sharing
    a face, edge or corner (26-connectivity) are joined by union-find with path
@@ -26,12 +28,21 @@ Pipeline (:func:`segment_depth`, or :func:`observe` which renders first):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ._validation import as_float_array
-from .camera import Intrinsics, backproject, camera_pose, make_renderer, render_depth, to_base
+from .camera import (
+    Intrinsics,
+    _rays,
+    backproject,
+    camera_pose,
+    make_renderer,
+    render_depth,
+    to_base,
+)
 from .errors import InvalidInputError
 
 
@@ -52,6 +63,12 @@ class PerceptionConfig:
         max_cluster_points: largest cluster kept (raw points; bigger = not an object).
         voxel_size: downsampling voxel (m); 0 disables it.
         max_points: cap on points per object after downsampling.
+        cluster_on_plane: cluster the points' projections on the table plane
+            (default) instead of the raw 3-D points. For objects standing apart on
+            the table this only joins what 3-D clustering splits: side faces seen
+            at grazing angles are sampled more sparsely than the tolerance and
+            came out as separate small clusters (3 of 200 scenes). Set False for
+            plain 3-D Euclidean clustering (e.g. stacked objects).
         min_depth, max_depth: valid depth range (m).
     """
 
@@ -67,6 +84,7 @@ class PerceptionConfig:
     max_cluster_points: int = 400_000
     voxel_size: float = 0.002
     max_points: int = 5000
+    cluster_on_plane: bool = True
     min_depth: float = 0.1
     max_depth: float = 3.0
 
@@ -90,7 +108,7 @@ class Segmentation:
             (only when segmenting a depth image; empty arrays otherwise).
         raw_counts: raw points per cluster before downsampling.
         plane: table plane as (a, b, c, d) with a x + b y + c z + d = 0, c > 0.
-        n_points: valid points after cropping and before table removal.
+        n_points: valid points considered (valid depth pixels for a depth image).
     """
 
     objects: list[np.ndarray]
@@ -129,30 +147,41 @@ def fit_plane_ransac(
     if n < 3:
         raise InvalidInputError("fit_plane_ransac: needs at least 3 points")
     rng = np.random.default_rng(seed)
-    sub = p if n <= 20000 else p[rng.choice(n, 20000, replace=False)]
+    sub = p if n <= 5000 else p[rng.choice(n, 5000, replace=False)]
+    sx, sy, sz = sub[:, 0].copy(), sub[:, 1].copy(), sub[:, 2].copy()
     best, best_count = None, -1
-    for _ in range(int(iterations)):
-        a, b, c = sub[rng.choice(len(sub), 3, replace=False)]
-        nrm = np.cross(b - a, c - a)
-        norm = np.linalg.norm(nrm)
+    samples = rng.integers(0, len(sub), size=(int(iterations), 3))
+    for i, j, k in samples:
+        if i == j or j == k or i == k:
+            continue
+        a, b, c = sub[i], sub[j], sub[k]
+        u, v = b - a, c - a
+        nrm = np.array(
+            [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
+        )
+        norm = math.sqrt(nrm @ nrm)
         if norm < 1e-12:
             continue
         nrm /= norm
-        count = int((np.abs((sub - a) @ nrm) < threshold).sum())
+        off = nrm @ a
+        # column arithmetic: BLAS with an inner size of 3 is slow here
+        dist = np.abs(sx * nrm[0] + sy * nrm[1] + sz * nrm[2] - off)
+        count = int(np.count_nonzero(dist < threshold))
         if count > best_count:
             best, best_count = (nrm, a), count
     if best is None:
         raise InvalidInputError("fit_plane_ransac: the points are degenerate (collinear)")
     nrm, a = best
-    inl = np.abs((p - a) @ nrm) < threshold
+    inl = np.abs(p[:, 0] * nrm[0] + p[:, 1] * nrm[1] + p[:, 2] * nrm[2] - nrm @ a) < threshold
     q = p[inl]
     c = q.mean(axis=0)
-    _, _, vt = np.linalg.svd(q - c, full_matrices=False)
-    nrm = vt[-1]
+    qc = q - c
+    _, vecs = np.linalg.eigh(qc.T @ qc)  # smallest eigenvector = plane normal
+    nrm = vecs[:, 0]
     if nrm @ np.asarray(up) < 0:
         nrm = -nrm
     plane = np.r_[nrm, -nrm @ c]
-    inl = np.abs(p @ nrm + plane[3]) < threshold
+    inl = np.abs(p[:, 0] * nrm[0] + p[:, 1] * nrm[1] + p[:, 2] * nrm[2] + plane[3]) < threshold
     return plane, inl
 
 
@@ -275,8 +304,12 @@ def extract_objects(
     above = dist > cfg.plane_threshold
     p, idx = p[above], idx[above]
     seg = Segmentation(objects=[], plane=plane, n_points=n_points)
+    q = p
+    if cfg.cluster_on_plane and len(p):
+        dist = p[:, 0] * plane[0] + p[:, 1] * plane[1] + p[:, 2] * plane[2] + plane[3]
+        q = p - dist[:, None] * plane[None, :3]
     clusters = euclidean_clusters(
-        p, cfg.cluster_tolerance, cfg.min_cluster_points, cfg.max_cluster_points
+        q, cfg.cluster_tolerance, cfg.min_cluster_points, cfg.max_cluster_points
     )
     for i, c in enumerate(clusters):
         seg.objects.append(voxel_downsample(p[c], cfg.voxel_size, cfg.max_points, cfg.seed + i))
@@ -293,19 +326,41 @@ def segment_depth(
 ) -> Segmentation:
     """The whole pipeline on a depth image (H, W) seen from ^B T_C (4, 4)."""
     cfg = PerceptionConfig() if config is None else config
+    T = as_float_array("T_base_cam", T_base_cam, shape=(4, 4))
+    if cfg.plane == "known":
+        # Fast path: the base-frame height of every pixel is z_C * a(u, v) + t_z with
+        # a = R_2 . ((u - cx)/fx, (v - cy)/fy, 1), so the table pixels (most of the
+        # image) are dropped before any point is formed. Same result as Eq. (27) on
+        # every pixel followed by the crop.
+        d = np.asarray(depth)
+        if d.shape != (intrinsics.height, intrinsics.width):
+            raise InvalidInputError(
+                f"depth has shape {d.shape}, the intrinsics are "
+                f"{intrinsics.height} x {intrinsics.width}"
+            )
+        flat = d.astype(np.float64, copy=False).ravel()
+        rx, ry = _rays(intrinsics)
+        a = rx * T[2, 0] + ry * T[2, 1] + T[2, 2]
+        with np.errstate(invalid="ignore"):
+            zb = flat * a + T[2, 3]
+            keep = (
+                (zb > cfg.table_height + cfg.plane_threshold)
+                & (zb <= cfg.workspace_max[2])
+                & (flat > cfg.min_depth)
+                & (flat < cfg.max_depth)
+            )
+        pix = np.flatnonzero(keep)
+        z = flat[pix]
+        pts = np.empty((pix.size, 3))
+        pts[:, 0] = rx[pix] * z
+        pts[:, 1] = ry[pix] * z
+        pts[:, 2] = z
+        seg = extract_objects(to_base(pts, T), cfg, index=pix)
+        seg.n_points = int(np.count_nonzero(flat > cfg.min_depth))
+        return seg
     pts, pix = backproject(
         depth, intrinsics, min_depth=cfg.min_depth, max_depth=cfg.max_depth, return_index=True
     )
-    T = as_float_array("T_base_cam", T_base_cam, shape=(4, 4))
-    if cfg.plane == "known":
-        # Fast path: base-frame z first, so the table pixels (most of the image)
-        # are dropped before the full transform.
-        zb = pts[:, 0] * T[2, 0] + pts[:, 1] * T[2, 1] + pts[:, 2] * T[2, 2] + T[2, 3]
-        keep = (zb > cfg.table_height + cfg.plane_threshold) & (zb <= cfg.workspace_max[2])
-        n_total = len(pts)
-        seg = extract_objects(to_base(pts[keep], T), cfg, index=pix[keep])
-        seg.n_points = n_total
-        return seg
     return extract_objects(to_base(pts, T), cfg, index=pix)
 
 
@@ -352,6 +407,59 @@ def observe(
     return Observation(depth, K, T, segment_depth(depth, K, T, config))
 
 
+@dataclass
+class SegmentationScore:
+    """Comparison of a :class:`Segmentation` with ground-truth labels.
+
+    Attributes:
+        found: object names matched by a cluster (majority label of the cluster).
+        missed: object names no cluster matched.
+        mixed: indices of clusters holding pixels of two or more objects.
+        extra: indices of clusters whose majority is not an object (or duplicates).
+    """
+
+    found: list[str]
+    missed: list[str]
+    mixed: list[int]
+    extra: list[int]
+
+    @property
+    def ok(self) -> bool:
+        """Every object found and no cluster mixes two objects."""
+        return not self.missed and not self.mixed
+
+
+def score_segmentation(
+    seg: Segmentation, body_image: np.ndarray, objects: dict
+) -> SegmentationScore:
+    """Score clusters against a ground-truth body-id image (evaluation only).
+
+    Args:
+        seg: the segmentation of a depth image (its ``pixels`` are used).
+        body_image: (H, W) body id per pixel, e.g. from
+            :func:`gdil.camera.render_segmentation` (simulator ground truth).
+        objects: body id -> object name, for the objects that should be found.
+    """
+    flat = np.asarray(body_image).ravel()
+    found: list[str] = []
+    mixed, extra = [], []
+    for i, pix in enumerate(seg.pixels):
+        labs, cnt = np.unique(flat[pix], return_counts=True)
+        is_obj = np.array([int(lab) in objects for lab in labs], dtype=bool)
+        if is_obj.sum() > 1:
+            mixed.append(i)
+        if not is_obj.any():
+            extra.append(i)
+            continue
+        best = objects[int(labs[is_obj][np.argmax(cnt[is_obj])])]
+        if best in found:
+            extra.append(i)
+        else:
+            found.append(best)
+    missed = [n for n in objects.values() if n not in found]
+    return SegmentationScore(found, missed, mixed, extra)
+
+
 __all__ = [
     "Observation",
     "PerceptionConfig",
@@ -361,6 +469,8 @@ __all__ = [
     "extract_objects",
     "fit_plane_ransac",
     "observe",
+    "SegmentationScore",
+    "score_segmentation",
     "segment_depth",
     "voxel_downsample",
 ]
