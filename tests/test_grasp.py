@@ -524,3 +524,19 @@ def test_accuracy_random_scenes_200(detector):
     assert summ.rate(("box", "cylinder", "sphere", "bar")) >= 0.98, summ.table()
     assert all(s.w_ok for s in summ.scores if s.graspable)
     assert summ.rate() >= 0.9, summ.table()
+
+
+def test_dme_forms_and_torque_scaling(rng, robot, detector, q_home):
+    pts = box_cloud(rng, (0.55, -0.05), (0.05, 0.03, 0.04), 0.7)
+    d0 = detector.detect_object(pts, q_home).grasp
+    dc = GraspDetector(robot, GraspConfig(dme_form="chiacchio"), fitter=detector.fitter)
+    g = dc.detect_object(pts, q_home).grasp
+    assert g.d >= d0.d - 1e-12 and np.allclose(g.q, d0.q)
+    # D from the robot equals the NumPy form of Eq. (26) at the same configuration
+    jv, m = np.asarray(robot.jacobian(d0.q))[:3], np.asarray(robot.mass_matrix(d0.q))
+    p = d0.pose[:3, 3] - np.asarray(robot.fk(q_home))[:3, 3]
+    assert d0.d == pytest.approx(dynamic_manipulability(jv, m, p), rel=1e-6)
+    ts = GraspDetector(robot, GraspConfig(torque_scaling=True), fitter=detector.fitter)
+    gt = ts.detect_object(pts, q_home).grasp
+    tau = np.asarray(robot.effort_limits)
+    assert gt.d == pytest.approx(dynamic_manipulability(jv, m, p, tau_max=tau), rel=1e-6)

@@ -64,9 +64,12 @@ class GraspConfig:
     Scoring (spec §3.5):
         direction_policy: ``toward_candidate`` (p_ee = unit vector from the current EE
             to the grasp point, −z_B if zero) or ``fixed`` (``fixed_direction``).
-        dme_form: ``yoshikawa`` (paper, Eq. 26) or ``chiacchio``.
+        dme_form: ``yoshikawa`` (paper: Yoshikawa's dynamic manipulability, Eq. 26;
+            ``Robot.manipulability(kind="dynamic")``) or ``chiacchio`` (exact form for
+            redundant arms, ≥ D).
         rcond: relative SVD cutoff of the pseudo-inverse.
-        torque_scaling: weight torques by their limits (off, faithful to the paper).
+        torque_scaling: weight torques by their limits, M → diag(τ_max)⁻¹ M (off,
+            faithful to the paper); uses ``robot.effort_limits``.
         ik_damping, ik_max_iter, ik_tol_pos, ik_tol_rot: DLS IK (spec A13).
     """
 

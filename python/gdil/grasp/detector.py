@@ -624,14 +624,16 @@ class GraspDetector:
         return q, ok and bool(np.isfinite(q).all())
 
     def _manipulability(self, q: np.ndarray, p: np.ndarray) -> float:
+        """D of Eq. (26) at ``q`` along ``p`` (``dme_form``, ``rcond``, torque scaling)."""
         cfg = self.config
         fn = getattr(self.robot, "manipulability", None)
-        if fn is not None:
+        if fn is not None and self._tau_max is None:
+            kind = "dynamic" if cfg.dme_form == "yoshikawa" else "chiacchio"
             try:
-                d = float(fn(q, p, form=cfg.dme_form, rcond=cfg.rcond, tau_max=self._tau_max))
-            except TypeError:
+                d = float(fn(q, p, kind=kind, rcond=cfg.rcond))
+            except TypeError:  # a robot with the plain (q, direction) signature
                 d = float(fn(q, p))
-        else:
+        else:  # NumPy path (also used for torque-limit scaling)
             jv = np.asarray(self.robot.jacobian(q), float)[:3]
             m = np.asarray(self.robot.mass_matrix(q), float)
             d = dynamic_manipulability(
