@@ -87,11 +87,15 @@ def em_shim(seed: int = 0, n_init: int = 3, max_iter: int = 200, tol: float = 1e
         n = len(x)
         x0, x1 = x[:, 0], x[:, 1]
         for _ in range(n_init):
+            # greedy k-means++ (2 + ln K local trials per centre, as scikit-learn)
             centers = [x[rng.integers(n)]]
+            closest = ((x - centers[0]) ** 2).sum(1)
             for _j in range(1, k):
-                c = np.array(centers)
-                d2 = ((x[:, None, :] - c[None]) ** 2).sum(-1).min(1)
-                centers.append(x[rng.choice(n, p=d2 / d2.sum())])
+                trials = rng.choice(n, size=2 + int(math.log(k)), p=closest / closest.sum())
+                d2 = np.minimum(closest[None], ((x[None] - x[trials][:, None]) ** 2).sum(-1))
+                j_best = int(np.argmin(d2.sum(1)))
+                centers.append(x[trials[j_best]])
+                closest = d2[j_best]
             mu = np.array(centers)
             lab = ((x[:, None, :] - mu[None]) ** 2).sum(-1).argmin(1)
             resp = np.eye(k)[lab]

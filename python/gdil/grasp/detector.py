@@ -643,6 +643,13 @@ class GraspDetector:
 
     def _default_fitter(self) -> GmmFitter:
         cfg = self.config
+        try:
+            from ..gmm import GaussianMixture as _check  # noqa: F401
+        except ImportError as exc:  # pragma: no cover - only without the stats module
+            raise ImportError(
+                "GraspDetector needs gdil.GaussianMixture (gdil.gmm) for K >= 2, "
+                "or an explicit fitter=(xy, K) -> (weights, means, covariances)"
+            ) from exc
 
         def fit(xy: np.ndarray, k: int):
             import warnings
