@@ -39,3 +39,7 @@ __all__ += [
     "detect_from_camera",
     "plot_detection",
 ]
+
+from .gmm import GaussianMixture  # noqa: E402
+
+__all__ += ["GaussianMixture"]
