@@ -311,8 +311,8 @@ class Occupancy:
         px = (box.x - self.origin[0]) / c + (u[:, None] * ct - v[None, :] * st) / c
         py = (box.y - self.origin[1]) / c + (u[:, None] * st + v[None, :] * ct) / c
         # the grid has an empty one-cell border, so clipping maps outside samples to misses
-        ix = np.clip(np.floor(px).astype(np.int64), 0, self.grid.shape[0] - 1)
-        iy = np.clip(np.floor(py).astype(np.int64), 0, self.grid.shape[1] - 1)
+        ix = np.minimum(np.maximum(px.astype(np.int64), 0), self.grid.shape[0] - 1)
+        iy = np.minimum(np.maximum(py.astype(np.int64), 0), self.grid.shape[1] - 1)
         return float(self.grid[ix, iy].mean())
 
 
