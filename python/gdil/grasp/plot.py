@@ -49,13 +49,18 @@ def _draw_object(ax, obj: ObjectDetection, f_s: float, history: bool, rank: int 
     if kl is not None:
         if history:
             for st in kl.steps:
-                if not st.accepted:
+                if not st.accepted and (kl.step is not None or st is not kl.steps[-1]):
                     _draw_step(ax, st, f_s, faint=True)
-        if kl.step is not None:
-            _draw_step(ax, kl.step, f_s, faint=False)
-            for i, box in enumerate(kl.step.boxes):
-                if i not in kl.candidates:
-                    col = COLOURS["too_wide"] if not kl.step.s_w[i] else COLOURS["overlap"]
+        shown = kl.step
+        if shown is None:  # ungraspable: show the last K tried in colour
+            tried = [st for st in kl.steps if st.error is None]
+            shown = tried[-1] if tried else None
+        if shown is not None:
+            _draw_step(ax, shown, f_s, faint=False)
+            for i, box in enumerate(shown.boxes):
+                if shown is not kl.step or i not in kl.candidates:
+                    overl = any(i in pair for pair in shown.overlaps)
+                    col = COLOURS["overlap"] if overl else COLOURS["too_wide"]
                     _draw_box(ax, box, col, ls="--")
     for c in obj.candidates:
         if obj.grasp is not None and c.box == obj.grasp.box:
@@ -146,6 +151,17 @@ def plot_detection(
         fig, ax = plt.subplots(figsize=(7, 5.5))
         for k, o in enumerate(objs):
             _draw_object(ax, o, f_s, history, ranks[k])
+        from matplotlib.lines import Line2D
+
+        labels = {
+            "chosen": "g_opt (max D)",
+            "ok": "candidate (S_W = S_O = 1)",
+            "too_wide": "W > L_max (S_W = 0)",
+            "overlap": "overlapping (S_O = 0)",
+            "unreachable": "IK failed (D = 0)",
+        }
+        handles = [Line2D([], [], color=COLOURS[k], lw=2, label=v) for k, v in labels.items()]
+        ax.legend(handles=handles, fontsize=7, loc="best")
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x_B (m)")
         ax.set_ylabel("y_B (m)")
