@@ -11,7 +11,7 @@ composite parts.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -41,6 +41,8 @@ class ObjectScore:
         w_ok: the chosen box has W ≤ L_max.
         composite_ok: for L/T/U parts, K ≥ 2 and ≥ 2 non-overlapping candidates.
         ok: all checks that apply hold.
+        reason: the detector's reason when ungraspable.
+        seed: the scene seed (set by :func:`evaluate_random_scenes`).
     """
 
     name: str | None
@@ -55,6 +57,7 @@ class ObjectScore:
     composite_ok: bool
     ok: bool
     reason: str | None = None
+    seed: int | None = None
 
 
 def _axis_err(a: float, b: float) -> float:
@@ -272,7 +275,7 @@ def evaluate_random_scenes(
         seg = segment_depth(depth, K, T)
         res = detector.detect(seg.objects, q)
         times.append(time.perf_counter() - t0)
-        scores += score_detection(scene, res, l_max=lm)
+        scores += [replace(x, seed=int(seed)) for x in score_detection(scene, res, l_max=lm)]
         n_obj += len(scene.objects)
         n_det += len(seg.objects)
         n_sc += 1
