@@ -133,6 +133,7 @@ class Chain:
         rest: Array | None = None,
         null_gain: float = 0.0,
     ) -> tuple[Array, bool | Array, float | Array, float | Array, int | Array]: ...
+
 # --- gmm (crates/gdil-py/src/gmm.rs) -------------------------------------------------
 def gmm_fit(
     x: Array,
