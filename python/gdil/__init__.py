@@ -13,3 +13,6 @@ __all__ = ["__version__", "errors"]
 from .gmm import GaussianMixture  # noqa: E402
 
 __all__ += ["GaussianMixture"]
+from .gmr import GMR  # noqa: E402
+
+__all__ += ["GMR"]

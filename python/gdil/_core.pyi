@@ -36,3 +36,15 @@ def gmm_predict_proba(weights: Array, means: Array, covariances: Array, x: Array
 
 def gmm_precisions_cholesky(weights: Array, means: Array, covariances: Array) -> Array:
     """Upper-triangular U_k with inv(Sigma_k) = U_k U_k^T, shape (K, d, d)."""
+
+# --- gmr (crates/gdil-py/src/gmr.rs) -------------------------------------------------
+def gmr_predict(
+    weights: Array,
+    means: Array,
+    covariances: Array,
+    x_in: Array,
+    in_dims: list[int],
+    covariance: str | None = None,
+) -> tuple[Array, Array | None]:
+    """Conditional means (n, d_out) and, if covariance is "total"/"paper", covariances
+    (n, d_out, d_out)."""
