@@ -19,6 +19,7 @@ from ._core import __version__  # noqa: E402
 from .dmp import DMP  # noqa: E402
 from .dtw import align, dtw, dtw_distance  # noqa: E402  (the function shadows the module name)
 from .gmm import GaussianMixture  # noqa: E402
+from .gmr import GMR  # noqa: E402
 from .grasp import (  # noqa: E402
     Grasp,
     GraspBox,
@@ -30,7 +31,7 @@ from .grasp import (  # noqa: E402
 from .robot import IkSolution, Robot, RobotModelError, RobotState  # noqa: E402
 
 __all__ = ["__version__", "errors"]
-__all__ += ["GaussianMixture"]
+__all__ += ["GMR", "GaussianMixture"]
 __all__ += ["DMP"]
 __all__ += ["align", "demos", "dtw", "dtw_distance"]
 __all__ += ["IkSolution", "Robot", "RobotModelError", "RobotState", "robots"]
