@@ -215,6 +215,196 @@ macro_rules! with_cost {
     }};
 }
 
+/// `min` without NaN handling (inputs are finite or +inf): one `minsd`.
+#[inline(always)]
+fn min2(x: f64, y: f64) -> f64 {
+    if y < x { y } else { x }
+}
+
+/// Rows processed together by the full-window kernels: their recurrences
+/// are independent within a step, which hides the add/min latency.
+const STRIP: usize = 8;
+
+/// The local costs of rows `i0..i0 + rows` against all of `b`, row-major
+/// `rows × m`, computed from `b` transposed to dimension-major (`bt`, `d × m`)
+/// so the loops vectorise. The arithmetic per cell is the peers'
+/// `Σ_k (a_ik − b_jk)²` in dimension order, then `sqrt` for Euclidean.
+#[allow(clippy::too_many_arguments)]
+fn cost_rows(
+    a: &[f64],
+    i0: usize,
+    rows: usize,
+    bt: &[f64],
+    m: usize,
+    d: usize,
+    sqrt: bool,
+    out: &mut [f64],
+) {
+    for r in 0..rows {
+        let ai = &a[(i0 + r) * d..(i0 + r + 1) * d];
+        let o = &mut out[r * m..(r + 1) * m];
+        let a0 = ai[0];
+        for (v, &b0) in o.iter_mut().zip(&bt[..m]) {
+            let t = a0 - b0;
+            *v = t * t;
+        }
+        for (k, &ak) in ai.iter().enumerate().skip(1) {
+            for (v, &bk) in o.iter_mut().zip(&bt[k * m..(k + 1) * m]) {
+                let t = ak - bk;
+                *v += t * t;
+            }
+        }
+        if sqrt {
+            for v in o.iter_mut() {
+                *v = v.sqrt();
+            }
+        }
+    }
+}
+
+/// Dimension-major copy of a row-major `m × d` series.
+fn transpose(b: &[f64], m: usize, d: usize) -> Vec<f64> {
+    let mut bt = vec![0.0; m * d];
+    for (j, row) in b.chunks_exact(d).enumerate() {
+        for (k, &v) in row.iter().enumerate() {
+            bt[k * m + j] = v;
+        }
+    }
+    bt
+}
+
+/// First argmin of `[diag, up, left]` (np.argmin semantics) and its value.
+#[inline(always)]
+fn argmin3(diag: f64, up: f64, left: f64) -> (f64, u8) {
+    let up_lt = up < diag;
+    let best = if up_lt { up } else { diag };
+    let dir = if up_lt { UP } else { DIAG };
+    let left_lt = left < best;
+    (
+        if left_lt { left } else { best },
+        if left_lt { LEFT } else { dir },
+    )
+}
+
+/// Per-chain registers of a strip: the previous `up` (= this step's
+/// diagonal), the own previous output (`left`) and the latest output.
+struct Chains<const R: usize> {
+    diag: [f64; R],
+    left: [f64; R],
+    last: [f64; R],
+}
+
+/// Advance the DP by `R` rows (`rows` of them valid) in place over `row`
+/// (which holds the row above the strip and receives the strip's last row).
+/// `cost` is `rows × m`; `first` marks the strip that contains row 0 (its
+/// virtual predecessor is `acc[-1][-1] = 0`). With `dirs = Some(..)`, the
+/// step direction of every cell is written to `dirs[r * m + c]`.
+#[inline(always)]
+fn strip_pass<const R: usize, const PATH: bool>(
+    row: &mut [f64],
+    cost: &[f64],
+    rows: usize,
+    m: usize,
+    first: bool,
+    dirs: &mut [u8],
+) {
+    let inf = f64::INFINITY;
+    let mut ch = Chains::<R> {
+        diag: [inf; R],
+        left: [inf; R],
+        last: [inf; R],
+    };
+    if first {
+        ch.diag[0] = 0.0;
+    }
+    // One cell of chain r at column c (caller guarantees 0 <= c < m).
+    macro_rules! cell {
+        ($r:expr, $c:expr, $rows:expr) => {{
+            let r = $r;
+            let c = $c;
+            let up = if r == 0 { row[c] } else { ch.last[r - 1] };
+            let v;
+            if PATH {
+                let (best, dir) = argmin3(ch.diag[r], up, ch.left[r]);
+                v = cost[r * m + c] + best;
+                dirs[r * m + c] = dir;
+            } else {
+                v = cost[r * m + c] + min2(min2(ch.diag[r], up), ch.left[r]);
+            }
+            ch.diag[r] = up;
+            ch.left[r] = v;
+            ch.last[r] = v;
+            if r + 1 == $rows {
+                row[c] = v;
+            }
+        }};
+    }
+    if rows == R && m >= R {
+        // Prologue: chains start one column apart.
+        for j in 0..R - 1 {
+            for r in (0..=j).rev() {
+                cell!(r, j - r, R);
+            }
+        }
+        // Main loop: every chain active; chains in reverse order so that
+        // chain r reads chain r - 1's previous-step output.
+        for j in R - 1..m {
+            for r in (0..R).rev() {
+                cell!(r, j - r, R);
+            }
+        }
+        // Epilogue.
+        for j in m..m + R - 1 {
+            for r in (j + 1 - m..R).rev() {
+                cell!(r, j - r, R);
+            }
+        }
+    } else {
+        for j in 0..m + rows - 1 {
+            for r in (0..rows).rev() {
+                if j >= r && j - r < m {
+                    cell!(r, j - r, rows);
+                }
+            }
+        }
+    }
+}
+
+/// Full-window DP over `a` (`n` rows) against `b` (`m` columns) in strips;
+/// returns the accumulated cost of the end cell. With `PATH`, `dirs`
+/// (`n × m`) receives every cell's step direction.
+#[allow(clippy::too_many_arguments)]
+fn full_kernel<const PATH: bool>(
+    a: &[f64],
+    n: usize,
+    b: &[f64],
+    m: usize,
+    d: usize,
+    sqrt: bool,
+    dirs: &mut [u8],
+    intr: &dyn Interrupt,
+) -> Result<f64> {
+    let bt = transpose(b, m, d);
+    let mut row = vec![f64::INFINITY; m];
+    let mut cost = vec![0.0; STRIP * m];
+    let mut i0 = 0;
+    while i0 < n {
+        if i0 % POLL_ROWS < STRIP && i0 > 0 {
+            intr.check()?;
+        }
+        let rows = STRIP.min(n - i0);
+        cost_rows(a, i0, rows, &bt, m, d, sqrt, &mut cost);
+        let dr: &mut [u8] = if PATH {
+            &mut dirs[i0 * m..(i0 + rows) * m]
+        } else {
+            &mut []
+        };
+        strip_pass::<STRIP, PATH>(&mut row, &cost, rows, m, i0 == 0, dr);
+        i0 += rows;
+    }
+    Ok(row[m - 1])
+}
+
 /// How often (in rows) the long loops poll the interrupt hook.
 const POLL_ROWS: usize = 256;
 
@@ -249,7 +439,7 @@ fn distance_kernel<C: Cost>(
             + if lo == 0 {
                 prev[0]
             } else {
-                prev[lo - 1].min(prev[lo])
+                min2(prev[lo - 1], prev[lo])
             };
         cur[lo] = left;
         let bs = &b[(lo + 1) * d..(hi + 1) * d];
@@ -257,7 +447,7 @@ fn distance_kernel<C: Cost>(
         let pu = &prev[lo + 1..hi + 1];
         let out = &mut cur[lo + 1..hi + 1];
         for (((bj, &diag), &up), o) in bs.chunks_exact(d).zip(pd).zip(pu).zip(out) {
-            left = c.cost(ai, bj) + diag.min(up).min(left);
+            left = c.cost(ai, bj) + min2(min2(diag, up), left);
             *o = left;
         }
         // The next row reads one cell past this band: it must be infinite.
@@ -302,8 +492,11 @@ pub fn dtw_distance_with(
     let w = validate(a, n, b, m, d, window)?;
     // Roll over the shorter series (DTW and the band are symmetric, and the
     // per-cell arithmetic is exactly symmetric, so the result is identical).
-    let (a, b, m) = if m <= n { (a, b, m) } else { (b, a, n) };
-    let total = with_cost!(d, metric, |c| distance_kernel(c, a, b, m, d, w, intr))?;
+    let (a, n, b, m) = if m <= n { (a, n, b, m) } else { (b, m, a, n) };
+    let total = match w {
+        None => full_kernel::<false>(a, n, b, m, d, metric == Metric::Euclidean, &mut [], intr)?,
+        Some(_) => with_cost!(d, metric, |c| distance_kernel(c, a, b, m, d, w, intr))?,
+    };
     Ok(metric.finish(total))
 }
 
@@ -336,17 +529,7 @@ fn path_kernel<C: Cost>(
             .ok_or_else(|| GdilError::invalid("a", "series too long for a warping path"))?;
     }
     offsets.push(total_cells);
-    let mut dirs: Vec<u8> = Vec::new();
-    dirs.try_reserve_exact(total_cells).map_err(|_| {
-        GdilError::invalid(
-            "a",
-            format!(
-                "the warping-path matrix needs {total_cells} bytes, more than can be allocated; \
-                 use a window or dtw_distance"
-            ),
-        )
-    })?;
-    dirs.resize(total_cells, LEFT);
+    let mut dirs = alloc_dirs(total_cells)?;
 
     let inf = f64::INFINITY;
     let mut prev = vec![inf; m];
@@ -399,7 +582,16 @@ fn path_kernel<C: Cost>(
     }
     let total = prev[m - 1];
 
-    // Backtrack from (n - 1, m - 1).
+    let path = backtrack(n, m, |i, j| {
+        let (lo, _) = band(i, m, w);
+        dirs[offsets[i] + (j - lo)]
+    });
+    Ok((total, path))
+}
+
+/// Follow the stored directions from `(n - 1, m - 1)` back to `(0, 0)`
+/// (along the border once on the first row or column).
+fn backtrack(n: usize, m: usize, dir_at: impl Fn(usize, usize) -> u8) -> Vec<(usize, usize)> {
     let mut path = Vec::with_capacity(n + m - 1);
     let (mut i, mut j) = (n - 1, m - 1);
     path.push((i, j));
@@ -409,8 +601,7 @@ fn path_kernel<C: Cost>(
         } else if j == 0 {
             i -= 1;
         } else {
-            let (lo, _) = band(i, m, w);
-            match dirs[offsets[i] + (j - lo)] {
+            match dir_at(i, j) {
                 DIAG => {
                     i -= 1;
                     j -= 1;
@@ -422,6 +613,42 @@ fn path_kernel<C: Cost>(
         path.push((i, j));
     }
     path.reverse();
+    path
+}
+
+/// Allocate a direction matrix of `cells` bytes without aborting on failure.
+fn alloc_dirs(cells: usize) -> Result<Vec<u8>> {
+    let mut dirs: Vec<u8> = Vec::new();
+    dirs.try_reserve_exact(cells).map_err(|_| {
+        GdilError::invalid(
+            "a",
+            format!(
+                "the warping-path matrix needs {cells} bytes, more than can be allocated; \
+                 use a window or dtw_distance"
+            ),
+        )
+    })?;
+    dirs.resize(cells, LEFT);
+    Ok(dirs)
+}
+
+/// Full-window path: strip DP storing `n × m` directions, then backtrack.
+fn path_full(
+    a: &[f64],
+    n: usize,
+    b: &[f64],
+    m: usize,
+    d: usize,
+    metric: Metric,
+    intr: &dyn Interrupt,
+) -> Result<(f64, Vec<(usize, usize)>)> {
+    let cells = n
+        .checked_mul(m)
+        .ok_or_else(|| GdilError::invalid("a", "series too long for a warping path"))?;
+    let mut dirs = alloc_dirs(cells)?;
+    let sqrt = metric == Metric::Euclidean;
+    let total = full_kernel::<true>(a, n, b, m, d, sqrt, &mut dirs, intr)?;
+    let path = backtrack(n, m, |i, j| dirs[i * m + j]);
     Ok((total, path))
 }
 
@@ -457,7 +684,10 @@ pub fn dtw_with(
     intr: &dyn Interrupt,
 ) -> Result<(f64, Vec<(usize, usize)>)> {
     let w = validate(a, n, b, m, d, window)?;
-    let (total, path) = with_cost!(d, metric, |c| path_kernel(c, a, n, b, m, d, w, intr))?;
+    let (total, path) = match w {
+        None => path_full(a, n, b, m, d, metric, intr)?,
+        Some(_) => with_cost!(d, metric, |c| path_kernel(c, a, n, b, m, d, w, intr))?,
+    };
     Ok((metric.finish(total), path))
 }
 
@@ -677,7 +907,17 @@ mod tests {
     fn matches_naive_full_and_banded() {
         let mut seed = 0;
         for d in 1..=5 {
-            for &(n, m) in &[(1, 1), (1, 5), (5, 1), (2, 3), (7, 7), (13, 9), (30, 41)] {
+            for &(n, m) in &[
+                (1, 1),
+                (1, 5),
+                (5, 1),
+                (2, 3),
+                (7, 7),
+                (13, 9),
+                (30, 41),
+                (70, 53),
+                (9, 100),
+            ] {
                 for metric in [Metric::Euclidean, Metric::SqEuclidean] {
                     seed += 1;
                     let a = series(n, d, seed);
