@@ -396,3 +396,10 @@ def test_align_bad_input():
         gdil._core.align([good, good], 7, None, "euclidean")
     with pytest.raises(errors.InvalidInputError, match="^demos"):
         gdil._core.align([], None, None, "euclidean")
+
+
+def test_align_accepts_demonstrations():
+    from gdil import demos as D
+
+    ds = D.synthetic([0.3, 0.0, 0.5], [0.5, 0.2, 0.2], 3, seed=5)
+    np.testing.assert_array_equal(gdil.align(ds), gdil.align([d.positions for d in ds]))

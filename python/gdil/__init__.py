@@ -8,7 +8,10 @@ from __future__ import annotations
 
 from . import demos, errors
 from ._core import __version__
-from .dtw import align, dtw, dtw_distance  # noqa: E402  (the function shadows the module name)
+
+# `gdil.dtw` is the function; import the module's other names with
+# `from gdil.dtw import median_reference`.
+from .dtw import align, dtw, dtw_distance
 
 __all__ = ["__version__", "errors"]
 __all__ += ["align", "demos", "dtw", "dtw_distance"]

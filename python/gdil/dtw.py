@@ -144,7 +144,11 @@ def _demos(demos: object) -> list[np.ndarray]:
         )
     if len(demos) == 0:
         raise InvalidInputError("demos: needs at least one demonstration, got an empty list")
-    out = [_series(f"demos[{k}]", x) for k, x in enumerate(demos)]
+    # gdil.demos.Demonstration objects contribute their positions.
+    out = [
+        _series(f"demos[{k}]", getattr(x, "positions", x) if hasattr(x, "times") else x)
+        for k, x in enumerate(demos)
+    ]
     d0 = out[0].shape[1]
     for k, x in enumerate(out):
         if x.shape[1] != d0:
@@ -186,7 +190,8 @@ def align(
     Parameters
     ----------
     demos : list of arrays, shape (n_i, d) or (n_i,)
-        Demonstrations, possibly of different lengths (1-D = one dimension).
+        Demonstrations, possibly of different lengths (1-D = one dimension);
+        :class:`gdil.demos.Demonstration` objects stand for their positions.
     reference : int or None
         Index of the reference demonstration. ``None`` = the one of median
         length (:func:`median_reference`: lower median, earliest on ties).

@@ -25,6 +25,12 @@
 //!   `(i − 1, j)`, then `(i, j − 1)` on ties; on the first row/column it moves
 //!   along the border. This is exactly tslearn's `_compute_path` (first
 //!   `argmin` of `[diag, up, left]`) and dtaidistance's `best_path`.
+//! * Kernels: without a window, rows are processed in strips of [`STRIP`]
+//!   rows whose recurrences advance together (skewed by one column), over
+//!   one rolling row, with the local costs of a strip computed first from a
+//!   dimension-major copy of `b` (vectorised loops, no allocation per cell).
+//!   With a window, a banded rolling-row kernel specialised for d = 1, 2, 3.
+//!   The path kernels store one direction byte per (band) cell.
 //! * The per-cell arithmetic (`Σ_k (a_ik − b_jk)²` summed in dimension order,
 //!   then `d(i, j) + min(…)`) is the same as the peers', so costs agree to the
 //!   last bit in practice and ties are broken identically.
