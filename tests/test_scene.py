@@ -247,3 +247,17 @@ def test_object_parts_ground_truth():
     assert abs(parts[0].major_yaw) == pytest.approx(np.pi / 2)
     for q in parts:
         assert q.width == pytest.approx(0.03)
+
+
+def test_basket_drop_points_and_contains():
+    from gdil.scene import Basket
+
+    b = Basket()
+    pts = b.drop_points(8)
+    assert pts.shape == (8, 2)
+    assert len({tuple(p) for p in pts[:6]}) == 6
+    for p in pts:
+        assert b.contains(np.r_[p, b.floor_z + 0.02], margin=0.05)
+    assert b.contains(np.r_[b.center, 0.2])  # on top of a pile
+    assert not b.contains(np.r_[b.center, 0.4])
+    assert not b.contains(np.r_[b.center[0] + 0.2, b.center[1], 0.02])

@@ -70,15 +70,29 @@ class Basket:
     wall_height: float = 0.08
     wall_thickness: float = 0.008
 
-    def contains(self, p: np.ndarray, margin: float = 0.0) -> bool:
-        """True when point ``p`` (3,) is inside the basket volume (shrunk by ``margin``)."""
+    def contains(self, p: np.ndarray, margin: float = 0.0, max_height: float = 0.25) -> bool:
+        """True when point ``p`` (3,) is inside the basket's footprint (shrunk by
+        ``margin``), above its floor and at most ``max_height`` above it (objects
+        resting on a pile of earlier ones still count)."""
         half = np.divide(self.inner_size, 2) - margin
         dx, dy = abs(p[0] - self.center[0]), abs(p[1] - self.center[1])
         return bool(
             dx <= half[0]
             and dy <= half[1]
-            and self.floor_z - 0.005 <= p[2] <= self.floor_z + self.wall_height + 0.05
+            and self.floor_z - 0.005 <= p[2] <= self.floor_z + max_height
         )
+
+    def drop_points(self, n: int, clearance: float = 0.06) -> np.ndarray:
+        """``n`` (x, y) release points spread over the basket (n, 2), cycling a
+        2 x 3 grid whose points keep ``clearance`` from the walls, so objects
+        placed one after another do not pile up."""
+        hx = self.inner_size[0] / 2 - clearance
+        hy = self.inner_size[1] / 2 - clearance
+        grid = (
+            [(x, y) for y in (hy, -hy) for x in (-hx, 0.0, hx)] if hx > 0 and hy > 0 else [(0, 0)]
+        )
+        pts = np.array([grid[i % len(grid)] for i in range(int(n))], dtype=float).reshape(-1, 2)
+        return pts + np.asarray(self.center)
 
 
 @dataclass(frozen=True)
