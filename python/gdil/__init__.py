@@ -6,9 +6,11 @@ package holds the Python front (estimators, robot model, camera, MuJoCo scene).
 
 from __future__ import annotations
 
-from . import errors, robots
+from . import errors, pso, robots
 from ._core import __version__
+from .pso import PathSolution, PoseOptimizer, PoseOptimizerConfig, Solution
 from .robot import IkSolution, Robot, RobotModelError, RobotState
 
 __all__ = ["__version__", "errors"]
 __all__ += ["IkSolution", "Robot", "RobotModelError", "RobotState", "robots"]
+__all__ += ["PathSolution", "PoseOptimizer", "PoseOptimizerConfig", "Solution", "pso"]

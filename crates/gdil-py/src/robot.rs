@@ -382,3 +382,10 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyChain>()?;
     Ok(())
 }
+
+impl PyChain {
+    /// The core chain (used by the pose-optimiser glue in `pso.rs`).
+    pub(crate) fn chain(&self) -> &Chain {
+        &self.inner
+    }
+}

@@ -575,8 +575,11 @@ fn task_error(pose: &Pose, target: &Pose) -> Vector6<f64> {
     Vector6::new(dp[0], dp[1], dp[2], dr[0], dr[1], dr[2])
 }
 
-/// Damped-least-squares steps from `q`, each projected into `[lo, hi]`.
-/// Returns the refined configuration and the number of model evaluations.
+/// Damped-least-squares steps from `q`, projected into `[lo, hi]` with an
+/// active set: a joint at a bound whose step points outwards is frozen and
+/// the step re-solved with the other joints (a plain clipped step stalls
+/// there). Returns the refined configuration and the number of model
+/// evaluations.
 fn refine<A: ArmModel>(
     arm: &A,
     target: &Pose,
@@ -585,9 +588,11 @@ fn refine<A: ArmModel>(
     hi: &[f64],
     cfg: &PoseConfig,
 ) -> (Vec<f64>, usize) {
+    let n = q.len();
     let mut q = q.to_vec();
     let mut evals = 0;
     let lambda2 = cfg.refine_damping * cfg.refine_damping;
+    let mut free = vec![true; n];
     for _ in 0..cfg.refine_steps {
         let Ok((pose, j)) = arm.pose_and_jacobian(&q) else {
             break;
@@ -598,12 +603,34 @@ fn refine<A: ArmModel>(
         if ep < cfg.refine_position_tol && er < cfg.refine_orientation_tol {
             break;
         }
-        let jjt: Matrix6<f64> = Matrix6::from_iterator((&j * j.transpose()).iter().copied())
-            + Matrix6::identity() * lambda2;
-        let Some(y) = jjt.cholesky().map(|c| c.solve(&e)) else {
-            break;
-        };
-        let dq = j.transpose() * DMatrix::from_column_slice(6, 1, y.as_slice());
+        free.iter_mut().for_each(|f| *f = true);
+        let mut dq = DMatrix::zeros(n, 1);
+        for _pass in 0..n {
+            let mut jf = j.clone();
+            for (k, &f) in free.iter().enumerate() {
+                if !f {
+                    jf.column_mut(k).fill(0.0);
+                }
+            }
+            let jjt: Matrix6<f64> = Matrix6::from_iterator((&jf * jf.transpose()).iter().copied())
+                + Matrix6::identity() * lambda2;
+            let Some(y) = jjt.cholesky().map(|c| c.solve(&e)) else {
+                return (q, evals);
+            };
+            dq = jf.transpose() * DMatrix::from_column_slice(6, 1, y.as_slice());
+            let mut changed = false;
+            for k in 0..n {
+                let at_lo = q[k] <= lo[k] && dq[k] < 0.0;
+                let at_hi = q[k] >= hi[k] && dq[k] > 0.0;
+                if free[k] && (at_lo || at_hi) {
+                    free[k] = false;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
         for (k, qk) in q.iter_mut().enumerate() {
             *qk = (*qk + dq[k]).clamp(lo[k], hi[k]);
         }

@@ -1,0 +1,505 @@
+"""Adaptive PSO and the Stage-2 waypoint pose optimiser (spec §4.8, Eqs. 51–54).
+
+Two entry points:
+
+- :func:`minimize`: the generic box-constrained A-PSO for a Python callable
+  that evaluates the whole swarm at once (``fn(X (n_particles, d)) -> (n_particles,)``).
+- :class:`PoseOptimizer`: the pose optimiser of the paper, entirely in Rust
+  (FK, Jacobian, CRBA mass matrix and D per particle, swarm in parallel).
+  For each waypoint it minimises ``F = w1·F̄1 + w2·F̄2`` (Eq. 52a) with
+  ``F1 = D`` (Eq. 52b), ``F2`` the combined position / rotation-matrix error
+  (Eq. 52c), running per-waypoint min–max normalisation with re-scoring of
+  the stored bests (A25), ``F̄1`` of Eq. 53 and ``F̄2`` of Eq. 54 with the
+  corrected sign (A24), over the box ``joint limits ∩ [q_prev − Δ, q_prev + Δ]``
+  (Δ = 0.3 rad) with particle 1 = ``q_prev``.
+
+The A-PSO (A28): ``v ← ω(t)v + c1 r1⊙(pbest − x) + c2 r2⊙(gbest − x)``,
+``|v| ≤ 0.2·box width``, positions clipped to the box (clipped velocity
+components zeroed), ω linear 0.3 → 0.1 over ``T_max = 100`` (or fitness-adaptive),
+stop when gbest improves by less than δ = 1e-3 over 10 iterations. Seeded
+ChaCha8 streams, one per particle: results are bit-for-bit repeatable and do
+not depend on the number of threads.
+
+**Accuracy: a documented deviation from the paper.** With w1 = w2 = 0.5 and
+min–max normalisation the paper's objective trades pose accuracy for
+manipulability (spec §4.8 item 7): on the Panda its gbest lies centimetres
+from the target (see ``tests/test_pso.py``). The default configuration
+therefore adds, as named options:
+
+- ``pose_guard`` (ε_pose, m) with ``pose_guard_mode="constraint"``: during the
+  search a particle with F2 > ε_pose ranks below every particle within
+  ε_pose (feasibility rule), so the swarm maximises D among near-accurate
+  poses. The default ε_pose is wider than the spec's "5 mm if enabled"
+  (see :data:`DEFAULT_POSE_GUARD`) so that the swarm finds feasible
+  particles away from the warm start; ``"fallback"`` is spec item 7 as written;
+- ``project_warm_start``: the warm start projected onto the target by DLS
+  steps is added as a second seed particle (a feasible particle from the start);
+- ``refine_steps`` damped-least-squares steps from gbest, projected into the
+  search box, which remove the remaining error (D barely changes).
+
+``PoseOptimizerConfig.paper_literal()`` switches all three off (the spec's
+algorithm as reconstructed, with the corrected Eq. 54 sign); add
+``paper_literal_norm=True`` for the printed sign (ablation only: it
+maximises the pose error).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from . import _core
+from ._validation import as_float_array
+from .errors import InvalidInputError, ShapeError
+
+__all__ = [
+    "DEFAULT_POSE_GUARD",
+    "MinimizeResult",
+    "PathSolution",
+    "PoseOptimizer",
+    "PoseOptimizerConfig",
+    "Solution",
+    "minimize",
+]
+
+#: Default ε_pose (m) of the constraint guard (the spec suggests 5 mm "if
+#: enabled"; a wider tube lets the swarm explore the self-motion manifold,
+#: and the DLS refinement removes the residual error).
+DEFAULT_POSE_GUARD = 0.05
+
+#: ``converged`` tolerances: position error (m) and orientation error (rad).
+POSITION_TOL = 1e-3
+ORIENTATION_TOL = 1e-2
+
+#: Tolerance of the rigid-transform check on target poses.
+RIGID_TOL = 1e-6
+
+
+# --------------------------------------------------------------------------
+# generic A-PSO
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class MinimizeResult:
+    """Outcome of :func:`minimize`.
+
+    Attributes:
+        x: array, shape (d,): best position found.
+        fun: its cost.
+        nit: number of update iterations (0 = only the initial swarm).
+        nfev: number of function evaluations (particles × (nit + 1)).
+        converged: True when the stall criterion (improvement < ``delta`` over
+            ``n_stall`` iterations) stopped the run before ``max_iter``.
+    """
+
+    x: np.ndarray
+    fun: float
+    nit: int
+    nfev: int
+    converged: bool
+
+
+def _bounds(bounds: object) -> tuple[np.ndarray, np.ndarray]:
+    lb = getattr(bounds, "lb", None)
+    ub = getattr(bounds, "ub", None)
+    if lb is not None and ub is not None:  # scipy.optimize.Bounds-like
+        lo = as_float_array("bounds.lb", lb, ndim=1)
+        hi = as_float_array("bounds.ub", ub, shape=lo.shape)
+    else:
+        b = as_float_array("bounds", bounds, ndim=2)
+        if b.shape[1] != 2:
+            raise ShapeError(
+                f"bounds must have shape (d, 2) (one (low, high) pair per dimension), got {b.shape}"
+            )
+        lo, hi = np.ascontiguousarray(b[:, 0]), np.ascontiguousarray(b[:, 1])
+    if lo.size == 0:
+        raise InvalidInputError("bounds: needs at least one dimension")
+    bad = np.flatnonzero(lo > hi)
+    if bad.size:
+        j = int(bad[0])
+        raise InvalidInputError(f"bounds: low > high in dimension {j} ({lo[j]} > {hi[j]})")
+    return lo, hi
+
+
+def minimize(
+    fn: Callable[[np.ndarray], object],
+    bounds: object,
+    *,
+    n_particles: int = 80,
+    max_iter: int = 100,
+    seed: int = 0,
+    x0: object | None = None,
+    omega_max: float = 0.3,
+    omega_min: float = 0.1,
+    inertia: Literal["linear", "adaptive"] = "linear",
+    c1: float = 1.5,
+    c2: float = 1.5,
+    coefficients: Literal["constant", "time_varying"] = "constant",
+    c1_final: float = 0.5,
+    c2_final: float = 2.5,
+    v_max_frac: float = 0.2,
+    v_init_frac: float = 0.1,
+    delta: float = 1e-3,
+    n_stall: int = 10,
+    vectorized: bool = True,
+) -> MinimizeResult:
+    """Minimise ``fn`` over a box with the A-PSO of spec §4.8.
+
+    Args:
+        fn: cost function. With ``vectorized=True`` (default) it receives the
+            whole swarm ``X`` of shape (n_particles, d) and returns a vector of
+            n_particles costs; otherwise it is called once per row (d,) and
+            returns a float. NaN costs rank last.
+        bounds: array, shape (d, 2) of (low, high) pairs, or an object with
+            ``lb``/``ub`` arrays (e.g. ``scipy.optimize.Bounds``).
+        n_particles, max_iter, seed: swarm size, T_max and RNG seed.
+        x0: array, shape (d,) or (k, d): warm-start particle(s), clipped into
+            the box.
+        omega_max, omega_min, inertia: inertia weights and schedule
+            (linear decrease or the fitness-adaptive rule).
+        c1, c2, coefficients, c1_final, c2_final: learning factors, constant or
+            linear from (c1, c2) to (c1_final, c2_final).
+        v_max_frac, v_init_frac: velocity clamp (fraction of the box width)
+            and initial velocity range (fraction of v_max).
+        delta, n_stall: stop when the best cost improves by less than
+            ``delta`` over ``n_stall`` iterations (``n_stall=0`` disables it).
+        vectorized: see ``fn``.
+
+    Returns:
+        MinimizeResult. Exceptions raised by ``fn`` propagate unchanged.
+    """
+    if not callable(fn):
+        raise InvalidInputError("fn: must be callable")
+    lo, hi = _bounds(bounds)
+    d = lo.size
+    warm = None
+    if x0 is not None:
+        warm = as_float_array("x0", x0, ndim=(1, 2))
+        if warm.shape[-1] != d:
+            raise ShapeError(f"x0 must have shape ({d},) or (k, {d}), got {warm.shape}")
+    for name, v in (("n_particles", n_particles), ("max_iter", max_iter), ("n_stall", n_stall)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+            raise InvalidInputError(f"{name}: must be a non-negative int, got {v!r}")
+    if n_particles < 1:
+        raise InvalidInputError("n_particles: must be at least 1")
+
+    def batch(X: np.ndarray) -> np.ndarray:
+        if vectorized:
+            costs = np.asarray(fn(X), dtype=np.float64).reshape(-1)
+        else:
+            costs = np.array([float(fn(row)) for row in X], dtype=np.float64)
+        if costs.shape != (X.shape[0],):
+            raise ShapeError(
+                f"fn(X) must return {X.shape[0]} costs (one per particle), got shape {costs.shape}"
+            )
+        return np.ascontiguousarray(costs)
+
+    config = {
+        "n_particles": int(n_particles),
+        "max_iter": int(max_iter),
+        "seed": int(seed) & 0xFFFF_FFFF_FFFF_FFFF,
+        "omega_max": float(omega_max),
+        "omega_min": float(omega_min),
+        "inertia": inertia,
+        "c1": float(c1),
+        "c2": float(c2),
+        "coefficients": coefficients,
+        "c1_final": float(c1_final),
+        "c2_final": float(c2_final),
+        "v_max_frac": float(v_max_frac),
+        "v_init_frac": float(v_init_frac),
+        "delta": float(delta),
+        "n_stall": int(n_stall),
+        # Python objectives are evaluated in one call per iteration.
+        "parallel_threshold": 1 << 62,
+    }
+    x, fun, nit, nfev, stalled = _core.pso_minimize(batch, lo, hi, warm, config)
+    return MinimizeResult(
+        x=x, fun=float(fun), nit=int(nit), nfev=int(nfev), converged=bool(stalled)
+    )
+
+
+# --------------------------------------------------------------------------
+# waypoint pose optimiser
+# --------------------------------------------------------------------------
+
+
+@dataclass
+class PoseOptimizerConfig:
+    """Configuration of :class:`PoseOptimizer` (spec §4.8 and §10).
+
+    A-PSO (PAPER unless marked): ``n_particles=80``, ``omega_max=0.3``,
+    ``omega_min=0.1`` (ASSUMED), ``c1=c2=1.5``, ``delta=1e-3`` (stall tolerance,
+    RESOLVED), ``n_stall=10``, ``max_iter=100`` (ASSUMED), ``v_max_frac=0.2``
+    (ASSUMED), ``inertia="linear"`` or ``"adaptive"`` (fitness-adaptive ω),
+    ``coefficients="constant"`` or ``"time_varying"`` (c1 → ``c1_final``,
+    c2 → ``c2_final``), ``seed``.
+
+    Objective: ``w_manipulability=w_pose=0.5`` (PAPER), ``rotation_weight=1``
+    (A26), ``normalisation="running"`` (A25; ``"fixed"`` uses F_min = 0 and
+    maxima of ``fixed_samples`` Monte-Carlo samples of the box),
+    ``paper_literal_norm=False`` (A24), ``manipulability="dynamic"`` (D of
+    Eq. 26; ``"chiacchio"``/``"yoshikawa"`` options), ``rcond=1e-6``,
+    ``search_halfwidth=0.3`` rad (ASSUMED).
+
+    Accuracy additions (not in the paper; see the module docstring):
+    ``pose_guard`` (ε_pose in F2 units ≈ m, ``None`` = off) with
+    ``pose_guard_mode`` ``"constraint"`` (default) or ``"fallback"`` (spec item 7),
+    ``project_warm_start``, ``refine_steps`` DLS steps (damping
+    ``refine_damping``, stopping below ``refine_position_tol`` /
+    ``refine_orientation_tol``). ``converged`` means position error <
+    ``position_tol`` (1 mm) and orientation error < ``orientation_tol`` (0.01 rad).
+    ``seed_per_waypoint``: waypoint k of a path uses ``seed + k``.
+    """
+
+    n_particles: int = 80
+    omega_max: float = 0.3
+    omega_min: float = 0.1
+    c1: float = 1.5
+    c2: float = 1.5
+    delta: float = 1e-3
+    n_stall: int = 10
+    max_iter: int = 100
+    search_halfwidth: float = 0.3
+    v_max_frac: float = 0.2
+    v_init_frac: float = 0.1
+    w_manipulability: float = 0.5
+    w_pose: float = 0.5
+    rotation_weight: float = 1.0
+    normalisation: Literal["running", "fixed"] = "running"
+    fixed_samples: int = 256
+    paper_literal_norm: bool = False
+    inertia: Literal["linear", "adaptive"] = "linear"
+    coefficients: Literal["constant", "time_varying"] = "constant"
+    c1_final: float = 0.5
+    c2_final: float = 2.5
+    manipulability: Literal["dynamic", "chiacchio", "yoshikawa"] = "dynamic"
+    rcond: float = 1e-6
+    pose_guard: float | None = DEFAULT_POSE_GUARD
+    pose_guard_mode: Literal["constraint", "fallback"] = "constraint"
+    project_warm_start: bool = True
+    refine_steps: int = 20
+    refine_damping: float = 1e-3
+    refine_position_tol: float = 1e-7
+    refine_orientation_tol: float = 1e-7
+    position_tol: float = POSITION_TOL
+    orientation_tol: float = ORIENTATION_TOL
+    seed: int = 0
+    seed_per_waypoint: bool = True
+    parallel_threshold: int = 16
+
+    @classmethod
+    def paper_literal(cls, **overrides: object) -> PoseOptimizerConfig:
+        """The spec's A-PSO without this package's accuracy additions (no guard,
+        no warm-start projection, no refinement)."""
+        base = {"pose_guard": None, "project_warm_start": False, "refine_steps": 0}
+        base.update(overrides)
+        return cls(**base)  # type: ignore[arg-type]
+
+    def _as_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["seed"] = int(self.seed) & 0xFFFF_FFFF_FFFF_FFFF
+        return d
+
+
+@dataclass(frozen=True)
+class Solution:
+    """One waypoint.
+
+    Attributes:
+        q: array, shape (dof,): joint configuration (within the joint limits).
+        manipulability: F1 = D at ``q`` (Eq. 26).
+        pose_error: F2 at ``q`` (Eq. 52c).
+        position_error: ‖p − p*‖ (m).
+        orientation_error: angle of R*ᵀR (rad).
+        iterations: A-PSO update iterations.
+        converged: position error < ``position_tol`` and orientation error <
+            ``orientation_tol``.
+        evaluations: objective evaluations (swarm and refinement).
+        stalled: the stall criterion stopped the swarm.
+    """
+
+    q: np.ndarray
+    manipulability: float
+    pose_error: float
+    position_error: float
+    orientation_error: float
+    iterations: int
+    converged: bool
+    evaluations: int = 0
+    stalled: bool = False
+
+
+@dataclass(frozen=True)
+class PathSolution:
+    """A solved trajectory: stacked per-waypoint arrays.
+
+    Attributes:
+        q: array, shape (n, dof).
+        manipulability, pose_error, position_error, orientation_error: arrays, shape (n,).
+        iterations, evaluations: int arrays, shape (n,).
+        converged, stalled: bool arrays, shape (n,).
+    """
+
+    q: np.ndarray
+    manipulability: np.ndarray
+    pose_error: np.ndarray
+    position_error: np.ndarray
+    orientation_error: np.ndarray
+    iterations: np.ndarray
+    evaluations: np.ndarray
+    converged: np.ndarray
+    stalled: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    def __len__(self) -> int:
+        return int(self.q.shape[0])
+
+    def __getitem__(self, i: int) -> Solution:
+        return Solution(
+            q=self.q[i].copy(),
+            manipulability=float(self.manipulability[i]),
+            pose_error=float(self.pose_error[i]),
+            position_error=float(self.position_error[i]),
+            orientation_error=float(self.orientation_error[i]),
+            iterations=int(self.iterations[i]),
+            converged=bool(self.converged[i]),
+            evaluations=int(self.evaluations[i]),
+            stalled=bool(self.stalled[i]),
+        )
+
+    @property
+    def all_converged(self) -> bool:
+        return bool(np.all(self.converged))
+
+
+def _chain_of(robot: object):
+    for attr in ("chain", "_chain"):
+        c = getattr(robot, attr, None)
+        if isinstance(c, _core.Chain):
+            return c
+    if isinstance(robot, _core.Chain):
+        return robot
+    raise InvalidInputError(
+        f"robot: must be a gdil.Robot (or a gdil._core.Chain), got {type(robot).__name__}"
+    )
+
+
+def _check_rigid(name: str, T: np.ndarray) -> None:
+    """Raise InvalidInputError unless every (4, 4) block is a proper rigid transform."""
+    R = T[..., :3, :3]
+    bottom = T[..., 3, :]
+    if np.any(np.abs(bottom - np.array([0.0, 0.0, 0.0, 1.0])) > RIGID_TOL):
+        raise InvalidInputError(f"{name}: is not a rigid transform (last row must be [0, 0, 0, 1])")
+    eye = np.eye(3)
+    ortho = np.abs(np.swapaxes(R, -1, -2) @ R - eye).max(axis=(-2, -1))
+    det = np.linalg.det(R)
+    bad = np.flatnonzero((np.atleast_1d(ortho) > RIGID_TOL) | (np.atleast_1d(det) <= 0.0))
+    if bad.size:
+        where = "" if T.ndim == 2 else f" (waypoint {int(bad[0])})"
+        raise InvalidInputError(
+            f"{name}: is not a rigid transform{where}: the rotation block must be orthonormal "
+            "with determinant +1"
+        )
+
+
+class PoseOptimizer:
+    """Stage-2 A-PSO pose optimiser of spec §4.8 on a :class:`gdil.Robot`.
+
+    Args:
+        robot: a ``gdil.Robot`` (its Rust chain is used; the objective runs
+            entirely in Rust) or a ``gdil._core.Chain``.
+        config: :class:`PoseOptimizerConfig` (defaults: spec §10 plus the
+            documented accuracy additions).
+
+    Unreachable targets never raise: the best configuration found is returned
+    with ``converged=False``. Bad input (wrong joint count, NaN, a zero
+    direction, a non-rigid target pose) raises a ``ValueError`` subclass of
+    :mod:`gdil.errors`.
+    """
+
+    def __init__(self, robot: object, config: PoseOptimizerConfig | None = None) -> None:
+        self.robot = robot
+        self.config = PoseOptimizerConfig() if config is None else config
+        if not isinstance(self.config, PoseOptimizerConfig):
+            raise InvalidInputError("config: must be a PoseOptimizerConfig")
+        self._chain = _chain_of(robot)
+        self.dof = int(self._chain.dof)
+        # Validate the configuration once, eagerly (the core re-checks it).
+        self._cfg = self.config._as_dict()
+
+    def _q(self, name: str, q: object) -> np.ndarray:
+        return as_float_array(name, q, shape=(self.dof,))
+
+    @staticmethod
+    def _directions(name: str, d: np.ndarray) -> None:
+        norms = np.linalg.norm(d.reshape(-1, 3), axis=1)
+        bad = np.flatnonzero(norms < 1e-12)
+        if bad.size:
+            where = "" if d.ndim == 1 else f" (row {int(bad[0])})"
+            raise InvalidInputError(
+                f"{name}: must be a non-zero vector{where} (the acceleration direction p_ee)"
+            )
+
+    def solve(self, target_pose: object, direction: object, q_prev: object) -> Solution:
+        """Solve one waypoint.
+
+        Args:
+            target_pose: array, shape (4, 4): homogeneous target pose (base frame).
+            direction: array, shape (3,): acceleration direction p_ee (normalised here).
+            q_prev: array, shape (dof,): previous configuration (warm start and
+                centre of the search box; clipped into the joint limits).
+        """
+        T = as_float_array("target_pose", target_pose, shape=(4, 4))
+        _check_rigid("target_pose", T)
+        p = as_float_array("direction", direction, shape=(3,))
+        self._directions("direction", p)
+        q = self._q("q_prev", q_prev)
+        return self._run(T[None], p[None], q)[0]
+
+    def solve_path(self, target_poses: object, directions: object, q0: object) -> PathSolution:
+        """Solve a discretised trajectory in one Rust call, waypoint after
+        waypoint, each warm-started from the previous solution.
+
+        Args:
+            target_poses: array, shape (n, 4, 4).
+            directions: array, shape (n, 3) (or (3,) for one direction everywhere).
+            q0: array, shape (dof,): configuration before the first waypoint.
+        """
+        T = as_float_array("target_poses", target_poses, ndim=3)
+        if T.shape[1:] != (4, 4):
+            raise ShapeError(f"target_poses must have shape (n, 4, 4), got {T.shape}")
+        _check_rigid("target_poses", T)
+        n = T.shape[0]
+        p = as_float_array("directions", directions, ndim=(1, 2))
+        if p.ndim == 1:
+            if p.shape != (3,):
+                raise ShapeError(f"directions must have shape ({n}, 3) or (3,), got {p.shape}")
+            p = np.ascontiguousarray(np.broadcast_to(p, (n, 3)))
+        elif p.shape != (n, 3):
+            raise ShapeError(f"directions must have shape ({n}, 3), got {p.shape}")
+        self._directions("directions", p)
+        q = self._q("q0", q0)
+        return self._run(T, p, q)
+
+    def _run(self, T: np.ndarray, p: np.ndarray, q: np.ndarray) -> PathSolution:
+        out = _core.pose_solve_path(self._chain, T, p, q, self._cfg)
+        qs, d, f2, pe, oe, it, ev, stalled, conv = out
+        return PathSolution(
+            q=qs,
+            manipulability=d,
+            pose_error=f2,
+            position_error=pe,
+            orientation_error=oe,
+            iterations=it,
+            evaluations=ev,
+            converged=conv,
+            stalled=stalled,
+        )
+
+    def __repr__(self) -> str:
+        return f"PoseOptimizer(dof={self.dof}, config={self.config!r})"

@@ -1,0 +1,313 @@
+"""A-PSO and the waypoint pose optimiser (spec §4.8, Eqs. 51–54)."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import subprocess
+import sys
+import textwrap
+
+import gdil
+import numpy as np
+import pytest
+from gdil import errors
+from gdil.pso import PathSolution, PoseOptimizer, PoseOptimizerConfig, Solution, minimize
+from gdil.robots import panda
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return panda()
+
+
+@pytest.fixture(scope="module")
+def opt(robot):
+    return PoseOptimizer(robot)
+
+
+def _random_targets(robot, n, seed, spread=0.15):
+    """FK of random configurations within the limits, and a q_prev within
+    ``spread`` rad per joint of each generating configuration."""
+    rng = np.random.default_rng(seed)
+    lo, hi = robot.lower, robot.upper
+    qs = lo + (hi - lo) * rng.random((n, robot.dof))
+    qp = np.clip(qs + rng.uniform(-spread, spread, qs.shape), lo, hi)
+    T = np.array([robot.fk(q) for q in qs])
+    dirs = rng.normal(size=(n, 3))
+    return T, dirs, qp
+
+
+def _line_path(robot, n=50):
+    """A 15 cm straight approach at constant orientation from a comfortable pose."""
+    q0 = np.array([0.1, -0.3, 0.05, -2.2, 0.05, 1.9, 0.7])
+    T0 = robot.fk(q0)
+    shift = np.linspace(0.0, 1.0, n)[:, None] * np.array([0.08, 0.06, -0.1])
+    T = np.repeat(T0[None], n, axis=0)
+    T[:, :3, 3] += shift
+    dirs = np.repeat(np.array([[0.08, 0.06, -0.1]]), n, axis=0)
+    return T, dirs, q0
+
+
+# --------------------------------------------------------------------------
+# generic minimize
+# --------------------------------------------------------------------------
+
+
+def test_minimize_sphere_and_rosenbrock():
+    def sphere(X):
+        return np.sum((X - 0.3) ** 2, axis=1)
+
+    r = minimize(sphere, [(-5, 5)] * 4, max_iter=300, delta=1e-12, n_stall=30)
+    assert r.fun < 1e-6
+    np.testing.assert_allclose(r.x, 0.3, atol=1e-3)
+    assert r.nfev == 80 * (r.nit + 1)
+
+    def rosen(X):
+        return 100 * (X[:, 1] - X[:, 0] ** 2) ** 2 + (1 - X[:, 0]) ** 2
+
+    r = minimize(rosen, [(-2, 2), (-2, 2)], omega_max=0.9, omega_min=0.4, max_iter=400, n_stall=0)
+    assert r.fun < 1e-4
+    np.testing.assert_allclose(r.x, [1.0, 1.0], atol=0.1)
+
+
+def test_minimize_options_and_forms():
+    calls = []
+
+    def f(x):
+        calls.append(x.shape)
+        return float(np.sum(x**2))
+
+    class Bounds:
+        lb = np.array([-1.0, -1.0])
+        ub = np.array([1.0, 1.0])
+
+    r = minimize(f, Bounds(), vectorized=False, n_particles=10, max_iter=5, n_stall=0)
+    assert calls[0] == (2,) and len(calls) == 10 * 6
+    assert r.nit == 5 and isinstance(r, gdil.pso.MinimizeResult)
+    # x0 is particle 1: with no iterations it wins when it is the optimum.
+    r = minimize(lambda X: np.sum((X - 0.5) ** 2, 1), [(-1, 1)] * 3, x0=[0.5] * 3, max_iter=0)
+    np.testing.assert_array_equal(r.x, [0.5, 0.5, 0.5])
+    for kw in ({"inertia": "adaptive"}, {"coefficients": "time_varying"}):
+        r = minimize(lambda X: np.sum(X**2, 1), [(-3, 3)] * 3, max_iter=200, delta=1e-10, **kw)
+        assert r.fun < 1e-4, kw
+    # Deterministic per seed.
+    a = minimize(lambda X: np.sum(np.sin(3 * X) + X**2, 1), [(-2, 2)] * 5, seed=3)
+    b = minimize(lambda X: np.sum(np.sin(3 * X) + X**2, 1), [(-2, 2)] * 5, seed=3)
+    assert a.x.tobytes() == b.x.tobytes()
+
+
+def test_minimize_errors():
+    with pytest.raises(errors.ShapeError):
+        minimize(lambda X: np.zeros(3), [(-1, 1)])  # wrong number of costs
+    with pytest.raises(errors.InvalidInputError, match="low > high"):
+        minimize(lambda X: X[:, 0], [(1, -1)])
+    with pytest.raises(errors.ShapeError):
+        minimize(lambda X: X[:, 0], [1, 2, 3])
+    with pytest.raises(errors.NonFiniteError):
+        minimize(lambda X: X[:, 0], [(0, np.nan)])
+    with pytest.raises(errors.InvalidInputError, match="inertia"):
+        minimize(lambda X: X[:, 0], [(0, 1)], inertia="nope")
+    with pytest.raises(errors.InvalidInputError, match="omega_min"):
+        minimize(lambda X: X[:, 0], [(0, 1)], omega_min=0.5)
+    with pytest.raises(errors.InvalidInputError):
+        minimize(lambda X: X[:, 0], [(0, 1)], n_particles=0)
+
+    class Boom(RuntimeError):
+        pass
+
+    def bad(X):
+        raise Boom("inside the objective")
+
+    with pytest.raises(Boom):
+        minimize(bad, [(0, 1)])
+
+
+# --------------------------------------------------------------------------
+# pose optimiser: quality
+# --------------------------------------------------------------------------
+
+
+def test_accuracy_on_200_random_reachable_targets(robot, opt):
+    T, dirs, qp = _random_targets(robot, 200, seed=2026)
+    sols = [opt.solve(T[i], dirs[i], qp[i]) for i in range(len(T))]
+    ok = np.array(
+        [s.position_error < 1e-3 and s.orientation_error < 0.01 for s in sols], dtype=bool
+    )
+    assert ok.mean() >= 0.99, f"{ok.mean():.3f} within 1 mm / 0.01 rad"
+    assert all(s.converged == k for s, k in zip(sols, ok, strict=True))
+    lo, hi = robot.lower, robot.upper
+    for s, q in zip(sols, qp, strict=True):
+        assert np.all(s.q >= lo) and np.all(s.q <= hi)  # joint limits, exactly
+        assert np.all(np.abs(s.q - q) <= 0.3 + 1e-12)  # the local search box
+        assert np.isfinite(s.manipulability) and s.manipulability >= 0
+        assert s.iterations <= 100
+
+
+def test_paper_literal_trades_accuracy_for_manipulability(robot, opt):
+    """Spec item 7: the paper's objective alone gives up pose accuracy."""
+    T, dirs, qp = _random_targets(robot, 20, seed=7)
+    lit = PoseOptimizer(robot, PoseOptimizerConfig.paper_literal())
+    pe_lit = np.median([lit.solve(T[i], dirs[i], qp[i]).position_error for i in range(20)])
+    d_lit = np.mean([lit.solve(T[i], dirs[i], qp[i]).manipulability for i in range(20)])
+    pe_def = np.median([opt.solve(T[i], dirs[i], qp[i]).position_error for i in range(20)])
+    assert pe_lit > 1e-2 > 1e-3 > pe_def
+    assert d_lit > 0
+    # The printed Eq. 54 sign maximises the pose error (ablation only).
+    worse = PoseOptimizer(robot, PoseOptimizerConfig.paper_literal(paper_literal_norm=True))
+    assert worse.solve(T[0], dirs[0], qp[0]).position_error > pe_lit
+
+
+def test_trajectory_mean_d_beats_dls(robot, opt, capsys):
+    T, dirs, q0 = _line_path(robot, 50)
+    path = opt.solve_path(T, dirs, q0)
+    assert isinstance(path, PathSolution) and len(path) == 50
+    assert path.all_converged
+    # Continuity: consecutive waypoints within the search half-width.
+    steps = np.abs(np.diff(np.vstack([q0, path.q]), axis=0))
+    assert steps.max() <= 0.3 + 1e-12
+    # Plain damped-least-squares IK on the same targets, warm-started along the path.
+    q, d_dls = q0, []
+    for i in range(len(T)):
+        ik = robot.ik(T[i], q)
+        assert ik.converged
+        q = ik.q
+        d_dls.append(robot.manipulability(q, dirs[i]))
+    d_opt, d_dls = float(path.manipulability.mean()), float(np.mean(d_dls))
+    with capsys.disabled():
+        print(f"\n[pso] mean D along the path: optimiser {d_opt:.4f}, DLS IK {d_dls:.4f}")
+    assert d_opt > d_dls
+
+
+# --------------------------------------------------------------------------
+# determinism
+# --------------------------------------------------------------------------
+
+
+def test_seeded_runs_are_bit_for_bit_repeatable(robot):
+    T, dirs, q0 = _line_path(robot, 8)
+    a = PoseOptimizer(robot, PoseOptimizerConfig(seed=5)).solve_path(T, dirs, q0)
+    b = PoseOptimizer(robot, PoseOptimizerConfig(seed=5)).solve_path(T, dirs, q0)
+    assert a.q.tobytes() == b.q.tobytes()
+    np.testing.assert_array_equal(a.iterations, b.iterations)
+    c = PoseOptimizer(robot, PoseOptimizerConfig(seed=6, refine_steps=0)).solve_path(T, dirs, q0)
+    assert a.q.tobytes() != c.q.tobytes()
+
+
+_SCRIPT = textwrap.dedent(
+    """
+    import hashlib, numpy as np
+    from gdil.robots import panda
+    from gdil.pso import PoseOptimizer, PoseOptimizerConfig
+    r = panda()
+    rng = np.random.default_rng(1)
+    q0 = np.array([0.1, -0.3, 0.05, -2.2, 0.05, 1.9, 0.7])
+    T = np.repeat(r.fk(q0)[None], 6, axis=0)
+    T[:, :3, 3] += np.linspace(0, 1, 6)[:, None] * [0.05, 0.0, -0.05]
+    out = PoseOptimizer(r, PoseOptimizerConfig(seed=3)).solve_path(T, rng.normal(size=(6, 3)), q0)
+    print(hashlib.sha256(out.q.tobytes() + out.manipulability.tobytes()).hexdigest())
+    """
+)
+
+
+def test_result_independent_of_thread_count():
+    digests = []
+    for threads in ("1", "2"):
+        env = dict(os.environ, RAYON_NUM_THREADS=threads)
+        res = subprocess.run(
+            [sys.executable, "-c", _SCRIPT], env=env, capture_output=True, text=True, check=True
+        )
+        digests.append(res.stdout.strip())
+    assert digests[0] == digests[1] and len(digests[0]) == 64
+
+
+# --------------------------------------------------------------------------
+# API, options and bad input
+# --------------------------------------------------------------------------
+
+
+def test_solution_fields_and_path_indexing(robot, opt):
+    T, dirs, q0 = _line_path(robot, 3)
+    s = opt.solve(T[0], dirs[0], q0)
+    assert isinstance(s, Solution)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.q = None  # type: ignore[misc]
+    assert s.q.shape == (7,) and s.q.dtype == np.float64
+    p = opt.solve_path(T, [0.0, 0.0, -1.0], q0)  # one direction for every waypoint
+    assert p.q.shape == (3, 7)
+    for arr in (p.manipulability, p.pose_error, p.position_error, p.orientation_error):
+        assert arr.shape == (3,) and arr.dtype == np.float64
+    assert p.iterations.dtype.kind == "i" and p.converged.dtype == bool
+    assert isinstance(p[1], Solution) and p[1].q.shape == (7,)
+    # The pose error is F2 of Eq. 52c.
+    F = robot.fk(p.q[0])
+    f2 = np.sqrt(np.sum((F[:3, 3] - T[0][:3, 3]) ** 2) + np.sum((F[:3, :3] - T[0][:3, :3]) ** 2))
+    assert abs(f2 - p.pose_error[0]) < 1e-12
+    # The manipulability is D of Eq. 26 along the waypoint's direction.
+    assert abs(robot.manipulability(p.q[2], [0.0, 0.0, -1.0]) - p.manipulability[2]) < 1e-12
+
+
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        PoseOptimizerConfig(inertia="adaptive"),
+        PoseOptimizerConfig(coefficients="time_varying"),
+        PoseOptimizerConfig(normalisation="fixed", fixed_samples=64),
+        PoseOptimizerConfig(pose_guard=0.005, pose_guard_mode="fallback"),
+        PoseOptimizerConfig(manipulability="chiacchio"),
+        PoseOptimizerConfig(rotation_weight=0.1, w_manipulability=0.2, w_pose=0.8),
+    ],
+)
+def test_options_run_and_reach(robot, cfg):
+    T, dirs, q0 = _line_path(robot, 3)
+    p = PoseOptimizer(robot, cfg).solve_path(T, dirs, q0)
+    assert p.all_converged
+
+
+def test_unreachable_target_returns_best_effort(robot, opt):
+    T = np.eye(4)
+    T[:3, 3] = [2.0, 0.0, 0.5]
+    q0 = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    s = opt.solve(T, [1.0, 0.0, 0.0], q0)
+    assert not s.converged and s.position_error > 0.5
+    assert np.all(s.q >= robot.lower) and np.all(s.q <= robot.upper)
+
+
+def test_bad_input(robot, opt):
+    T, dirs, q0 = _line_path(robot, 2)
+    with pytest.raises(errors.ShapeError, match="q_prev"):
+        opt.solve(T[0], dirs[0], q0[:6])
+    with pytest.raises(errors.NonFiniteError, match="q_prev"):
+        opt.solve(T[0], dirs[0], np.full(7, np.nan))
+    with pytest.raises(errors.InvalidInputError, match="non-zero"):
+        opt.solve(T[0], [0.0, 0.0, 0.0], q0)
+    with pytest.raises(errors.InvalidInputError, match="non-zero"):
+        opt.solve_path(T, [[0, 0, 1], [0, 0, 0]], q0)
+    bad = T[0].copy()
+    bad[:3, :3] *= 2.0
+    with pytest.raises(errors.InvalidInputError, match="rigid"):
+        opt.solve(bad, dirs[0], q0)
+    bad = T[0].copy()
+    bad[3, 0] = 1.0
+    with pytest.raises(errors.InvalidInputError, match="rigid"):
+        opt.solve(bad, dirs[0], q0)
+    with pytest.raises(errors.ShapeError, match="target_pose"):
+        opt.solve(T[0][:3], dirs[0], q0)
+    with pytest.raises(errors.ShapeError, match="directions"):
+        opt.solve_path(T, np.ones((3, 3)), q0)
+    with pytest.raises(errors.ShapeError, match="q0"):
+        opt.solve_path(T, dirs, np.zeros(8))
+    for kw in (
+        {"inertia": "cubic"},
+        {"normalisation": "none"},
+        {"search_halfwidth": 0.0},
+        {"pose_guard_mode": "sometimes"},
+        {"manipulability": "kinetic"},
+        {"w_pose": -1.0},
+    ):
+        with pytest.raises(errors.InvalidInputError):
+            PoseOptimizer(robot, PoseOptimizerConfig(**kw)).solve(T[0], dirs[0], q0)
+    with pytest.raises(errors.InvalidInputError, match="robot"):
+        PoseOptimizer(object())
+    # Every error is a ValueError.
+    assert issubclass(errors.InvalidInputError, ValueError)
