@@ -6,11 +6,13 @@ use criterion::{criterion_group, criterion_main};
 mod bench_dmp;
 mod bench_dtw;
 mod bench_gmm;
+mod bench_pso;
 mod bench_robot;
 
 criterion_group! {
     name = kernels;
     config = criterion::Criterion::default().sample_size(20);
-    targets = bench_gmm::benches, bench_dtw::benches, bench_dmp::benches, bench_robot::benches
+    targets = bench_gmm::benches, bench_dtw::benches, bench_dmp::benches, bench_robot::benches,
+        bench_pso::benches
 }
 criterion_main!(kernels);

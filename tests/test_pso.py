@@ -255,6 +255,7 @@ def test_solution_fields_and_path_indexing(robot, opt):
         PoseOptimizerConfig(normalisation="fixed", fixed_samples=64),
         PoseOptimizerConfig(pose_guard=0.005, pose_guard_mode="fallback"),
         PoseOptimizerConfig(manipulability="chiacchio"),
+        PoseOptimizerConfig(lazy_manipulability=True),
         PoseOptimizerConfig(rotation_weight=0.1, w_manipulability=0.2, w_pose=0.8),
     ],
 )

@@ -62,3 +62,44 @@ class Chain:
         rest: Array | None = None,
         null_gain: float = 0.0,
     ) -> tuple[Array, bool | Array, float | Array, float | Array, int | Array]: ...
+
+# --- pso (spec §4.8): A-PSO and the waypoint pose optimiser -----------------
+
+def pso_minimize(
+    func: object,
+    lower: Array,
+    upper: Array,
+    x0: Array | None,
+    config: dict[str, object],
+) -> tuple[Array, float, int, int, bool]:
+    """Box-constrained A-PSO of a Python batch objective.
+
+    func(X (n_particles, d)) -> costs (n_particles,); lower, upper (d,);
+    x0 (d,) or (k, d) warm starts or None; config: A-PSO fields (see
+    gdil.pso.minimize). Returns (x (d,), fun, nit, nfev, stalled).
+    """
+
+def pose_solve_path(
+    chain: Chain,
+    targets: Array,
+    directions: Array,
+    q0: Array,
+    config: dict[str, object],
+) -> tuple[
+    Array,
+    Array,
+    Array,
+    Array,
+    Array,
+    npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+    npt.NDArray[np.bool_],
+    npt.NDArray[np.bool_],
+]:
+    """Waypoint pose optimiser (Eqs. 52-54) along a path, GIL released.
+
+    targets (n, 4, 4) rigid poses, directions (n, 3) non-zero, q0 (dof,);
+    config: dataclasses.asdict(PoseOptimizerConfig). Returns (q (n, dof),
+    manipulability, pose_error, position_error, orientation_error,
+    iterations, evaluations, stalled, converged), each (n,) after q.
+    """

@@ -250,7 +250,9 @@ class PoseOptimizerConfig:
     Accuracy additions (not in the paper; see the module docstring):
     ``pose_guard`` (ε_pose in F2 units ≈ m, ``None`` = off) with
     ``pose_guard_mode`` ``"constraint"`` (default) or ``"fallback"`` (spec item 7),
-    ``project_warm_start``, ``refine_steps`` DLS steps (damping
+    ``project_warm_start``, ``lazy_manipulability`` (with the constraint guard,
+    D only for particles within ε_pose; F1 bounds then over those only; off),
+    ``refine_steps`` DLS steps (damping
     ``refine_damping``, stopping below ``refine_position_tol`` /
     ``refine_orientation_tol``). ``converged`` means position error <
     ``position_tol`` (1 mm) and orientation error < ``orientation_tol`` (0.01 rad).
@@ -283,6 +285,7 @@ class PoseOptimizerConfig:
     pose_guard: float | None = DEFAULT_POSE_GUARD
     pose_guard_mode: Literal["constraint", "fallback"] = "constraint"
     project_warm_start: bool = True
+    lazy_manipulability: bool = False
     refine_steps: int = 20
     refine_damping: float = 1e-3
     refine_position_tol: float = 1e-7

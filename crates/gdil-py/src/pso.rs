@@ -270,6 +270,9 @@ pub(crate) fn pose_config(cfg: &Bound<'_, PyDict>) -> PyResult<PoseConfig> {
             };
         }
     }
+    if let Some(v) = get::<bool>(cfg, "lazy_manipulability")? {
+        c.lazy_manipulability = v;
+    }
     if let Some(v) = get::<usize>(cfg, "refine_steps")? {
         c.refine_steps = v;
     }

@@ -80,6 +80,10 @@ pub trait ArmModel: Sync {
     ) -> Result<(Pose, f64)>;
     /// End-effector pose and the 6×n Jacobian (linear rows first, world-aligned).
     fn pose_and_jacobian(&self, q: &[f64]) -> Result<(Pose, DMatrix<f64>)>;
+    /// End-effector pose alone (forward kinematics, Eq. 51).
+    fn pose(&self, q: &[f64]) -> Result<Pose> {
+        self.pose_and_jacobian(q).map(|(p, _)| p)
+    }
 }
 
 impl ArmModel for Chain {
@@ -119,6 +123,13 @@ impl ArmModel for Chain {
         let s = self.evaluate(q)?;
         let d = manipulability::of_state(&s.jacobian, &s.mass, Some(p), kind, rcond)?;
         Ok((Pose::from_isometry(&s.pose), d))
+    }
+    fn pose(&self, q: &[f64]) -> Result<Pose> {
+        let (r, t) = self.fk_parts(q)?;
+        Ok(Pose {
+            rotation: r,
+            translation: t,
+        })
     }
     fn pose_and_jacobian(&self, q: &[f64]) -> Result<(Pose, DMatrix<f64>)> {
         let (r, t) = self.fk_parts(q)?;
@@ -203,6 +214,13 @@ pub struct PoseConfig {
     pub manipulability: Kind,
     /// Pose-accuracy guard.
     pub guard: PoseGuard,
+    /// With the constraint guard, compute D only for particles within ε_pose
+    /// (FK first): an infeasible particle's score does not use D, so the F₁
+    /// bounds then run over the feasible particles only. Saves the Jacobian,
+    /// CRBA and D of most of the swarm, but the tighter F₁ range keeps the
+    /// swarm improving longer (more iterations on the Panda), so it is off
+    /// by default (A25 bounds over every particle).
+    pub lazy_manipulability: bool,
     /// Damped-least-squares refinement steps after the swarm (0 = off).
     pub refine_steps: usize,
     /// Damping λ of the refinement steps.
@@ -236,6 +254,7 @@ impl Default for PoseConfig {
             rcond: 1e-6,
             manipulability: Kind::Dynamic,
             guard: PoseGuard::default(),
+            lazy_manipulability: false,
             refine_steps: 10,
             refine_damping: 1e-3,
             refine_position_tol: 1e-7,
@@ -429,8 +448,11 @@ impl Bounds {
         }
     }
     fn update(&mut self, r: &PoseRaw) {
-        if r.f1.is_finite() && r.f2.is_finite() {
+        // F₁ may be absent (lazy evaluation of an infeasible particle).
+        if r.f1.is_finite() {
             self.f1 = (self.f1.0.min(r.f1), self.f1.1.max(r.f1));
+        }
+        if r.f2.is_finite() {
             self.f2 = (self.f2.0.min(r.f2), self.f2.1.max(r.f2));
         }
     }
@@ -460,6 +482,21 @@ struct WaypointProblem<'a, A: ArmModel> {
 
 impl<A: ArmModel> WaypointProblem<'_, A> {
     fn eval(&self, q: &[f64]) -> PoseRaw {
+        if self.cfg.lazy_manipulability
+            && let Some(eps) = self.cfg.guard.constraint_eps()
+        {
+            // FK first: an infeasible particle's score ignores D.
+            let Ok(pose) = self.arm.pose(q) else {
+                return PoseRaw {
+                    f1: f64::NAN,
+                    f2: f64::NAN,
+                };
+            };
+            let f2 = pose_error(&pose, &self.target, self.cfg.rotation_weight);
+            if f2.is_nan() || f2 > eps {
+                return PoseRaw { f1: f64::NAN, f2 };
+            }
+        }
         match self.arm.pose_and_manipulability(
             q,
             &self.dir,
@@ -522,19 +559,21 @@ impl<A: ArmModel> Problem for WaypointProblem<'_, A> {
     }
 
     fn score(&self, r: &PoseRaw) -> f64 {
-        if !(r.f1.is_finite() && r.f2.is_finite()) {
+        if !r.f2.is_finite() {
             return f64::INFINITY;
         }
-        let f = self.objective(r);
-        match self.cfg.guard.constraint_eps() {
-            Some(eps) if r.f2 > eps => {
-                // Infeasible: after every feasible particle (F ≤ w₁ + w₂),
-                // ordered by pose error alone.
-                let top = self.cfg.w_manipulability + self.cfg.w_pose;
-                top + 1.0 + r.f2
-            }
-            _ => f,
+        if let Some(eps) = self.cfg.guard.constraint_eps()
+            && r.f2 > eps
+        {
+            // Infeasible: after every feasible particle (F ≤ w₁ + w₂),
+            // ordered by pose error alone.
+            let top = self.cfg.w_manipulability + self.cfg.w_pose;
+            return top + 1.0 + r.f2;
         }
+        if !r.f1.is_finite() {
+            return f64::INFINITY;
+        }
+        self.objective(r)
     }
 
     fn rescores(&self) -> bool {
@@ -1005,6 +1044,10 @@ pub(crate) mod tests {
             PoseConfig {
                 paper_literal_norm: true,
                 ..PoseConfig::paper_literal()
+            },
+            PoseConfig {
+                lazy_manipulability: true,
+                ..PoseConfig::default()
             },
             PoseConfig {
                 normalisation: Normalisation::Fixed { samples: 64 },
