@@ -128,12 +128,21 @@ def test_minimize_errors():
 # --------------------------------------------------------------------------
 
 
-def test_accuracy_on_200_random_reachable_targets(robot, opt):
+def test_accuracy_on_200_random_reachable_targets(robot, opt, capsys):
     T, dirs, qp = _random_targets(robot, 200, seed=2026)
     sols = [opt.solve(T[i], dirs[i], qp[i]) for i in range(len(T))]
     ok = np.array(
         [s.position_error < 1e-3 and s.orientation_error < 0.01 for s in sols], dtype=bool
     )
+    d_opt = np.mean([s.manipulability for s in sols])
+    ik = robot.ik(T, qp)
+    d_dls = np.mean([robot.manipulability(q, p) for q, p in zip(ik.q, dirs, strict=True)])
+    with capsys.disabled():
+        print(
+            f"\n[pso] 200 random targets: {100 * ok.mean():.1f}% within 1 mm / 0.01 rad "
+            f"(DLS IK {100 * np.mean(ik.converged):.1f}%); mean D optimiser {d_opt:.4f}, "
+            f"DLS IK {d_dls:.4f}"
+        )
     assert ok.mean() >= 0.99, f"{ok.mean():.3f} within 1 mm / 0.01 rad"
     assert all(s.converged == k for s, k in zip(sols, ok, strict=True))
     lo, hi = robot.lower, robot.upper
