@@ -14,7 +14,7 @@ import os as _os
 if not _os.environ.get("DISPLAY") and not _os.environ.get("WAYLAND_DISPLAY"):
     _os.environ.setdefault("MUJOCO_GL", "egl")
 
-from . import demos, errors, robots  # noqa: E402
+from . import demos, errors, pso, robots  # noqa: E402
 from ._core import __version__  # noqa: E402
 from .dmp import DMP  # noqa: E402
 from .dtw import align, dtw, dtw_distance  # noqa: E402  (the function shadows the module name)
@@ -28,6 +28,7 @@ from .grasp import (  # noqa: E402
     detect_from_camera,
     plot_detection,
 )
+from .pso import PathSolution, PoseOptimizer, PoseOptimizerConfig, Solution  # noqa: E402
 from .robot import IkSolution, Robot, RobotModelError, RobotState  # noqa: E402
 
 __all__ = ["__version__", "errors"]
@@ -43,3 +44,4 @@ __all__ += [
     "detect_from_camera",
     "plot_detection",
 ]
+__all__ += ["PathSolution", "PoseOptimizer", "PoseOptimizerConfig", "Solution", "pso"]
