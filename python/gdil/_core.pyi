@@ -70,6 +70,7 @@ def dmp_imitate(
     spatial_scaling: bool = True,
 ) -> DmpModel:
     """Fit a DMP to aligned demonstrations y (n_demos, T, d) on the grid t (T,)."""
+
 # --- DTW (crates/gdil-py/src/dtw.rs; spec §4.2) ---
 def dtw(
     a: Array, b: Array, window: int | None = None, metric: str = "euclidean"
@@ -86,6 +87,7 @@ def align(
     metric: str = "euclidean",
 ) -> Array:
     """demos: list of (n_i, d) -> (n_demos, T, d) on the reference's grid."""
+
 # --- robot (crates/gdil-py/src/robot.rs) -----------------------------------
 class Chain:
     """Serial revolute chain: q (dof,) or (n, dof) → stacked results."""
@@ -174,6 +176,7 @@ def gmr_predict(
 ) -> tuple[Array, Array | None]:
     """Conditional means (n, d_out) and, if covariance is "total"/"paper", covariances
     (n, d_out, d_out)."""
+
 # --- pso (spec §4.8): A-PSO and the waypoint pose optimiser -----------------
 
 def pso_minimize(

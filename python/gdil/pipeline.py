@@ -1,0 +1,425 @@
+"""The main job: GD-IL multi-object pick-and-place in MuJoCo (spec §5–§7, issue 6).
+
+One trial: look at the table from the look-out pose, detect and rank every
+object (manipulability–GMM, descending D_max), then for the best-ranked object
+plan the task with TS-RIL (DMP segments generalised to the detected grasp and
+a basket drop point, A-PSO poses), execute it with the arm's position servos,
+close the gripper at the end of the grasp descent, open it over the basket,
+retreat, and look again (objects may have moved), until nothing graspable is
+left. Every object ends with an outcome (in the basket, or a failure reason).
+
+Metrics (spec §6): CT = wall-clock planning time (detection + TS-RIL + pose
+optimisation); ET = simulated execution time; mean D (Eq. 26) over the
+executed waypoints; RMSE (Eq. 55) of the executed TCP positions against the
+planned waypoints; SR per object and per task.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .grasp import GraspConfig, GraspDetector
+from .metrics import ObjectOutcome, TrialResult, summarize, table_markdown
+from .robot import Robot
+from .tsril import TSRIL, JointTrajectory, TSRILConfig
+
+__all__ = ["GDIL", "GDILConfig", "PickLog", "TrialLog", "demo", "make_gdil", "run_trial"]
+
+
+@dataclass
+class GDILConfig:
+    """Settings of the execution loop (the planners have their own configs).
+
+    Attributes:
+        n_demos: synthetic demonstrations per segment (spec §4.1: six).
+        demo_seed: seed of the synthetic demonstrations (deterministic).
+        nominal_grasp, nominal_place: positions (base frame) of the nominal
+            task the demonstrations show; TS-RIL generalises from it.
+        relook: look again after every pick (objects may have moved).
+        look_duration: joint-space move to the look-out pose (s).
+        match_radius: a detected cluster is attributed to the nearest object
+            within this planar distance (m), for bookkeeping only.
+        place_clearance: release height of the object's grasp point above the
+            basket floor, on top of the grasp height above the table (m).
+        max_attempts: picks tried per object before it is given up.
+        release_settle: time after opening for the object to come to rest (s).
+        observation_noise: optional depth noise model (``gdil.camera.DepthNoise``).
+    """
+
+    n_demos: int = 6
+    demo_seed: int = 0
+    nominal_grasp: tuple[float, float, float] = (0.55, 0.0, 0.02)
+    nominal_place: tuple[float, float, float] = (0.45, -0.46, 0.06)
+    relook: bool = True
+    look_duration: float = 2.0
+    match_radius: float = 0.06
+    place_clearance: float = 0.04
+    max_attempts: int = 2
+    release_settle: float = 0.8
+    observation_noise: Any = None
+
+
+@dataclass
+class PickLog:
+    """Everything recorded for one pick (for plots and the metrics)."""
+
+    object: str
+    trajectory: JointTrajectory
+    executed_q: np.ndarray  # (n_wp, 7) measured at the waypoint times
+    executed_tcp: np.ndarray  # (n_wp, 3)
+    executed_d: np.ndarray  # (n_wp,) D at the executed configurations
+    dense_t: np.ndarray  # (m,) every control step
+    dense_q: np.ndarray  # (m, 7)
+    dense_tcp: np.ndarray  # (m, 3)
+    outcome: str
+    plan_s: float
+
+
+@dataclass
+class TrialLog:
+    """A whole trial: detections and picks."""
+
+    detections: list[Any] = field(default_factory=list)
+    picks: list[PickLog] = field(default_factory=list)
+
+
+def _concat_logs(logs: list[Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    logs = [lg for lg in logs if lg is not None and len(lg.t)]
+    if not logs:
+        return np.zeros(0), np.zeros((0, 7)), np.zeros((0, 3))
+    return (
+        np.concatenate([lg.t for lg in logs]),
+        np.concatenate([lg.q for lg in logs]),
+        np.concatenate([lg.tcp_pos for lg in logs]),
+    )
+
+
+def _sample_at(t: np.ndarray, x: np.ndarray, when: np.ndarray) -> np.ndarray:
+    """Rows of ``x`` at the first logged time ≥ each of ``when``."""
+    idx = np.clip(np.searchsorted(t, when - 1e-9), 0, len(t) - 1)
+    return x[idx]
+
+
+class GDIL:
+    """The integrated GD-IL loop on a MuJoCo scene.
+
+    Args:
+        robot: the arm model (:func:`gdil.robots.panda`).
+        detector: the manipulability–GMM grasp detector.
+        tsril: a TS-RIL planner; fitted here on synthetic demonstrations of the
+            nominal task if it is not fitted yet.
+        config: :class:`GDILConfig`.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        detector: GraspDetector,
+        tsril: TSRIL,
+        config: GDILConfig | None = None,
+    ) -> None:
+        self.robot = robot
+        self.detector = detector
+        self.tsril = tsril
+        self.config = config or GDILConfig()
+        if getattr(tsril, "dmps_", None) is None:
+            tsril.fit(self.demonstrations())
+
+    def demonstrations(self, start: object = None) -> dict[str, list]:
+        """The package's synthetic demonstration set of every segment (deterministic).
+
+        The nominal task starts at the TCP of ``start`` (default: the robot's
+        home configuration), grasps at ``config.nominal_grasp`` and places at
+        ``config.nominal_place``; the DMPs generalise from it to every detected
+        grasp and drop point.
+        """
+        from . import demos
+
+        cfg, tc = self.config, self.tsril.config
+        if start is None:
+            start = np.asarray(self.robot.fk(self.robot.q_home))[:3, 3]
+        return demos.pick_and_place_demos(
+            start,
+            cfg.nominal_grasp,
+            cfg.nominal_place,
+            cfg.n_demos,
+            pregrasp_height=tc.pregrasp_height,
+            lift_height=tc.lift_height,
+            above_place_height=tc.above_place_height,
+            retreat_height=tc.retreat_height,
+            seed=cfg.demo_seed,
+        )
+
+    # ------------------------------------------------------------------ helpers
+    def _match(self, scene, ex, points: np.ndarray, remaining: list[str]) -> str | None:
+        if not len(points) or not remaining:
+            return None
+        c = np.nanmean(points[:, :2], axis=0)
+        best, dist = None, np.inf
+        for name in remaining:
+            d = float(np.linalg.norm(ex.object_pose(name)[:2, 3] - c))
+            if d < dist:
+                best, dist = name, d
+        return best if dist <= self.config.match_radius else None
+
+    def _detect(self, scene, ex, remaining: list[str]):
+        obs = ex.observe(noise=self.config.observation_noise)
+        t0 = time.perf_counter()
+        det = self.detector.detect(obs.objects, ex.arm_q())
+        ct = time.perf_counter() - t0
+        names = [self._match(scene, ex, o.points, remaining) for o in det.objects]
+        return det, names, ct
+
+    def _place_point(self, scene, k: int, grasp) -> np.ndarray:
+        b = scene.basket
+        xy = b.drop_points(k + 1)[k]
+        above_table = max(0.0, float(grasp.z) - scene.table.height)
+        return np.array([xy[0], xy[1], b.floor_z + above_table + self.config.place_clearance])
+
+    def _execute(self, ex, traj: JointTrajectory):
+        """Track ``traj``, firing its gripper events; returns the per-step logs."""
+        logs, start = [], 0
+        events = sorted(traj.gripper_events, key=lambda e: e.index)
+        for ev in [*events, None]:
+            stop = len(traj.times) - 1 if ev is None else ev.index
+            if stop > start:
+                sl = slice(start, stop + 1)
+                lg = ex.track(traj.times[sl] - traj.times[start], traj.q[sl], traj.qd[sl])
+                logs.append((traj.times[start], lg))
+                if not lg.completed:
+                    return logs, ("physics unstable" if lg.unstable else "collision")
+            if ev is not None:
+                if ev.action == "close":
+                    ex.close_gripper(ev.width)
+                    ex.settle(0.2)
+                else:
+                    ex.open_gripper()
+                    ex.settle(0.2)
+            start = stop
+        return logs, None
+
+    # ---------------------------------------------------------------------- run
+    def run(self, scene, *, seed: int = 0, record: bool = False) -> tuple[TrialResult, TrialLog]:
+        """Run the whole task on ``scene``; returns the metrics and (if ``record``) the log."""
+        from .scene.execution import Executor
+
+        cfg = self.config
+        ex = Executor(scene)
+        log = TrialLog()
+        names = list(scene.object_names)
+        outcomes: dict[str, ObjectOutcome] = {}
+        kinds = {o.name: o.kind for o in scene.objects}
+        attempts = {n: 0 for n in names}
+        ct_total, et0 = 0.0, ex.time()
+        all_exec, all_plan, all_d = [], [], []
+        try:
+            ex.look(duration=cfg.look_duration)
+            placed = 0
+            while True:
+                remaining = [n for n in names if n not in outcomes]
+                if not remaining:
+                    break
+                det, owners, ct_det = self._detect(scene, ex, remaining)
+                ct_total += ct_det
+                if record:
+                    log.detections.append(det)
+                pick = next(
+                    (
+                        (det.objects[i], owners[i])
+                        for i in det.order
+                        if owners[i] is not None and attempts[owners[i]] < cfg.max_attempts
+                    ),
+                    None,
+                )
+                if pick is None:
+                    for i, o in enumerate(det.objects):
+                        n = owners[i]
+                        if n in remaining and not o.graspable:
+                            outcomes[n] = ObjectOutcome(n, kinds[n], False, "ungraspable")
+                    for n in remaining:
+                        if n not in outcomes:
+                            reason = "not detected" if attempts[n] == 0 else "slipped"
+                            outcomes[n] = ObjectOutcome(n, kinds[n], False, reason)
+                    break
+                obj, name = pick
+                attempts[name] += 1
+                grasp = obj.grasp
+                ct_obj = ct_det / max(1, len(det.objects))
+                t0 = time.perf_counter()
+                try:
+                    traj = self.tsril.plan(
+                        ex.tcp_pose(), grasp, self._place_point(scene, placed, grasp), ex.arm_q()
+                    )
+                except Exception as exc:  # noqa: BLE001 - a planning failure is an outcome
+                    outcomes[name] = ObjectOutcome(
+                        name, kinds[name], False, "planning failed", grasp.d, ct_obj
+                    )
+                    outcomes[name].reason += f" ({type(exc).__name__})"
+                    continue
+                plan_s = time.perf_counter() - t0
+                ct_total += plan_s
+                ct_obj += plan_s
+                t_start = ex.time()
+                logs, failure = self._execute(ex, traj)
+                dense_t, dense_q, dense_tcp = _concat_logs([lg for _, lg in logs])
+                when = t_start + traj.times
+                if len(dense_t):
+                    q_wp = _sample_at(dense_t, dense_q, when)
+                    tcp_wp = _sample_at(dense_t, dense_tcp, when)
+                    d_wp = np.asarray(self.robot.manipulability(q_wp, traj.directions), dtype=float)
+                    all_exec.append(tcp_wp)
+                    all_plan.append(traj.ee_path)
+                    all_d.append(d_wp)
+                else:
+                    q_wp = tcp_wp = d_wp = np.zeros((0,))
+                ex.settle(cfg.release_settle)
+                where = ex.object_location(name)
+                if where == "basket":
+                    outcome = ObjectOutcome(name, kinds[name], True, "", grasp.d, ct_obj)
+                    placed += 1
+                elif failure is not None:
+                    outcome = ObjectOutcome(name, kinds[name], False, failure, grasp.d, ct_obj)
+                elif where == "outside":
+                    outcome = ObjectOutcome(
+                        name, kinds[name], False, "dropped outside", grasp.d, ct_obj
+                    )
+                else:  # still on the table (or stuck in the fingers): it slipped
+                    outcome = ObjectOutcome(name, kinds[name], False, "slipped", grasp.d, ct_obj)
+                if outcome.success or attempts[name] >= cfg.max_attempts or where == "outside":
+                    outcomes[name] = outcome
+                if record:
+                    log.picks.append(
+                        PickLog(
+                            name,
+                            traj,
+                            q_wp,
+                            tcp_wp,
+                            d_wp,
+                            dense_t,
+                            dense_q,
+                            dense_tcp,
+                            outcome.reason or "basket",
+                            plan_s,
+                        )
+                    )
+                if failure == "physics unstable":
+                    for n in names:
+                        outcomes.setdefault(n, ObjectOutcome(n, kinds[n], False, failure))
+                    break
+                if where == "gripper":
+                    ex.open_gripper()
+                if cfg.relook:
+                    ex.look(duration=cfg.look_duration)
+        finally:
+            ex.close()
+        exec_p = np.concatenate(all_exec) if all_exec else np.zeros((0, 3))
+        plan_p = np.concatenate(all_plan) if all_plan else np.zeros((0, 3))
+        d = np.concatenate(all_d) if all_d else np.zeros(0)
+        rmse = float(np.sqrt(np.mean(np.sum((exec_p - plan_p) ** 2, 1)))) if len(exec_p) else 0.0
+        result = TrialResult(
+            seed=seed,
+            variant="",
+            n_objects=len(names),
+            objects=[outcomes[n] for n in names],
+            ct_s=ct_total,
+            et_s=ex.time() - et0,
+            manipulability=float(np.mean(d)) if len(d) else 0.0,
+            rmse_m=rmse,
+        )
+        return result, log
+
+
+# ------------------------------------------------------------------- variants
+def _variant_configs(variant: str) -> tuple[GraspConfig, TSRILConfig]:
+    gc, tc = GraspConfig(), TSRILConfig()
+    if variant == "gdil":
+        pass
+    elif variant == "no-optimizer":
+        tc = dataclasses.replace(tc, use_optimizer=False)
+    elif variant == "no-gmm-criteria":
+        gc = dataclasses.replace(gc, use_criteria=False)
+    elif variant == "no-dtw":
+        tc = dataclasses.replace(tc, use_dtw=False)
+    elif variant == "lwr-only":
+        tc = dataclasses.replace(tc, forcing="lwr")
+    else:
+        from .evaluation import VARIANTS
+
+        raise ValueError(f"variant: unknown {variant!r}; choose from {list(VARIANTS)}")
+    return gc, tc
+
+
+def make_gdil(variant: str = "gdil", config: GDILConfig | None = None) -> GDIL:
+    """The GD-IL loop on the Panda with the settings of ``variant``."""
+    from .robots import panda
+    from .tsril import default_segments
+
+    robot = panda()
+    gc, tc = _variant_configs(variant)
+    return GDIL(robot, GraspDetector(robot, gc), TSRIL(robot, default_segments(), tc), config)
+
+
+def run_trial(
+    seed: int,
+    *,
+    variant: str = "gdil",
+    n_objects: int | tuple[int, int] = (3, 5),
+    record: bool = False,
+    gdil: GDIL | None = None,
+) -> TrialResult | tuple[TrialResult, TrialLog]:
+    """One seeded trial: the scene, the number of objects and the planners all follow ``seed``."""
+    from .scene import random_scene
+
+    lo, hi = (n_objects, n_objects) if isinstance(n_objects, int) else n_objects
+    n = int(np.random.default_rng(seed).integers(lo, hi + 1))
+    scene = random_scene(n, seed)
+    g = gdil or make_gdil(variant)
+    result, log = g.run(scene, seed=seed, record=record)
+    result.variant = variant
+    return (result, log) if record else result
+
+
+def demo(
+    seed: int = 0,
+    n_objects: tuple[int, int] = (4, 4),
+    out_dir: Path = Path("gdil-out"),
+    *,
+    plots: bool = True,
+    video: bool = False,
+) -> str:
+    """``gdil demo``: one trial of the default scene; returns the printed report."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    g = make_gdil("gdil")
+    result, log = run_trial(seed, n_objects=n_objects, record=True, gdil=g)
+    wall = time.perf_counter() - t0
+    lines = [
+        f"GD-IL demo: seed {seed}, {result.n_objects} objects, {wall:.1f} s wall time",
+        "",
+        table_markdown([summarize("gdil", [result])]),
+        "",
+        "| object | kind | outcome | D_max | CT (s) |",
+        "|---|---|---|---:|---:|",
+    ]
+    for o in result.objects:
+        lines.append(
+            f"| {o.name} | {o.kind} | {'basket' if o.success else o.reason} "
+            f"| {o.d_max:.4f} | {o.ct_s:.4f} |"
+        )
+    if plots:
+        from .plots import write_trial_plots
+
+        paths = write_trial_plots(log, out_dir, g.robot)
+        lines += ["", "plots:"] + [f"  {p}" for p in paths]
+    if video:
+        lines.append("video: not available in this build (see README)")
+    text = "\n".join(lines)
+    (out_dir / "report.md").write_text(text + "\n")
+    return text
