@@ -12,6 +12,7 @@
 //! - [`kinematics`]: serial chain, FK, Jacobian, CRBA mass matrix (spec §4.8 Eq. 51, §3.5)
 //! - [`ik`]: damped-least-squares inverse kinematics (spec §3.5, §10)
 //! - [`manipulability`]: dynamic manipulability D (spec §3.5, Eq. 26) and variants
+//! - [`panda`]: built-in Franka Panda chain for Rust tests and benches
 //! - [`pso`]: adaptive PSO and the waypoint pose optimiser (spec §4.8, Eqs. 52–54)
 
 pub mod check;
@@ -25,6 +26,7 @@ pub mod gmr;
 pub mod ik;
 pub mod kinematics;
 pub mod manipulability;
+pub mod panda;
 pub mod pso;
 
 pub use error::{GdilError, Result};
