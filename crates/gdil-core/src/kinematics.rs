@@ -26,8 +26,8 @@
 //! not depend on the thread count.
 
 use nalgebra::{
-    DMatrix, Dim, Isometry3, Matrix, Matrix3, Rotation3, SMatrix, StorageMut, Translation3, U6,
-    UnitQuaternion, Vector3,
+    DMatrix, Dim, Dyn, Isometry3, Matrix, Matrix3, MatrixViewMut, Rotation3, SMatrix, StorageMut,
+    Translation3, U6, UnitQuaternion, Vector3,
 };
 use rayon::prelude::*;
 
@@ -529,6 +529,91 @@ impl Chain {
         }
     }
 
+    /// Evaluate into row-major output slices (6×n Jacobian, n×n mass);
+    /// a `None` output is skipped. No allocation.
+    fn eval_rows<const CAP: usize>(
+        &self,
+        q: &[f64],
+        jac: Option<&mut [f64]>,
+        mass: Option<&mut [f64]>,
+    ) -> (Matrix3<f64>, Vector3<f64>) {
+        let n = self.dof();
+        let mut rot = [Matrix3::zeros(); CAP];
+        let mut org = [Vector3::zeros(); CAP];
+        let (r, p) = self.forward::<CAP>(q, &mut rot, &mut org);
+        if let Some(j) = jac {
+            let mut v = MatrixViewMut::<f64, U6, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
+                j,
+                U6,
+                Dyn(n),
+                Dyn(n),
+                Dyn(1),
+            );
+            Self::fill_jacobian(&rot[..n], &org[..n], &p, &mut v);
+        }
+        if let Some(m) = mass {
+            let mut v = MatrixViewMut::<f64, Dyn, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
+                m,
+                Dyn(n),
+                Dyn(n),
+                Dyn(n),
+                Dyn(1),
+            );
+            self.fill_mass(&rot[..n], &org[..n], &mut v);
+        }
+        (r, p)
+    }
+
+    fn eval_rows_any(
+        &self,
+        q: &[f64],
+        jac: Option<&mut [f64]>,
+        mass: Option<&mut [f64]>,
+    ) -> (Matrix3<f64>, Vector3<f64>) {
+        if self.dof() <= 8 {
+            self.eval_rows::<8>(q, jac, mass)
+        } else {
+            self.eval_rows::<MAX_DOF>(q, jac, mass)
+        }
+    }
+
+    /// Manipulability of one row from row-major J (6×n) and M (n×n) slices.
+    fn row_manip(
+        &self,
+        jac: &[f64],
+        mass: &[f64],
+        p: Option<&Vector3<f64>>,
+        kind: Kind,
+        rcond: f64,
+    ) -> Result<f64> {
+        let n = self.dof();
+        let jv = nalgebra::MatrixView::<f64, nalgebra::U3, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
+            &jac[..3 * n],
+            nalgebra::U3,
+            Dyn(n),
+            Dyn(n),
+            Dyn(1),
+        );
+        let m = nalgebra::MatrixView::<f64, Dyn, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
+            mass,
+            Dyn(n),
+            Dyn(n),
+            Dyn(n),
+            Dyn(1),
+        );
+        let need = || {
+            GdilError::invalid(
+                "direction",
+                format!("{kind:?} manipulability needs a direction"),
+            )
+        };
+        match kind {
+            Kind::Dynamic => manipulability::dynamic(&jv, &m, p.ok_or_else(need)?, rcond),
+            Kind::Chiacchio => manipulability::chiacchio(&jv, &m, p.ok_or_else(need)?, rcond),
+            Kind::Yoshikawa => manipulability::yoshikawa(&jv, rcond),
+        }
+    }
+
     /// End-effector rotation and position (no allocation).
     pub fn fk_parts(&self, q: &[f64]) -> Result<(Matrix3<f64>, Vector3<f64>)> {
         self.check_q(q)?;
@@ -629,9 +714,7 @@ impl Chain {
     pub fn jacobian_batch(&self, qs: &[f64]) -> Result<Vec<f64>> {
         let d = self.dof();
         self.map_rows(qs, 6 * d, |_, q, o| {
-            let mut j = DMatrix::zeros(6, d);
-            self.eval_any(q, Some(&mut j), None);
-            write_row_major(&j, o);
+            self.eval_rows_any(q, Some(o), None);
             Ok(())
         })
     }
@@ -640,9 +723,7 @@ impl Chain {
     pub fn mass_matrix_batch(&self, qs: &[f64]) -> Result<Vec<f64>> {
         let d = self.dof();
         self.map_rows(qs, d * d, |_, q, o| {
-            let mut m = DMatrix::zeros(d, d);
-            self.eval_any(q, None, Some(&mut m));
-            write_row_major(&m, o);
+            self.eval_rows_any(q, None, Some(o));
             Ok(())
         })
     }
@@ -661,17 +742,19 @@ impl Chain {
         let dirs = check_directions(directions, n, kind)?;
         let d = self.dof();
         self.map_rows(qs, 1, |i, q, o| {
-            let mut st = ChainState::zeros(d);
-            let (r, p) = self.eval_any(q, Some(&mut st.jacobian), Some(&mut st.mass));
-            st.pose = isometry(&r, &p);
-            o[0] = manipulability::of_state(
-                &st.jacobian,
-                &st.mass,
-                dir_at(dirs, i).as_ref(),
-                kind,
-                rcond,
-            )
-            .map_err(|e| index_err(e, i))?;
+            let mut jbuf = [0.0; 6 * 8];
+            let mut mbuf = [0.0; 8 * 8];
+            let mut heap = Vec::new();
+            let (jb, mb): (&mut [f64], &mut [f64]) = if d <= 8 {
+                (&mut jbuf[..6 * d], &mut mbuf[..d * d])
+            } else {
+                heap.resize(6 * d + d * d, 0.0);
+                heap.split_at_mut(6 * d)
+            };
+            self.eval_rows_any(q, Some(&mut *jb), Some(&mut *mb));
+            o[0] = self
+                .row_manip(jb, mb, dir_at(dirs, i).as_ref(), kind, rcond)
+                .map_err(|e| index_err(e, i))?;
             Ok(())
         })
     }
@@ -691,46 +774,61 @@ impl Chain {
             Some(k) => check_directions(directions, n, k)?,
             None => None,
         };
-        let w = 16 + 6 * d + d * d + usize::from(kind.is_some());
-        let packed = self.map_rows(qs, w, |i, q, o| {
-            let mut st = ChainState::zeros(d);
-            let (r, p) = self.eval_any(q, Some(&mut st.jacobian), Some(&mut st.mass));
-            let (pose, rest) = o.split_at_mut(16);
+        let mut out = BatchState {
+            poses: vec![0.0; 16 * n],
+            jacobians: vec![0.0; 6 * d * n],
+            masses: vec![0.0; d * d * n],
+            manipulability: vec![0.0; n],
+        };
+        let row = |i: usize, ((pose, jo), (mo, man)): RowOut<'_>| -> Result<()> {
+            let q = &qs[i * d..(i + 1) * d];
+            let (r, p) = self.eval_rows_any(q, Some(&mut *jo), Some(&mut *mo));
             write_pose(&r, &p, pose);
-            let (jo, rest) = rest.split_at_mut(6 * d);
-            write_row_major(&st.jacobian, jo);
-            let (mo, rest) = rest.split_at_mut(d * d);
-            write_row_major(&st.mass, mo);
             if let Some(k) = kind {
-                rest[0] = manipulability::of_state(
-                    &st.jacobian,
-                    &st.mass,
-                    dir_at(dirs, i).as_ref(),
-                    k,
-                    rcond,
-                )
-                .map_err(|e| index_err(e, i))?;
+                man[0] = self
+                    .row_manip(jo, mo, dir_at(dirs, i).as_ref(), k, rcond)
+                    .map_err(|e| index_err(e, i))?;
             }
             Ok(())
-        })?;
-        let mut out = BatchState {
-            poses: Vec::with_capacity(16 * n),
-            jacobians: Vec::with_capacity(6 * d * n),
-            masses: Vec::with_capacity(d * d * n),
-            manipulability: Vec::with_capacity(if kind.is_some() { n } else { 0 }),
         };
-        for row in packed.chunks(w.max(1)) {
-            out.poses.extend_from_slice(&row[..16]);
-            out.jacobians.extend_from_slice(&row[16..16 + 6 * d]);
-            out.masses
-                .extend_from_slice(&row[16 + 6 * d..16 + 6 * d + d * d]);
-            if kind.is_some() {
-                out.manipulability.push(row[w - 1]);
+        if n >= PAR_THRESHOLD {
+            out.poses
+                .par_chunks_mut(16)
+                .zip(out.jacobians.par_chunks_mut(6 * d))
+                .zip(
+                    out.masses
+                        .par_chunks_mut(d * d)
+                        .zip(out.manipulability.par_chunks_mut(1)),
+                )
+                .enumerate()
+                .try_for_each(|(i, x)| row(i, x))?;
+        } else {
+            for (i, x) in out
+                .poses
+                .chunks_mut(16)
+                .zip(out.jacobians.chunks_mut(6 * d))
+                .zip(
+                    out.masses
+                        .chunks_mut(d * d)
+                        .zip(out.manipulability.chunks_mut(1)),
+                )
+                .enumerate()
+            {
+                row(i, x)?;
             }
+        }
+        if kind.is_none() {
+            out.manipulability.clear();
         }
         Ok(out)
     }
 }
+
+/// One row of [`Chain::evaluate_batch`]: ((pose, jacobian), (mass, manipulability)).
+type RowOut<'a> = (
+    (&'a mut [f64], &'a mut [f64]),
+    (&'a mut [f64], &'a mut [f64]),
+);
 
 fn index_err(e: GdilError, i: usize) -> GdilError {
     match e {
@@ -788,15 +886,6 @@ pub fn write_pose(r: &Matrix3<f64>, p: &Vector3<f64>, out: &mut [f64]) {
     out[13] = 0.0;
     out[14] = 0.0;
     out[15] = 1.0;
-}
-
-fn write_row_major(m: &DMatrix<f64>, out: &mut [f64]) {
-    let c = m.ncols();
-    for i in 0..m.nrows() {
-        for j in 0..c {
-            out[i * c + j] = m[(i, j)];
-        }
-    }
 }
 
 #[cfg(test)]
