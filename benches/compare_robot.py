@@ -66,13 +66,26 @@ def _time(fn, repeat: int) -> float:
     return best[len(best) // 2]
 
 
+def _cpu_time(fn, repeat: int) -> float:
+    """Median process CPU time of ``fn()`` (robust to other load on the machine)."""
+    fn()
+    ts = []
+    for _ in range(repeat):
+        t0 = time.process_time()
+        fn()
+        ts.append(time.process_time() - t0)
+    ts.sort()
+    return ts[len(ts) // 2]
+
+
 def _single_thread_child(n: int) -> None:
     robot, qs, dirs = _setup(n)
     t = _time(lambda: _gdil_batch(robot, qs, dirs), 7)
-    print(t / n)
+    c = _cpu_time(lambda: _gdil_batch(robot, qs, dirs), 7)
+    print(t / n, c / n)
 
 
-def _single_thread_per_config(n: int) -> float:
+def _single_thread_per_config(n: int) -> tuple[float, float]:
     env = dict(os.environ, RAYON_NUM_THREADS="1")
     out = subprocess.run(
         [sys.executable, str(Path(__file__).resolve()), "--single-thread", str(n)],
@@ -81,7 +94,8 @@ def _single_thread_per_config(n: int) -> float:
         capture_output=True,
         text=True,
     )
-    return float(out.stdout.strip().splitlines()[-1])
+    wall, cpu = out.stdout.strip().splitlines()[-1].split()
+    return float(wall), float(cpu)
 
 
 def run(quick: bool) -> list:
@@ -98,22 +112,26 @@ def run(quick: bool) -> list:
     t_gdil = _time(lambda: _gdil_batch(robot, qs, dirs), 3 if quick else 7)
     t_peer = _time(lambda: _pinocchio_loop(robot, qs[:n_peer], dirs[:n_peer]), 1 if quick else 3)
     t_peer *= n / n_peer
-    t1 = _single_thread_per_config(n)
+    t1, c1 = _single_thread_per_config(n)
+    c_peer = _cpu_time(lambda: _pinocchio_loop(robot, qs[:n_peer], dirs[:n_peer]), 1) / n_peer
     threads = os.environ.get("RAYON_NUM_THREADS", str(os.cpu_count()))
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     rows = [
         Row(
             f"FK+J+M+D, {n:,} configs, one batched call",
             t_gdil,
             "pinocchio loop (computeJointJacobians+crba+np.pinv)",
             t_peer,
-            f"{n / t_gdil:,.0f} vs {n / t_peer:,.0f} configs/s; {threads} threads",
+            f"{n / t_gdil:,.0f} vs {n / t_peer:,.0f} configs/s; {threads} threads; "
+            f"load average {load:.1f}",
         ),
         Row(
             "FK+J+M+D per configuration, 1 thread (batched)",
             t1,
             "pinocchio loop, per configuration",
             t_peer / n,
-            f"{t1 * 1e6:.3f} µs vs {t_peer / n * 1e6:.1f} µs per config",
+            f"wall {t1 * 1e6:.3f} µs vs {t_peer / n * 1e6:.1f} µs; CPU time "
+            f"{c1 * 1e6:.3f} µs vs {c_peer * 1e6:.1f} µs per config",
         ),
     ]
     # A single configuration through the Python front (call overhead included).

@@ -437,7 +437,12 @@ impl Chain {
         org: &[Vector3<f64>],
         mass: &mut Matrix<f64, C, C, S>,
     ) {
-        let n = self.links.len();
+        let n = self.links.len().min(rot.len()).min(org.len());
+        // Plücker linear parts v_i = o_i × z_i (≤ MAX_DOF joints).
+        let mut v = [Vector3::zeros(); MAX_DOF];
+        for i in 0..n.min(MAX_DOF) {
+            v[i] = org[i].cross(&rot[i].column(2));
+        }
         let mut m_c = 0.0;
         let mut h_c = Vector3::zeros();
         let mut i_c = Matrix3::zeros();
@@ -459,11 +464,9 @@ impl Chain {
             let f = z.cross(&(h_c - o * m_c));
             let n_o = i_c * z - h_c.cross(&z.cross(o));
             for i in 0..=j {
-                let zi = rot[i].column(2);
-                let vi = org[i].cross(&zi);
-                let v = zi.dot(&n_o) + vi.dot(&f);
-                mass[(i, j)] = v;
-                mass[(j, i)] = v;
+                let m_ij = rot[i].column(2).dot(&n_o) + v[i].dot(&f);
+                mass[(i, j)] = m_ij;
+                mass[(j, i)] = m_ij;
             }
         }
     }
