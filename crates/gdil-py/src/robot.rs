@@ -21,6 +21,19 @@ pub struct PyChain {
     inner: Chain,
 }
 
+impl PyChain {
+    /// The core chain, for other bindings (e.g. the pose optimiser takes a
+    /// `gdil._core.Chain` argument: `obj.cast::<PyChain>()?.get().chain()`).
+    pub fn chain(&self) -> &Chain {
+        &self.inner
+    }
+
+    /// Wrap a core chain.
+    pub fn from_chain(inner: Chain) -> Self {
+        PyChain { inner }
+    }
+}
+
 fn need(arg: &str, o: &Owned, shape: &[usize], expected: &str) -> PyResult<()> {
     if o.shape != shape {
         return Err(shape_err(arg, expected, &o.shape));
