@@ -252,9 +252,11 @@ class PoseOptimizerConfig:
     ``pose_guard_mode`` ``"constraint"`` (default) or ``"fallback"`` (spec item 7),
     ``project_warm_start``, ``lazy_manipulability`` (with the constraint guard,
     D only for particles within ε_pose; F1 bounds then over those only; off),
-    ``refine_steps`` DLS steps (damping
-    ``refine_damping``, stopping below ``refine_position_tol`` /
-    ``refine_orientation_tol``). ``converged`` means position error <
+    ``refine_steps`` DLS steps (Levenberg–Marquardt damping starting at
+    ``refine_damping``, active set at the box bounds, stopping below
+    ``refine_position_tol`` / ``refine_orientation_tol``), ``refine_fallback``
+    (if gbest does not reach the tolerances, also refine the lowest-F2 particle
+    and the projected warm start; keep the best). ``converged`` means position error <
     ``position_tol`` (1 mm) and orientation error < ``orientation_tol`` (0.01 rad).
     ``seed_per_waypoint``: waypoint k of a path uses ``seed + k``.
     """
@@ -286,8 +288,9 @@ class PoseOptimizerConfig:
     pose_guard_mode: Literal["constraint", "fallback"] = "constraint"
     project_warm_start: bool = True
     lazy_manipulability: bool = False
-    refine_steps: int = 20
-    refine_damping: float = 1e-3
+    refine_steps: int = 30
+    refine_fallback: bool = True
+    refine_damping: float = 0.05
     refine_position_tol: float = 1e-7
     refine_orientation_tol: float = 1e-7
     position_tol: float = POSITION_TOL
@@ -300,7 +303,12 @@ class PoseOptimizerConfig:
     def paper_literal(cls, **overrides: object) -> PoseOptimizerConfig:
         """The spec's A-PSO without this package's accuracy additions (no guard,
         no warm-start projection, no refinement)."""
-        base = {"pose_guard": None, "project_warm_start": False, "refine_steps": 0}
+        base = {
+            "pose_guard": None,
+            "project_warm_start": False,
+            "refine_steps": 0,
+            "refine_fallback": False,
+        }
         base.update(overrides)
         return cls(**base)  # type: ignore[arg-type]
 

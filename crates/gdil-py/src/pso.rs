@@ -276,6 +276,9 @@ pub(crate) fn pose_config(cfg: &Bound<'_, PyDict>) -> PyResult<PoseConfig> {
     if let Some(v) = get::<usize>(cfg, "refine_steps")? {
         c.refine_steps = v;
     }
+    if let Some(v) = get::<bool>(cfg, "refine_fallback")? {
+        c.refine_fallback = v;
+    }
     if let Some(v) = get::<f64>(cfg, "refine_damping")? {
         c.refine_damping = v;
     }

@@ -223,7 +223,10 @@ pub struct PoseConfig {
     pub lazy_manipulability: bool,
     /// Damped-least-squares refinement steps after the swarm (0 = off).
     pub refine_steps: usize,
-    /// Damping λ of the refinement steps.
+    /// If refining gbest misses the `converged` tolerances, also refine the
+    /// lowest-F₂ particle and the projected warm start and keep the best.
+    pub refine_fallback: bool,
+    /// Initial damping λ of the (Levenberg–Marquardt) refinement steps.
     pub refine_damping: f64,
     /// Refinement stops below this position error (m) …
     pub refine_position_tol: f64,
@@ -255,8 +258,9 @@ impl Default for PoseConfig {
             manipulability: Kind::Dynamic,
             guard: PoseGuard::default(),
             lazy_manipulability: false,
-            refine_steps: 10,
-            refine_damping: 1e-3,
+            refine_steps: 30,
+            refine_fallback: true,
+            refine_damping: 0.05,
             refine_position_tol: 1e-7,
             refine_orientation_tol: 1e-7,
             position_tol: 1e-3,
@@ -274,6 +278,7 @@ impl PoseConfig {
         PoseConfig {
             guard: PoseGuard::Off,
             refine_steps: 0,
+            refine_fallback: false,
             project_warm_start: false,
             ..PoseConfig::default()
         }
@@ -619,6 +624,9 @@ fn task_error(pose: &Pose, target: &Pose) -> Vector6<f64> {
 /// the step re-solved with the other joints (a plain clipped step stalls
 /// there). Returns the refined configuration and the number of model
 /// evaluations.
+/// Largest joint change of one refinement step (rad, like the DLS IK).
+const REFINE_MAX_STEP: f64 = 0.2;
+
 fn refine<A: ArmModel>(
     arm: &A,
     target: &Pose,
@@ -629,15 +637,16 @@ fn refine<A: ArmModel>(
 ) -> (Vec<f64>, usize) {
     let n = q.len();
     let mut q = q.to_vec();
-    let mut evals = 0;
-    let lambda2 = cfg.refine_damping * cfg.refine_damping;
+    let Ok((pose, mut j)) = arm.pose_and_jacobian(&q) else {
+        return (q, 0);
+    };
+    let mut evals = 1;
+    let mut e = task_error(&pose, target);
+    // Levenberg–Marquardt damping: shrink on success, grow on failure.
+    let mut lambda = cfg.refine_damping.max(1e-9);
     let mut free = vec![true; n];
+    let mut q_new = q.clone();
     for _ in 0..cfg.refine_steps {
-        let Ok((pose, j)) = arm.pose_and_jacobian(&q) else {
-            break;
-        };
-        evals += 1;
-        let e = task_error(&pose, target);
         let (ep, er) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
         if ep < cfg.refine_position_tol && er < cfg.refine_orientation_tol {
             break;
@@ -652,7 +661,7 @@ fn refine<A: ArmModel>(
                 }
             }
             let jjt: Matrix6<f64> = Matrix6::from_iterator((&jf * jf.transpose()).iter().copied())
-                + Matrix6::identity() * lambda2;
+                + Matrix6::identity() * (lambda * lambda);
             let Some(y) = jjt.cholesky().map(|c| c.solve(&e)) else {
                 return (q, evals);
             };
@@ -670,8 +679,31 @@ fn refine<A: ArmModel>(
                 break;
             }
         }
-        for (k, qk) in q.iter_mut().enumerate() {
-            *qk = (*qk + dq[k]).clamp(lo[k], hi[k]);
+        // Trust region: at most REFINE_MAX_STEP rad per joint and step.
+        let big = dq.amax();
+        let scale = if big > REFINE_MAX_STEP {
+            REFINE_MAX_STEP / big
+        } else {
+            1.0
+        };
+        for k in 0..n {
+            q_new[k] = (q[k] + scale * dq[k]).clamp(lo[k], hi[k]);
+        }
+        let Ok((pose_n, j_n)) = arm.pose_and_jacobian(&q_new) else {
+            break;
+        };
+        evals += 1;
+        let e_n = task_error(&pose_n, target);
+        if e_n.norm() < e.norm() {
+            q.clone_from(&q_new);
+            j = j_n;
+            e = e_n;
+            lambda = (lambda * 0.3).max(1e-9);
+        } else {
+            lambda *= 10.0;
+            if lambda > 10.0 {
+                break;
+            }
         }
     }
     (q, evals)
@@ -766,14 +798,42 @@ fn solve_unchecked<A: ArmModel>(
         q = prob.best_f2.1.clone();
     }
     if cfg.refine_steps > 0 {
-        let (qr, ev) = refine(arm, target, &q, &lo, &hi, cfg);
-        extra_evals += ev;
-        // Keep the refinement only when it reduces the pose error.
-        let before = prob.eval(&q);
-        let after = prob.eval(&qr);
-        extra_evals += 2;
-        if after.f2 < before.f2 {
-            q = qr;
+        // Refine gbest; if that does not reach the `converged` tolerances,
+        // also refine the lowest-F₂ particle and the projected warm start,
+        // and keep the best: accurate first, then the largest F₁.
+        let accurate = |q: &[f64]| -> Option<(bool, f64, f64)> {
+            let (pose, d) = arm
+                .pose_and_manipulability(q, dir, cfg.manipulability, cfg.rcond)
+                .ok()?;
+            let (f2, pe, oe) = pose_errors(&pose, target, cfg.rotation_weight);
+            Some((pe < cfg.position_tol && oe < cfg.orientation_tol, d, f2))
+        };
+        let mut best: Option<(Vec<f64>, (bool, f64, f64))> = accurate(&q).map(|a| (q.clone(), a));
+        let mut starts = vec![q.clone()];
+        if cfg.refine_fallback {
+            starts.push(prob.best_f2.1.clone());
+            if warm.len() > lo.len() {
+                starts.push(warm[lo.len()..2 * lo.len()].to_vec());
+            }
+        }
+        for start in &starts {
+            if best.as_ref().is_some_and(|b| b.1.0) {
+                break;
+            }
+            let (qr, ev) = refine(arm, target, start, &lo, &hi, cfg);
+            extra_evals += ev + 1;
+            if let Some(a) = accurate(&qr) {
+                let better = match &best {
+                    None => true,
+                    Some((_, b)) => (a.0 && !b.0) || (a.0 == b.0 && a.2 < b.2),
+                };
+                if better {
+                    best = Some((qr, a));
+                }
+            }
+        }
+        if let Some((qb, _)) = best {
+            q = qb;
         }
     }
     let (pose, d) = arm.pose_and_manipulability(&q, dir, cfg.manipulability, cfg.rcond)?;
