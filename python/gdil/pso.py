@@ -22,20 +22,29 @@ not depend on the number of threads.
 
 **Accuracy: a documented deviation from the paper.** With w1 = w2 = 0.5 and
 min–max normalisation the paper's objective trades pose accuracy for
-manipulability (spec §4.8 item 7): on the Panda its gbest lies centimetres
-from the target (see ``tests/test_pso.py``). The default configuration
+manipulability (spec §4.8 item 7): on the Panda its gbest lies a median
+~16 cm from random reachable targets (0 % within 1 mm / 0.01 rad), with a
+mean D about 3× that of a DLS IK solution. The default configuration
 therefore adds, as named options:
 
-- ``pose_guard`` (ε_pose, m) with ``pose_guard_mode="constraint"``: during the
-  search a particle with F2 > ε_pose ranks below every particle within
-  ε_pose (feasibility rule), so the swarm maximises D among near-accurate
-  poses. The default ε_pose is wider than the spec's "5 mm if enabled"
-  (see :data:`DEFAULT_POSE_GUARD`) so that the swarm finds feasible
-  particles away from the warm start; ``"fallback"`` is spec item 7 as written;
-- ``project_warm_start``: the warm start projected onto the target by DLS
-  steps is added as a second seed particle (a feasible particle from the start);
-- ``refine_steps`` damped-least-squares steps from gbest, projected into the
-  search box, which remove the remaining error (D barely changes).
+- ``pose_guard`` (ε_pose, F2 units ≈ m) with ``pose_guard_mode="constraint"``:
+  during the search a particle with F2 > ε_pose ranks below every particle
+  within ε_pose (feasibility rule), so the swarm maximises D among
+  near-accurate poses. The default ε_pose, :data:`DEFAULT_POSE_GUARD` = 5 cm, is
+  wider than the spec's "5 mm if enabled", which keeps the swarm at the warm
+  start; ``"fallback"`` is spec item 7 as written;
+- ``project_warm_start``: the warm start projected onto the target by the
+  refinement is added as a second seed particle (feasible from the start);
+- ``refine_steps`` Levenberg–Marquardt steps from gbest (active set at the
+  search-box bounds, 0.2 rad trust region), which remove the remaining error,
+  and ``refine_fallback`` (refine the lowest-F2 particle and the projected warm
+  start too when gbest cannot be refined to the tolerances).
+
+Measured (``tests/test_pso.py``): 100 % of 200 random reachable targets within
+1 mm / 0.01 rad (also 2,000 targets over ten seeds), mean D 2–3 % above DLS IK
+per waypoint; along a 50-waypoint approach path the mean D is ~0.45 against
+~0.25 for warm-started DLS IK, because each waypoint can move along the
+self-motion manifold within its ±0.3 rad box.
 
 ``PoseOptimizerConfig.paper_literal()`` switches all three off (the spec's
 algorithm as reconstructed, with the corrected Eq. 54 sign); add

@@ -23,14 +23,28 @@
 //! **Accuracy and the defaults.** With w₁ = w₂ = 0.5 and min–max
 //! normalisation the paper's objective trades pose accuracy for
 //! manipulability (spec item 7): a millimetre of F₂ is worth very little
-//! against the normalised D range. The defaults therefore add two
-//! documented deviations, both switchable off for the paper-literal
-//! behaviour ([`PoseConfig::paper_literal`]):
-//! - [`PoseGuard::Constraint`] with ε_pose = 5 mm: during the search a particle
-//!   with F₂ > ε_pose ranks below every particle within ε_pose (Deb's
-//!   feasibility rule), so the swarm maximises D among accurate poses;
-//! - `refine_steps` damped-least-squares steps from gbest, projected into the
-//!   search box, that remove the remaining sub-5-mm error (D barely changes).
+//! against the normalised D range. On the Panda the paper-literal
+//! optimiser's gbest lies a median ~16 cm from random reachable targets
+//! (0 % within 1 mm / 0.01 rad). The defaults therefore add documented
+//! deviations, all switchable off for the paper-literal behaviour
+//! ([`PoseConfig::paper_literal`]):
+//! - [`PoseGuard::Constraint`] with ε_pose = [`PoseGuard::DEFAULT_EPS`]
+//!   (5 cm; the spec suggests 5 mm "if enabled", which keeps the swarm too
+//!   close to the warm start to gain manipulability): during the search a
+//!   particle with F₂ > ε_pose ranks below every particle within ε_pose
+//!   (Deb's feasibility rule), so the swarm maximises D among near-accurate
+//!   poses;
+//! - `project_warm_start`: the warm start projected onto the target is a
+//!   second seed particle, so a feasible particle exists from iteration 0;
+//! - `refine_steps` Levenberg–Marquardt steps from gbest (active set at the
+//!   box bounds, 0.2 rad trust region), and `refine_fallback`: when gbest
+//!   cannot be refined to the `converged` tolerances, the lowest-F₂ particle
+//!   and the projected warm start are refined too and the best is kept.
+//!
+//! Measured on the Panda (200 random reachable targets, q_prev within
+//! 0.15 rad): 100 % within 1 mm / 0.01 rad (2,000 targets over ten seeds),
+//! mean D 2–3 % above DLS IK per waypoint, and far above it along a path
+//! where the warm start lets D accumulate (see `tests/test_pso.py`).
 
 use nalgebra::{DMatrix, Isometry3, Matrix3, Matrix6, Vector3, Vector6};
 
@@ -165,7 +179,7 @@ pub enum PoseGuard {
     Fallback { eps: f64 },
     /// Feasibility rule during the search: particles with F₂ ≤ `eps` rank
     /// first, by F; the others rank after them by F₂ alone (default,
-    /// ε_pose = 5 mm).
+    /// ε_pose = [`PoseGuard::DEFAULT_EPS`]).
     Constraint { eps: f64 },
 }
 
@@ -178,8 +192,10 @@ impl Default for PoseGuard {
 }
 
 impl PoseGuard {
-    /// The 5 mm ε_pose of spec §10 ("5 mm if enabled").
-    pub const DEFAULT_EPS: f64 = 5e-3;
+    /// The ε_pose of spec §10 ("5 mm if enabled").
+    pub const SPEC_EPS: f64 = 5e-3;
+    /// The default ε_pose of this crate (5 cm; see the module docs).
+    pub const DEFAULT_EPS: f64 = 5e-2;
 
     fn constraint_eps(&self) -> Option<f64> {
         match *self {
