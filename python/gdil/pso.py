@@ -38,13 +38,17 @@ therefore adds, as named options:
 - ``refine_steps`` Levenberg–Marquardt steps from gbest (active set at the
   search-box bounds, 0.2 rad trust region), which remove the remaining error,
   and ``refine_fallback`` (refine the lowest-F2 particle and the projected warm
-  start too when gbest cannot be refined to the tolerances).
+  start too when gbest cannot be refined to the tolerances);
+- ``null_space_steps`` ascent steps on D along the self-motion manifold
+  (∇D by forward differences projected onto the Jacobian's null space, each
+  followed by the refinement), kept only while accurate and improving.
 
-Measured (``tests/test_pso.py``): 100 % of 200 random reachable targets within
-1 mm / 0.01 rad (also 2,000 targets over ten seeds), mean D 2–3 % above DLS IK
-per waypoint; along a 50-waypoint approach path the mean D is ~0.45 against
-~0.25 for warm-started DLS IK, because each waypoint can move along the
-self-motion manifold within its ±0.3 rad box.
+Measured on the Panda (``tests/test_pso.py``): 100 % of 200 random reachable
+targets within 1 mm / 0.01 rad (also 1,200+ targets over further seeds); mean
+D about 8–9 % above DLS IK per waypoint (2 % without the null-space steps);
+along a 50-waypoint approach path mean D ≈ 0.53 against ≈ 0.25 for
+warm-started DLS IK, because each waypoint can move along the self-motion
+manifold within its ±0.3 rad box.
 
 ``PoseOptimizerConfig.paper_literal()`` switches all three off (the spec's
 algorithm as reconstructed, with the corrected Eq. 54 sign); add
@@ -265,7 +269,9 @@ class PoseOptimizerConfig:
     ``refine_damping``, active set at the box bounds, stopping below
     ``refine_position_tol`` / ``refine_orientation_tol``), ``refine_fallback``
     (if gbest does not reach the tolerances, also refine the lowest-F2 particle
-    and the projected warm start; keep the best). ``converged`` means position error <
+    and the projected warm start; keep the best), ``null_space_steps`` /
+    ``null_space_step`` (D ascent in the Jacobian null space after the
+    refinement, largest joint change per step in rad; 0 = off). ``converged`` means position error <
     ``position_tol`` (1 mm) and orientation error < ``orientation_tol`` (0.01 rad).
     ``seed_per_waypoint``: waypoint k of a path uses ``seed + k``.
     """
@@ -299,6 +305,8 @@ class PoseOptimizerConfig:
     lazy_manipulability: bool = False
     refine_steps: int = 30
     refine_fallback: bool = True
+    null_space_steps: int = 10
+    null_space_step: float = 0.05
     refine_damping: float = 0.05
     refine_position_tol: float = 1e-7
     refine_orientation_tol: float = 1e-7
@@ -317,6 +325,7 @@ class PoseOptimizerConfig:
             "project_warm_start": False,
             "refine_steps": 0,
             "refine_fallback": False,
+            "null_space_steps": 0,
         }
         base.update(overrides)
         return cls(**base)  # type: ignore[arg-type]

@@ -279,6 +279,12 @@ pub(crate) fn pose_config(cfg: &Bound<'_, PyDict>) -> PyResult<PoseConfig> {
     if let Some(v) = get::<bool>(cfg, "refine_fallback")? {
         c.refine_fallback = v;
     }
+    if let Some(v) = get::<usize>(cfg, "null_space_steps")? {
+        c.null_space_steps = v;
+    }
+    if let Some(v) = get::<f64>(cfg, "null_space_step")? {
+        c.null_space_step = v;
+    }
     if let Some(v) = get::<f64>(cfg, "refine_damping")? {
         c.refine_damping = v;
     }

@@ -39,12 +39,15 @@
 //! - `refine_steps` Levenberg–Marquardt steps from gbest (active set at the
 //!   box bounds, 0.2 rad trust region), and `refine_fallback`: when gbest
 //!   cannot be refined to the `converged` tolerances, the lowest-F₂ particle
-//!   and the projected warm start are refined too and the best is kept.
+//!   and the projected warm start are refined too and the best is kept;
+//! - `null_space_steps` ascent steps on F₁ in the null space of the Jacobian
+//!   (kept only while accurate and improving).
 //!
 //! Measured on the Panda (200 random reachable targets, q_prev within
-//! 0.15 rad): 100 % within 1 mm / 0.01 rad (2,000 targets over ten seeds),
-//! mean D 2–3 % above DLS IK per waypoint, and far above it along a path
-//! where the warm start lets D accumulate (see `tests/test_pso.py`).
+//! 0.15 rad): 100 % within 1 mm / 0.01 rad (also over further seeds), mean
+//! D ≈ 9 % above DLS IK per waypoint (2 % without the null-space steps), and
+//! about twice DLS along a path, where the warm start lets D accumulate
+//! (see `tests/test_pso.py`).
 
 use nalgebra::{DMatrix, Isometry3, Matrix3, Matrix6, Vector3, Vector6};
 
@@ -242,6 +245,14 @@ pub struct PoseConfig {
     /// If refining gbest misses the `converged` tolerances, also refine the
     /// lowest-F₂ particle and the projected warm start and keep the best.
     pub refine_fallback: bool,
+    /// After the refinement, this many null-space ascent steps on F₁: a step
+    /// along the projection of ∇F₁ (forward differences) onto the null space
+    /// of the 6×n Jacobian, followed by a refinement back onto the target;
+    /// kept only when still within the `converged` tolerances and F₁
+    /// increased (0 = off).
+    pub null_space_steps: usize,
+    /// Largest joint change of one null-space step (rad).
+    pub null_space_step: f64,
     /// Initial damping λ of the (Levenberg–Marquardt) refinement steps.
     pub refine_damping: f64,
     /// Refinement stops below this position error (m) …
@@ -276,6 +287,8 @@ impl Default for PoseConfig {
             lazy_manipulability: false,
             refine_steps: 30,
             refine_fallback: true,
+            null_space_steps: 10,
+            null_space_step: 0.05,
             refine_damping: 0.05,
             refine_position_tol: 1e-7,
             refine_orientation_tol: 1e-7,
@@ -295,6 +308,7 @@ impl PoseConfig {
             guard: PoseGuard::Off,
             refine_steps: 0,
             refine_fallback: false,
+            null_space_steps: 0,
             project_warm_start: false,
             ..PoseConfig::default()
         }
@@ -318,6 +332,7 @@ impl PoseConfig {
         nonneg("rotation_weight", self.rotation_weight)?;
         nonneg("rcond", self.rcond)?;
         nonneg("refine_damping", self.refine_damping)?;
+        nonneg("null_space_step", self.null_space_step)?;
         nonneg("refine_position_tol", self.refine_position_tol)?;
         nonneg("refine_orientation_tol", self.refine_orientation_tol)?;
         nonneg("position_tol", self.position_tol)?;
@@ -725,6 +740,95 @@ fn refine<A: ArmModel>(
     (q, evals)
 }
 
+/// Null-space ascent on F₁ from an accurate `q` (see
+/// [`PoseConfig::null_space_steps`]). Returns the configuration and the
+/// number of model evaluations.
+#[allow(clippy::too_many_arguments)]
+fn ascend<A: ArmModel>(
+    arm: &A,
+    target: &Pose,
+    dir: &Vector3<f64>,
+    q: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    cfg: &PoseConfig,
+) -> (Vec<f64>, usize) {
+    let n = q.len();
+    let mut q = q.to_vec();
+    let mut evals = 0;
+    let f1 = |q: &[f64]| {
+        arm.pose_and_manipulability(q, dir, cfg.manipulability, cfg.rcond)
+            .ok()
+    };
+    let Some((_, mut d0)) = f1(&q) else {
+        return (q, evals);
+    };
+    evals += 1;
+    let mut alpha = cfg.null_space_step;
+    let h = 1e-6;
+    let mut qh = q.clone();
+    for _ in 0..cfg.null_space_steps {
+        if alpha < 1e-4 {
+            break;
+        }
+        let mut g = DMatrix::zeros(n, 1);
+        for k in 0..n {
+            qh.clone_from(&q);
+            let step = if q[k] + h <= hi[k] { h } else { -h };
+            qh[k] += step;
+            let Some((_, dk)) = f1(&qh) else {
+                return (q, evals);
+            };
+            g[k] = (dk - d0) / step;
+        }
+        evals += n;
+        let Ok((_, j)) = arm.pose_and_jacobian(&q) else {
+            break;
+        };
+        evals += 1;
+        // N g = g − J⁺ J g with J⁺ = Jᵀ (J Jᵀ + μ² I)⁻¹.
+        let jjt: Matrix6<f64> = Matrix6::from_iterator((&j * j.transpose()).iter().copied())
+            + Matrix6::identity() * 1e-12;
+        let jg = &j * &g;
+        let Some(y) = jjt
+            .cholesky()
+            .map(|c| c.solve(&Vector6::from_iterator(jg.iter().copied())))
+        else {
+            break;
+        };
+        let mut dq = &g - j.transpose() * DMatrix::from_column_slice(6, 1, y.as_slice());
+        for k in 0..n {
+            if (q[k] >= hi[k] && dq[k] > 0.0) || (q[k] <= lo[k] && dq[k] < 0.0) {
+                dq[k] = 0.0;
+            }
+        }
+        let big = dq.amax();
+        if big.is_nan() || big <= 0.0 {
+            break;
+        }
+        let q_try: Vec<f64> = (0..n)
+            .map(|k| (q[k] + alpha / big * dq[k]).clamp(lo[k], hi[k]))
+            .collect();
+        let (q_try, ev) = refine(arm, target, &q_try, lo, hi, cfg);
+        evals += ev + 1;
+        match f1(&q_try) {
+            Some((pose, d)) if d > d0 => {
+                let (_, pe, oe) = pose_errors(&pose, target, cfg.rotation_weight);
+                if pe < cfg.position_tol && oe < cfg.orientation_tol {
+                    q = q_try;
+                    d0 = d;
+                    alpha *= 1.5;
+                    alpha = alpha.min(cfg.null_space_step * 4.0);
+                } else {
+                    alpha *= 0.5;
+                }
+            }
+            _ => alpha *= 0.5,
+        }
+    }
+    (q, evals)
+}
+
 /// Solve one waypoint (spec §4.8): target pose, acceleration direction
 /// (any non-zero 3-vector, normalised here) and the previous configuration.
 /// An unreachable target returns the best configuration found with
@@ -848,8 +952,13 @@ fn solve_unchecked<A: ArmModel>(
                 }
             }
         }
-        if let Some((qb, _)) = best {
+        if let Some((qb, (ok, _, _))) = best {
             q = qb;
+            if ok && cfg.null_space_steps > 0 {
+                let (qa, ev) = ascend(arm, target, dir, &q, &lo, &hi, cfg);
+                extra_evals += ev;
+                q = qa;
+            }
         }
     }
     let (pose, d) = arm.pose_and_manipulability(&q, dir, cfg.manipulability, cfg.rcond)?;
