@@ -22,20 +22,33 @@ not depend on the number of threads.
 
 **Accuracy: a documented deviation from the paper.** With w1 = w2 = 0.5 and
 min–max normalisation the paper's objective trades pose accuracy for
-manipulability (spec §4.8 item 7): on the Panda its gbest lies centimetres
-from the target (see ``tests/test_pso.py``). The default configuration
+manipulability (spec §4.8 item 7): on the Panda its gbest lies a median
+~16 cm from random reachable targets (0 % within 1 mm / 0.01 rad), with a
+mean D about 3× that of a DLS IK solution. The default configuration
 therefore adds, as named options:
 
-- ``pose_guard`` (ε_pose, m) with ``pose_guard_mode="constraint"``: during the
-  search a particle with F2 > ε_pose ranks below every particle within
-  ε_pose (feasibility rule), so the swarm maximises D among near-accurate
-  poses. The default ε_pose is wider than the spec's "5 mm if enabled"
-  (see :data:`DEFAULT_POSE_GUARD`) so that the swarm finds feasible
-  particles away from the warm start; ``"fallback"`` is spec item 7 as written;
-- ``project_warm_start``: the warm start projected onto the target by DLS
-  steps is added as a second seed particle (a feasible particle from the start);
-- ``refine_steps`` damped-least-squares steps from gbest, projected into the
-  search box, which remove the remaining error (D barely changes).
+- ``pose_guard`` (ε_pose, F2 units ≈ m) with ``pose_guard_mode="constraint"``:
+  during the search a particle with F2 > ε_pose ranks below every particle
+  within ε_pose (feasibility rule), so the swarm maximises D among
+  near-accurate poses. The default ε_pose, :data:`DEFAULT_POSE_GUARD` = 5 cm, is
+  wider than the spec's "5 mm if enabled", which keeps the swarm at the warm
+  start; ``"fallback"`` is spec item 7 as written;
+- ``project_warm_start``: the warm start projected onto the target by the
+  refinement is added as a second seed particle (feasible from the start);
+- ``refine_steps`` Levenberg–Marquardt steps from gbest (active set at the
+  search-box bounds, 0.2 rad trust region), which remove the remaining error,
+  and ``refine_fallback`` (refine the lowest-F2 particle and the projected warm
+  start too when gbest cannot be refined to the tolerances);
+- ``null_space_steps`` ascent steps on D along the self-motion manifold
+  (∇D by forward differences projected onto the Jacobian's null space, each
+  followed by the refinement), kept only while accurate and improving.
+
+Measured on the Panda (``tests/test_pso.py``): 100 % of 200 random reachable
+targets within 1 mm / 0.01 rad (also 1,200+ targets over further seeds); mean
+D about 8–9 % above DLS IK per waypoint (2 % without the null-space steps);
+along a 50-waypoint approach path mean D ≈ 0.53 against ≈ 0.25 for
+warm-started DLS IK, because each waypoint can move along the self-motion
+manifold within its ±0.3 rad box.
 
 ``PoseOptimizerConfig.paper_literal()`` switches all three off (the spec's
 algorithm as reconstructed, with the corrected Eq. 54 sign); add
@@ -252,9 +265,13 @@ class PoseOptimizerConfig:
     ``pose_guard_mode`` ``"constraint"`` (default) or ``"fallback"`` (spec item 7),
     ``project_warm_start``, ``lazy_manipulability`` (with the constraint guard,
     D only for particles within ε_pose; F1 bounds then over those only; off),
-    ``refine_steps`` DLS steps (damping
-    ``refine_damping``, stopping below ``refine_position_tol`` /
-    ``refine_orientation_tol``). ``converged`` means position error <
+    ``refine_steps`` DLS steps (Levenberg–Marquardt damping starting at
+    ``refine_damping``, active set at the box bounds, stopping below
+    ``refine_position_tol`` / ``refine_orientation_tol``), ``refine_fallback``
+    (if gbest does not reach the tolerances, also refine the lowest-F2 particle
+    and the projected warm start; keep the best), ``null_space_steps`` /
+    ``null_space_step`` (D ascent in the Jacobian null space after the
+    refinement, largest joint change per step in rad; 0 = off). ``converged`` means position error <
     ``position_tol`` (1 mm) and orientation error < ``orientation_tol`` (0.01 rad).
     ``seed_per_waypoint``: waypoint k of a path uses ``seed + k``.
     """
@@ -286,8 +303,11 @@ class PoseOptimizerConfig:
     pose_guard_mode: Literal["constraint", "fallback"] = "constraint"
     project_warm_start: bool = True
     lazy_manipulability: bool = False
-    refine_steps: int = 20
-    refine_damping: float = 1e-3
+    refine_steps: int = 30
+    refine_fallback: bool = True
+    null_space_steps: int = 10
+    null_space_step: float = 0.05
+    refine_damping: float = 0.05
     refine_position_tol: float = 1e-7
     refine_orientation_tol: float = 1e-7
     position_tol: float = POSITION_TOL
@@ -300,7 +320,13 @@ class PoseOptimizerConfig:
     def paper_literal(cls, **overrides: object) -> PoseOptimizerConfig:
         """The spec's A-PSO without this package's accuracy additions (no guard,
         no warm-start projection, no refinement)."""
-        base = {"pose_guard": None, "project_warm_start": False, "refine_steps": 0}
+        base = {
+            "pose_guard": None,
+            "project_warm_start": False,
+            "refine_steps": 0,
+            "refine_fallback": False,
+            "null_space_steps": 0,
+        }
         base.update(overrides)
         return cls(**base)  # type: ignore[arg-type]
 

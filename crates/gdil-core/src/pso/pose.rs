@@ -23,14 +23,31 @@
 //! **Accuracy and the defaults.** With w₁ = w₂ = 0.5 and min–max
 //! normalisation the paper's objective trades pose accuracy for
 //! manipulability (spec item 7): a millimetre of F₂ is worth very little
-//! against the normalised D range. The defaults therefore add two
-//! documented deviations, both switchable off for the paper-literal
-//! behaviour ([`PoseConfig::paper_literal`]):
-//! - [`PoseGuard::Constraint`] with ε_pose = 5 mm: during the search a particle
-//!   with F₂ > ε_pose ranks below every particle within ε_pose (Deb's
-//!   feasibility rule), so the swarm maximises D among accurate poses;
-//! - `refine_steps` damped-least-squares steps from gbest, projected into the
-//!   search box, that remove the remaining sub-5-mm error (D barely changes).
+//! against the normalised D range. On the Panda the paper-literal
+//! optimiser's gbest lies a median ~16 cm from random reachable targets
+//! (0 % within 1 mm / 0.01 rad). The defaults therefore add documented
+//! deviations, all switchable off for the paper-literal behaviour
+//! ([`PoseConfig::paper_literal`]):
+//! - [`PoseGuard::Constraint`] with ε_pose = [`PoseGuard::DEFAULT_EPS`]
+//!   (5 cm; the spec suggests 5 mm "if enabled", which keeps the swarm too
+//!   close to the warm start to gain manipulability): during the search a
+//!   particle with F₂ > ε_pose ranks below every particle within ε_pose
+//!   (Deb's feasibility rule), so the swarm maximises D among near-accurate
+//!   poses;
+//! - `project_warm_start`: the warm start projected onto the target is a
+//!   second seed particle, so a feasible particle exists from iteration 0;
+//! - `refine_steps` Levenberg–Marquardt steps from gbest (active set at the
+//!   box bounds, 0.2 rad trust region), and `refine_fallback`: when gbest
+//!   cannot be refined to the `converged` tolerances, the lowest-F₂ particle
+//!   and the projected warm start are refined too and the best is kept;
+//! - `null_space_steps` ascent steps on F₁ in the null space of the Jacobian
+//!   (kept only while accurate and improving).
+//!
+//! Measured on the Panda (200 random reachable targets, q_prev within
+//! 0.15 rad): 100 % within 1 mm / 0.01 rad (also over further seeds), mean
+//! D ≈ 9 % above DLS IK per waypoint (2 % without the null-space steps), and
+//! about twice DLS along a path, where the warm start lets D accumulate
+//! (see `tests/test_pso.py`).
 
 use nalgebra::{DMatrix, Isometry3, Matrix3, Matrix6, Vector3, Vector6};
 
@@ -165,7 +182,7 @@ pub enum PoseGuard {
     Fallback { eps: f64 },
     /// Feasibility rule during the search: particles with F₂ ≤ `eps` rank
     /// first, by F; the others rank after them by F₂ alone (default,
-    /// ε_pose = 5 mm).
+    /// ε_pose = [`PoseGuard::DEFAULT_EPS`]).
     Constraint { eps: f64 },
 }
 
@@ -178,8 +195,10 @@ impl Default for PoseGuard {
 }
 
 impl PoseGuard {
-    /// The 5 mm ε_pose of spec §10 ("5 mm if enabled").
-    pub const DEFAULT_EPS: f64 = 5e-3;
+    /// The ε_pose of spec §10 ("5 mm if enabled").
+    pub const SPEC_EPS: f64 = 5e-3;
+    /// The default ε_pose of this crate (5 cm; see the module docs).
+    pub const DEFAULT_EPS: f64 = 5e-2;
 
     fn constraint_eps(&self) -> Option<f64> {
         match *self {
@@ -223,7 +242,18 @@ pub struct PoseConfig {
     pub lazy_manipulability: bool,
     /// Damped-least-squares refinement steps after the swarm (0 = off).
     pub refine_steps: usize,
-    /// Damping λ of the refinement steps.
+    /// If refining gbest misses the `converged` tolerances, also refine the
+    /// lowest-F₂ particle and the projected warm start and keep the best.
+    pub refine_fallback: bool,
+    /// After the refinement, this many null-space ascent steps on F₁: a step
+    /// along the projection of ∇F₁ (forward differences) onto the null space
+    /// of the 6×n Jacobian, followed by a refinement back onto the target;
+    /// kept only when still within the `converged` tolerances and F₁
+    /// increased (0 = off).
+    pub null_space_steps: usize,
+    /// Largest joint change of one null-space step (rad).
+    pub null_space_step: f64,
+    /// Initial damping λ of the (Levenberg–Marquardt) refinement steps.
     pub refine_damping: f64,
     /// Refinement stops below this position error (m) …
     pub refine_position_tol: f64,
@@ -255,8 +285,11 @@ impl Default for PoseConfig {
             manipulability: Kind::Dynamic,
             guard: PoseGuard::default(),
             lazy_manipulability: false,
-            refine_steps: 10,
-            refine_damping: 1e-3,
+            refine_steps: 30,
+            refine_fallback: true,
+            null_space_steps: 10,
+            null_space_step: 0.05,
+            refine_damping: 0.05,
             refine_position_tol: 1e-7,
             refine_orientation_tol: 1e-7,
             position_tol: 1e-3,
@@ -274,6 +307,8 @@ impl PoseConfig {
         PoseConfig {
             guard: PoseGuard::Off,
             refine_steps: 0,
+            refine_fallback: false,
+            null_space_steps: 0,
             project_warm_start: false,
             ..PoseConfig::default()
         }
@@ -297,6 +332,7 @@ impl PoseConfig {
         nonneg("rotation_weight", self.rotation_weight)?;
         nonneg("rcond", self.rcond)?;
         nonneg("refine_damping", self.refine_damping)?;
+        nonneg("null_space_step", self.null_space_step)?;
         nonneg("refine_position_tol", self.refine_position_tol)?;
         nonneg("refine_orientation_tol", self.refine_orientation_tol)?;
         nonneg("position_tol", self.position_tol)?;
@@ -619,6 +655,9 @@ fn task_error(pose: &Pose, target: &Pose) -> Vector6<f64> {
 /// the step re-solved with the other joints (a plain clipped step stalls
 /// there). Returns the refined configuration and the number of model
 /// evaluations.
+/// Largest joint change of one refinement step (rad, like the DLS IK).
+const REFINE_MAX_STEP: f64 = 0.2;
+
 fn refine<A: ArmModel>(
     arm: &A,
     target: &Pose,
@@ -629,15 +668,16 @@ fn refine<A: ArmModel>(
 ) -> (Vec<f64>, usize) {
     let n = q.len();
     let mut q = q.to_vec();
-    let mut evals = 0;
-    let lambda2 = cfg.refine_damping * cfg.refine_damping;
+    let Ok((pose, mut j)) = arm.pose_and_jacobian(&q) else {
+        return (q, 0);
+    };
+    let mut evals = 1;
+    let mut e = task_error(&pose, target);
+    // Levenberg–Marquardt damping: shrink on success, grow on failure.
+    let mut lambda = cfg.refine_damping.max(1e-9);
     let mut free = vec![true; n];
+    let mut q_new = q.clone();
     for _ in 0..cfg.refine_steps {
-        let Ok((pose, j)) = arm.pose_and_jacobian(&q) else {
-            break;
-        };
-        evals += 1;
-        let e = task_error(&pose, target);
         let (ep, er) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
         if ep < cfg.refine_position_tol && er < cfg.refine_orientation_tol {
             break;
@@ -652,7 +692,7 @@ fn refine<A: ArmModel>(
                 }
             }
             let jjt: Matrix6<f64> = Matrix6::from_iterator((&jf * jf.transpose()).iter().copied())
-                + Matrix6::identity() * lambda2;
+                + Matrix6::identity() * (lambda * lambda);
             let Some(y) = jjt.cholesky().map(|c| c.solve(&e)) else {
                 return (q, evals);
             };
@@ -670,8 +710,120 @@ fn refine<A: ArmModel>(
                 break;
             }
         }
-        for (k, qk) in q.iter_mut().enumerate() {
-            *qk = (*qk + dq[k]).clamp(lo[k], hi[k]);
+        // Trust region: at most REFINE_MAX_STEP rad per joint and step.
+        let big = dq.amax();
+        let scale = if big > REFINE_MAX_STEP {
+            REFINE_MAX_STEP / big
+        } else {
+            1.0
+        };
+        for k in 0..n {
+            q_new[k] = (q[k] + scale * dq[k]).clamp(lo[k], hi[k]);
+        }
+        let Ok((pose_n, j_n)) = arm.pose_and_jacobian(&q_new) else {
+            break;
+        };
+        evals += 1;
+        let e_n = task_error(&pose_n, target);
+        if e_n.norm() < e.norm() {
+            q.clone_from(&q_new);
+            j = j_n;
+            e = e_n;
+            lambda = (lambda * 0.3).max(1e-9);
+        } else {
+            lambda *= 10.0;
+            if lambda > 10.0 {
+                break;
+            }
+        }
+    }
+    (q, evals)
+}
+
+/// Null-space ascent on F₁ from an accurate `q` (see
+/// [`PoseConfig::null_space_steps`]). Returns the configuration and the
+/// number of model evaluations.
+#[allow(clippy::too_many_arguments)]
+fn ascend<A: ArmModel>(
+    arm: &A,
+    target: &Pose,
+    dir: &Vector3<f64>,
+    q: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    cfg: &PoseConfig,
+) -> (Vec<f64>, usize) {
+    let n = q.len();
+    let mut q = q.to_vec();
+    let mut evals = 0;
+    let f1 = |q: &[f64]| {
+        arm.pose_and_manipulability(q, dir, cfg.manipulability, cfg.rcond)
+            .ok()
+    };
+    let Some((_, mut d0)) = f1(&q) else {
+        return (q, evals);
+    };
+    evals += 1;
+    let mut alpha = cfg.null_space_step;
+    let h = 1e-6;
+    let mut qh = q.clone();
+    for _ in 0..cfg.null_space_steps {
+        if alpha < 1e-4 {
+            break;
+        }
+        let mut g = DMatrix::zeros(n, 1);
+        for k in 0..n {
+            qh.clone_from(&q);
+            let step = if q[k] + h <= hi[k] { h } else { -h };
+            qh[k] += step;
+            let Some((_, dk)) = f1(&qh) else {
+                return (q, evals);
+            };
+            g[k] = (dk - d0) / step;
+        }
+        evals += n;
+        let Ok((_, j)) = arm.pose_and_jacobian(&q) else {
+            break;
+        };
+        evals += 1;
+        // N g = g − J⁺ J g with J⁺ = Jᵀ (J Jᵀ + μ² I)⁻¹.
+        let jjt: Matrix6<f64> = Matrix6::from_iterator((&j * j.transpose()).iter().copied())
+            + Matrix6::identity() * 1e-12;
+        let jg = &j * &g;
+        let Some(y) = jjt
+            .cholesky()
+            .map(|c| c.solve(&Vector6::from_iterator(jg.iter().copied())))
+        else {
+            break;
+        };
+        let mut dq = &g - j.transpose() * DMatrix::from_column_slice(6, 1, y.as_slice());
+        for k in 0..n {
+            if (q[k] >= hi[k] && dq[k] > 0.0) || (q[k] <= lo[k] && dq[k] < 0.0) {
+                dq[k] = 0.0;
+            }
+        }
+        let big = dq.amax();
+        if big.is_nan() || big <= 0.0 {
+            break;
+        }
+        let q_try: Vec<f64> = (0..n)
+            .map(|k| (q[k] + alpha / big * dq[k]).clamp(lo[k], hi[k]))
+            .collect();
+        let (q_try, ev) = refine(arm, target, &q_try, lo, hi, cfg);
+        evals += ev + 1;
+        match f1(&q_try) {
+            Some((pose, d)) if d > d0 => {
+                let (_, pe, oe) = pose_errors(&pose, target, cfg.rotation_weight);
+                if pe < cfg.position_tol && oe < cfg.orientation_tol {
+                    q = q_try;
+                    d0 = d;
+                    alpha *= 1.5;
+                    alpha = alpha.min(cfg.null_space_step * 4.0);
+                } else {
+                    alpha *= 0.5;
+                }
+            }
+            _ => alpha *= 0.5,
         }
     }
     (q, evals)
@@ -766,14 +918,47 @@ fn solve_unchecked<A: ArmModel>(
         q = prob.best_f2.1.clone();
     }
     if cfg.refine_steps > 0 {
-        let (qr, ev) = refine(arm, target, &q, &lo, &hi, cfg);
-        extra_evals += ev;
-        // Keep the refinement only when it reduces the pose error.
-        let before = prob.eval(&q);
-        let after = prob.eval(&qr);
-        extra_evals += 2;
-        if after.f2 < before.f2 {
-            q = qr;
+        // Refine gbest; if that does not reach the `converged` tolerances,
+        // also refine the lowest-F₂ particle and the projected warm start,
+        // and keep the best: accurate first, then the largest F₁.
+        let accurate = |q: &[f64]| -> Option<(bool, f64, f64)> {
+            let (pose, d) = arm
+                .pose_and_manipulability(q, dir, cfg.manipulability, cfg.rcond)
+                .ok()?;
+            let (f2, pe, oe) = pose_errors(&pose, target, cfg.rotation_weight);
+            Some((pe < cfg.position_tol && oe < cfg.orientation_tol, d, f2))
+        };
+        let mut best: Option<(Vec<f64>, (bool, f64, f64))> = accurate(&q).map(|a| (q.clone(), a));
+        let mut starts = vec![q.clone()];
+        if cfg.refine_fallback {
+            starts.push(prob.best_f2.1.clone());
+            if warm.len() > lo.len() {
+                starts.push(warm[lo.len()..2 * lo.len()].to_vec());
+            }
+        }
+        for start in &starts {
+            if best.as_ref().is_some_and(|b| b.1.0) {
+                break;
+            }
+            let (qr, ev) = refine(arm, target, start, &lo, &hi, cfg);
+            extra_evals += ev + 1;
+            if let Some(a) = accurate(&qr) {
+                let better = match &best {
+                    None => true,
+                    Some((_, b)) => (a.0 && !b.0) || (a.0 == b.0 && a.2 < b.2),
+                };
+                if better {
+                    best = Some((qr, a));
+                }
+            }
+        }
+        if let Some((qb, (ok, _, _))) = best {
+            q = qb;
+            if ok && cfg.null_space_steps > 0 {
+                let (qa, ev) = ascend(arm, target, dir, &q, &lo, &hi, cfg);
+                extra_evals += ev;
+                q = qa;
+            }
         }
     }
     let (pose, d) = arm.pose_and_manipulability(&q, dir, cfg.manipulability, cfg.rcond)?;
