@@ -37,7 +37,7 @@ def truth_grasp(obj, pose, dz):
     return c[0], c[1], z, yaw, part.width
 
 
-def run_scene(seed, n_objects, dz=0.01):
+def run_scene(seed, n_objects, dz=0.01, preshape=0.025):
     s = random_scene(n_objects, seed)
     ex = Executor(s)
     ik = SiteIK(s.model, s.tcp_site, s.arm_joints, q_rest=s.home)
@@ -54,10 +54,10 @@ def run_scene(seed, n_objects, dz=0.01):
 
     for obj, (bx, by) in zip(s.objects, drops, strict=True):
         x, y, z, yaw, w = truth_grasp(obj, ex.object_pose(obj.name), dz)
-        hit = []
-        for Tt, dur in ((top_down(x, y, z + 0.1, yaw), 1.5), (top_down(x, y, z, yaw), 1.0)):
-            log = go(Tt, dur)
-            hit.append(log.collision)
+        hit = [go(top_down(x, y, z + 0.1, yaw), 1.5).collision]
+        if preshape is not None:  # open only to the part width + margin: neighbours stay clear
+            ex.open_gripper(min(w + preshape, 0.08))
+        hit.append(go(top_down(x, y, z, yaw), 1.0).collision)
         ex.close_gripper(w)
         held = ex.holding(obj.name)
         for Tt, dur in (
@@ -66,7 +66,7 @@ def run_scene(seed, n_objects, dz=0.01):
             (top_down(bx, by, 0.14, yaw), 0.8),
         ):
             hit.append(go(Tt, dur).collision)
-        ex.open_gripper()
+        ex.open_gripper(None if preshape is None else min(w + preshape, 0.08))
         go(top_down(bx, by, 0.3, 0.0), 0.8, hold=0.5)
         where = ex.object_location(obj.name)
         results[obj.name] = (where, held, [h for h in hit if h])
@@ -77,11 +77,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--n", type=int, default=20)
     ap.add_argument("--dz", type=float, default=0.01)
+    ap.add_argument("--full-open", action="store_true", help="approach fully open (no preshape)")
     args = ap.parse_args()
     ok = total = tasks = 0
     t0 = time.perf_counter()
     for seed in range(args.n):
-        res, _ = run_scene(1000 + seed, 3 + seed % 3, args.dz)
+        res, _ = run_scene(1000 + seed, 3 + seed % 3, args.dz, None if args.full_open else 0.025)
         good = [v[0] == "basket" for v in res.values()]
         ok += sum(good)
         total += len(good)
