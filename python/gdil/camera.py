@@ -18,6 +18,14 @@ Frames and conventions
   exactly this composition when the camera is attached to the hand, so
   :func:`camera_pose` reads it from ``data`` after forward kinematics, and
   :func:`hand_eye` gives the fixed ^E T_C from the model.
+
+Headless rendering
+------------------
+``import gdil`` sets ``MUJOCO_GL=egl`` when neither ``DISPLAY`` nor
+``WAYLAND_DISPLAY`` is set (Mesa's llvmpipe renders through EGL without a GPU);
+if mujoco was imported first, importing this module switches MuJoCo's renderer
+to EGL itself. Set ``MUJOCO_GL`` (``egl``, ``osmesa``, ``glfw``) to choose.
+Debian packages: ``libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri``.
 """
 
 from __future__ import annotations
