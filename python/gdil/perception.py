@@ -37,7 +37,6 @@ from ._validation import as_float_array
 from .camera import (
     Intrinsics,
     _rays,
-    backproject,
     camera_pose,
     make_renderer,
     render_depth,
@@ -281,6 +280,7 @@ def extract_objects(
     config: PerceptionConfig | None = None,
     *,
     index: np.ndarray | None = None,
+    plane: np.ndarray | None = None,
 ) -> Segmentation:
     """Steps 2-5 of the pipeline on base-frame points (n, 3).
 
@@ -288,6 +288,7 @@ def extract_objects(
         points: base-frame points; non-finite rows are ignored.
         config: :class:`PerceptionConfig` (defaults if ``None``).
         index: optional per-point labels (e.g. pixel indices) reported per object.
+        plane: the table plane (a, b, c, d) if already known (skips the fit).
     """
     cfg = PerceptionConfig() if config is None else config
     p = np.asarray(points, dtype=float)
@@ -297,9 +298,12 @@ def extract_objects(
     good = crop(p, cfg.workspace_min, cfg.workspace_max)  # False for NaN rows too
     p, idx = p[good], idx[good]
     n_points = len(p)
-    plane = np.array([0.0, 0.0, 1.0, -cfg.table_height])
-    if cfg.plane == "ransac" and len(p) >= 3:
+    if plane is not None:
+        plane = as_float_array("plane", plane, shape=(4,))
+    elif cfg.plane == "ransac" and len(p) >= 3:
         plane, _ = fit_plane_ransac(p, cfg.plane_threshold, cfg.ransac_iterations, cfg.seed)
+    else:
+        plane = np.array([0.0, 0.0, 1.0, -cfg.table_height])
     dist = p[:, 0] * plane[0] + p[:, 1] * plane[1] + p[:, 2] * plane[2] + plane[3]
     above = dist > cfg.plane_threshold
     p, idx = p[above], idx[above]
@@ -327,41 +331,44 @@ def segment_depth(
     """The whole pipeline on a depth image (H, W) seen from ^B T_C (4, 4)."""
     cfg = PerceptionConfig() if config is None else config
     T = as_float_array("T_base_cam", T_base_cam, shape=(4, 4))
-    if cfg.plane == "known":
-        # Fast path: the base-frame height of every pixel is z_C * a(u, v) + t_z with
-        # a = R_2 . ((u - cx)/fx, (v - cy)/fy, 1), so the table pixels (most of the
-        # image) are dropped before any point is formed. Same result as Eq. (27) on
-        # every pixel followed by the crop.
-        d = np.asarray(depth)
-        if d.shape != (intrinsics.height, intrinsics.width):
-            raise InvalidInputError(
-                f"depth has shape {d.shape}, the intrinsics are "
-                f"{intrinsics.height} x {intrinsics.width}"
-            )
-        flat = d.astype(np.float64, copy=False).ravel()
-        rx, ry = _rays(intrinsics)
-        a = rx * T[2, 0] + ry * T[2, 1] + T[2, 2]
-        with np.errstate(invalid="ignore"):
-            zb = flat * a + T[2, 3]
-            keep = (
-                (zb > cfg.table_height + cfg.plane_threshold)
-                & (zb <= cfg.workspace_max[2])
-                & (flat > cfg.min_depth)
-                & (flat < cfg.max_depth)
-            )
-        pix = np.flatnonzero(keep)
-        z = flat[pix]
-        pts = np.empty((pix.size, 3))
-        pts[:, 0] = rx[pix] * z
-        pts[:, 1] = ry[pix] * z
-        pts[:, 2] = z
-        seg = extract_objects(to_base(pts, T), cfg, index=pix)
-        seg.n_points = int(np.count_nonzero(flat > cfg.min_depth))
-        return seg
-    pts, pix = backproject(
-        depth, intrinsics, min_depth=cfg.min_depth, max_depth=cfg.max_depth, return_index=True
-    )
-    return extract_objects(to_base(pts, T), cfg, index=pix)
+    d = np.asarray(depth)
+    if d.ndim != 2 or d.shape != (intrinsics.height, intrinsics.width):
+        raise InvalidInputError(
+            f"depth has shape {d.shape}, the intrinsics are "
+            f"{intrinsics.height} x {intrinsics.width}"
+        )
+    flat = d.astype(np.float64, copy=False).ravel()
+    rx, ry = _rays(intrinsics)
+    with np.errstate(invalid="ignore"):
+        valid = (flat > cfg.min_depth) & (flat < cfg.max_depth)
+    plane = np.array([0.0, 0.0, 1.0, -cfg.table_height])
+    if cfg.plane == "ransac":
+        # Fit the plane on every 3rd pixel of every 3rd row (cropped to the workspace).
+        sub = np.zeros((d.shape[0], d.shape[1]), dtype=bool)
+        sub[::3, ::3] = True
+        idx = np.flatnonzero(valid & sub.ravel())
+        z = flat[idx]
+        pb = to_base(np.column_stack([rx[idx] * z, ry[idx] * z, z]), T)
+        pb = pb[crop(pb, cfg.workspace_min, cfg.workspace_max)]
+        if len(pb) >= 3:
+            plane, _ = fit_plane_ransac(pb, cfg.plane_threshold, cfg.ransac_iterations, cfg.seed)
+    # Per pixel, a base-frame point is z_C * (R r) + t with the ray r = ((u - cx)/fx,
+    # (v - cy)/fy, 1): its height and its distance to the plane are z_C times a
+    # per-pixel factor plus a constant, so the table pixels (most of the image) are
+    # dropped before any point is formed. Same result as Eq. (27) on every pixel
+    # followed by the crop and the plane test.
+    R, t = T[:3, :3], T[:3, 3]
+    nR = plane[:3] @ R
+    with np.errstate(invalid="ignore"):
+        dist = flat * (rx * nR[0] + ry * nR[1] + nR[2]) + (plane[:3] @ t + plane[3])
+        zb = flat * (rx * R[2, 0] + ry * R[2, 1] + R[2, 2]) + t[2]
+        keep = valid & (dist > cfg.plane_threshold) & (zb <= cfg.workspace_max[2])
+    pix = np.flatnonzero(keep)
+    z = flat[pix]
+    pts = np.column_stack([rx[pix] * z, ry[pix] * z, z])
+    seg = extract_objects(to_base(pts, T), cfg, index=pix, plane=plane)
+    seg.n_points = int(np.count_nonzero(valid))
+    return seg
 
 
 @dataclass
