@@ -261,3 +261,17 @@ def test_basket_drop_points_and_contains():
     assert b.contains(np.r_[b.center, 0.2])  # on top of a pile
     assert not b.contains(np.r_[b.center, 0.4])
     assert not b.contains(np.r_[b.center[0] + 0.2, b.center[1], 0.02])
+
+
+def test_track_flags_instability_only_when_new():
+    s = build_scene([box("cube", x=0.5)])
+    ex = Executor(s)
+    t = np.linspace(0.0, 0.2, 5)
+    Q = np.tile(s.home, (5, 1))
+    s.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number = 3  # an old warning
+    log = ex.track(t, Q)
+    assert log.completed and not log.unstable
+    m, d = s.model, s.data
+    d.qvel[m.jnt_dofadr[m.body("cube").jntadr[0]]] = np.nan  # diverged state
+    log = ex.track(t, Q)
+    assert log.unstable and not log.completed

@@ -19,6 +19,17 @@ from ..errors import InvalidInputError
 from . import _panda
 from .builder import Scene
 
+_BAD = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
+
+def _n_bad(d: mujoco.MjData) -> int:
+    """Divergence warnings so far (MuJoCo resets the state when it raises them)."""
+    return sum(int(d.warning[w].number) for w in _BAD)
+
 
 @dataclass
 class TrackLog:
@@ -31,7 +42,8 @@ class TrackLog:
         tcp_pos: TCP position (m, 3), base frame.
         tcp_rot: TCP orientation (m, 3, 3).
         completed: False when the run stopped early (instability or ``stop_on_collision``).
-        unstable: the simulation diverged (non-finite state or MuJoCo warning).
+        unstable: the simulation diverged (non-finite state, or a MuJoCo
+            bad-qpos/qvel/qacc warning, after which MuJoCo has reset the state).
         collision: first robot-environment contact as (time, geom1, geom2), or None.
     """
 
@@ -277,6 +289,8 @@ class Executor:
         out_R = np.empty((n_steps, 3, 3))
         completed, unstable, collision = True, False, None
         check = self.collision_check_every
+        n_bad = _n_bad(d)  # warnings accumulate: compare to the count at the start
+        t_prev = d.time
         k = 0
         for k in range(n_steps):
             d.ctrl[self.act] = ctrl[k]
@@ -286,10 +300,10 @@ class Executor:
             out_qd[k] = d.qvel[self.vadr]
             out_p[k] = d.site_xpos[self.tcp]
             out_R[k] = d.site_xmat[self.tcp].reshape(3, 3)
-            if (
-                not np.isfinite(out_q[k]).all()
-                or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
-            ):
+            # MuJoCo resets the state (time back to 0, warnings cleared) on divergence
+            diverged = d.time < t_prev + 0.5 * self.dt or _n_bad(d) != n_bad
+            t_prev = d.time
+            if diverged or not np.isfinite(out_q[k]).all():
                 unstable, completed = True, False
                 break
             if check and collision is None and k % check == 0:
