@@ -9,6 +9,22 @@
 - :mod:`~gdil.grasp.plot`: :func:`plot_detection` (like Figs. 3/6 of the paper).
 - :mod:`~gdil.grasp.camera`: :func:`detect_from_camera` (depth → objects → grasps).
 - :mod:`~gdil.grasp.evaluate`: scoring against true object poses of :mod:`gdil.scene`.
+
+Example::
+
+    import gdil
+    robot = gdil.robots.panda()
+    det = gdil.GraspDetector(robot, gdil.GraspConfig())
+    res = det.detect({"bar": points_bar, "cube": points_cube}, robot.q_home)
+    for obj in res.ranked:                 # pick order: descending D_max
+        g = obj.grasp                      # g_opt: g.g == (x, y, z, θ, W, H)
+        print(obj.key, g.g, g.d, g.opening, g.q)
+    for obj in res.ungraspable:
+        print(obj.key, obj.reason)         # "ungraspable: ..."
+    gdil.plot_detection(res, "detection.png")
+
+    # straight from a MuJoCo camera (any model; e.g. gdil.scene.random_scene)
+    res = det.detect_from_camera(scene.model, scene.data, "wrist")
 """
 
 from __future__ import annotations

@@ -299,6 +299,14 @@ class Occupancy:
         self.grid = np.zeros((int(shape[0]), int(shape[1])), dtype=bool)
         self.grid[idx[:, 0], idx[:, 1]] = True
 
+    def on_object(self, box: GraspBox) -> bool:
+        """Whether the cell under the box centre is occupied."""
+        i = int((box.x - self.origin[0]) / self.cell)
+        j = int((box.y - self.origin[1]) / self.cell)
+        if not (0 <= i < self.grid.shape[0] and 0 <= j < self.grid.shape[1]):
+            return False
+        return bool(self.grid[i, j])
+
     def fill(self, box: GraspBox) -> float:
         """Fraction of the box footprint (sampled at half-cell spacing) that is occupied."""
         c = self.cell
@@ -450,9 +458,11 @@ class GraspDetector:
                 pts,
                 xy,
             )
-        fill_fn = None
-        if cfg.min_fill is not None:
-            fill_fn = Occupancy(xy, cfg.fill_grid).fill
+        fill_fn = center_fn = None
+        if cfg.min_fill is not None or cfg.center_on_object:
+            occ = Occupancy(xy, cfg.fill_grid)
+            fill_fn = occ.fill if cfg.min_fill is not None else None
+            center_fn = occ.on_object if cfg.center_on_object else None
         try:
             kl = run_kloop(
                 xy,
@@ -466,6 +476,8 @@ class GraspDetector:
                 iou=cfg.overlap_iou,
                 fill_fn=fill_fn,
                 min_fill=0.0 if cfg.min_fill is None else cfg.min_fill,
+                fill_all_k=cfg.fill_all_k,
+                center_fn=center_fn,
             )
         except GdilError as exc:
             return bad(f"grasp-box fitting failed ({exc})", pts, xy)

@@ -23,6 +23,8 @@ Criterion1Mode = Literal["both_all", "literal", "filter"]
 GmmFitter = Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
 #: ``fill(box) -> fraction of the box footprint covered by the object``
 FillFn = Callable[[GraspBox], float]
+#: ``on_object(box) -> whether the box centre lies on the object``
+CenterFn = Callable[[GraspBox], bool]
 
 
 @dataclass(frozen=True)
@@ -103,13 +105,18 @@ def _step(
     iou: float,
     fill_fn: FillFn | None,
     min_fill: float,
+    fill_all_k: bool,
+    center_fn: CenterFn | None,
 ) -> KStep:
     boxes = tuple(GraspBox.from_gaussian(m, c, f_s) for m, c in zip(means, covs, strict=True))
     s_w = tuple(criterion1(b, l_max, side) for b in boxes)
     fill: tuple[float, ...] = ()
     if fill_fn is not None:
         fill = tuple(float(fill_fn(b)) for b in boxes)
-        s_w = tuple(ok and f >= min_fill for ok, f in zip(s_w, fill, strict=True))
+        if K == 1 or fill_all_k:
+            s_w = tuple(ok and f >= min_fill for ok, f in zip(s_w, fill, strict=True))
+    if center_fn is not None:
+        s_w = tuple(ok and bool(center_fn(b)) for ok, b in zip(s_w, boxes, strict=True))
     if K == 1:
         s_o, pairs = True, []
     else:
@@ -130,6 +137,8 @@ def run_kloop(
     iou: float = 0.0,
     fill_fn: FillFn | None = None,
     min_fill: float = 0.0,
+    fill_all_k: bool = False,
+    center_fn: CenterFn | None = None,
 ) -> KLoopResult:
     """Run the K-increment loop of spec §3.4 on planar points.
 
@@ -145,7 +154,10 @@ def run_kloop(
         side: which box side Criterion 1 tests (``W`` paper, ``H`` option).
         eps_area, iou: Criterion-2 thresholds (0 = exact positive-area test).
         fill_fn, min_fill: optional footprint-fill check added to Criterion 1: a
-            box also needs ``fill_fn(box) >= min_fill`` (see ``GraspConfig.min_fill``).
+            box also needs ``fill_fn(box) >= min_fill`` (see ``GraspConfig.min_fill``);
+            applied to the K = 1 box only unless ``fill_all_k``.
+        center_fn: optional check joined to Criterion 1 for every box: its centre
+            (the grasp point) must lie on the object.
 
     Returns:
         The candidates and the record of every K tried. When no K meets the
@@ -167,6 +179,8 @@ def run_kloop(
         iou=iou,
         fill_fn=fill_fn,
         min_fill=min_fill,
+        fill_all_k=fill_all_k,
+        center_fn=center_fn,
     )
     mu, cov = sample_gaussian(xy)
     first = _step(1, np.ones(1), mu[None], cov[None], **opts)
