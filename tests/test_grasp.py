@@ -540,3 +540,29 @@ def test_dme_forms_and_torque_scaling(rng, robot, detector, q_home):
     gt = ts.detect_object(pts, q_home).grasp
     tau = np.asarray(robot.effort_limits)
     assert gt.d == pytest.approx(dynamic_manipulability(jv, m, p, tau_max=tau), rel=1e-6)
+
+
+def test_fill_check_splits_t_shape(rng, robot, detector, q_home):
+    # a compact T whose single 1-σ box fits the gripper (W ≤ L_max) but straddles
+    # the empty corners beside the stem
+    pts = composite_cloud(rng, "T", (0.5, 0.0), 0.4, arm=0.09, width=0.025)
+    paper = GraspDetector(robot, GraspConfig(min_fill=None, center_on_object=False))
+    o1 = paper.detect_object(pts, q_home)
+    assert o1.K == 1 and o1.kloop.steps[0].fill == ()
+    o2 = detector.detect_object(pts, q_home)
+    assert o2.kloop.steps[0].fill[0] < 0.9 and not o2.kloop.steps[0].s_w[0]
+    assert o2.K >= 2 and criterion2([c.box for c in o2.candidates])[0]
+    for st in o2.kloop.steps[1:]:  # fill recorded but only required at K = 1
+        assert len(st.fill) == st.K
+
+
+def test_occupancy(rng):
+    from gdil.grasp import Occupancy
+
+    xy = plane_points(composite_cloud(rng, "U", (0.0, 0.0), arm=0.12, width=0.03), 0.002, 5000)
+    occ = Occupancy(xy, 0.004)
+    gap = GraspBox(0.0, 0.06, 0.0, 0.03, 0.02)  # inside the U's opening
+    arm = GraspBox(-0.045, 0.06, math.pi / 2, 0.05, 0.02)  # on the left arm
+    assert not occ.on_object(gap) and occ.fill(gap) < 0.1
+    assert occ.on_object(arm) and occ.fill(arm) > 0.95
+    assert not occ.on_object(GraspBox(1.0, 1.0, 0.0, 0.01, 0.01))
