@@ -43,3 +43,6 @@ __all__ += [
 from .gmm import GaussianMixture  # noqa: E402
 
 __all__ += ["GaussianMixture"]
+from .gmr import GMR  # noqa: E402
+
+__all__ += ["GMR"]
