@@ -89,8 +89,13 @@ def test_new_goals_reached_without_overshoot(demos, forcing):
         offset = rng.normal(size=3)
         offset *= rng.uniform(0.05, 0.30) / np.linalg.norm(offset)
         goal = g0 + offset
-        _, yy, yd, _ = dmp.rollout(start, goal)
+        # At t = τ the phase is s = 0.01 and the motion has nearly stopped ...
+        _, yy, _, _ = dmp.rollout(start, goal)
+        assert np.linalg.norm(yy[-1] - goal) < 2e-3
+        # ... after a settling phase (forcing faded out) it rests on the goal.
+        _, yy, yd, _ = dmp.rollout(start, goal, duration=1.5 * dmp.tau_)
         assert np.linalg.norm(yy[-1] - goal) < 1e-3
+        assert np.linalg.norm(yd[-1]) < 5e-3
         disp = goal - start
         dist = np.linalg.norm(disp)
         u = disp / dist

@@ -325,9 +325,9 @@ class DMP:
             last sample is exactly at ``t = tau``.
         integrator : {"euler", "rk4"}, optional
         duration : float, optional
-            Integrate over [0, duration] instead of [0, tau]; a longer duration
-            lets the motion settle on the goal (the phase keeps decaying, so the
-            forcing term fades and the critically damped spring takes over).
+            Integrate over [0, duration] instead of [0, tau]. A longer duration
+            lets the motion settle on the goal: after tau the forcing term fades
+            out linearly over 0.1·tau and the critically damped spring takes over.
 
         Returns
         -------

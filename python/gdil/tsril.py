@@ -150,8 +150,8 @@ class TSRILConfig:
         tau_scale: temporal scaling of every segment relative to its
             demonstrated duration (1 = demonstrated speed).
         settle: every rollout runs for ``(1 + settle)·τ`` so that the segment
-            comes to rest on its goal before the next one starts (the phase
-            keeps decaying after τ; 0 = stop at τ as in spec §4.7).
+            comes to rest on its goal before the next one starts (after τ the
+            forcing term fades out over 0.1·τ; 0 = stop at τ as in spec §4.7).
         min_demos: demonstrations required per segment (2).
         use_optimizer: A-PSO pose optimiser (True) or DLS IK (ablation).
         optimizer: a ``gdil.PoseOptimizerConfig`` (None = defaults).
@@ -173,7 +173,7 @@ class TSRILConfig:
     smoothing: str | tuple[int, int] | None = "savgol"
     dmp: dict[str, Any] = field(default_factory=dict)
     tau_scale: float = 1.0
-    settle: float = 0.0
+    settle: float = 0.5
     min_demos: int = 2
     use_optimizer: bool = True
     optimizer: Any = None

@@ -36,6 +36,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::check;
 use crate::error::{GdilError, Result};
+use crate::gmm::{self, FitOptions, Gmm};
 use crate::interrupt::Interrupt;
 use crate::lwr::{self, Basis};
 
@@ -224,8 +225,8 @@ pub struct RolloutOptions {
     /// Euler (default) or RK4.
     pub integrator: Integrator,
     /// Integrate over `[0, duration]` (`None` = `[0, τ]`). A duration past τ
-    /// lets the motion settle on the goal: the phase keeps decaying, so the
-    /// forcing term fades and the critically damped spring takes over.
+    /// lets the motion settle on the goal: after τ the forcing term fades out
+    /// linearly over 0.1 τ and the critically damped spring takes over.
     pub duration: Option<f64>,
 }
 
@@ -239,6 +240,9 @@ impl Default for RolloutOptions {
         }
     }
 }
+
+/// Past τ the forcing term fades out linearly over this fraction of τ.
+const SETTLE_FADE: f64 = 0.1;
 
 /// Hard cap on the number of rollout samples (τ/dt).
 const MAX_STEPS: usize = 20_000_000;
@@ -557,12 +561,24 @@ impl Dmp {
         let nb = self.basis.len();
         let mut psi = vec![0.0; nb];
         let mut mix = vec![0.0; d];
-        // f at time `time`, written into `out`.
+        // f at time `time`, written into `out`. Past τ (only with
+        // `duration > τ`) the forcing term fades out linearly over 0.1 τ, so
+        // the settling phase is the pure critically damped spring on g.
+        let fade_len = SETTLE_FADE * tau;
         let mut force = |time: f64, out: &mut [f64]| {
             let s = (-alpha_s * time / tau).exp();
+            let fade = if time <= tau {
+                1.0
+            } else {
+                (1.0 - (time - tau) / fade_len).max(0.0)
+            };
+            if fade == 0.0 {
+                out.iter_mut().for_each(|o| *o = 0.0);
+                return;
+            }
             self.basis.mixture(s, &self.weights, &mut psi, &mut mix);
             for j in 0..d {
-                out[j] = mix[j] * s * scale[j];
+                out[j] = mix[j] * s * scale[j] * fade;
             }
         };
 
@@ -647,18 +663,168 @@ impl Dmp {
 }
 
 /// GMR-smoothed forcing term (Eqs. 38–48), one GMM over `(s, f)` per dimension.
+///
+/// `ftarget` is `n_demos × T × dim`; returns `f̂` at the grid phases, `T × dim`.
+/// The forcing values are standardised (divided by their standard deviation)
+/// before EM so that `gmm_reg_covar` has the same meaning for every
+/// dimension; the GMM is initialised with Calinon's time-based scheme (`K_g`
+/// equal slices of the time grid: slice weights, means and covariances), then
+/// refined by EM (`gdil_core::gmm::fit`). A dimension whose target is constant
+/// is returned as that constant (no mixture to fit).
 fn gmr_forcing(
-    _phase: &[f64],
-    _ftarget: &[f64],
-    _n_demos: usize,
-    _dim: usize,
-    _config: &DmpConfig,
-    _intr: &dyn Interrupt,
+    phase: &[f64],
+    ftarget: &[f64],
+    n_demos: usize,
+    dim: usize,
+    config: &DmpConfig,
+    intr: &dyn Interrupt,
 ) -> Result<Vec<f64>> {
-    Err(GdilError::invalid(
-        "forcing",
-        "the GMR forcing model is not available in this build; use forcing=\"lwr\"",
-    ))
+    let nt = phase.len();
+    let k = config.n_gmm_components.min(nt);
+    let n = n_demos * nt;
+    let mut out = vec![0.0; nt * dim];
+    let mut x = vec![0.0; n * 2];
+    for j in 0..dim {
+        intr.check()?;
+        // Standardise f.
+        let (mut mean, mut m2) = (0.0, 0.0);
+        for (c, v) in ftarget.iter().skip(j).step_by(dim).enumerate() {
+            let delta = v - mean;
+            mean += delta / (c + 1) as f64;
+            m2 += delta * (v - mean);
+        }
+        let sd = (m2 / n as f64).sqrt();
+        if !(sd > 1e-12 * (1.0 + mean.abs())) {
+            for t in 0..nt {
+                out[t * dim + j] = mean;
+            }
+            continue;
+        }
+        for dmo in 0..n_demos {
+            for t in 0..nt {
+                let r = dmo * nt + t;
+                x[2 * r] = phase[t];
+                x[2 * r + 1] = (ftarget[r * dim + j] - mean) / sd;
+            }
+        }
+        let (w0, mu0, prec0) = time_slices(&x, phase.len(), n_demos, k, config.gmm_reg_covar)?;
+        let opts = FitOptions {
+            n_components: k,
+            tol: config.gmm_tol,
+            max_iter: config.gmm_max_iter,
+            reg_covar: config.gmm_reg_covar,
+            n_init: 1,
+            weights_init: Some(w0),
+            means_init: Some(mu0),
+            precisions_init: Some(prec0),
+            seed: 0,
+            ..FitOptions::default()
+        };
+        let fit = gmm::fit(&x, n, 2, &opts, intr).map_err(|e| match e {
+            GdilError::Numerical(m) => GdilError::Numerical(format!(
+                "forcing-term GMM of dimension {j}: {m}; try fewer n_gmm_components or a larger \
+                 gmm_reg_covar"
+            )),
+            other => other,
+        })?;
+        let fhat = gmr_1d(&fit.model, phase)?;
+        for t in 0..nt {
+            out[t * dim + j] = mean + sd * fhat[t];
+        }
+    }
+    Ok(out)
+}
+
+/// Calinon's time-based initialisation: `k` equal slices of the time grid
+/// (pooled over demonstrations). Returns (weights, means k×2, precisions k×2×2).
+/// `x` is `(n_demos · T) × 2`, demonstration-major.
+fn time_slices(
+    x: &[f64],
+    nt: usize,
+    n_demos: usize,
+    k: usize,
+    reg: f64,
+) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let mut w = Vec::with_capacity(k);
+    let mut mu = Vec::with_capacity(2 * k);
+    let mut prec = Vec::with_capacity(4 * k);
+    let total = (nt * n_demos) as f64;
+    for c in 0..k {
+        let lo = c * nt / k;
+        let hi = ((c + 1) * nt / k).max(lo + 1).min(nt);
+        let cnt = ((hi - lo) * n_demos) as f64;
+        let (mut ms, mut mf) = (0.0, 0.0);
+        for dmo in 0..n_demos {
+            for t in lo..hi {
+                let r = dmo * nt + t;
+                ms += x[2 * r];
+                mf += x[2 * r + 1];
+            }
+        }
+        ms /= cnt;
+        mf /= cnt;
+        let (mut css, mut csf, mut cff) = (0.0, 0.0, 0.0);
+        for dmo in 0..n_demos {
+            for t in lo..hi {
+                let r = dmo * nt + t;
+                let (a, b) = (x[2 * r] - ms, x[2 * r + 1] - mf);
+                css += a * a;
+                csf += a * b;
+                cff += b * b;
+            }
+        }
+        // Slice covariance, regularised (and floored so a 1-sample slice is fine).
+        let floor = reg.max(1e-9);
+        css = css / cnt + floor;
+        cff = cff / cnt + floor;
+        csf /= cnt;
+        let det = css * cff - csf * csf;
+        if !(det > 0.0 && det.is_finite()) {
+            return Err(GdilError::Numerical(
+                "time-slice covariance of the forcing-term GMM is singular".into(),
+            ));
+        }
+        w.push(cnt / total);
+        mu.extend_from_slice(&[ms, mf]);
+        prec.extend_from_slice(&[cff / det, -csf / det, -csf / det, css / det]);
+    }
+    Ok((w, mu, prec))
+}
+
+/// GMR of f given s for a 2-D (s, f) mixture (Eqs. 43, 45, 48): the
+/// conditional mean `Σ φ_n(s) [μ_f,n + Σ_fs,n Σ_s,n⁻¹ (s − μ_s,n)]`, with the
+/// responsibilities φ computed in log space.
+fn gmr_1d(model: &Gmm, s: &[f64]) -> Result<Vec<f64>> {
+    let k = model.weights.len();
+    let mut out = Vec::with_capacity(s.len());
+    let mut logp = vec![0.0; k];
+    for &si in s {
+        let mut mx = f64::NEG_INFINITY;
+        for c in 0..k {
+            let var = model.covariances[4 * c];
+            let d = si - model.means[2 * c];
+            let lp = model.weights[c].ln() - 0.5 * (d * d / var + var.ln());
+            logp[c] = lp;
+            mx = mx.max(lp);
+        }
+        let (mut num, mut den) = (0.0, 0.0);
+        for c in 0..k {
+            let phi = (logp[c] - mx).exp();
+            let var = model.covariances[4 * c];
+            let cov_fs = model.covariances[4 * c + 2];
+            let eta = model.means[2 * c + 1] + cov_fs / var * (si - model.means[2 * c]);
+            num += phi * eta;
+            den += phi;
+        }
+        let v = num / den;
+        if !v.is_finite() {
+            return Err(GdilError::Numerical(
+                "GMR of the forcing term produced a non-finite value".into(),
+            ));
+        }
+        out.push(v);
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -716,6 +882,36 @@ mod tests {
                 assert!(e < 5e-3, "{integ:?} {wf:?} rmse {e}");
             }
         }
+    }
+
+    #[test]
+    fn gmr_forcing_reproduces_pooled_demonstrations() {
+        let (t, y1) = minjerk([0.3, 0.0, 0.5], [0.5, 0.2, 0.2], 400, 2.0);
+        let (_, y2) = minjerk([0.31, 0.01, 0.49], [0.49, 0.21, 0.21], 400, 2.0);
+        let y: Vec<f64> = y1.iter().chain(&y2).copied().collect();
+        let mean: Vec<f64> = y1.iter().zip(&y2).map(|(a, b)| 0.5 * (a + b)).collect();
+        let cfg = DmpConfig::default();
+        let dmp = Dmp::imitate(&t, &y, 2, 3, &cfg, &Never).unwrap();
+        assert_eq!(dmp.forcing_target.len(), 400 * 3);
+        let opts = RolloutOptions {
+            dt: 0.005,
+            ..Default::default()
+        };
+        let r = dmp
+            .rollout(&dmp.start.clone(), &dmp.goal.clone(), &opts)
+            .unwrap();
+        assert_eq!(r.n, 401);
+        // Compare on the demonstration grid (401 rollout samples vs 400 grid points).
+        let mut err = 0.0;
+        for (k, &tk) in t.iter().enumerate() {
+            let i = ((tk / 0.005).round() as usize).min(r.n - 1);
+            for j in 0..3 {
+                let d = r.y[i * 3 + j] - mean[k * 3 + j];
+                err += d * d;
+            }
+        }
+        let e = (err / 400.0).sqrt();
+        assert!(e < 5e-3, "gmr rmse {e}");
     }
 
     #[test]
