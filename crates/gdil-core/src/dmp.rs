@@ -694,16 +694,17 @@ fn gmr_forcing(
             m2 += delta * (v - mean);
         }
         let sd = (m2 / n as f64).sqrt();
-        if !(sd > 1e-12 * (1.0 + mean.abs())) {
-            for t in 0..nt {
-                out[t * dim + j] = mean;
+        let constant = sd.is_nan() || sd <= 1e-12 * (1.0 + mean.abs());
+        if constant {
+            for row in out.chunks_mut(dim) {
+                row[j] = mean;
             }
             continue;
         }
         for dmo in 0..n_demos {
-            for t in 0..nt {
+            for (t, &st) in phase.iter().enumerate() {
                 let r = dmo * nt + t;
-                x[2 * r] = phase[t];
+                x[2 * r] = st;
                 x[2 * r + 1] = (ftarget[r * dim + j] - mean) / sd;
             }
         }
@@ -800,16 +801,16 @@ fn gmr_1d(model: &Gmm, s: &[f64]) -> Result<Vec<f64>> {
     let mut logp = vec![0.0; k];
     for &si in s {
         let mut mx = f64::NEG_INFINITY;
-        for c in 0..k {
+        for (c, lp_out) in logp.iter_mut().enumerate() {
             let var = model.covariances[4 * c];
             let d = si - model.means[2 * c];
             let lp = model.weights[c].ln() - 0.5 * (d * d / var + var.ln());
-            logp[c] = lp;
+            *lp_out = lp;
             mx = mx.max(lp);
         }
         let (mut num, mut den) = (0.0, 0.0);
-        for c in 0..k {
-            let phi = (logp[c] - mx).exp();
+        for (c, &lp) in logp.iter().enumerate() {
+            let phi = (lp - mx).exp();
             let var = model.covariances[4 * c];
             let cov_fs = model.covariances[4 * c + 2];
             let eta = model.means[2 * c + 1] + cov_fs / var * (si - model.means[2 * c]);
