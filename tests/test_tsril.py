@@ -194,13 +194,18 @@ def test_pose_optimizer_path(robot, task):
         pytest.skip("PoseOptimizer not available")
     T0, d = task
     segs = ["approach", "grasp_descent"]
-    opt = pso.PoseOptimizerConfig(n_particles=30, max_iter=30)
-    cfg = TSRILConfig(forcing="lwr", n_wp=6, optimizer=opt)
+    opt = pso.PoseOptimizerConfig()
+    cfg = TSRILConfig(forcing="gmr", n_wp=20, optimizer=opt)
     ts = TSRIL(robot, segs, cfg).fit({k: d[k] for k in segs})
     traj = ts.plan(T0, GRASP, PLACE, robot.q_home)
     _check_trajectory(robot, traj, max_step=opt.search_halfwidth)
-    assert traj.rmse < 0.01
+    assert traj.rmse < 1e-3
+    assert np.all(traj.converged)
     assert np.all(traj.manipulability > 0)
+    # The optimiser trades nothing visible in accuracy for a higher D than plain IK.
+    ik = TSRIL(robot, segs, TSRILConfig(forcing="gmr", n_wp=20, use_optimizer=False))
+    ref = ik.fit({k: d[k] for k in segs}).plan(T0, GRASP, PLACE, robot.q_home)
+    assert traj.mean_manipulability >= ref.mean_manipulability - 1e-9
 
 
 def test_bad_input(robot, task):
