@@ -11,6 +11,7 @@ from ._core import __version__
 from .dmp import DMP
 from .dtw import align, dtw, dtw_distance  # noqa: E402  (the function shadows the module name)
 from .gmm import GaussianMixture
+from .gmr import GMR
 from .pso import PathSolution, PoseOptimizer, PoseOptimizerConfig, Solution
 from .robot import IkSolution, Robot, RobotModelError, RobotState
 from .tsril import TSRIL, GraspTarget, JointTrajectory, Segment, TSRILConfig
@@ -22,3 +23,5 @@ __all__ += ["IkSolution", "Robot", "RobotModelError", "RobotState", "robots"]
 __all__ += ["GaussianMixture"]
 __all__ += ["PathSolution", "PoseOptimizer", "PoseOptimizerConfig", "Solution", "pso"]
 __all__ += ["GraspTarget", "JointTrajectory", "Segment", "TSRIL", "TSRILConfig"]
+
+__all__ += ["GMR"]

@@ -194,3 +194,14 @@ def pose_solve_path(
     config: dataclasses.asdict(PoseOptimizerConfig). Returns (q (n, dof),
     manipulability, pose_error, position_error, orientation_error,
     iterations, evaluations, stalled, converged), each (n,) after q.
+# --- gmr (crates/gdil-py/src/gmr.rs) -------------------------------------------------
+def gmr_predict(
+    weights: Array,
+    means: Array,
+    covariances: Array,
+    x_in: Array,
+    in_dims: list[int],
+    covariance: str | None = None,
+) -> tuple[Array, Array | None]:
+    """Conditional means (n, d_out) and, if covariance is "total"/"paper", covariances
+    (n, d_out, d_out)."""
