@@ -36,7 +36,10 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::check;
 use crate::error::{GdilError, Result};
-use crate::gmm::{self, FitOptions, Gmm};
+#[cfg(test)]
+use crate::gmm::Gmm;
+use crate::gmm::{self, FitOptions};
+use crate::gmr;
 use crate::interrupt::Interrupt;
 use crate::lwr::{self, Basis};
 
@@ -669,7 +672,8 @@ impl Dmp {
 /// before EM so that `gmm_reg_covar` has the same meaning for every
 /// dimension; the GMM is initialised with Calinon's time-based scheme (`K_g`
 /// equal slices of the time grid: slice weights, means and covariances), then
-/// refined by EM (`gdil_core::gmm::fit`). A dimension whose target is constant
+/// refined by EM (`gdil_core::gmm::fit`) and conditioned on s by
+/// `gdil_core::gmr::predict` (Eq. 48). A dimension whose target is constant
 /// is returned as that constant (no mixture to fit).
 fn gmr_forcing(
     phase: &[f64],
@@ -728,7 +732,7 @@ fn gmr_forcing(
             )),
             other => other,
         })?;
-        let fhat = gmr_1d(&fit.model, phase)?;
+        let fhat = gmr::predict(&fit.model, phase, nt, &[0], None)?.means;
         for t in 0..nt {
             out[t * dim + j] = mean + sd * fhat[t];
         }
@@ -794,7 +798,8 @@ fn time_slices(
 
 /// GMR of f given s for a 2-D (s, f) mixture (Eqs. 43, 45, 48): the
 /// conditional mean `Σ φ_n(s) [μ_f,n + Σ_fs,n Σ_s,n⁻¹ (s − μ_s,n)]`, with the
-/// responsibilities φ computed in log space.
+/// responsibilities φ computed in log space (test reference for `gmr::predict`).
+#[cfg(test)]
 fn gmr_1d(model: &Gmm, s: &[f64]) -> Result<Vec<f64>> {
     let k = model.weights.len();
     let mut out = Vec::with_capacity(s.len());
@@ -913,6 +918,23 @@ mod tests {
         }
         let e = (err / 400.0).sqrt();
         assert!(e < 5e-3, "gmr rmse {e}");
+    }
+
+    #[test]
+    fn gmr_predict_matches_the_eq48_specialisation() {
+        let model = Gmm::new(
+            vec![0.3, 0.7],
+            vec![0.2, 1.0, 0.7, -2.0],
+            vec![0.01, 0.02, 0.02, 0.5, 0.02, -0.01, -0.01, 0.3],
+            2,
+        )
+        .unwrap();
+        let s: Vec<f64> = (0..50).map(|k| k as f64 / 49.0).collect();
+        let a = gmr::predict(&model, &s, 50, &[0], None).unwrap().means;
+        let b = gmr_1d(&model, &s).unwrap();
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-10, "{x} {y}");
+        }
     }
 
     #[test]
