@@ -30,6 +30,7 @@ from .grasp import (  # noqa: E402
 )
 from .pso import PathSolution, PoseOptimizer, PoseOptimizerConfig, Solution  # noqa: E402
 from .robot import IkSolution, Robot, RobotModelError, RobotState  # noqa: E402
+from .tsril import TSRIL, GraspTarget, JointTrajectory, Segment, TSRILConfig  # noqa: E402
 
 __all__ = ["__version__", "errors"]
 __all__ += ["GMR", "GaussianMixture"]
@@ -45,3 +46,4 @@ __all__ += [
     "plot_detection",
 ]
 __all__ += ["PathSolution", "PoseOptimizer", "PoseOptimizerConfig", "Solution", "pso"]
+__all__ += ["GraspTarget", "JointTrajectory", "Segment", "TSRIL", "TSRILConfig"]

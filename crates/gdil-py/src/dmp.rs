@@ -118,7 +118,7 @@ impl DmpModel {
     /// Integrate Eq. 33 from `start` to `goal` over [0, tau] (or [0, duration]):
     /// returns (t, Y, Yd, Ydd).
     #[pyo3(signature = (start, goal, tau = None, dt = 0.002, integrator = "euler", duration = None))]
-    #[allow(clippy::type_complexity)]
+    #[allow(clippy::type_complexity, clippy::too_many_arguments)]
     fn rollout<'py>(
         &self,
         py: Python<'py>,
