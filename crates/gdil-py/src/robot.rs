@@ -396,9 +396,3 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
-impl PyChain {
-    /// The core chain (used by the pose-optimiser glue in `pso.rs`).
-    pub(crate) fn chain(&self) -> &Chain {
-        &self.inner
-    }
-}
