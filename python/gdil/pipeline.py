@@ -216,10 +216,13 @@ class GDIL:
         outcomes: dict[str, ObjectOutcome] = {}
         kinds = {o.name: o.kind for o in scene.objects}
         attempts = {n: 0 for n in names}
-        ct_total, et0 = 0.0, ex.time()
+        ct_total, et0 = 0.0, ex.time
         all_exec, all_plan, all_d = [], [], []
+        from .scene.look import look_pose
+
+        look_q = look_pose(scene, q0=ex.arm_q())  # solved once: every look uses the same view
         try:
-            ex.look(duration=cfg.look_duration)
+            ex.look(duration=cfg.look_duration, q=look_q)
             placed = 0
             while True:
                 remaining = [n for n in names if n not in outcomes]
@@ -265,7 +268,7 @@ class GDIL:
                 plan_s = time.perf_counter() - t0
                 ct_total += plan_s
                 ct_obj += plan_s
-                t_start = ex.time()
+                t_start = ex.time
                 logs, failure = self._execute(ex, traj)
                 dense_t, dense_q, dense_tcp = _concat_logs([lg for _, lg in logs])
                 when = t_start + traj.times
@@ -315,7 +318,7 @@ class GDIL:
                 if where == "gripper":
                     ex.open_gripper()
                 if cfg.relook:
-                    ex.look(duration=cfg.look_duration)
+                    ex.look(duration=cfg.look_duration, q=look_q)
         finally:
             ex.close()
         exec_p = np.concatenate(all_exec) if all_exec else np.zeros((0, 3))
@@ -328,7 +331,7 @@ class GDIL:
             n_objects=len(names),
             objects=[outcomes[n] for n in names],
             ct_s=ct_total,
-            et_s=ex.time() - et0,
+            et_s=ex.time - et0,
             manipulability=float(np.mean(d)) if len(d) else 0.0,
             rmse_m=rmse,
         )
