@@ -45,6 +45,17 @@ def _box(rng, center, size, yaw, spacing=0.002):
     return np.column_stack([x.ravel(), y.ravel(), np.full(u.size, lz)])
 
 
+def cpu_time(fn, n: int = 20) -> float:
+    """CPU time per call (process_time): robust to other load on a shared machine."""
+    import time
+
+    fn()
+    t0 = time.process_time()
+    for _ in range(n):
+        fn()
+    return (time.process_time() - t0) / n
+
+
 def run(quick: bool = False) -> list[Row]:
     import mujoco
     from gdil.camera import Intrinsics, camera_pose, make_renderer, render_depth
@@ -75,8 +86,15 @@ def run(quick: bool = False) -> list[Row]:
     for name, pts in cases.items():
         o = det.detect_object(pts, q)
         t = median_time(lambda pts=pts: det.detect_object(pts, q), repeat=repeat)
+        c = cpu_time(lambda pts=pts: det.detect_object(pts, q))
         rows.append(
-            Row(f"grasp: one object, {name}, {len(pts)} pts", t, "—", None, f"K={o.K}; {rname}")
+            Row(
+                f"grasp: one object, {name}, {len(pts)} pts",
+                t,
+                "—",
+                None,
+                f"K={o.K}; CPU {c * 1e3:.2f} ms; {rname}",
+            )
         )
     # full scene from the depth image
     scene = random_scene(6, 0)
@@ -97,12 +115,31 @@ def run(quick: bool = False) -> list[Row]:
     objs = segment_depth(depth, K, T).objects
     t_det = median_time(lambda: det.detect(objs, qs), repeat=repeat)
     t_all = median_time(pipeline, repeat=repeat)
+    c_all = cpu_time(pipeline, 5)
+    c_seg = cpu_time(lambda: segment_depth(depth, K, T), 5)
+    c_det = cpu_time(lambda: det.detect(objs, qs), 5)
     ks = ",".join(str(o.K) for o in res.objects)
     rows.append(
-        Row("grasp: 6-object scene, depth → ranked grasps", t_all, "—", None, f"K={ks}; {rname}")
+        Row(
+            "grasp: 6-object scene, depth → ranked grasps",
+            t_all,
+            "—",
+            None,
+            f"K={ks}; CPU {c_all * 1e3:.1f} ms; {rname}",
+        )
     )
-    rows.append(Row("grasp: 6-object scene, perception only", t_seg, "—", None, "segment_depth"))
-    rows.append(Row("grasp: 6-object scene, detection only", t_det, "—", None, rname))
+    rows.append(
+        Row(
+            "grasp: 6-object scene, perception only",
+            t_seg,
+            "—",
+            None,
+            f"segment_depth; CPU {c_seg * 1e3:.1f} ms",
+        )
+    )
+    rows.append(
+        Row("grasp: 6-object scene, detection only", t_det, "—", None, f"CPU {c_det * 1e3:.1f} ms")
+    )
     return rows
 
 
