@@ -552,8 +552,8 @@ def test_fill_check_splits_t_shape(rng, robot, detector, q_home):
     o2 = detector.detect_object(pts, q_home)
     assert o2.kloop.steps[0].fill[0] < 0.9 and not o2.kloop.steps[0].s_w[0]
     assert o2.K >= 2 and criterion2([c.box for c in o2.candidates])[0]
-    for st in o2.kloop.steps[1:]:  # fill recorded but only required at K = 1
-        assert len(st.fill) == st.K
+    for step in o2.kloop.steps[1:]:  # fill recorded but only required at K = 1
+        assert len(step.fill) == step.K
 
 
 def test_occupancy(rng):
@@ -566,3 +566,17 @@ def test_occupancy(rng):
     assert not occ.on_object(gap) and occ.fill(gap) < 0.1
     assert occ.on_object(arm) and occ.fill(arm) > 0.95
     assert not occ.on_object(GraspBox(1.0, 1.0, 0.0, 0.01, 0.01))
+
+
+def test_fill_relaxed_as_last_resort(rng):
+    xy = rng.uniform([0, 0], [0.06, 0.03], (400, 2))
+
+    def overlapping(x, k):
+        return np.ones(k) / k, np.zeros((k, 2)) + 0.03, np.tile(np.eye(2) * 1e-4, (k, 1, 1))
+
+    r = run_kloop(xy, overlapping, l_max=L_MAX, k_max=3, fill_fn=lambda b: 0.0, min_fill=0.9)
+    assert r.status == "fallback" and r.K == 1 and "relaxed" in r.reason
+    r2 = run_kloop(
+        xy, overlapping, l_max=L_MAX, k_max=3, fill_fn=lambda b: 0.0, center_fn=lambda b: False
+    )
+    assert r2.status == "ungraspable"

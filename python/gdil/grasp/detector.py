@@ -483,7 +483,9 @@ class GraspDetector:
             return bad(f"grasp-box fitting failed ({exc})", pts, xy)
         if kl.status == "ungraspable":
             return bad(kl.reason or "no acceptable box", pts, xy, kl)
-        if kl.status == "fallback":
+        if kl.status == "fallback" and kl.reason:
+            notes.append(kl.reason)
+        elif kl.status == "fallback":
             notes.append(
                 f"K loop reached K_max={cfg.k_max} without meeting both criteria; "
                 f"fallback to K={kl.K} ({len(kl.candidates)} box(es) fit the gripper)"

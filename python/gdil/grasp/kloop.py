@@ -67,7 +67,7 @@ class KLoopResult:
         K: the K whose boxes are the candidates (0 when ungraspable).
         candidates: indices into ``steps[-1 or fallback].boxes`` of the candidate boxes.
         steps: every K tried, in order.
-        reason: set when ungraspable.
+        reason: set when ungraspable (or why a fallback was taken).
     """
 
     status: str
@@ -220,6 +220,21 @@ def run_kloop(
         if st.error is None and st.s_o and sum(st.s_w) > 0:
             if best is None or sum(st.s_w) > sum(best.s_w):
                 best = st
+    if best is None and fill_fn is not None:
+        # last resort: the paper's own Criterion 1 on the single K = 1 box (the
+        # fill check is an addition; it must not make a part ungraspable that
+        # the paper's loop would grasp)
+        b0 = steps[0].boxes[0]
+        if criterion1(b0, l_max, side) and (center_fn is None or center_fn(b0)):
+            steps[0] = _accept(steps[0])
+            return KLoopResult(
+                "fallback",
+                1,
+                steps[0],
+                (0,),
+                tuple(steps),
+                "fill check relaxed: K = 1 box (paper's Criterion 1)",
+            )
     if best is None:
         tried = steps[-1].K
         return KLoopResult(
