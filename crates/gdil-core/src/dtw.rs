@@ -983,6 +983,27 @@ mod tests {
     }
 
     #[test]
+    fn interrupt_stops_long_kernels() {
+        let (n, d) = (600, 2);
+        let a = series(n, d, 7);
+        let stop = || true;
+        for w in [None, Some(50)] {
+            assert_eq!(
+                dtw_with(&a, n, &a, n, d, w, Metric::Euclidean, &stop),
+                Err(GdilError::Interrupted)
+            );
+            assert_eq!(
+                dtw_distance_with(&a, n, &a, n, d, w, Metric::Euclidean, &stop),
+                Err(GdilError::Interrupted)
+            );
+        }
+        assert_eq!(
+            align(&[&a, &a], d, None, None, Metric::Euclidean, &stop),
+            Err(GdilError::Interrupted)
+        );
+    }
+
+    #[test]
     fn median_reference_rule() {
         assert_eq!(median_reference(&[5, 3, 9]).unwrap(), 0);
         assert_eq!(median_reference(&[4, 1, 2, 3]).unwrap(), 2); // lower median (2)
