@@ -70,6 +70,7 @@ def dmp_imitate(
     spatial_scaling: bool = True,
 ) -> DmpModel:
     """Fit a DMP to aligned demonstrations y (n_demos, T, d) on the grid t (T,)."""
+
 # --- DTW (crates/gdil-py/src/dtw.rs; spec §4.2) ---
 def dtw(
     a: Array, b: Array, window: int | None = None, metric: str = "euclidean"
@@ -86,6 +87,7 @@ def align(
     metric: str = "euclidean",
 ) -> Array:
     """demos: list of (n_i, d) -> (n_demos, T, d) on the reference's grid."""
+
 # --- robot (crates/gdil-py/src/robot.rs) -----------------------------------
 class Chain:
     """Serial revolute chain: q (dof,) or (n, dof) → stacked results."""
@@ -116,7 +118,12 @@ class Chain:
     def mass_matrix(self, q: Array) -> Array:
         """(dof, dof) or (n, dof, dof)."""
     def manipulability(
-        self, q: Array, direction: Array | None = None, kind: str = "dynamic", rcond: float = 1e-6
+        self,
+        q: Array,
+        direction: Array | None = None,
+        kind: str = "dynamic",
+        rcond: float = 1e-6,
+        torque_scaled: bool = False,
     ) -> float | Array: ...
     def evaluate(
         self, q: Array, direction: Array | None = None, kind: str | None = None, rcond: float = 1e-6
@@ -133,6 +140,7 @@ class Chain:
         rest: Array | None = None,
         null_gain: float = 0.0,
     ) -> tuple[Array, bool | Array, float | Array, float | Array, int | Array]: ...
+
 # --- gmm (crates/gdil-py/src/gmm.rs) -------------------------------------------------
 def gmm_fit(
     x: Array,
@@ -162,6 +170,18 @@ def gmm_predict_proba(weights: Array, means: Array, covariances: Array, x: Array
 def gmm_precisions_cholesky(weights: Array, means: Array, covariances: Array) -> Array:
     """Upper-triangular U_k with inv(Sigma_k) = U_k U_k^T, shape (K, d, d)."""
 
+# --- gmr (crates/gdil-py/src/gmr.rs) -------------------------------------------------
+def gmr_predict(
+    weights: Array,
+    means: Array,
+    covariances: Array,
+    x_in: Array,
+    in_dims: list[int],
+    covariance: str | None = None,
+) -> tuple[Array, Array | None]:
+    """Conditional means (n, d_out) and, if covariance is "total"/"paper", covariances
+    (n, d_out, d_out)."""
+
 # --- pso (spec §4.8): A-PSO and the waypoint pose optimiser -----------------
 
 def pso_minimize(
@@ -183,9 +203,16 @@ def pose_solve_path(
     targets: Array,
     directions: Array,
     q0: Array,
+    config: dict[str, object],
 ) -> tuple[
     Array,
+    Array,
+    Array,
+    Array,
+    Array,
     npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+    npt.NDArray[np.bool_],
     npt.NDArray[np.bool_],
 ]:
     """Waypoint pose optimiser (Eqs. 52-54) along a path, GIL released.
@@ -194,14 +221,4 @@ def pose_solve_path(
     config: dataclasses.asdict(PoseOptimizerConfig). Returns (q (n, dof),
     manipulability, pose_error, position_error, orientation_error,
     iterations, evaluations, stalled, converged), each (n,) after q.
-# --- gmr (crates/gdil-py/src/gmr.rs) -------------------------------------------------
-def gmr_predict(
-    weights: Array,
-    means: Array,
-    covariances: Array,
-    x_in: Array,
-    in_dims: list[int],
-    covariance: str | None = None,
-) -> tuple[Array, Array | None]:
-    """Conditional means (n, d_out) and, if covariance is "total"/"paper", covariances
-    (n, d_out, d_out)."""
+    """
