@@ -39,6 +39,9 @@ class GraspConfig:
         fill_all_k: apply the fill check to the boxes of every K (default: K = 1
             only, i.e. it only decides whether one Gaussian models the part; for
             K ≥ 2 the paper's criteria apply unchanged).
+        use_criteria: False gives the "no GMM criteria" ablation (issue 6): one
+            box from the principal axis of the whole object (K = 1, Eqs. 14–15),
+            accepted whatever its size; the closing width stays min(H, L_max).
         center_on_object: [ADDED] Criterion 1 also requires every box centre (the
             grasp point) to lie on the object (occupied cell of the fill grid); a
             GMM component of a U-shaped part can be centred in the empty corner.
@@ -92,6 +95,7 @@ class GraspConfig:
     min_fill: float | None = 0.9
     fill_all_k: bool = False
     center_on_object: bool = True
+    use_criteria: bool = True
     fill_grid: float = 0.004
     # EM
     em_tol: float = 1e-4

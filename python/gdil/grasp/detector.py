@@ -459,7 +459,7 @@ class GraspDetector:
                 xy,
             )
         fill_fn = center_fn = None
-        if cfg.min_fill is not None or cfg.center_on_object:
+        if cfg.use_criteria and (cfg.min_fill is not None or cfg.center_on_object):
             occ = Occupancy(xy, cfg.fill_grid)
             fill_fn = occ.fill if cfg.min_fill is not None else None
             center_fn = occ.on_object if cfg.center_on_object else None
@@ -467,9 +467,10 @@ class GraspDetector:
             kl = run_kloop(
                 xy,
                 self.fitter,
-                l_max=self.l_max,
+                # The ablation accepts the single K = 1 box whatever its size.
+                l_max=self.l_max if cfg.use_criteria else math.inf,
                 f_s=cfg.f_s,
-                k_max=cfg.k_max,
+                k_max=cfg.k_max if cfg.use_criteria else 1,
                 mode=cfg.criterion1_mode,
                 side=cfg.criterion1_side,
                 eps_area=cfg.overlap_eps,

@@ -1,0 +1,63 @@
+"""The main job end to end on a small scene (issue 6), and its ablation switches."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from gdil.grasp import GraspConfig, GraspDetector
+from gdil.pipeline import make_gdil
+from gdil.robots import panda
+from gdil.scene import build_scene
+from gdil.scene.objects import bar, box
+
+
+@pytest.fixture(scope="module")
+def gdil_loop():
+    return make_gdil("gdil")
+
+
+def _scene():
+    return build_scene([box("b0").at(0.5, 0.12, 0.3), bar("bar0").at(0.62, -0.1, -0.4)])
+
+
+def test_small_trial_places_everything_and_reports_metrics(gdil_loop):
+    result, log = gdil_loop.run(_scene(), seed=0, record=True)
+    assert result.n_objects == 2
+    assert [o.reason for o in result.objects if not o.success] == []
+    assert result.success
+    assert result.ct_s > 0 and result.et_s > 0
+    assert math.isfinite(result.manipulability) and result.manipulability > 0
+    assert math.isfinite(result.rmse_m)
+    assert len(log.picks) == 2 and log.detections
+    # Picks follow descending D_max of the first look.
+    first = log.detections[0]
+    ds = [first.objects[i].d_max for i in first.order]
+    assert ds == sorted(ds, reverse=True)
+
+
+def test_same_seed_same_trial(gdil_loop):
+    a, _ = gdil_loop.run(_scene(), seed=0)
+    b, _ = gdil_loop.run(_scene(), seed=0)
+    assert [o.success for o in a.objects] == [o.success for o in b.objects]
+    assert a.et_s == b.et_s and a.rmse_m == b.rmse_m and a.manipulability == b.manipulability
+
+
+def test_no_criteria_ablation_takes_the_whole_object_box():
+    robot = panda()
+    rng = np.random.default_rng(0)
+    # A 16 cm bar: the paper's loop splits it (K >= 2); the ablation keeps one box.
+    pts = np.column_stack(
+        [
+            rng.uniform(-0.08, 0.08, 3000) + 0.55,
+            rng.uniform(-0.015, 0.015, 3000),
+            np.full(3000, 0.03),
+        ]
+    )
+    full = GraspDetector(robot, GraspConfig()).detect([pts], robot.q_home)
+    abl = GraspDetector(robot, dataclasses.replace(GraspConfig(), use_criteria=False))
+    one = abl.detect([pts], robot.q_home)
+    assert full.objects[0].K >= 2
+    assert one.objects[0].K == 1 and one.objects[0].grasp.W > robot.gripper_max_opening
