@@ -263,7 +263,8 @@ def test_basket_drop_points_and_contains():
     assert not b.contains(np.r_[b.center[0] + 0.2, b.center[1], 0.02])
 
 
-def test_track_flags_instability_only_when_new():
+def test_track_flags_instability_only_when_new(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to ./MUJOCO_LOG.TXT
     s = build_scene([box("cube", x=0.5)])
     ex = Executor(s)
     t = np.linspace(0.0, 0.2, 5)
