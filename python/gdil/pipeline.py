@@ -187,17 +187,23 @@ class GDIL:
         return np.array([xy[0], xy[1], b.floor_z + above_table + self.config.place_clearance])
 
     def _execute(self, ex, traj: JointTrajectory):
-        """Track ``traj``, firing its gripper events; returns the per-step logs."""
+        """Track ``traj``, firing its gripper events.
+
+        Returns the per-step logs, the simulated time at which each waypoint
+        was due (gripper actions take time between slices), and a failure reason.
+        """
         logs, start = [], 0
+        due = np.full(len(traj.times), np.nan)
         events = sorted(traj.gripper_events, key=lambda e: e.index)
         for ev in [*events, None]:
             stop = len(traj.times) - 1 if ev is None else ev.index
             if stop > start:
                 sl = slice(start, stop + 1)
+                due[sl] = ex.time + traj.times[sl] - traj.times[start]
                 lg = ex.track(traj.times[sl] - traj.times[start], traj.q[sl], traj.qd[sl])
-                logs.append((traj.times[start], lg))
+                logs.append(lg)
                 if not lg.completed:
-                    return logs, ("physics unstable" if lg.unstable else "collision")
+                    return logs, due, ("physics unstable" if lg.unstable else "collision")
             if ev is not None:
                 if ev.action == "close":
                     ex.close_gripper(ev.width)
@@ -206,7 +212,7 @@ class GDIL:
                     ex.open_gripper()
                     ex.settle(0.2)
             start = stop
-        return logs, None
+        return logs, due, None
 
     # ---------------------------------------------------------------------- run
     def run(self, scene, *, seed: int = 0, record: bool = False) -> tuple[TrialResult, TrialLog]:
@@ -276,16 +282,17 @@ class GDIL:
                 # √12/(2·f_s) ≈ 1.39 (spec §3.3); pre-shape to that width + margin.
                 width = min(self.robot.gripper_max_opening, 1.39 * grasp.H + cfg.preshape_margin)
                 ex.open_gripper(width)
-                t_start = ex.time
-                logs, failure = self._execute(ex, traj)
-                dense_t, dense_q, dense_tcp = _concat_logs([lg for _, lg in logs])
-                when = t_start + traj.times
-                if len(dense_t):
-                    q_wp = _sample_at(dense_t, dense_q, when)
-                    tcp_wp = _sample_at(dense_t, dense_tcp, when)
-                    d_wp = np.asarray(self.robot.manipulability(q_wp, traj.directions), dtype=float)
+                logs, due, failure = self._execute(ex, traj)
+                dense_t, dense_q, dense_tcp = _concat_logs(logs)
+                reached = np.isfinite(due)  # waypoints executed before any early stop
+                if len(dense_t) and reached.any():
+                    q_wp = _sample_at(dense_t, dense_q, due[reached])
+                    tcp_wp = _sample_at(dense_t, dense_tcp, due[reached])
+                    d_wp = np.asarray(
+                        self.robot.manipulability(q_wp, traj.directions[reached]), dtype=float
+                    )
                     all_exec.append(tcp_wp)
-                    all_plan.append(traj.ee_path)
+                    all_plan.append(traj.ee_path[reached])
                     all_d.append(d_wp)
                 else:
                     q_wp = tcp_wp = d_wp = np.zeros((0,))
