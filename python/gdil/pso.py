@@ -458,7 +458,7 @@ class PoseOptimizer:
             raise InvalidInputError("config: must be a PoseOptimizerConfig")
         self._chain = _chain_of(robot)
         self.dof = int(self._chain.dof)
-        # Validate the configuration once, eagerly (the core re-checks it).
+        # The core validates every field on each call (named InvalidInputError).
         self._cfg = self.config._as_dict()
 
     def _q(self, name: str, q: object) -> np.ndarray:
