@@ -163,6 +163,16 @@ def test_yoshikawa_and_chiacchio_match_numpy(robot, ref):
         assert ch[i] >= dy[i] * (1 - 1e-12)
 
 
+def test_torque_scaled_manipulability(robot, ref):
+    qs = robot.random_configurations(20, seed=13)
+    dirs = np.random.default_rng(2).normal(size=(20, 3))
+    d = robot.manipulability(qs, dirs, torque_scaled=True)
+    w = np.diag(1.0 / robot.effort_limits)
+    for i, q in enumerate(qs):
+        _, jac, m = ref(q)
+        assert d[i] == pytest.approx(eq26(jac, w @ m, dirs[i]), rel=1e-9)
+
+
 def test_manipulability_is_zero_at_exact_singularity(robot, ref):
     q = stretched_singular(robot)
     jv = robot.jacobian(q)[:3]

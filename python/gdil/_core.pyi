@@ -44,7 +44,12 @@ class Chain:
     def mass_matrix(self, q: Array) -> Array:
         """(dof, dof) or (n, dof, dof)."""
     def manipulability(
-        self, q: Array, direction: Array | None = None, kind: str = "dynamic", rcond: float = 1e-6
+        self,
+        q: Array,
+        direction: Array | None = None,
+        kind: str = "dynamic",
+        rcond: float = 1e-6,
+        torque_scaled: bool = False,
     ) -> float | Array: ...
     def evaluate(
         self, q: Array, direction: Array | None = None, kind: str | None = None, rcond: float = 1e-6

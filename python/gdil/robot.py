@@ -346,6 +346,7 @@ class Robot:
         direction: object = None,
         kind: str = "dynamic",
         rcond: float = 1e-6,
+        torque_scaled: bool = False,
     ) -> float | np.ndarray:
         """Manipulability at ``q`` (float, or shape (n,) for a batch).
 
@@ -358,6 +359,10 @@ class Robot:
             ``"yoshikawa"``: ``√det(J_v J_vᵀ)`` on the translational Jacobian;
             ``direction`` is ignored.
 
+        torque_scaled:
+            weight torques by the effort limits, ``M → diag(τ_max)⁻¹ M``
+            (spec §3.5 [ASSUMED off]; Azad et al. 2019). Ignored for yoshikawa.
+
         Raises InvalidInputError for a zero direction or an unknown kind.
         """
         if kind not in KINDS:
@@ -365,7 +370,7 @@ class Robot:
         d = None if kind == "yoshikawa" else self._dir(direction)
         if d is None and kind != "yoshikawa":
             raise InvalidInputError(f"direction: required for kind={kind!r}")
-        return self._chain.manipulability(self._q(q), d, kind, float(rcond))
+        return self._chain.manipulability(self._q(q), d, kind, float(rcond), bool(torque_scaled))
 
     def evaluate(
         self,

@@ -26,8 +26,8 @@
 //! not depend on the thread count.
 
 use nalgebra::{
-    DMatrix, Dim, Dyn, Isometry3, Matrix, Matrix3, MatrixViewMut, Rotation3, SMatrix, StorageMut,
-    Translation3, U6, UnitQuaternion, Vector3,
+    DMatrix, Dim, Dyn, Isometry3, Matrix, Matrix3, MatrixView, MatrixViewMut, Rotation3, SMatrix,
+    StorageMut, Translation3, U3, U6, UnitQuaternion, Vector3,
 };
 use rayon::prelude::*;
 
@@ -588,33 +588,24 @@ impl Chain {
         p: Option<&Vector3<f64>>,
         kind: Kind,
         rcond: f64,
+        tau: Option<&[f64]>,
     ) -> Result<f64> {
         let n = self.dof();
-        let jv = nalgebra::MatrixView::<f64, nalgebra::U3, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
+        let jv = MatrixView::<f64, U3, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
             &jac[..3 * n],
-            nalgebra::U3,
+            U3,
             Dyn(n),
             Dyn(n),
             Dyn(1),
         );
-        let m = nalgebra::MatrixView::<f64, Dyn, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
+        let m = MatrixView::<f64, Dyn, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
             mass,
             Dyn(n),
             Dyn(n),
             Dyn(n),
             Dyn(1),
         );
-        let need = || {
-            GdilError::invalid(
-                "direction",
-                format!("{kind:?} manipulability needs a direction"),
-            )
-        };
-        match kind {
-            Kind::Dynamic => manipulability::dynamic(&jv, &m, p.ok_or_else(need)?, rcond),
-            Kind::Chiacchio => manipulability::chiacchio(&jv, &m, p.ok_or_else(need)?, rcond),
-            Kind::Yoshikawa => manipulability::yoshikawa(&jv, rcond),
-        }
+        manipulability::of_state_scaled(&jv, &m, p, kind, rcond, tau)
     }
 
     /// End-effector rotation and position (no allocation).
@@ -741,6 +732,24 @@ impl Chain {
         kind: Kind,
         rcond: f64,
     ) -> Result<Vec<f64>> {
+        self.manipulability_batch_scaled(qs, directions, kind, rcond, false)
+    }
+
+    /// [`Chain::manipulability_batch`], optionally torque-scaled by the
+    /// chain's effort limits (`M → diag(τ_max)⁻¹ M`, spec §3.5, off by default).
+    pub fn manipulability_batch_scaled(
+        &self,
+        qs: &[f64],
+        directions: Option<&[f64]>,
+        kind: Kind,
+        rcond: f64,
+        torque_scaled: bool,
+    ) -> Result<Vec<f64>> {
+        let tau = if torque_scaled {
+            Some(self.effort.as_slice())
+        } else {
+            None
+        };
         let n = self.check_batch(qs)?;
         let dirs = check_directions(directions, n, kind)?;
         let d = self.dof();
@@ -756,7 +765,7 @@ impl Chain {
             };
             self.eval_rows_any(q, Some(&mut *jb), Some(&mut *mb));
             o[0] = self
-                .row_manip(jb, mb, dir_at(dirs, i).as_ref(), kind, rcond)
+                .row_manip(jb, mb, dir_at(dirs, i).as_ref(), kind, rcond, tau)
                 .map_err(|e| index_err(e, i))?;
             Ok(())
         })
@@ -789,7 +798,7 @@ impl Chain {
             write_pose(&r, &p, pose);
             if let Some(k) = kind {
                 man[0] = self
-                    .row_manip(jo, mo, dir_at(dirs, i).as_ref(), k, rcond)
+                    .row_manip(jo, mo, dir_at(dirs, i).as_ref(), k, rcond, None)
                     .map_err(|e| index_err(e, i))?;
             }
             Ok(())

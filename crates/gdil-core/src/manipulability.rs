@@ -232,6 +232,7 @@ fn norm_m_at_y<R: Dim, C: Dim, S1, R2: Dim, C2: Dim, S2>(
     a: &Matrix<f64, R, C, S1>,
     mass: &Matrix<f64, R2, C2, S2>,
     y: &Vector3<f64>,
+    tau: Option<&[f64]>,
 ) -> f64
 where
     S1: Storage<f64, R, C>,
@@ -254,6 +255,9 @@ where
         let mut t = 0.0;
         for (k, xk) in x.iter().enumerate() {
             t += mass[(i, k)] * xk;
+        }
+        if let Some(tau) = tau {
+            t /= tau[i];
         }
         s += t * t;
     }
@@ -286,11 +290,87 @@ where
     S1: Storage<f64, R, C>,
     S2: Storage<f64, R2, C2>,
 {
+    dynamic_core(jv, mass, p, rcond, None)
+}
+
+#[inline]
+fn dynamic_core<R: Dim, C: Dim, S1, R2: Dim, C2: Dim, S2>(
+    jv: &Matrix<f64, R, C, S1>,
+    mass: &Matrix<f64, R2, C2, S2>,
+    p: &Vector3<f64>,
+    rcond: f64,
+    tau: Option<&[f64]>,
+) -> Result<f64>
+where
+    S1: Storage<f64, R, C>,
+    S2: Storage<f64, R2, C2>,
+{
     let g = gram(jv);
     match gram_pinv_apply(&g, p, rcond) {
         None => Ok(0.0),
-        Some(y) => finish(norm_m_at_y(jv, mass, &y), "dynamic manipulability"),
+        Some(y) => finish(norm_m_at_y(jv, mass, &y, tau), "dynamic manipulability"),
     }
+}
+
+/// Torque limits τ_max (n values, finite, > 0).
+fn check_tau(tau: &[f64], n: usize) -> Result<()> {
+    if tau.len() != n {
+        return Err(GdilError::Shape {
+            arg: "torque_limits",
+            expected: format!("({n},)"),
+            got: format!("{} values", tau.len()),
+        });
+    }
+    if let Some(i) = tau.iter().position(|t| !(t.is_finite() && *t > 0.0)) {
+        return Err(GdilError::invalid(
+            "torque_limits",
+            format!(
+                "joint {i}: must be finite and > 0 for torque scaling, got {}",
+                tau[i]
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Torque-scaled D (spec §3.5, option off by default; Azad et al. 2019):
+/// the unit ball is taken on `diag(τ_max)⁻¹ τ`, i.e. `M → diag(τ_max)⁻¹ M`:
+/// `D_τ = 1/‖diag(τ_max)⁻¹ M J_v⁺ p̂‖`.
+pub fn dynamic_torque_scaled<R: Dim, C: Dim, S1, R2: Dim, C2: Dim, S2>(
+    jv: &Matrix<f64, R, C, S1>,
+    mass: &Matrix<f64, R2, C2, S2>,
+    p: &Vector3<f64>,
+    rcond: f64,
+    torque_limits: &[f64],
+) -> Result<f64>
+where
+    S1: Storage<f64, R, C>,
+    S2: Storage<f64, R2, C2>,
+{
+    let n = check_shapes(jv, mass)?;
+    check_rcond(rcond)?;
+    check_tau(torque_limits, n)?;
+    let p = unit_direction(p)?;
+    dynamic_core(jv, mass, &p, rcond, Some(torque_limits))
+}
+
+/// Torque-scaled Chiacchio radius: `1/‖(J_v M⁻¹ diag(τ_max))⁺ p̂‖`.
+pub fn chiacchio_torque_scaled<R: Dim, C: Dim, S1, R2: Dim, C2: Dim, S2>(
+    jv: &Matrix<f64, R, C, S1>,
+    mass: &Matrix<f64, R2, C2, S2>,
+    p: &Vector3<f64>,
+    rcond: f64,
+    torque_limits: &[f64],
+) -> Result<f64>
+where
+    S1: Storage<f64, R, C>,
+    S2: Storage<f64, R2, C2>,
+{
+    let n = check_shapes(jv, mass)?;
+    check_rcond(rcond)?;
+    check_tau(torque_limits, n)?;
+    let p = unit_direction(p)?;
+    chiacchio_core(jv, mass, &p, rcond, Some(torque_limits))
 }
 
 /// Dynamic manipulability D of Eq. 26: `1/‖M J_v⁺ p̂‖` (see the module docs
@@ -380,6 +460,20 @@ where
     S1: Storage<f64, R, C>,
     S2: Storage<f64, R2, C2>,
 {
+    chiacchio_core(jv, mass, p, rcond, None)
+}
+
+fn chiacchio_core<R: Dim, C: Dim, S1, R2: Dim, C2: Dim, S2>(
+    jv: &Matrix<f64, R, C, S1>,
+    mass: &Matrix<f64, R2, C2, S2>,
+    p: &Vector3<f64>,
+    rcond: f64,
+    tau: Option<&[f64]>,
+) -> Result<f64>
+where
+    S1: Storage<f64, R, C>,
+    S2: Storage<f64, R2, C2>,
+{
     let n = jv.ncols();
     let mut l = vec![0.0; n * n];
     for i in 0..n {
@@ -411,7 +505,7 @@ where
             w[i] = s / l[i * n + i];
         }
         for i in 0..n {
-            b[(r, i)] = w[i];
+            b[(r, i)] = w[i] * tau.map_or(1.0, |t| t[i]);
         }
     }
     let g = gram(&b);
@@ -487,6 +581,44 @@ fn prod_or_zero(e: &[f64], r2: f64) -> f64 {
         return 0.0;
     }
     e.iter().product::<f64>().sqrt()
+}
+
+/// [`of_state`] with optional torque scaling by `torque_limits` (ignored
+/// for [`Kind::Yoshikawa`]).
+pub fn of_state_scaled<R: Dim, C: Dim, S1, R2: Dim, C2: Dim, S2>(
+    jacobian: &Matrix<f64, R, C, S1>,
+    mass: &Matrix<f64, R2, C2, S2>,
+    p: Option<&Vector3<f64>>,
+    kind: Kind,
+    rcond: f64,
+    torque_limits: Option<&[f64]>,
+) -> Result<f64>
+where
+    S1: Storage<f64, R, C>,
+    S2: Storage<f64, R2, C2>,
+{
+    let Some(tau) = torque_limits else {
+        return of_state(jacobian, mass, p, kind, rcond);
+    };
+    if jacobian.nrows() < 3 {
+        return Err(GdilError::Shape {
+            arg: "jacobian",
+            expected: "(6, n)".into(),
+            got: format!("{:?}", jacobian.shape()),
+        });
+    }
+    let jv = jacobian.rows(0, 3);
+    let need = || {
+        GdilError::invalid(
+            "direction",
+            format!("{kind:?} manipulability needs a direction"),
+        )
+    };
+    match kind {
+        Kind::Dynamic => dynamic_torque_scaled(&jv, mass, p.ok_or_else(need)?, rcond, tau),
+        Kind::Chiacchio => chiacchio_torque_scaled(&jv, mass, p.ok_or_else(need)?, rcond, tau),
+        Kind::Yoshikawa => yoshikawa(&jv, rcond),
+    }
 }
 
 /// The manipulability of `kind` from a 6×n Jacobian (linear rows first) and
@@ -585,6 +717,26 @@ mod tests {
         let c = chiacchio(&j, &m, &p, 1e-6).unwrap();
         assert_relative_eq!(c, expect, max_relative = 1e-10);
         assert!(c >= dynamic(&j, &m, &p, 1e-6).unwrap() - 1e-12);
+    }
+
+    #[test]
+    fn torque_scaling_matches_scaled_mass() {
+        let (j, m) = sample();
+        let tau = [87.0, 87.0, 12.0, 12.0];
+        let w = DMatrix::from_diagonal(&DVector::from_iterator(4, tau.iter().map(|t| 1.0 / t)));
+        let p = Vector3::new(0.4, 0.1, -0.7);
+        let ph = DVector::from_column_slice(p.normalize().as_slice());
+        let x = &w * &m * pinv_ref(&j, 1e-6) * &ph;
+        let d = dynamic_torque_scaled(&j, &m, &p, 1e-6, &tau).unwrap();
+        assert_relative_eq!(d, 1.0 / x.norm(), max_relative = 1e-12);
+        // Chiacchio: B = J M⁻¹ diag(τ).
+        let winv = w.clone().try_inverse().unwrap();
+        let b = &j * m.clone().try_inverse().unwrap() * winv;
+        let bp = b.clone().pseudo_inverse(1e-12).unwrap() * &ph;
+        let c = chiacchio_torque_scaled(&j, &m, &p, 1e-6, &tau).unwrap();
+        assert_relative_eq!(c, 1.0 / bp.norm(), max_relative = 1e-9);
+        assert!(dynamic_torque_scaled(&j, &m, &p, 1e-6, &[1.0, 0.0, 1.0, 1.0]).is_err());
+        assert!(dynamic_torque_scaled(&j, &m, &p, 1e-6, &[1.0]).is_err());
     }
 
     #[test]

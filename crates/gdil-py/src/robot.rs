@@ -229,7 +229,9 @@ impl PyChain {
     /// Manipulability of `kind` ('dynamic' = D of Eq. 26, 'chiacchio',
     /// 'yoshikawa' = √det(J_v J_vᵀ)); `direction` (3,) or (n, 3) (not needed
     /// for 'yoshikawa'). Returns a float or an (n,) array.
-    #[pyo3(signature = (q, direction=None, kind="dynamic", rcond=1e-6))]
+    /// `torque_scaled=True` weights torques by the effort limits
+    /// (M → diag(τ_max)⁻¹ M; spec §3.5 option, off by default).
+    #[pyo3(signature = (q, direction=None, kind="dynamic", rcond=1e-6, torque_scaled=false))]
     fn manipulability<'py>(
         &self,
         py: Python<'py>,
@@ -237,13 +239,14 @@ impl PyChain {
         direction: Option<&Bound<'py, PyAny>>,
         kind: &str,
         rcond: f64,
+        torque_scaled: bool,
     ) -> PyResult<Bound<'py, PyAny>> {
         let kind: Kind = to_py(kind.parse())?;
         let (qs, b) = self.configs("q", q)?;
         let dirs = self.directions(direction, b)?;
         let c = &self.inner;
         let out = run_detached(py, |_| {
-            c.manipulability_batch(&qs, dirs.as_deref(), kind, rcond)
+            c.manipulability_batch_scaled(&qs, dirs.as_deref(), kind, rcond, torque_scaled)
         })?;
         match b {
             None => Ok(out
