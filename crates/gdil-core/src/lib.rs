@@ -25,6 +25,7 @@ pub mod gmm;
 pub mod gmr;
 pub mod ik;
 pub mod kinematics;
+pub mod lwr;
 pub mod manipulability;
 pub mod panda;
 pub mod pso;

@@ -1,0 +1,84 @@
+"""Manipulability–GMM grasp detection (spec §3).
+
+- :mod:`~gdil.grasp.geometry`: grasp boxes (Eqs. 1, 13), Criterion 1, exact
+  oriented-box overlap (Criterion 2).
+- :mod:`~gdil.grasp.kloop`: the K-increment loop with K_max, fallback and the
+  three Criterion-1 modes.
+- :mod:`~gdil.grasp.detector`: :class:`GraspDetector` (IK + dynamic manipulability
+  scoring, g_opt, grasp depth, pick order), :class:`GraspConfig`.
+- :mod:`~gdil.grasp.plot`: :func:`plot_detection` (like Figs. 3/6 of the paper).
+- :mod:`~gdil.grasp.camera`: :func:`detect_from_camera` (depth → objects → grasps).
+- :mod:`~gdil.grasp.evaluate`: scoring against true object poses of :mod:`gdil.scene`.
+
+Example::
+
+    import gdil
+    robot = gdil.robots.panda()
+    det = gdil.GraspDetector(robot, gdil.GraspConfig())
+    res = det.detect({"bar": points_bar, "cube": points_cube}, robot.q_home)
+    for obj in res.ranked:                 # pick order: descending D_max
+        g = obj.grasp                      # g_opt: g.g == (x, y, z, θ, W, H)
+        print(obj.key, g.g, g.d, g.opening, g.q)
+    for obj in res.ungraspable:
+        print(obj.key, obj.reason)         # "ungraspable: ..."
+    gdil.plot_detection(res, "detection.png")
+
+    # straight from a MuJoCo camera (any model; e.g. gdil.scene.random_scene)
+    res = det.detect_from_camera(scene.model, scene.data, "wrist")
+"""
+
+from __future__ import annotations
+
+from .camera import detect_from_camera
+from .config import GraspConfig
+from .detector import (
+    DetectionResult,
+    Grasp,
+    GraspCandidate,
+    GraspDetector,
+    ObjectDetection,
+    Occupancy,
+    dynamic_manipulability,
+    plane_points,
+    top_down_pose,
+)
+from .evaluate import EvaluationSummary, ObjectScore, evaluate_random_scenes, score_detection
+from .geometry import (
+    GraspBox,
+    boxes_overlap,
+    criterion1,
+    criterion2,
+    intersection_area,
+    wrap_half_pi,
+)
+from .kloop import KLoopResult, KStep, run_kloop, sample_gaussian
+from .plot import plot_detection
+
+__all__ = [
+    "DetectionResult",
+    "EvaluationSummary",
+    "Grasp",
+    "GraspBox",
+    "GraspCandidate",
+    "GraspConfig",
+    "GraspDetector",
+    "KLoopResult",
+    "KStep",
+    "ObjectDetection",
+    "ObjectScore",
+    "Occupancy",
+    "boxes_overlap",
+    "criterion1",
+    "criterion2",
+    "detect_from_camera",
+    "dynamic_manipulability",
+    "evaluate_random_scenes",
+    "intersection_area",
+    "plane_points",
+    "plot_detection",
+    "run_kloop",
+    "sample_gaussian",
+    "score_detection",
+    "top_down_pose",
+    "wrap_half_pi",
+]
