@@ -605,7 +605,7 @@ impl Chain {
             Dyn(n),
             Dyn(1),
         );
-        manipulability::of_state_scaled(&jv, &m, p, kind, rcond, tau)
+        manipulability::of_rows_unchecked(&jv, &m, p, kind, rcond, tau)
     }
 
     /// End-effector rotation and position (no allocation).

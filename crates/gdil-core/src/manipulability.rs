@@ -621,6 +621,39 @@ where
     }
 }
 
+/// Hot-path variant for chain batches: `jv` is 3×n and `mass` n×n, both
+/// finite by construction; only `p` (non-zero) and `rcond` are checked.
+pub(crate) fn of_rows_unchecked<R: Dim, C: Dim, S1, R2: Dim, C2: Dim, S2>(
+    jv: &Matrix<f64, R, C, S1>,
+    mass: &Matrix<f64, R2, C2, S2>,
+    p: Option<&Vector3<f64>>,
+    kind: Kind,
+    rcond: f64,
+    tau: Option<&[f64]>,
+) -> Result<f64>
+where
+    S1: Storage<f64, R, C>,
+    S2: Storage<f64, R2, C2>,
+{
+    check_rcond(rcond)?;
+    if let Some(t) = tau {
+        check_tau(t, jv.ncols())?;
+    }
+    let need = || {
+        GdilError::invalid(
+            "direction",
+            format!("{kind:?} manipulability needs a direction"),
+        )
+    };
+    match kind {
+        Kind::Dynamic => dynamic_core(jv, mass, &unit_direction(p.ok_or_else(need)?)?, rcond, tau),
+        Kind::Chiacchio => {
+            chiacchio_core(jv, mass, &unit_direction(p.ok_or_else(need)?)?, rcond, tau)
+        }
+        Kind::Yoshikawa => Ok(yoshikawa_unchecked(jv, rcond)),
+    }
+}
+
 /// The manipulability of `kind` from a 6×n Jacobian (linear rows first) and
 /// the n×n mass matrix; `p` is required except for [`Kind::Yoshikawa`]
 /// (which is evaluated on the translational rows J_v).
