@@ -82,10 +82,12 @@ def _single_thread_child(n: int) -> None:
     robot, qs, dirs = _setup(n)
     t = _time(lambda: _gdil_batch(robot, qs, dirs), 7)
     c = _cpu_time(lambda: _gdil_batch(robot, qs, dirs), 7)
-    print(t / n, c / n)
+    # Same kernel (FK + J + M + D per configuration), only D returned.
+    k = _cpu_time(lambda: robot.chain.manipulability(qs, dirs), 7)
+    print(t / n, c / n, k / n)
 
 
-def _single_thread_per_config(n: int) -> tuple[float, float]:
+def _single_thread_per_config(n: int) -> tuple[float, float, float]:
     env = dict(os.environ, RAYON_NUM_THREADS="1")
     out = subprocess.run(
         [sys.executable, str(Path(__file__).resolve()), "--single-thread", str(n)],
@@ -94,8 +96,8 @@ def _single_thread_per_config(n: int) -> tuple[float, float]:
         capture_output=True,
         text=True,
     )
-    wall, cpu = out.stdout.strip().splitlines()[-1].split()
-    return float(wall), float(cpu)
+    wall, cpu, kernel = out.stdout.strip().splitlines()[-1].split()
+    return float(wall), float(cpu), float(kernel)
 
 
 def run(quick: bool) -> list:
@@ -112,7 +114,7 @@ def run(quick: bool) -> list:
     t_gdil = _time(lambda: _gdil_batch(robot, qs, dirs), 3 if quick else 7)
     t_peer = _time(lambda: _pinocchio_loop(robot, qs[:n_peer], dirs[:n_peer]), 1 if quick else 3)
     t_peer *= n / n_peer
-    t1, c1 = _single_thread_per_config(n)
+    t1, c1, k1 = _single_thread_per_config(n)
     c_peer = _cpu_time(lambda: _pinocchio_loop(robot, qs[:n_peer], dirs[:n_peer]), 1) / n_peer
     threads = os.environ.get("RAYON_NUM_THREADS", str(os.cpu_count()))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -134,6 +136,15 @@ def run(quick: bool) -> list:
             f"{c1 * 1e6:.3f} µs vs {c_peer * 1e6:.1f} µs per config",
         ),
     ]
+    rows.append(
+        Row(
+            "FK+J+M+D per configuration, 1 thread, only D returned (CPU time)",
+            k1,
+            "pinocchio loop, per configuration (CPU time)",
+            c_peer,
+            "no pose/J/M output arrays to fill",
+        )
+    )
     # A single configuration through the Python front (call overhead included).
     q1, p1 = qs[0], dirs[0]
     t_one = _time(lambda: [robot.evaluate(q1, p1) for _ in range(1000)], 5) / 1000
