@@ -142,7 +142,7 @@ def run(quick: bool) -> list:
             k1,
             "pinocchio loop, per configuration (CPU time)",
             c_peer,
-            "no pose/J/M output arrays to fill",
+            f"{k1 * 1e6:.3f} µs vs {c_peer * 1e6:.1f} µs; no pose/J/M output arrays to fill",
         )
     )
     # A single configuration through the Python front (call overhead included).
