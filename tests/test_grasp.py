@@ -332,7 +332,9 @@ def test_detect_synthetic_accuracy(rng, robot, detector, q_home):
         if ar > 1.5:
             assert _angle_err(g.theta, yaw) < 5
         assert g.W <= L_MAX and g.opening == pytest.approx(min(g.H, L_MAX))
-        assert g.approach_opening == pytest.approx(L_MAX)
+        # Pre-shaped, not fully open: the estimated width plus a margin, at most L_max.
+        assert g.approach_opening == pytest.approx(detector.approach_opening(g.box))
+        assert min(g.H, L_MAX) < g.approach_opening <= L_MAX
         assert g.pre_grasp_pose[2, 3] == pytest.approx(g.z + 0.10)
         _check_pose(robot, o.candidates[0])
     d = [o.d_max for o in res.ranked]
@@ -580,3 +582,20 @@ def test_fill_relaxed_as_last_resort(rng):
         xy, overlapping, l_max=L_MAX, k_max=3, fill_fn=lambda b: 0.0, center_fn=lambda b: False
     )
     assert r2.status == "ungraspable"
+
+
+def test_finger_check_keeps_fingers_off_a_t_stem(rng, detector, q_home):
+    """A T's cross bar grasped at its centre puts a finger on the stem: rejected."""
+    n = 4000
+    bar = np.column_stack([rng.uniform(-0.06, 0.06, n), rng.uniform(-0.015, 0.015, n)])
+    stem = np.column_stack([rng.uniform(-0.015, 0.015, n), rng.uniform(-0.105, -0.015, n)])
+    xy = np.vstack([bar, stem]) + [0.5, 0.1]
+    pts = np.column_stack([xy, np.full(len(xy), 0.03)])
+    det = detector.detect_object(pts, q_home)
+    assert det.grasp is not None
+    chosen = det.candidates[0]
+    assert chosen.fingers_clear
+    assert detector.fingers_clear(chosen.box, xy)
+    # The box centred on the cross bar (y ≈ 0.1) has a finger pad on the stem.
+    on_bar = [c for c in det.candidates if abs(c.box.y - 0.1) < 0.01 and abs(c.box.x - 0.5) < 0.01]
+    assert all(not c.fingers_clear for c in on_bar)

@@ -45,9 +45,6 @@ class GDILConfig:
         look_duration: joint-space move to the look-out pose (s).
         match_radius: a detected cluster is attributed to the nearest object
             within this planar distance (m), for bookkeeping only.
-        preshape_margin: before each pick the fingers open to the grasp's
-            estimated width plus this margin (m), not fully: fully open fingers
-            reach neighbouring objects (measured in the scene notes).
         place_clearance: release height of the object's grasp point above the
             basket floor, on top of the grasp height above the table (m).
         max_attempts: picks tried per object before it is given up.
@@ -62,7 +59,6 @@ class GDILConfig:
     relook: bool = True
     look_duration: float = 2.0
     match_radius: float = 0.06
-    preshape_margin: float = 0.025
     place_clearance: float = 0.04
     max_attempts: int = 2
     release_settle: float = 0.8
@@ -278,10 +274,7 @@ class GDIL:
                 plan_s = time.perf_counter() - t0
                 ct_total += plan_s
                 ct_obj += plan_s
-                # The 1-σ box side H underestimates a uniform part's width by
-                # √12/(2·f_s) ≈ 1.39 (spec §3.3); pre-shape to that width + margin.
-                width = min(self.robot.gripper_max_opening, 1.39 * grasp.H + cfg.preshape_margin)
-                ex.open_gripper(width)
+                ex.open_gripper(grasp.approach_opening)  # pre-shape (GraspConfig)
                 logs, due, failure = self._execute(ex, traj)
                 dense_t, dense_q, dense_tcp = _concat_logs(logs)
                 reached = np.isfinite(due)  # waypoints executed before any early stop

@@ -42,6 +42,18 @@ class GraspConfig:
         use_criteria: False gives the "no GMM criteria" ablation (issue 6): one
             box from the principal axis of the whole object (K = 1, Eqs. 14–15),
             accepted whatever its size; the closing width stays min(H, L_max).
+        finger_check: [ADDED] reject a candidate when object points lie where a
+            finger comes down: two finger_width × finger_thickness pads beside
+            the box along its short axis, at the pre-shape opening (a T-shape's
+            cross bar grasped at its centre puts a finger on the stem).
+            Candidates with clear fingers are preferred; if none is clear the
+            best blocked one is kept (noted).
+        preshape_margin: the approach opening is the part's estimated width
+            (1-σ side H × √12/(2 f_s), spec §3.3) plus this margin, capped at L_max,
+            instead of fully open: open fingers reach neighbouring objects.
+        grasp_depth: ``"offset"`` (spec §3.6: z_top − grasp_depth_offset) or
+            ``"mid"`` (halfway down the part, at least grasp_depth_offset and at
+            most max_grasp_depth below the top: spheres hold at their equator).
         center_on_object: [ADDED] Criterion 1 also requires every box centre (the
             grasp point) to lie on the object (occupied cell of the fill grid); a
             GMM component of a U-shaped part can be centred in the empty corner.
@@ -96,6 +108,12 @@ class GraspConfig:
     fill_all_k: bool = False
     center_on_object: bool = True
     use_criteria: bool = True
+    finger_check: bool = True
+    finger_width: float = 0.02
+    finger_thickness: float = 0.012
+    preshape_margin: float = 0.025
+    grasp_depth: str = "offset"
+    max_grasp_depth: float = 0.03
     fill_grid: float = 0.004
     # EM
     em_tol: float = 1e-4
@@ -140,6 +158,7 @@ class GraspConfig:
             "yaw_policy": ("closest", "best_d"),
             "direction_policy": ("toward_candidate", "fixed"),
             "dme_form": ("yoshikawa", "chiacchio"),
+            "grasp_depth": ("offset", "mid"),
         }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
@@ -158,6 +177,10 @@ class GraspConfig:
             "grasp_depth_offset",
             "min_finger_clearance",
             "pre_grasp_height",
+            "finger_width",
+            "finger_thickness",
+            "preshape_margin",
+            "max_grasp_depth",
         )
         for name in nonneg:
             if not getattr(self, name) >= 0:

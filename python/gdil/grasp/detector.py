@@ -44,6 +44,8 @@ class GraspCandidate:
         ik_success: IK converged within tolerances and joint limits.
         d: dynamic manipulability D (Eq. 26); 0 when IK failed.
         direction: p_ee used for D, shape (3,).
+        fingers_clear: no object point under either finger pad at the pre-shape
+            opening (``GraspConfig.finger_check``).
     """
 
     box: GraspBox
@@ -59,6 +61,7 @@ class GraspCandidate:
     ik_success: bool
     d: float
     direction: np.ndarray
+    fingers_clear: bool = True
 
 
 @dataclass(frozen=True)
@@ -72,7 +75,8 @@ class Grasp:
         yaw: hand yaw (tool x axis); the jaws close along v_min ⟂ θ_t.
         z_top: top-surface height (median z inside the box footprint).
         opening: closing width command min(H, L_max).
-        approach_opening: opening during the approach (L_max).
+        approach_opening: opening during the approach (estimated width +
+            ``preshape_margin``, capped at L_max).
         d: D_max.
         q: arm configuration at the grasp, shape (n,) (seed for Stage 2).
         pose: TCP grasp pose, shape (4, 4); ``pre_grasp_pose`` the same raised by
@@ -497,8 +501,10 @@ class GraspDetector:
             self._score(box, step.K, i, bool(step.s_w[i]), step.s_o, pts, q0, ee)
             for i, box in ((i, step.boxes[i]) for i in kl.candidates)
         ]
-        cands.sort(key=lambda c: -c.d)
+        cands.sort(key=lambda c: (not c.fingers_clear, -c.d))
         best = cands[0] if cands else None
+        if best is not None and not best.fingers_clear:
+            notes.append("no candidate leaves both fingers clear; best blocked one kept")
         if best is None or not best.ik_success or not best.d > 0:
             return bad(
                 f"unreachable (IK failed or D = 0 for all {len(cands)} candidate(s))",
@@ -520,7 +526,7 @@ class GraspDetector:
             yaw=best.yaw,
             z_top=best.z_top,
             opening=min(b.H, self.l_max),
-            approach_opening=self.l_max,
+            approach_opening=self.approach_opening(b),
             d=best.d,
             q=best.q,
             pose=best.pose,
@@ -549,8 +555,32 @@ class GraspDetector:
             inside = box.contains(points[:, :2], margin=0.005)
         z = points[inside, 2] if inside.any() else points[:, 2]
         z_top = float(np.median(z))
-        z_grasp = max(z_top - cfg.grasp_depth_offset, cfg.table_z + cfg.min_finger_clearance)
+        depth = cfg.grasp_depth_offset
+        if cfg.grasp_depth == "mid":
+            depth = min(max(depth, 0.5 * (z_top - cfg.table_z)), cfg.max_grasp_depth)
+        z_grasp = max(z_top - depth, cfg.table_z + cfg.min_finger_clearance)
         return z_grasp, z_top
+
+    def approach_opening(self, box: GraspBox) -> float:
+        """Pre-shape opening (m): estimated part width + margin, capped at L_max."""
+        width = box.H * math.sqrt(12.0) / (2.0 * self.config.f_s)
+        return min(self.l_max, width + self.config.preshape_margin)
+
+    def fingers_clear(self, box: GraspBox, xy: np.ndarray) -> bool:
+        """No planar object point under either finger pad at the pre-shape opening."""
+        cfg = self.config
+        c = np.array([box.x, box.y])
+        u = np.array([math.cos(box.theta), math.sin(box.theta)])  # long side (v_max)
+        v = np.array([-u[1], u[0]])  # jaw closing axis (v_min)
+        d = xy - c
+        along, across = d @ u, d @ v
+        half_open = 0.5 * self.approach_opening(box)
+        in_pad_band = np.abs(along) <= 0.5 * cfg.finger_width
+        for side in (1.0, -1.0):
+            off = side * across - half_open
+            if np.count_nonzero(in_pad_band & (off >= 0) & (off <= cfg.finger_thickness)) > 2:
+                return False
+        return True
 
     def _score(
         self,
@@ -573,6 +603,7 @@ class GraspDetector:
         n = np.linalg.norm(p)
         p = p / n if n > 1e-9 else np.array([0.0, 0.0, -1.0])
         cur_yaw = _yaw_of(ee[:3, :3])
+        clear = not cfg.finger_check or self.fingers_clear(box, points[:, :2])
         branches = []
         for sign in (1.0, -1.0):
             pose = top_down_pose(box.x, box.y, z, box.theta, sign)
@@ -583,7 +614,20 @@ class GraspDetector:
             q, ok = self._ik(pose, q0)
             d = self._manipulability(q, p) if ok else 0.0
             cand = GraspCandidate(
-                box, K, index, s_w, s_o, z, z_top, _yaw_of(pose[:3, :3]), pose, q, ok, d, p
+                box,
+                K,
+                index,
+                s_w,
+                s_o,
+                z,
+                z_top,
+                _yaw_of(pose[:3, :3]),
+                pose,
+                q,
+                ok,
+                d,
+                p,
+                clear,
             )
             if best is None or cand.d > best.d:
                 best = cand
