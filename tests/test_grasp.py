@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from _grasp_shapes import box_cloud, composite_cloud, disk_cloud, em_shim
+from _grasp_shapes import box_cloud, composite_cloud, disk_cloud
 from gdil.errors import InvalidInputError
 from gdil.grasp import (
     GraspBox,
@@ -30,27 +30,17 @@ L_MAX = 0.08
 
 
 # ----------------------------------------------------------------------------- fixtures
-def _have_gmm() -> bool:
-    try:
-        from gdil.gmm import GaussianMixture  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 def _fitter():
-    """gdil.GaussianMixture once the stats branch is merged, else a NumPy EM shim."""
-    if _have_gmm():
-        from gdil.gmm import GaussianMixture
+    """The EM fitter of the K loop: gdil.GaussianMixture with the spec §3.2 settings."""
+    from gdil.gmm import GaussianMixture
 
-        def fit(xy, k):
-            gm = GaussianMixture(
-                n_components=k, tol=1e-4, max_iter=200, reg_covar=1e-6, n_init=3, random_state=0
-            ).fit(xy)
-            return gm.weights_, gm.means_, gm.covariances_
+    def fit(xy, k):
+        gm = GaussianMixture(
+            n_components=k, tol=1e-4, max_iter=200, reg_covar=1e-6, n_init=3, random_state=0
+        ).fit(xy)
+        return gm.weights_, gm.means_, gm.covariances_
 
-        return fit
-    return em_shim()
+    return fit
 
 
 @pytest.fixture(scope="module")
@@ -60,14 +50,9 @@ def fitter():
 
 @pytest.fixture(scope="module")
 def robot():
-    try:
-        from gdil import robots
+    from gdil import robots
 
-        return robots.panda()
-    except (ImportError, AttributeError):
-        from _pin_robot import PinPanda
-
-        return PinPanda()
+    return robots.panda()
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +62,7 @@ def q_home():
 
 @pytest.fixture(scope="module")
 def detector(robot):
-    return GraspDetector(robot, GraspConfig(), fitter=None if _have_gmm() else em_shim())
+    return GraspDetector(robot, GraspConfig())
 
 
 def _angle_err(a: float, b: float) -> float:
