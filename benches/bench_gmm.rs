@@ -4,7 +4,8 @@
 use std::hint::black_box;
 
 use criterion::Criterion;
-use gdil_core::gmm::{self, FitOptions};
+use gdil_core::gmm::{self, FitOptions, Gmm};
+use gdil_core::gmr::{self, CovarianceKind};
 use gdil_core::interrupt::Never;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -35,5 +36,40 @@ pub fn benches(c: &mut Criterion) {
     };
     c.bench_function("gmm_fit_20k_3d_k4_100it", |b| {
         b.iter(|| gmm::fit(black_box(&x), n, d, &opts, &Never))
+    });
+
+    // GMR: a 4-D mixture (1 input → 3 outputs), K = 10, 100,000 queries.
+    let k = 10;
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let weights = vec![0.1; k];
+    let means: Vec<f64> = (0..k * 4).map(|_| rng.random::<f64>() * 4.0).collect();
+    let mut covs = Vec::with_capacity(k * 16);
+    for _ in 0..k {
+        let a: Vec<f64> = (0..16).map(|_| rng.random::<f64>() - 0.5).collect();
+        for i in 0..4 {
+            for j in 0..4 {
+                let mut v = if i == j { 0.1 } else { 0.0 };
+                for q in 0..4 {
+                    v += a[i * 4 + q] * a[j * 4 + q];
+                }
+                covs.push(v);
+            }
+        }
+    }
+    let g = Gmm::new(weights, means, covs, 4).unwrap_or_else(|e| unreachable!("{e}"));
+    let q: Vec<f64> = (0..100_000).map(|i| i as f64 * 4e-5).collect();
+    c.bench_function("gmr_predict_100k_k10_1to3", |b| {
+        b.iter(|| gmr::predict(&g, black_box(&q), q.len(), &[0], None))
+    });
+    c.bench_function("gmr_predict_cov_100k_k10_1to3", |b| {
+        b.iter(|| {
+            gmr::predict(
+                &g,
+                black_box(&q),
+                q.len(),
+                &[0],
+                Some(CovarianceKind::Total),
+            )
+        })
     });
 }

@@ -393,6 +393,67 @@ fn reduce_moments(parts: Vec<Moments>, k: usize, d: usize) -> Moments {
     tot
 }
 
+/// `eˣ` for `x ≤ 0` (the shifted log-responsibilities), inlined so the
+/// per-component loop pipelines: Cody–Waite reduction `x = n ln2 + r`,
+/// `|r| ≤ ln2/2`, Taylor polynomial to `r¹³` (truncation < 1e-17) and an exponent
+/// shift. Within 2 ulp of `f64::exp`; very negative `x` (results below
+/// 2⁻¹⁰²²) fall back to `f64::exp`.
+#[inline(always)]
+pub(crate) fn exp_neg(x: f64) -> f64 {
+    if x.is_nan() || x < -708.0 {
+        return x.exp();
+    }
+    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5·2⁵² : round-to-nearest trick
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    let t = x * std::f64::consts::LOG2_E + SHIFT;
+    let n = t - SHIFT;
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    // Estrin-style evaluation of Σ_{i=0}^{13} rⁱ/i!
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let c = |a: f64, b: f64| a + b * r;
+    let p01 = c(1.0, 1.0);
+    let p23 = c(1.0 / 2.0, 1.0 / 6.0);
+    let p45 = c(1.0 / 24.0, 1.0 / 120.0);
+    let p67 = c(1.0 / 720.0, 1.0 / 5040.0);
+    let p89 = c(1.0 / 40320.0, 1.0 / 362_880.0);
+    let p1011 = c(1.0 / 3_628_800.0, 1.0 / 39_916_800.0);
+    let p1213 = c(1.0 / 479_001_600.0, 1.0 / 6_227_020_800.0);
+    let q03 = p01 + p23 * r2;
+    let q47 = p45 + p67 * r2;
+    let q811 = p89 + p1011 * r2;
+    let q07 = q03 + q47 * r4;
+    let q813 = q811 + p1213 * r4;
+    let p = q07 + q813 * r8;
+    let ni = n as i64;
+    f64::from_bits((p.to_bits() as i64 + (ni << 52)) as u64)
+}
+
+/// Accumulates `Σ ln s_i` for `s_i ∈ [1, K]` with one logarithm per chunk: the
+/// running product is renormalised to `[1, 2)` after each factor and its binary
+/// exponent is summed separately.
+struct LogProduct {
+    mant: f64,
+    exp2: i64,
+}
+
+impl LogProduct {
+    fn new() -> Self {
+        LogProduct { mant: 1.0, exp2: 0 }
+    }
+    #[inline(always)]
+    fn push(&mut self, s: f64) {
+        let b = (self.mant * s).to_bits();
+        self.exp2 += ((b >> 52) & 0x7ff) as i64 - 1023;
+        self.mant = f64::from_bits((b & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    }
+    fn ln(&self) -> f64 {
+        self.mant.ln() + self.exp2 as f64 * std::f64::consts::LN_2
+    }
+}
+
 /// Fixed-dimension E-step (d = D known at compile time: stack arrays, unrolled loops).
 /// Same operations in the same order as the generic path.
 fn e_step_fixed<const D: usize>(x: &[f64], p: &Params, resp: &mut [f64]) -> Moments {
@@ -412,7 +473,8 @@ fn e_step_fixed<const D: usize>(x: &[f64], p: &Params, resp: &mut [f64]) -> Mome
         .par_chunks(CHUNK * D)
         .zip(resp.par_chunks_mut(CHUNK * k))
         .map(|(xc, rc)| {
-            let mut sum_lpn = 0.0;
+            let mut sum_mx = 0.0;
+            let mut prod = LogProduct::new();
             let mut nk = vec![0.0; k];
             let mut sx = vec![[0.0; D]; k];
             for (xi, ri) in xc.chunks_exact(D).zip(rc.chunks_exact_mut(k)) {
@@ -434,10 +496,11 @@ fn e_step_fixed<const D: usize>(x: &[f64], p: &Params, resp: &mut [f64]) -> Mome
                 }
                 let mut s = 0.0;
                 for r in ri.iter_mut() {
-                    *r = (*r - mx).exp();
+                    *r = exp_neg(*r - mx);
                     s += *r;
                 }
-                sum_lpn += mx + s.ln();
+                sum_mx += mx;
+                prod.push(s);
                 let inv = 1.0 / s;
                 for ((r, n), sxc) in ri.iter_mut().zip(nk.iter_mut()).zip(sx.iter_mut()) {
                     let g = *r * inv;
@@ -449,7 +512,7 @@ fn e_step_fixed<const D: usize>(x: &[f64], p: &Params, resp: &mut [f64]) -> Mome
                 }
             }
             Moments {
-                sum_lpn,
+                sum_lpn: sum_mx + prod.ln(),
                 nk,
                 sx: sx.into_iter().flatten().collect(),
             }
@@ -1260,6 +1323,27 @@ mod tests {
         let a = one.install(|| fit(&x, n, 3, &o, &Never).unwrap());
         let b = two.install(|| fit(&x, n, 3, &o, &Never).unwrap());
         assert_eq!(a, b);
+    }
+
+    #[test]
+    fn fast_exp_matches_std() {
+        let mut worst = 0u64;
+        let mut x = 0.0f64;
+        while x > -745.0 {
+            let (a, b) = (exp_neg(x), x.exp());
+            worst = worst.max((a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs());
+            x -= 0.000_731;
+        }
+        assert!(worst <= 2, "worst ulp error {worst}");
+        assert_eq!(exp_neg(f64::NEG_INFINITY), 0.0);
+        let mut p = LogProduct::new();
+        let mut want = 0.0;
+        for i in 0..5000 {
+            let s = 1.0 + (i % 7) as f64 * 0.37;
+            p.push(s);
+            want += s.ln();
+        }
+        assert!((p.ln() - want).abs() < 1e-9);
     }
 
     #[test]
