@@ -649,6 +649,369 @@ fn estimate_parameters<const D: usize>(
     (nk, means, cov)
 }
 
+/// `(N_k + 10ε, μ_k)` from the summed responsibilities and first moments.
+fn first_moments(nk_raw: &[f64], sx: &[f64], d: usize) -> (Vec<f64>, Vec<f64>) {
+    let nk: Vec<f64> = nk_raw.iter().map(|v| v + 10.0 * f64::EPSILON).collect();
+    let mut means = vec![0.0; sx.len()];
+    for (c, n) in nk.iter().enumerate() {
+        for j in 0..d {
+            means[c * d + j] = sx[c * d + j] / n;
+        }
+    }
+    (nk, means)
+}
+
+/// Scatter → covariance: divide by `N_k`, add `reg_covar` to the diagonal.
+fn finish_covariances(cov: &mut [f64], nk: &[f64], d: usize, reg_covar: f64) {
+    for (sc, n) in cov.chunks_exact_mut(d * d).zip(nk) {
+        for v in sc.iter_mut() {
+            *v /= n;
+        }
+        for i in 0..d {
+            sc[i * d + i] += reg_covar;
+        }
+    }
+}
+
+/// Vectorisable fixed-dimension EM passes over a column-major copy of X.
+///
+/// Within a chunk of `L ≤ CHUNK` points the responsibilities are stored
+/// component-major (`resp[chunk_start·K + k·L + i]`), and every reduction over
+/// points runs in [`LANES`] interleaved accumulators summed in a fixed order, so
+/// the loops vectorise and the result still does not depend on the thread count.
+mod soa {
+    use super::*;
+
+    /// Interleaved accumulators per reduction.
+    pub(super) const LANES: usize = 4;
+
+    #[inline(always)]
+    fn lane_sum(a: &[f64; LANES]) -> f64 {
+        (a[0] + a[1]) + (a[2] + a[3])
+    }
+
+    /// Branch-free [`exp_neg`] (results below 2⁻¹⁰²² flush to 0).
+    #[inline(always)]
+    fn exp_neg_v(x: f64) -> f64 {
+        const SHIFT: f64 = 6_755_399_441_055_744.0;
+        const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+        const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+        let xc = if x < -708.0 { -708.0 } else { x };
+        let t = xc * std::f64::consts::LOG2_E + SHIFT;
+        let n = t - SHIFT;
+        let r = (xc - n * LN2_HI) - n * LN2_LO;
+        let r2 = r * r;
+        let r4 = r2 * r2;
+        let r8 = r4 * r4;
+        let p01 = 1.0 + r;
+        let p23 = 1.0 / 2.0 + r * (1.0 / 6.0);
+        let p45 = 1.0 / 24.0 + r * (1.0 / 120.0);
+        let p67 = 1.0 / 720.0 + r * (1.0 / 5040.0);
+        let p89 = 1.0 / 40320.0 + r * (1.0 / 362_880.0);
+        let p1011 = 1.0 / 3_628_800.0 + r * (1.0 / 39_916_800.0);
+        let p1213 = 1.0 / 479_001_600.0 + r * (1.0 / 6_227_020_800.0);
+        let q03 = p01 + p23 * r2;
+        let q47 = p45 + p67 * r2;
+        let q811 = p89 + p1011 * r2;
+        let q07 = q03 + q47 * r4;
+        let q813 = q811 + p1213 * r4;
+        let p = q07 + q813 * r8;
+        let ni = t.to_bits().wrapping_sub(SHIFT.to_bits());
+        let v = f64::from_bits(p.to_bits().wrapping_add(ni << 52));
+        if x < -708.0 { 0.0 } else { v }
+    }
+
+    pub(super) fn e_step<const D: usize>(
+        xt: &[f64],
+        n: usize,
+        p: &Params,
+        resp: &mut [f64],
+    ) -> Moments {
+        let k = p.weights.len();
+        let cst = log_consts(p, D);
+        let mu: Vec<[f64; D]> = p
+            .means
+            .chunks_exact(D)
+            .map(|m| std::array::from_fn(|i| m[i]))
+            .collect();
+        let u: Vec<[[f64; D]; D]> = p
+            .prec_chol
+            .chunks_exact(D * D)
+            .map(|m| std::array::from_fn(|i| std::array::from_fn(|j| m[i * D + j])))
+            .collect();
+        let parts: Vec<Moments> = resp
+            .par_chunks_mut(CHUNK * k)
+            .enumerate()
+            .map(|(ci, rc)| e_chunk_dispatch::<D>(ci, rc, xt, n, k, &cst, &mu, &u))
+            .collect();
+        reduce_moments(parts, k, D)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn e_chunk<const D: usize>(
+        ci: usize,
+        rc: &mut [f64],
+        xt: &[f64],
+        n: usize,
+        k: usize,
+        cst: &[f64],
+        mu: &[[f64; D]],
+        u: &[[[f64; D]; D]],
+    ) -> Moments {
+        let start = ci * CHUNK;
+        let l = rc.len() / k;
+        let cols: [&[f64]; D] = std::array::from_fn(|j| &xt[j * n + start..j * n + start + l]);
+        // weighted log-probabilities, component-major
+        for (c, rk) in rc.chunks_exact_mut(l).enumerate() {
+            let (m, uc, cc) = (&mu[c], &u[c], cst[c]);
+            for i in 0..l {
+                let diff: [f64; D] = std::array::from_fn(|j| cols[j][i] - m[j]);
+                let mut maha = 0.0;
+                for j in 0..D {
+                    let mut y = 0.0;
+                    for a in 0..=j {
+                        y += diff[a] * uc[a][j];
+                    }
+                    maha += y * y;
+                }
+                rk[i] = cc - 0.5 * maha;
+            }
+        }
+        let mut mx = vec![f64::NEG_INFINITY; l];
+        for rk in rc.chunks_exact(l) {
+            for i in 0..l {
+                mx[i] = if rk[i] > mx[i] { rk[i] } else { mx[i] };
+            }
+        }
+        let mut sum = vec![0.0; l];
+        for rk in rc.chunks_exact_mut(l) {
+            for i in 0..l {
+                let e = exp_neg_v(rk[i] - mx[i]);
+                rk[i] = e;
+                sum[i] += e;
+            }
+        }
+        let mut prod = LogProduct::new();
+        let mut mx_acc = [0.0; LANES];
+        for i in 0..l {
+            prod.push(sum[i]);
+            mx_acc[i % LANES] += mx[i];
+            sum[i] = 1.0 / sum[i];
+        }
+        let inv = sum;
+        let mut nk = vec![0.0; k];
+        let mut sx = vec![0.0; k * D];
+        for (c, rk) in rc.chunks_exact_mut(l).enumerate() {
+            let mut acc_n = [0.0; LANES];
+            let mut acc_x = [[0.0; LANES]; D];
+            let blocks = l / LANES * LANES;
+            for i0 in (0..blocks).step_by(LANES) {
+                for t in 0..LANES {
+                    let i = i0 + t;
+                    let g = rk[i] * inv[i];
+                    rk[i] = g;
+                    acc_n[t] += g;
+                    for j in 0..D {
+                        acc_x[j][t] += g * cols[j][i];
+                    }
+                }
+            }
+            for i in blocks..l {
+                let g = rk[i] * inv[i];
+                rk[i] = g;
+                acc_n[i % LANES] += g;
+                for j in 0..D {
+                    acc_x[j][i % LANES] += g * cols[j][i];
+                }
+            }
+            nk[c] = lane_sum(&acc_n);
+            for j in 0..D {
+                sx[c * D + j] = lane_sum(&acc_x[j]);
+            }
+        }
+        Moments {
+            sum_lpn: lane_sum(&mx_acc) + prod.ln(),
+            nk,
+            sx,
+        }
+    }
+
+    /// The same chunk kernel compiled for AVX2 (no FMA: every lane rounds exactly
+    /// like the scalar SSE2 code, so results do not depend on the CPU).
+    #[cfg(target_arch = "x86_64")]
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx2")]
+    fn e_chunk_avx2<const D: usize>(
+        ci: usize,
+        rc: &mut [f64],
+        xt: &[f64],
+        n: usize,
+        k: usize,
+        cst: &[f64],
+        mu: &[[f64; D]],
+        u: &[[[f64; D]; D]],
+    ) -> Moments {
+        e_chunk::<D>(ci, rc, xt, n, k, cst, mu, u)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn e_chunk_dispatch<const D: usize>(
+        ci: usize,
+        rc: &mut [f64],
+        xt: &[f64],
+        n: usize,
+        k: usize,
+        cst: &[f64],
+        mu: &[[f64; D]],
+        u: &[[[f64; D]; D]],
+    ) -> Moments {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { e_chunk_avx2::<D>(ci, rc, xt, n, k, cst, mu, u) };
+        }
+        e_chunk::<D>(ci, rc, xt, n, k, cst, mu, u)
+    }
+
+    pub(super) fn scatter<const D: usize>(
+        xt: &[f64],
+        n: usize,
+        k: usize,
+        means: &[f64],
+        resp: &[f64],
+    ) -> Vec<f64> {
+        let parts: Vec<Vec<f64>> = resp
+            .par_chunks(CHUNK * k)
+            .enumerate()
+            .map(|(ci, rc)| s_chunk_dispatch::<D>(ci, rc, xt, n, k, means))
+            .collect();
+        let mut tot = vec![0.0; k * D * D];
+        for s in parts {
+            for (a, b) in tot.iter_mut().zip(&s) {
+                *a += b;
+            }
+        }
+        tot
+    }
+
+    #[inline(always)]
+    fn s_chunk<const D: usize>(
+        ci: usize,
+        rc: &[f64],
+        xt: &[f64],
+        n: usize,
+        k: usize,
+        means: &[f64],
+    ) -> Vec<f64> {
+        let start = ci * CHUNK;
+        let l = rc.len() / k;
+        let cols: [&[f64]; D] = std::array::from_fn(|j| &xt[j * n + start..j * n + start + l]);
+        let mut out = vec![0.0; k * D * D];
+        for (c, rk) in rc.chunks_exact(l).enumerate() {
+            let m = &means[c * D..(c + 1) * D];
+            let mut acc = [[[0.0; LANES]; D]; D];
+            let blocks = l / LANES * LANES;
+            let mut add = |i: usize, t: usize| {
+                let g = rk[i];
+                let diff: [f64; D] = std::array::from_fn(|j| cols[j][i] - m[j]);
+                for a in 0..D {
+                    let ga = g * diff[a];
+                    for b in 0..=a {
+                        acc[a][b][t] += ga * diff[b];
+                    }
+                }
+            };
+            for i0 in (0..blocks).step_by(LANES) {
+                for t in 0..LANES {
+                    add(i0 + t, t);
+                }
+            }
+            for i in blocks..l {
+                add(i, i % LANES);
+            }
+            for a in 0..D {
+                for b in 0..=a {
+                    let v = lane_sum(&acc[a][b]);
+                    out[c * D * D + a * D + b] = v;
+                    out[c * D * D + b * D + a] = v;
+                }
+            }
+        }
+        out
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn s_chunk_avx2<const D: usize>(
+        ci: usize,
+        rc: &[f64],
+        xt: &[f64],
+        n: usize,
+        k: usize,
+        means: &[f64],
+    ) -> Vec<f64> {
+        s_chunk::<D>(ci, rc, xt, n, k, means)
+    }
+
+    fn s_chunk_dispatch<const D: usize>(
+        ci: usize,
+        rc: &[f64],
+        xt: &[f64],
+        n: usize,
+        k: usize,
+        means: &[f64],
+    ) -> Vec<f64> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { s_chunk_avx2::<D>(ci, rc, xt, n, k, means) };
+        }
+        s_chunk::<D>(ci, rc, xt, n, k, means)
+    }
+
+    #[cfg(all(test, target_arch = "x86_64"))]
+    #[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    mod tests {
+        use super::*;
+
+        #[test]
+        fn avx2_kernels_are_bit_identical_to_scalar() {
+            if !std::arch::is_x86_feature_detected!("avx2") {
+                return;
+            }
+            let n = 1000;
+            let xt: Vec<f64> = (0..3 * n)
+                .map(|i| ((i * 7919) % 1013) as f64 / 97.0)
+                .collect();
+            let p = Params::from_covariances(
+                vec![0.5, 0.3, 0.2],
+                vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0],
+                [[2.0, 0.3, 0.1, 0.3, 1.0, 0.2, 0.1, 0.2, 0.5]; 3].concat(),
+                3,
+            )
+            .unwrap();
+            let cst = log_consts(&p, 3);
+            let mu: Vec<[f64; 3]> = p.means.chunks(3).map(|m| [m[0], m[1], m[2]]).collect();
+            let u: Vec<[[f64; 3]; 3]> = p
+                .prec_chol
+                .chunks(9)
+                .map(|m| std::array::from_fn(|i| std::array::from_fn(|j| m[i * 3 + j])))
+                .collect();
+            let mut r1 = vec![0.0; n * 3];
+            let mut r2 = vec![0.0; n * 3];
+            let a = e_chunk::<3>(0, &mut r1, &xt, n, 3, &cst, &mu, &u);
+            let b = unsafe { e_chunk_avx2::<3>(0, &mut r2, &xt, n, 3, &cst, &mu, &u) };
+            assert_eq!(r1, r2);
+            assert_eq!(a.sum_lpn.to_bits(), b.sum_lpn.to_bits());
+            assert_eq!(a.sx, b.sx);
+            let s1 = s_chunk::<3>(0, &r1, &xt, n, 3, &p.means);
+            let s2 = unsafe { s_chunk_avx2::<3>(0, &r1, &xt, n, 3, &p.means) };
+            assert_eq!(s1, s2);
+        }
+    }
+}
+
 // ---------------------------------------------------------------------------
 // Initialisation.
 
@@ -923,14 +1286,32 @@ fn run_em<const D: usize>(
 ) -> Result<RunResult> {
     let k = opts.n_components;
     let mut resp = vec![0.0; n * k];
+    // column-major copy of X for the vectorised fixed-dimension passes
+    let xt: Vec<f64> = if D > 0 {
+        (0..d)
+            .flat_map(|j| (0..n).map(move |i| x[i * d + j]))
+            .collect()
+    } else {
+        Vec::new()
+    };
     let mut lower_bound = f64::NEG_INFINITY;
     let mut converged = false;
     let mut n_iter = 0;
     for it in 1..=opts.max_iter {
         intr.check()?;
         let prev = lower_bound;
-        let m = e_step::<D>(x, d, &p, &mut resp);
-        let (nk, means, covs) = estimate_parameters::<D>(x, d, &resp, &m.nk, &m.sx, opts.reg_covar);
+        let (m, nk, means, covs) = if D > 0 {
+            let m = soa::e_step::<D>(&xt, n, &p, &mut resp);
+            let (nk, means) = first_moments(&m.nk, &m.sx, d);
+            let mut covs = soa::scatter::<D>(&xt, n, k, &means, &resp);
+            finish_covariances(&mut covs, &nk, d, opts.reg_covar);
+            (m, nk, means, covs)
+        } else {
+            let m = e_step::<D>(x, d, &p, &mut resp);
+            let (nk, means, covs) =
+                estimate_parameters::<D>(x, d, &resp, &m.nk, &m.sx, opts.reg_covar);
+            (m, nk, means, covs)
+        };
         let total: f64 = nk.iter().sum();
         let weights: Vec<f64> = nk.iter().map(|v| v / total).collect();
         p = Params::from_covariances(weights, means, covs, d)?;
