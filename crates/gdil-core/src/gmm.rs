@@ -431,6 +431,37 @@ pub(crate) fn exp_neg(x: f64) -> f64 {
     f64::from_bits((p.to_bits() as i64 + (ni << 52)) as u64)
 }
 
+/// Branch-free [`exp_neg`] (results below 2⁻¹⁰²² flush to 0).
+#[inline(always)]
+pub(crate) fn exp_neg_v(x: f64) -> f64 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    let xc = if x < -708.0 { -708.0 } else { x };
+    let t = xc * std::f64::consts::LOG2_E + SHIFT;
+    let n = t - SHIFT;
+    let r = (xc - n * LN2_HI) - n * LN2_LO;
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let p01 = 1.0 + r;
+    let p23 = 1.0 / 2.0 + r * (1.0 / 6.0);
+    let p45 = 1.0 / 24.0 + r * (1.0 / 120.0);
+    let p67 = 1.0 / 720.0 + r * (1.0 / 5040.0);
+    let p89 = 1.0 / 40320.0 + r * (1.0 / 362_880.0);
+    let p1011 = 1.0 / 3_628_800.0 + r * (1.0 / 39_916_800.0);
+    let p1213 = 1.0 / 479_001_600.0 + r * (1.0 / 6_227_020_800.0);
+    let q03 = p01 + p23 * r2;
+    let q47 = p45 + p67 * r2;
+    let q811 = p89 + p1011 * r2;
+    let q07 = q03 + q47 * r4;
+    let q813 = q811 + p1213 * r4;
+    let p = q07 + q813 * r8;
+    let ni = t.to_bits().wrapping_sub(SHIFT.to_bits());
+    let v = f64::from_bits(p.to_bits().wrapping_add(ni << 52));
+    if x < -708.0 { 0.0 } else { v }
+}
+
 /// Accumulates `Σ ln s_i` for `s_i ∈ [1, K]` with one logarithm per chunk: the
 /// running product is renormalised to `[1, 2)` after each factor and its binary
 /// exponent is summed separately.
@@ -688,37 +719,6 @@ mod soa {
     #[inline(always)]
     fn lane_sum(a: &[f64; LANES]) -> f64 {
         (a[0] + a[1]) + (a[2] + a[3])
-    }
-
-    /// Branch-free [`exp_neg`] (results below 2⁻¹⁰²² flush to 0).
-    #[inline(always)]
-    fn exp_neg_v(x: f64) -> f64 {
-        const SHIFT: f64 = 6_755_399_441_055_744.0;
-        const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
-        const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
-        let xc = if x < -708.0 { -708.0 } else { x };
-        let t = xc * std::f64::consts::LOG2_E + SHIFT;
-        let n = t - SHIFT;
-        let r = (xc - n * LN2_HI) - n * LN2_LO;
-        let r2 = r * r;
-        let r4 = r2 * r2;
-        let r8 = r4 * r4;
-        let p01 = 1.0 + r;
-        let p23 = 1.0 / 2.0 + r * (1.0 / 6.0);
-        let p45 = 1.0 / 24.0 + r * (1.0 / 120.0);
-        let p67 = 1.0 / 720.0 + r * (1.0 / 5040.0);
-        let p89 = 1.0 / 40320.0 + r * (1.0 / 362_880.0);
-        let p1011 = 1.0 / 3_628_800.0 + r * (1.0 / 39_916_800.0);
-        let p1213 = 1.0 / 479_001_600.0 + r * (1.0 / 6_227_020_800.0);
-        let q03 = p01 + p23 * r2;
-        let q47 = p45 + p67 * r2;
-        let q811 = p89 + p1011 * r2;
-        let q07 = q03 + q47 * r4;
-        let q813 = q811 + p1213 * r4;
-        let p = q07 + q813 * r8;
-        let ni = t.to_bits().wrapping_sub(SHIFT.to_bits());
-        let v = f64::from_bits(p.to_bits().wrapping_add(ni << 52));
-        if x < -708.0 { 0.0 } else { v }
     }
 
     pub(super) fn e_step<const D: usize>(

@@ -26,7 +26,7 @@ use rayon::prelude::*;
 
 use crate::check;
 use crate::error::{GdilError, Result};
-use crate::gmm::{Gmm, cholesky, invert_lower};
+use crate::gmm::{Gmm, cholesky, exp_neg_v, invert_lower};
 
 /// Queries per parallel work item.
 const CHUNK: usize = 512;
@@ -237,6 +237,146 @@ fn one_query<const DI: usize, const DO: usize>(
     }
 }
 
+/// Fixed-size chunk kernel: component-major buffers so the loops over the
+/// queries of a chunk vectorise. Same formulas as [`one_query`].
+#[inline(always)]
+fn chunk_fixed<const DI: usize, const DO: usize>(
+    c: &Conditioned,
+    xc: &[f64],
+    mc: &mut [f64],
+    cov: Option<(&mut [f64], CovarianceKind)>,
+) {
+    let k = c.cst.len();
+    let l = xc.len() / DI;
+    let cols: [Vec<f64>; DI] = std::array::from_fn(|j| (0..l).map(|i| xc[i * DI + j]).collect());
+    let mut phi = vec![0.0; k * l];
+    let mut eta = vec![0.0; k * DO * l];
+    for comp in 0..k {
+        let mu: [f64; DI] = std::array::from_fn(|j| c.mu_i[comp * DI + j]);
+        let u: [[f64; DI]; DI] =
+            std::array::from_fn(|a| std::array::from_fn(|b| c.u[comp * DI * DI + a * DI + b]));
+        let am: [[f64; DI]; DO] =
+            std::array::from_fn(|r| std::array::from_fn(|j| c.a[comp * DO * DI + r * DI + j]));
+        let mo: [f64; DO] = std::array::from_fn(|r| c.mu_o[comp * DO + r]);
+        let cst = c.cst[comp];
+        let pk = &mut phi[comp * l..(comp + 1) * l];
+        let ek = &mut eta[comp * DO * l..(comp + 1) * DO * l];
+        for i in 0..l {
+            let diff: [f64; DI] = std::array::from_fn(|j| cols[j][i] - mu[j]);
+            let mut maha = 0.0;
+            for j in 0..DI {
+                let mut y = 0.0;
+                for a in 0..=j {
+                    y += diff[a] * u[a][j];
+                }
+                maha += y * y;
+            }
+            pk[i] = cst - 0.5 * maha;
+            for r in 0..DO {
+                let mut v = mo[r];
+                for j in 0..DI {
+                    v += am[r][j] * diff[j];
+                }
+                ek[r * l + i] = v;
+            }
+        }
+    }
+    let mut mx = vec![f64::NEG_INFINITY; l];
+    for pk in phi.chunks_exact(l) {
+        for i in 0..l {
+            mx[i] = if pk[i] > mx[i] { pk[i] } else { mx[i] };
+        }
+    }
+    let mut sum = vec![0.0; l];
+    for pk in phi.chunks_exact_mut(l) {
+        for i in 0..l {
+            let e = exp_neg_v(pk[i] - mx[i]);
+            pk[i] = e;
+            sum[i] += e;
+        }
+    }
+    for v in sum.iter_mut() {
+        *v = 1.0 / *v;
+    }
+    for pk in phi.chunks_exact_mut(l) {
+        for i in 0..l {
+            pk[i] *= sum[i];
+        }
+    }
+    let mut mean = vec![0.0; DO * l];
+    for (pk, ek) in phi.chunks_exact(l).zip(eta.chunks_exact(DO * l)) {
+        for r in 0..DO {
+            let (mr, er) = (&mut mean[r * l..(r + 1) * l], &ek[r * l..(r + 1) * l]);
+            for i in 0..l {
+                mr[i] += pk[i] * er[i];
+            }
+        }
+    }
+    for i in 0..l {
+        for r in 0..DO {
+            mc[i * DO + r] = mean[r * l + i];
+        }
+    }
+    if let Some((cc, kind)) = cov {
+        let mut acc = vec![0.0; DO * DO * l];
+        for comp in 0..k {
+            let pk = &phi[comp * l..(comp + 1) * l];
+            let ek = &eta[comp * DO * l..(comp + 1) * DO * l];
+            let sk = &c.s[comp * DO * DO..(comp + 1) * DO * DO];
+            for r in 0..DO {
+                for t in 0..DO {
+                    let srt = sk[r * DO + t];
+                    let ar = &mut acc[(r * DO + t) * l..(r * DO + t + 1) * l];
+                    match kind {
+                        CovarianceKind::Total => {
+                            for i in 0..l {
+                                let er = ek[r * l + i] - mean[r * l + i];
+                                let et = ek[t * l + i] - mean[t * l + i];
+                                ar[i] += pk[i] * (srt + er * et);
+                            }
+                        }
+                        CovarianceKind::Paper => {
+                            for i in 0..l {
+                                ar[i] += pk[i] * pk[i] * srt;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        for i in 0..l {
+            for q in 0..DO * DO {
+                cc[i * DO * DO + q] = acc[q * l + i];
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn chunk_fixed_avx2<const DI: usize, const DO: usize>(
+    c: &Conditioned,
+    xc: &[f64],
+    mc: &mut [f64],
+    cov: Option<(&mut [f64], CovarianceKind)>,
+) {
+    chunk_fixed::<DI, DO>(c, xc, mc, cov)
+}
+
+fn chunk_fixed_dispatch<const DI: usize, const DO: usize>(
+    c: &Conditioned,
+    xc: &[f64],
+    mc: &mut [f64],
+    cov: Option<(&mut [f64], CovarianceKind)>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { chunk_fixed_avx2::<DI, DO>(c, xc, mc, cov) };
+    }
+    chunk_fixed::<DI, DO>(c, xc, mc, cov)
+}
+
 fn run<const DI: usize, const DO: usize>(
     c: &Conditioned,
     x_in: &[f64],
@@ -246,6 +386,14 @@ fn run<const DI: usize, const DO: usize>(
 ) {
     let (di, dout, k) = (c.di, c.dout, c.cst.len());
     let work = |(xc, mc, cc): (&[f64], &mut [f64], Option<&mut [f64]>)| {
+        if DI > 0 && DO > 0 {
+            let cv = match (cc, cov) {
+                (Some(cc), Some(kind)) => Some((cc, kind)),
+                _ => None,
+            };
+            chunk_fixed_dispatch::<DI, DO>(c, xc, mc, cv);
+            return;
+        }
         let mut logphi = vec![0.0; k];
         let mut eta = vec![0.0; k * dout];
         let mut diff = vec![0.0; di];
