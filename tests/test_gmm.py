@@ -177,6 +177,17 @@ def test_one_dimensional_and_high_dimensional():
         warnings.simplefilter("ignore", ConvergenceWarning)
         gm = gdil.GaussianMixture(2, means_init=m0, tol=0, max_iter=20).fit(x1)
     np.testing.assert_allclose(gm.covariances_, ref.covariances_, rtol=1e-8)
+    x4 = rng.normal(size=(600, 4)) @ rng.normal(size=(4, 4))
+    m0 = x4[:3] * 0.5
+    ref = sk_mixture.GaussianMixture(
+        3, means_init=m0, init_params="k-means++", tol=0, max_iter=25
+    ).fit(x4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        gm = gdil.GaussianMixture(3, means_init=m0, tol=0, max_iter=25).fit(x4)
+    np.testing.assert_allclose(gm.means_, ref.means_, rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(gm.covariances_, ref.covariances_, rtol=1e-8, atol=1e-12)
+    assert gm.score(x4) == pytest.approx(ref.score(x4), rel=1e-10)
     x7 = rng.normal(size=(300, 7))
     m0 = x7[:3] * 0.5
     ref = sk_mixture.GaussianMixture(

@@ -27,7 +27,11 @@
 //! Parallelism: the E- and M-step passes run over fixed chunks of
 //! [`CHUNK`] points with rayon; every chunk yields its own partial sums and the
 //! partials are added in chunk order, so the result is bit-identical for any
-//! number of threads.
+//! number of threads. For d ≤ 4 the passes run on a column-major copy of X with
+//! component-major responsibilities, fixed-lane accumulators, an inlined `exp`
+//! and one logarithm per chunk; they are compiled twice (baseline and AVX2, no
+//! FMA), and both builds round identically, so the CPU does not change the result
+//! either.
 
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
