@@ -42,6 +42,10 @@ therefore adds, as named options:
 - ``null_space_steps`` ascent steps on D along the self-motion manifold
   (∇D by forward differences projected onto the Jacobian's null space, each
   followed by the refinement), kept only while accurate and improving.
+  Default 3: with 10, the climb drifted whole TS-RIL paths along the
+  self-motion manifold into regions where later waypoints were out of reach
+  of the ±0.3 rad search box (converged waypoints on six recorded task plans:
+  59–100 % with 10 steps, 91–100 % with 3; mean D 0.344 vs 0.336).
 
 Measured on the Panda (``tests/test_pso.py``): 100 % of 200 random reachable
 targets within 1 mm / 0.01 rad (also 1,200+ targets over further seeds); mean
@@ -305,7 +309,7 @@ class PoseOptimizerConfig:
     lazy_manipulability: bool = False
     refine_steps: int = 30
     refine_fallback: bool = True
-    null_space_steps: int = 10
+    null_space_steps: int = 3
     null_space_step: float = 0.05
     refine_damping: float = 0.05
     refine_position_tol: float = 1e-7

@@ -41,7 +41,8 @@
 //!   cannot be refined to the `converged` tolerances, the lowest-F₂ particle
 //!   and the projected warm start are refined too and the best is kept;
 //! - `null_space_steps` ascent steps on F₁ in the null space of the Jacobian
-//!   (kept only while accurate and improving).
+//!   (kept only while accurate and improving; default 3, see `gdil.pso`:
+//!   longer climbs drift whole paths out of reach of the search box).
 //!
 //! Measured on the Panda (200 random reachable targets, q_prev within
 //! 0.15 rad): 100 % within 1 mm / 0.01 rad (also over further seeds), mean
@@ -287,7 +288,7 @@ impl Default for PoseConfig {
             lazy_manipulability: false,
             refine_steps: 30,
             refine_fallback: true,
-            null_space_steps: 10,
+            null_space_steps: 3,
             null_space_step: 0.05,
             refine_damping: 0.05,
             refine_position_tol: 1e-7,
