@@ -120,6 +120,28 @@ fn points(x: &Bound<'_, PyAny>, d: usize) -> PyResult<(Vec<f64>, usize)> {
     Ok((xo.data, n))
 }
 
+/// Evaluate a per-point kernel of the mixture given by raw parameters on `x`;
+/// `per_component`: K values per point (shape (n, K)) instead of one (shape (n,)).
+fn eval_points<'py>(
+    py: Python<'py>,
+    weights: &Bound<'py, PyAny>,
+    means: &Bound<'py, PyAny>,
+    covariances: &Bound<'py, PyAny>,
+    x: &Bound<'py, PyAny>,
+    per_component: bool,
+    kernel: fn(&Gmm, &[f64], usize) -> gdil_core::Result<Vec<f64>>,
+) -> PyResult<Arr<'py>> {
+    let g = gmm_from_arrays(weights, means, covariances)?;
+    let (data, n) = points(x, g.dim)?;
+    let shape = if per_component {
+        vec![n, g.n_components()]
+    } else {
+        vec![n]
+    };
+    let out = run_detached(py, move |_| kernel(&g, &data, n))?;
+    to_numpy(py, out, &shape)
+}
+
 /// `ln π_k + ln N(x | μ_k, Σ_k)`, shape (n, K).
 #[pyfunction]
 fn gmm_weighted_log_prob<'py>(
@@ -129,11 +151,15 @@ fn gmm_weighted_log_prob<'py>(
     covariances: &Bound<'py, PyAny>,
     x: &Bound<'py, PyAny>,
 ) -> PyResult<Arr<'py>> {
-    let g = gmm_from_arrays(weights, means, covariances)?;
-    let (data, n) = points(x, g.dim)?;
-    let k = g.n_components();
-    let out = run_detached(py, move |_| g.weighted_log_prob(&data, n))?;
-    to_numpy(py, out, &[n, k])
+    eval_points(
+        py,
+        weights,
+        means,
+        covariances,
+        x,
+        true,
+        Gmm::weighted_log_prob,
+    )
 }
 
 /// Log-density of every point, shape (n,).
@@ -145,10 +171,15 @@ fn gmm_score_samples<'py>(
     covariances: &Bound<'py, PyAny>,
     x: &Bound<'py, PyAny>,
 ) -> PyResult<Arr<'py>> {
-    let g = gmm_from_arrays(weights, means, covariances)?;
-    let (data, n) = points(x, g.dim)?;
-    let out = run_detached(py, move |_| g.score_samples(&data, n))?;
-    to_numpy(py, out, &[n])
+    eval_points(
+        py,
+        weights,
+        means,
+        covariances,
+        x,
+        false,
+        Gmm::score_samples,
+    )
 }
 
 /// Responsibilities, shape (n, K).
@@ -160,11 +191,7 @@ fn gmm_predict_proba<'py>(
     covariances: &Bound<'py, PyAny>,
     x: &Bound<'py, PyAny>,
 ) -> PyResult<Arr<'py>> {
-    let g = gmm_from_arrays(weights, means, covariances)?;
-    let (data, n) = points(x, g.dim)?;
-    let k = g.n_components();
-    let out = run_detached(py, move |_| g.predict_proba(&data, n))?;
-    to_numpy(py, out, &[n, k])
+    eval_points(py, weights, means, covariances, x, true, Gmm::predict_proba)
 }
 
 /// Upper-triangular precision Cholesky factors, shape (K, d, d).
