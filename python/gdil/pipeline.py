@@ -76,6 +76,7 @@ class PickLog:
     executed_d: np.ndarray  # (n_wp,) D at the executed configurations
     dense_t: np.ndarray  # (m,) every control step
     dense_q: np.ndarray  # (m, 7)
+    dense_qd: np.ndarray  # (m, 7)
     dense_tcp: np.ndarray  # (m, 3)
     outcome: str
     plan_s: float
@@ -89,14 +90,13 @@ class TrialLog:
     picks: list[PickLog] = field(default_factory=list)
 
 
-def _concat_logs(logs: list[Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _concat_logs(logs: list[Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(t, q, qd, tcp) of several track logs, end to end."""
     logs = [lg for lg in logs if lg is not None and len(lg.t)]
     if not logs:
-        return np.zeros(0), np.zeros((0, 7)), np.zeros((0, 3))
-    return (
-        np.concatenate([lg.t for lg in logs]),
-        np.concatenate([lg.q for lg in logs]),
-        np.concatenate([lg.tcp_pos for lg in logs]),
+        return np.zeros(0), np.zeros((0, 7)), np.zeros((0, 7)), np.zeros((0, 3))
+    return tuple(
+        np.concatenate([getattr(lg, f) for lg in logs]) for f in ("t", "q", "qd", "tcp_pos")
     )
 
 
@@ -276,7 +276,7 @@ class GDIL:
                 ct_obj += plan_s
                 ex.open_gripper(grasp.approach_opening)  # pre-shape (GraspConfig)
                 logs, due, failure = self._execute(ex, traj)
-                dense_t, dense_q, dense_tcp = _concat_logs(logs)
+                dense_t, dense_q, dense_qd, dense_tcp = _concat_logs(logs)
                 reached = np.isfinite(due)  # waypoints executed before any early stop
                 if len(dense_t) and reached.any():
                     q_wp = _sample_at(dense_t, dense_q, due[reached])
@@ -314,6 +314,7 @@ class GDIL:
                             d_wp,
                             dense_t,
                             dense_q,
+                            dense_qd,
                             dense_tcp,
                             outcome.reason or "basket",
                             plan_s,

@@ -27,10 +27,15 @@ def write_trial_plots(log, out_dir: Path, robot=None) -> list[Path]:
     if picks:
         # Fig. 16: executed joint angles over the whole task.
         fig, ax = plt.subplots(figsize=(9, 4.5))
-        t = np.concatenate([p.dense_t for p in picks])
-        q = np.concatenate([p.dense_q for p in picks])
-        for j in range(q.shape[1]):
-            ax.plot(t, q[:, j], lw=1.2, label=f"joint {j + 1}")
+        for i, p in enumerate(picks):
+            for j in range(p.dense_q.shape[1]):
+                ax.plot(
+                    p.dense_t,
+                    p.dense_q[:, j],
+                    f"C{j}",
+                    lw=1.2,
+                    label=f"joint {j + 1}" if i == 0 else None,
+                )
         ax.set(xlabel="simulated time (s)", ylabel="joint angle (rad)", title="Joint profiles")
         ax.legend(ncol=4, fontsize=8)
         fig.tight_layout()
@@ -38,19 +43,26 @@ def write_trial_plots(log, out_dir: Path, robot=None) -> list[Path]:
         fig.savefig(paths[-1], dpi=110)
         plt.close(fig)
 
-        # Fig. 17: end-effector position and velocity, executed vs planned.
-        tcp = np.concatenate([p.dense_tcp for p in picks])
-        vel = np.gradient(tcp, t, axis=0) if len(t) > 1 else np.zeros_like(tcp)
+        # Fig. 17: end-effector position and velocity (v = J_v(q) q̇), executed vs
+        # planned; each pick is drawn on its own so the look-out moves between
+        # picks (not logged) are not bridged by straight lines.
         fig, axes = plt.subplots(2, 3, figsize=(11, 5.5), sharex=True)
-        for k, axis in enumerate("xyz"):
-            axes[0, k].plot(t, tcp[:, k], lw=1.2, label="executed")
-            off = 0.0
-            for p in picks:
-                t0 = p.dense_t[0] if len(p.dense_t) else off
-                axes[0, k].plot(t0 + p.trajectory.times, p.trajectory.ee_path[:, k], "k.", ms=3)
-            axes[0, k].set(title=f"{axis} (m)")
-            axes[1, k].plot(t, vel[:, k], lw=1.0)
-            axes[1, k].set(title=f"v{axis} (m/s)", xlabel="simulated time (s)")
+        for i, p in enumerate(picks):
+            if not len(p.dense_t):
+                continue
+            if robot is not None:
+                vel = np.einsum("nij,nj->ni", robot.jacobian(p.dense_q)[:, :3, :], p.dense_qd)
+            else:
+                vel = np.gradient(p.dense_tcp, p.dense_t, axis=0)
+            for k, axis in enumerate("xyz"):
+                axes[0, k].plot(p.dense_t, p.dense_tcp[:, k], "C0", lw=1.2)
+                axes[0, k].plot(
+                    p.dense_t[0] + p.trajectory.times, p.trajectory.ee_path[:, k], "k.", ms=3
+                )
+                axes[1, k].plot(p.dense_t, vel[:, k], "C0", lw=1.0)
+                if i == 0:
+                    axes[0, k].set(title=f"{axis} (m)")
+                    axes[1, k].set(title=f"v{axis} (m/s)", xlabel="simulated time (s)")
         axes[0, 0].legend(["executed", "planned waypoints"], fontsize=8)
         fig.tight_layout()
         paths.append(out_dir / "end_effector.png")
