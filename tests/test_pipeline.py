@@ -61,3 +61,19 @@ def test_no_criteria_ablation_takes_the_whole_object_box():
     one = abl.detect([pts], robot.q_home)
     assert full.objects[0].K >= 2
     assert one.objects[0].K == 1 and one.objects[0].grasp.W > robot.gripper_max_opening
+
+
+def test_video_recorder_writes_an_mp4(tmp_path):
+    pytest.importorskip("imageio_ffmpeg")
+    from gdil.scene.execution import Executor
+    from gdil.video import Recorder
+
+    scene = _scene()
+    ex = Executor(scene)
+    rec = Recorder(scene.model, scene.view_camera, fps=10, width=160, height=120)
+    ex.frame_hook = rec
+    ex.settle(0.5)
+    ex.close()
+    assert 5 <= len(rec.frames) <= 6
+    path = rec.write(tmp_path / "t.mp4")
+    assert path.stat().st_size > 0

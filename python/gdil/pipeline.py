@@ -211,12 +211,23 @@ class GDIL:
         return logs, due, None
 
     # ---------------------------------------------------------------------- run
-    def run(self, scene, *, seed: int = 0, record: bool = False) -> tuple[TrialResult, TrialLog]:
-        """Run the whole task on ``scene``; returns the metrics and (if ``record``) the log."""
+    def run(
+        self, scene, *, seed: int = 0, record: bool = False, video: str | Path | None = None
+    ) -> tuple[TrialResult, TrialLog]:
+        """Run the whole task on ``scene``; returns the metrics and (if ``record``) the log.
+
+        ``video``: write an MP4 of the trial from the scene's ``view`` camera there.
+        """
         from .scene.execution import Executor
 
         cfg = self.config
         ex = Executor(scene)
+        recorder = None
+        if video is not None:
+            from .video import Recorder
+
+            recorder = Recorder(scene.model, scene.view_camera)
+            ex.frame_hook = recorder
         log = TrialLog()
         names = list(scene.object_names)
         outcomes: dict[str, ObjectOutcome] = {}
@@ -330,6 +341,8 @@ class GDIL:
                     ex.look(duration=cfg.look_duration, q=look_q)
         finally:
             ex.close()
+            if recorder is not None:
+                recorder.write(video)
         exec_p = np.concatenate(all_exec) if all_exec else np.zeros((0, 3))
         plan_p = np.concatenate(all_plan) if all_plan else np.zeros((0, 3))
         d = np.concatenate(all_d) if all_d else np.zeros(0)
@@ -384,6 +397,7 @@ def run_trial(
     n_objects: int | tuple[int, int] = (3, 5),
     record: bool = False,
     gdil: GDIL | None = None,
+    video: str | Path | None = None,
 ) -> TrialResult | tuple[TrialResult, TrialLog]:
     """One seeded trial: the scene, the number of objects and the planners all follow ``seed``."""
     from .scene import random_scene
@@ -392,7 +406,7 @@ def run_trial(
     n = int(np.random.default_rng(seed).integers(lo, hi + 1))
     scene = random_scene(n, seed)
     g = gdil or make_gdil(variant)
-    result, log = g.run(scene, seed=seed, record=record)
+    result, log = g.run(scene, seed=seed, record=record, video=video)
     result.variant = variant
     return (result, log) if record else result
 
@@ -410,7 +424,8 @@ def demo(
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     g = make_gdil("gdil")
-    result, log = run_trial(seed, n_objects=n_objects, record=True, gdil=g)
+    video_path = out_dir / "trial.mp4" if video else None
+    result, log = run_trial(seed, n_objects=n_objects, record=True, gdil=g, video=video_path)
     wall = time.perf_counter() - t0
     lines = [
         f"GD-IL demo: seed {seed}, {result.n_objects} objects, {wall:.1f} s wall time",
@@ -430,8 +445,8 @@ def demo(
 
         paths = write_trial_plots(log, out_dir, g.robot)
         lines += ["", "plots:"] + [f"  {p}" for p in paths]
-    if video:
-        lines.append("video: not available in this build (see README)")
+    if video_path is not None:
+        lines.append(f"video: {video_path}")
     text = "\n".join(lines)
     (out_dir / "report.md").write_text(text + "\n")
     return text

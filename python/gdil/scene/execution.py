@@ -95,6 +95,8 @@ class Executor:
         self.kv_over_kp = -m.actuator_biasprm[self.act, 2] / m.actuator_gainprm[self.act, 0]
         self.collision_check_every = int(collision_check_every)
         self._renderer = None
+        #: called with the MjData after every physics step (e.g. a video recorder)
+        self.frame_hook = None
         body_names = [m.body(i).name for i in range(m.nbody)]
         robot_body = np.array([n.startswith("panda_") for n in body_names])
         finger_body = np.array([n in _panda.FINGER_BODIES for n in body_names])
@@ -218,8 +220,14 @@ class Executor:
     # --------------------------------------------------------------- actions
     def step(self, n: int = 1) -> None:
         """Advance the physics ``n`` steps with the current controls."""
-        if int(n) > 0:
+        if int(n) <= 0:
+            return
+        if self.frame_hook is None:
             mujoco.mj_step(self.model, self.data, nstep=int(n))
+            return
+        for _ in range(int(n)):
+            mujoco.mj_step(self.model, self.data)
+            self.frame_hook(self.data)
 
     def settle(self, duration: float = 0.3) -> None:
         """Run ``duration`` seconds with the current controls."""
@@ -295,6 +303,8 @@ class Executor:
         for k in range(n_steps):
             d.ctrl[self.act] = ctrl[k]
             mujoco.mj_step(m, d)
+            if self.frame_hook is not None:
+                self.frame_hook(d)
             out_t[k] = d.time
             out_q[k] = d.qpos[self.qadr]
             out_qd[k] = d.qvel[self.vadr]
@@ -384,6 +394,8 @@ class Executor:
         n_min = round(min_time / self.dt)
         for k in range(n_max):
             mujoco.mj_step(self.model, d)
+            if self.frame_hook is not None:
+                self.frame_hook(d)
             if k >= n_min and np.abs(d.qvel[self.finger_vadr]).max() < 1e-3:
                 break
         return self.gripper_width()
