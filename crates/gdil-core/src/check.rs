@@ -38,3 +38,31 @@ pub fn finite_matrix(arg: &'static str, data: &[f64], rows: usize, cols: usize) 
     matrix(arg, data, rows, cols)?;
     finite(arg, data)
 }
+
+/// Every computed value must be finite: a kernel whose result over- or
+/// underflowed (e.g. inputs near ±1e300) reports [`GdilError::Numerical`]
+/// instead of returning NaN/inf silently.
+pub fn finite_output(what: &str, data: &[f64]) -> Result<()> {
+    match data.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(GdilError::Numerical(format!(
+            "{what}: non-finite result at flat index {i} (over/underflow; rescale the inputs)"
+        ))),
+        None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finite_output_flags_overflow() {
+        assert!(finite_output("x", &[1.0, -2.0]).is_ok());
+        assert!(matches!(
+            finite_output("x", &[1.0, f64::INFINITY]),
+            Err(GdilError::Numerical(_))
+        ));
+        assert!(finite_output("x", &[f64::NAN]).is_err());
+    }
+}

@@ -649,7 +649,15 @@ impl Dmp {
                 }
             }
         }
-        if y.iter().chain(&v).any(|x| !x.is_finite()) {
+        // Check every output, not only the final state: a tiny τ can overflow
+        // the acceleration (÷τ²) while the positions stay finite.
+        if y.iter()
+            .chain(&v)
+            .chain(&y_out)
+            .chain(&yd_out)
+            .chain(&ydd_out)
+            .any(|x| !x.is_finite())
+        {
             return Err(GdilError::Numerical(
                 "DMP rollout diverged (non-finite state); reduce dt or check the weights".into(),
             ));

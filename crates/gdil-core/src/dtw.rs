@@ -503,7 +503,9 @@ pub fn dtw_distance_with(
         None => full_kernel::<false>(a, n, b, m, d, metric == Metric::Euclidean, &mut [], intr)?,
         Some(_) => with_cost!(d, metric, |c| distance_kernel(c, a, b, m, d, w, intr))?,
     };
-    Ok(metric.finish(total))
+    let dist = metric.finish(total);
+    check::finite_output("DTW distance", &[dist])?;
+    Ok(dist)
 }
 
 /// Step directions stored per cell for backtracking.
@@ -694,7 +696,10 @@ pub fn dtw_with(
         None => path_full(a, n, b, m, d, metric, intr)?,
         Some(_) => with_cost!(d, metric, |c| path_kernel(c, a, n, b, m, d, w, intr))?,
     };
-    Ok((metric.finish(total), path))
+    let dist = metric.finish(total);
+    // Inputs near ±1e300 overflow the local cost: report it, never return inf.
+    check::finite_output("DTW distance", &[dist])?;
+    Ok((dist, path))
 }
 
 /// Index of the default reference: the demonstration of median length.

@@ -1079,6 +1079,7 @@ impl Gmm {
                     }
                 }
             });
+        check::finite_output("weighted_log_prob", &out)?;
         Ok(out)
     }
 
@@ -1086,7 +1087,9 @@ impl Gmm {
     pub fn score_samples(&self, x: &[f64], n: usize) -> Result<Vec<f64>> {
         let k = self.n_components();
         let w = self.weighted_log_prob(x, n)?;
-        Ok(w.chunks_exact(k).map(logsumexp).collect())
+        let s: Vec<f64> = w.chunks_exact(k).map(logsumexp).collect();
+        check::finite_output("score_samples", &s)?;
+        Ok(s)
     }
 
     /// Mean log-likelihood per point.
@@ -1106,6 +1109,7 @@ impl Gmm {
                 *v = (*v - l).exp();
             }
         }
+        check::finite_output("predict_proba", &w)?;
         Ok(w)
     }
 

@@ -349,6 +349,8 @@ pub fn predict(
         (3, 1) => run::<3, 1>(&c, x_in, cov, &mut means, &mut covs),
         _ => run::<0, 0>(&c, x_in, cov, &mut means, &mut covs),
     }
+    check::finite_output("GMR means", &means)?;
+    check::finite_output("GMR covariances", &covs)?;
     Ok(GmrPrediction {
         means,
         covariances: cov.map(|_| covs),
