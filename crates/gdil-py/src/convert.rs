@@ -4,8 +4,9 @@
 //! reading a numpy buffer while detached is not proven sound
 //! (rust-numpy#497) and the inputs are small compared to the work.
 
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::Instant;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::thread::ThreadId;
+use std::time::{Duration, Instant};
 
 use gdil_core::Interrupt;
 use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
@@ -74,10 +75,21 @@ pub fn to_numpy<'py>(
         .map_err(|e| invalid("output", e))
 }
 
-/// Polls Python for Ctrl-C at most every 50 ms from a detached kernel.
+/// Ctrl-C hook handed to a detached kernel.
+///
+/// Signals are only delivered to Python's main thread, so only the thread
+/// that created the hook polls (`Python::attach` + `check_signals`, at most
+/// every 50 ms); once a signal is seen the shared `stop` flag makes every
+/// thread — rayon workers included — stop at its next [`Interrupt::check`].
+/// Kernels that do their work on rayon workers while the calling thread only
+/// waits go through [`run_detached_watched`], where the calling thread polls
+/// in a loop instead.
 pub struct SignalHook {
     start: Instant,
     last_ms: AtomicU64,
+    owner: ThreadId,
+    poll_here: bool,
+    stop: AtomicBool,
 }
 
 impl SignalHook {
@@ -85,20 +97,41 @@ impl SignalHook {
         SignalHook {
             start: Instant::now(),
             last_ms: AtomicU64::new(0),
+            owner: std::thread::current().id(),
+            poll_here: true,
+            stop: AtomicBool::new(false),
+        }
+    }
+
+    /// A hook that only reads the flag (a watcher thread polls for it).
+    fn watched() -> Self {
+        SignalHook {
+            poll_here: false,
+            ..SignalHook::new()
         }
     }
 }
 
 impl Interrupt for SignalHook {
     fn should_stop(&self) -> bool {
+        if self.stop.load(Ordering::Relaxed) {
+            return true;
+        }
+        if !self.poll_here || std::thread::current().id() != self.owner {
+            return false;
+        }
         let now = self.start.elapsed().as_millis() as u64;
         let last = self.last_ms.load(Ordering::Relaxed);
         if now < last + 50 {
             return false;
         }
         self.last_ms.store(now, Ordering::Relaxed);
-        // Signals are only delivered to the main thread; elsewhere this is a no-op.
-        Python::attach(|py| py.check_signals().is_err())
+        // Off the main thread `check_signals` is a no-op.
+        let hit = Python::attach(|py| py.check_signals().is_err());
+        if hit {
+            self.stop.store(true, Ordering::Relaxed);
+        }
+        hit
     }
 }
 
@@ -111,5 +144,33 @@ where
 {
     let hook = SignalHook::new();
     let r = py.detach(|| f(&hook));
+    to_py(r)
+}
+
+/// [`run_detached`] for kernels that run on rayon workers while the calling
+/// thread waits (e.g. `align`): the kernel runs on a scoped thread and the
+/// calling thread polls for Ctrl-C every 20 ms, raising the stop flag that
+/// the workers check.
+pub fn run_detached_watched<T, F>(py: Python<'_>, f: F) -> PyResult<T>
+where
+    T: Send,
+    F: Send + FnOnce(&SignalHook) -> gdil_core::Result<T>,
+{
+    let hook = SignalHook::watched();
+    let r = py.detach(|| {
+        std::thread::scope(|s| {
+            let h = s.spawn(|| f(&hook));
+            while !h.is_finished() {
+                std::thread::sleep(Duration::from_millis(20));
+                if Python::attach(|py| py.check_signals().is_err()) {
+                    hook.stop.store(true, Ordering::Relaxed);
+                }
+            }
+            match h.join() {
+                Ok(r) => r,
+                Err(payload) => std::panic::resume_unwind(payload),
+            }
+        })
+    });
     to_py(r)
 }

@@ -6,7 +6,7 @@ use numpy::{PyArray1, PyArrayDyn, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyList;
 
-use crate::convert::{Owned, extract, run_detached, to_numpy};
+use crate::convert::{Owned, extract, run_detached, run_detached_watched, to_numpy};
 use crate::errors::{invalid, shape_err, to_py};
 
 /// A series argument as `(data, n, d)`; a 1-D array is `(n, 1)`.
@@ -126,7 +126,8 @@ fn align<'py>(
     };
     let n_demos = data.len();
     let met = self::metric(metric)?;
-    let (out, t) = run_detached(py, move |hook| {
+    // The pairs run on rayon workers: the calling thread watches for Ctrl-C.
+    let (out, t) = run_detached_watched(py, move |hook| {
         let views: Vec<&[f64]> = data.iter().map(Vec::as_slice).collect();
         core::align(&views, d, reference, window, met, hook)
     })?;
