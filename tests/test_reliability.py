@@ -454,3 +454,37 @@ def test_synthetic_demos_hostile(data, d):
     assert len(r) == n
     for demo in r:
         check_finite(demo.positions, demo.times)
+
+
+# --------------------------------------------------------------------------- degenerate data
+# (all-equal, collinear, few-distinct GMM data, DTW length 1, DMP goal = start and
+# manipulability at a singularity are covered in test_gmm/test_dtw/test_dmp/test_robot)
+@pytest.mark.parametrize("init", ["k-means++", "kmeans", "random", "random_from_data"])
+@pytest.mark.parametrize("same", [False, True])
+def test_gmm_one_point_per_component(init, same):
+    X = np.zeros((4, 3)) if same else np.random.default_rng(0).normal(size=(4, 3))
+    gm = gdil.GaussianMixture(4, init_params=init, random_state=0).fit(X)
+    for a in (gm.weights_, gm.means_, gm.covariances_, gm.precisions_, gm.lower_bound_):
+        assert np.isfinite(a).all()
+    assert gm.converged_
+    np.testing.assert_allclose(gm.weights_.sum(), 1.0)
+    assert np.isfinite(gm.score_samples(X)).all() and np.isfinite(gm.predict_proba(X)).all()
+    # each covariance is at least reg_covar on the diagonal, never singular
+    assert (np.linalg.eigvalsh(gm.covariances_) > 0).all()
+
+
+def test_gmr_on_degenerate_mixture_is_finite():
+    X = np.c_[np.linspace(0, 1, 50), np.full(50, 3.0)]  # constant output
+    gmr = gdil.GMR(n_components=3, random_state=0).fit(X)
+    m, c = gmr.predict(np.linspace(-1, 2, 7), [0], return_covariance=True)
+    assert np.isfinite(m).all() and np.isfinite(c).all()
+    np.testing.assert_allclose(m, 3.0, atol=1e-6)
+
+
+def test_dtw_length_one_both_sides():
+    a = np.array([[1.0, 2.0]])
+    d, path = gdil.dtw(a, a)
+    assert d == 0.0 and path.tolist() == [[0, 0]]
+    b = np.array([[1.0, 2.0], [4.0, 6.0]])
+    assert gdil.dtw_distance(a, b) == pytest.approx(5.0)
+    assert gdil.align([a, a]).shape == (2, 1, 2)
