@@ -76,14 +76,17 @@ pub fn unit_direction(p: &Vector3<f64>) -> Result<Vector3<f64>> {
             index: p.iter().position(|v| !v.is_finite()).unwrap_or(0),
         });
     }
-    let n = p.norm();
+    // Scale first so that huge components (1e200) do not overflow the norm.
+    let s = p.amax();
+    let u = if s > 0.0 { p / s } else { *p };
+    let n = u.norm() * s;
     if n <= MIN_DIRECTION_NORM {
         return Err(GdilError::invalid(
             "direction",
             format!("must be a non-zero vector (norm {n:.3e} ≤ {MIN_DIRECTION_NORM:e})"),
         ));
     }
-    Ok(p / n)
+    Ok(u / u.norm())
 }
 
 fn check_rcond(rcond: f64) -> Result<()> {

@@ -72,3 +72,32 @@ fn dmp_tiny_tau_overflowing_acceleration_is_an_error() {
         Err(e) => panic!("unexpected {e:?}"),
     }
 }
+
+#[test]
+fn pose_target_far_away_is_rejected_not_inf() {
+    // Fuzz crash (pose target): translation 1.36e163 made the position error inf.
+    use gdil_core::pso::pose::pose_from_matrix;
+    let mut m = [0.0; 16];
+    m[0] = 1.0;
+    m[5] = 1.0;
+    m[10] = 1.0;
+    m[15] = 1.0;
+    m[3] = 1.359_554_105_909_868_3e163;
+    assert!(matches!(
+        pose_from_matrix("target", &m, 1e-6),
+        Err(GdilError::InvalidInput { .. })
+    ));
+    m[3] = 0.5;
+    assert!(pose_from_matrix("target", &m, 1e-6).is_ok());
+}
+
+#[test]
+fn huge_direction_components_normalise_without_overflow() {
+    use gdil_core::manipulability::unit_direction;
+    use gdil_core::pso::pose;
+    use nalgebra::Vector3;
+    let u = unit_direction(&Vector3::new(1e200, 1e200, 0.0)).unwrap();
+    assert!((u.norm() - 1.0).abs() < 1e-12 && u.x > 0.7);
+    let v = pose::unit_direction("direction", &[0.0, -1e300, 1e300]).unwrap();
+    assert!((v.norm() - 1.0).abs() < 1e-12);
+}

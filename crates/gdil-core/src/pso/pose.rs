@@ -449,24 +449,42 @@ pub fn pose_from_matrix(arg: &'static str, m: &[f64], tol: f64) -> Result<Pose> 
             ),
         ));
     }
+    let translation = Vector3::new(m[3], m[7], m[11]);
+    // Beyond this the squared position error overflows long before a robot
+    // could matter; such a target is a unit mistake, not a pose.
+    if translation.amax() > MAX_TRANSLATION {
+        return Err(GdilError::invalid(
+            arg,
+            format!(
+                "translation {:?} is implausibly far (|t_i| > {MAX_TRANSLATION:e} m)",
+                translation.as_slice()
+            ),
+        ));
+    }
     Ok(Pose {
         rotation: r,
-        translation: Vector3::new(m[3], m[7], m[11]),
+        translation,
     })
 }
+
+/// Largest accepted |translation component| of a target pose (m).
+pub const MAX_TRANSLATION: f64 = 1e6;
 
 /// Unit direction from a 3-vector (rejects NaN and zero length).
 pub fn unit_direction(arg: &'static str, p: &[f64]) -> Result<Vector3<f64>> {
     crate::check::finite_matrix(arg, p, 1, 3)?;
     let v = Vector3::new(p[0], p[1], p[2]);
-    let n = v.norm();
+    // Scale first so that huge components (1e200) do not overflow the norm.
+    let s = v.amax();
+    let v = if s > 0.0 { v / s } else { v };
+    let n = v.norm() * s;
     if n < 1e-12 {
         return Err(GdilError::invalid(
             arg,
             "must be a non-zero vector (the acceleration direction p_ee of Eq. 23)",
         ));
     }
-    Ok(v / n)
+    Ok(v / v.norm())
 }
 
 /// Running (or fixed) min–max state of Eqs. 53–54.
