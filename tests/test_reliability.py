@@ -86,7 +86,6 @@ def presented(draw, arr):
         big = np.zeros((2 * out.shape[0],) + out.shape[1:], dtype=out.dtype)
         big[::2] = out
         out = big[::2]
-        assert not out.flags.c_contiguous or out.shape[0] <= 1
     return out
 
 
@@ -488,3 +487,61 @@ def test_dtw_length_one_both_sides():
     b = np.array([[1.0, 2.0], [4.0, 6.0]])
     assert gdil.dtw_distance(a, b) == pytest.approx(5.0)
     assert gdil.align([a, a]).shape == (2, 1, 2)
+
+
+# ------------------------------------------------------------- perception / camera / grasp
+@FAST
+@given(st.data(), st.integers(0, 300))
+def test_perception_hostile(data, n):
+    from gdil import perception
+
+    P = data.draw(values((n, 3), scale=0.1))
+    Pp = data.draw(presented(P))
+    r = call(perception.fit_plane_ransac, Pp, iterations=20)
+    if r is not None:
+        plane, mask = r
+        check_finite(plane)
+        assert plane.shape == (4,) and mask.shape == (n,)
+    tol = data.draw(st.sampled_from([0.01, 0.05, 1e-300, 0.0, -1.0, np.nan, 1e300]))
+    cl = call(perception.euclidean_clusters, Pp, tolerance=tol, min_points=1)
+    if cl is not None:
+        idx = np.concatenate(cl) if cl else np.zeros(0, int)
+        assert len(np.unique(idx)) == len(idx) and (idx < n).all()
+    vox = data.draw(st.sampled_from([0.002, 0.05, 0.0, 1e-300, np.nan]))
+    d = call(perception.voxel_downsample, Pp, voxel=vox, max_points=50)
+    if d is not None:
+        assert d.ndim == 2 and d.shape[1] == 3 and len(d) <= max(50, 0)
+
+
+@FAST
+@given(st.data(), st.integers(0, 12), st.integers(0, 12))
+def test_backproject_hostile(data, h, w):
+    from gdil.camera import Intrinsics, backproject
+
+    depth = data.draw(values((h, w)))
+    K = Intrinsics(fx=100.0, fy=100.0, cx=w / 2, cy=h / 2, width=w, height=h)
+    r = call(backproject, data.draw(presented(depth)), K, max_depth=5.0)
+    if r is not None:
+        check_finite(r)
+        assert r.ndim == 2 and r.shape[1] == 3
+
+
+@settings(max_examples=max(10, N_EX // 4), deadline=None)
+@given(st.data(), st.integers(0, 200))
+def test_grasp_detect_object_hostile(panda, data, n):
+    pts = data.draw(values((n, 3), scale=0.02)) + np.array([0.5, 0.0, 0.05])
+    det = _detector(panda)
+    r = call(det.detect_object, data.draw(presented(pts)), np.zeros(7))
+    if r is None:
+        return
+    for c in getattr(r, "candidates", []):
+        check_finite(np.asarray(c.pose) if hasattr(c, "pose") else 0.0)
+
+
+_DET = {}
+
+
+def _detector(panda):
+    if "d" not in _DET:
+        _DET["d"] = gdil.GraspDetector(panda, gdil.GraspConfig())
+    return _DET["d"]

@@ -42,7 +42,7 @@ from .camera import (
     render_depth,
     to_base,
 )
-from .errors import InvalidInputError
+from .errors import InvalidInputError, NumericalError
 
 
 @dataclass
@@ -173,6 +173,8 @@ def fit_plane_ransac(
     nrm, a = best
     inl = np.abs(p[:, 0] * nrm[0] + p[:, 1] * nrm[1] + p[:, 2] * nrm[2] - nrm @ a) < threshold
     q = p[inl]
+    if len(q) < 3:  # no inliers left after the refit threshold (overflowed distances)
+        raise NumericalError("fit_plane_ransac: no inliers; rescale the points")
     c = q.mean(axis=0)
     qc = q - c
     _, vecs = np.linalg.eigh(qc.T @ qc)  # smallest eigenvector = plane normal
@@ -180,6 +182,11 @@ def fit_plane_ransac(
     if nrm @ np.asarray(up) < 0:
         nrm = -nrm
     plane = np.r_[nrm, -nrm @ c]
+    if not np.isfinite(plane).all():
+        raise NumericalError(
+            "fit_plane_ransac: the plane fit over/underflowed (coordinates near ±1e300?); "
+            "rescale the points"
+        )
     inl = np.abs(p[:, 0] * nrm[0] + p[:, 1] * nrm[1] + p[:, 2] * nrm[2] + plane[3]) < threshold
     return plane, inl
 
