@@ -249,7 +249,14 @@ impl Chain {
             if na != 1.0 {
                 s.axis /= na;
             }
-            if s.lower.is_nan() || s.upper.is_nan() || s.lower > s.upper {
+            // ±inf are allowed only as "unbounded" (lower = −inf, upper = +inf):
+            // a lower limit of +inf (or upper of −inf) admits no finite q.
+            if s.lower.is_nan()
+                || s.upper.is_nan()
+                || s.lower > s.upper
+                || s.lower == f64::INFINITY
+                || s.upper == f64::NEG_INFINITY
+            {
                 return Err(GdilError::invalid(
                     "limits",
                     format!(
@@ -1162,5 +1169,20 @@ mod tests {
         assert!(mk(&|s| s.velocity_limit = -1.0).is_err());
         assert!(Chain::new(vec![], Matrix3::identity(), Vector3::zeros()).is_err());
         assert!(mk(&|s| s.lower = f64::NEG_INFINITY).is_ok());
+        // fuzz regression (chain target): limits [inf, inf] made IK return q = [inf]
+        assert!(
+            mk(&|s| {
+                s.lower = f64::INFINITY;
+                s.upper = f64::INFINITY;
+            })
+            .is_err()
+        );
+        assert!(
+            mk(&|s| {
+                s.lower = f64::NEG_INFINITY;
+                s.upper = f64::NEG_INFINITY;
+            })
+            .is_err()
+        );
     }
 }
