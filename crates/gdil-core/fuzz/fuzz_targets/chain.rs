@@ -87,7 +87,10 @@ fuzz_target!(|data: &[u8]| {
         };
         let q0 = b.vec(dof);
         if let Ok(r) = ik_dls(&chain, &target, &q0, &opts) {
-            assert!(all_finite(&r.q), "{r:?} q0={q0:?} q1={q1:?} opts={opts:?} chain={chain:?}");
+            assert!(
+                all_finite(&r.q),
+                "{r:?} q0={q0:?} q1={q1:?} opts={opts:?} chain={chain:?}"
+            );
         }
     }
 });
