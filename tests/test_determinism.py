@@ -312,13 +312,20 @@ _SIGINT = textwrap.dedent(
         d.gmm_max_iter = 5
         d.imitate(t[:200], Y[:, :200])
         assert np.isfinite(d.rollout()[1]).all()
+    elif which == "ik":
+        panda = gdil.robots.panda()
+        qs = panda.random_configurations(2000, seed=0)
+        T = panda.fk(qs)
+        q0 = np.zeros(7)
+        dt = interrupted(lambda: [panda.ik(T, q0, max_iter=500) for _ in range(1000)])
+        assert np.isfinite(panda.ik(T[0], q0).q).all()
     print("latency", dt)
     """
 )
 
 
 @pytest.mark.parametrize(
-    "which", ["gmm", "dtw", "dtw_distance", "align", "pose_path", "pso", "dmp"]
+    "which", ["gmm", "dtw", "dtw_distance", "align", "pose_path", "pso", "dmp", "ik"]
 )
 def test_ctrl_c_interrupts_long_kernels(which):
     out = subprocess.run(

@@ -15,6 +15,7 @@ use rayon::prelude::*;
 
 use crate::check;
 use crate::error::{GdilError, Result};
+use crate::interrupt::{Interrupt, Never};
 use crate::kinematics::{Chain, ChainState, PAR_THRESHOLD};
 
 /// DLS options (spec §10 defaults).
@@ -267,6 +268,17 @@ pub fn ik_batch(
     q0: &[f64],
     opts: &IkOptions,
 ) -> Result<Vec<IkResult>> {
+    ik_batch_with(chain, targets, q0, opts, &Never)
+}
+
+/// [`ik_batch`] polling `intr` before every target (Ctrl-C on long batches).
+pub fn ik_batch_with(
+    chain: &Chain,
+    targets: &[f64],
+    q0: &[f64],
+    opts: &IkOptions,
+    intr: &dyn Interrupt,
+) -> Result<Vec<IkResult>> {
     let d = chain.dof();
     if !targets.len().is_multiple_of(16) {
         return Err(GdilError::Shape {
@@ -310,13 +322,15 @@ pub fn ik_batch(
             &q0[i * d..(i + 1) * d]
         }
     };
-    let run =
-        |(i, (r, p)): (usize, &(Matrix3<f64>, Vector3<f64>))| solve(chain, r, p, seed(i), opts);
-    Ok(if n >= PAR_THRESHOLD / 8 {
+    let run = |(i, (r, p)): (usize, &(Matrix3<f64>, Vector3<f64>))| {
+        intr.check()?;
+        Ok(solve(chain, r, p, seed(i), opts))
+    };
+    if n >= PAR_THRESHOLD / 8 {
         parts.par_iter().enumerate().map(run).collect()
     } else {
         parts.iter().enumerate().map(run).collect()
-    })
+    }
 }
 
 #[cfg(test)]

@@ -158,10 +158,15 @@ where
 {
     let hook = SignalHook::watched();
     let r = py.detach(|| {
+        let watcher = std::thread::current();
         std::thread::scope(|s| {
-            let h = s.spawn(|| f(&hook));
+            let h = s.spawn(|| {
+                let r = f(&hook);
+                watcher.unpark(); // wake the watcher at once, not at its next tick
+                r
+            });
             while !h.is_finished() {
-                std::thread::sleep(Duration::from_millis(20));
+                std::thread::park_timeout(Duration::from_millis(20));
                 if Python::attach(|py| py.check_signals().is_err()) {
                     hook.stop.store(true, Ordering::Relaxed);
                 }

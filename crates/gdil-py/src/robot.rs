@@ -4,7 +4,7 @@
 //! returns the stacked results; batches run with the GIL released (and in
 //! parallel in the core above its size threshold).
 
-use gdil_core::ik::{IkOptions, ik_batch};
+use gdil_core::ik::{IkOptions, ik_batch_with};
 use gdil_core::kinematics::{Chain, JointSpec};
 use gdil_core::manipulability::Kind;
 use nalgebra::{Matrix3, Vector3};
@@ -12,7 +12,7 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
-use crate::convert::{Owned, extract, run_detached, to_numpy};
+use crate::convert::{Owned, extract, run_detached, run_detached_watched, to_numpy};
 use crate::errors::{shape_err, to_py};
 
 /// A serial revolute chain built from per-joint arrays (see `gdil.Robot`).
@@ -348,7 +348,13 @@ impl PyChain {
             null_gain,
         };
         let c = &self.inner;
-        let res = run_detached(py, |_| ik_batch(c, &t.data, &q0s, &opts))?;
+        // Large batches run on rayon workers: watch for Ctrl-C from this thread.
+        let n_targets = t.data.len() / 16;
+        let res = if n_targets >= 64 {
+            run_detached_watched(py, |hook| ik_batch_with(c, &t.data, &q0s, &opts, hook))?
+        } else {
+            run_detached(py, |hook| ik_batch_with(c, &t.data, &q0s, &opts, hook))?
+        };
         let mut qs = Vec::with_capacity(res.len() * d);
         for r in &res {
             qs.extend_from_slice(&r.q);
