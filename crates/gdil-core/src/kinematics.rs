@@ -206,8 +206,20 @@ fn finite_vals(arg: &'static str, i: usize, vals: &[f64]) -> Result<()> {
             format!("joint {i}: contains NaN or inf"),
         ));
     }
+    // Physical parameters beyond ±1e6 (m, kg, kg·m²) are unit mistakes, and
+    // near ±1e300 they overflow the CRBA products to inf.
+    if let Some(v) = vals.iter().find(|v| v.abs() > MAX_PARAM) {
+        return Err(GdilError::invalid(
+            arg,
+            format!("joint {i}: |{v:e}| exceeds the plausible magnitude {MAX_PARAM:e}"),
+        ));
+    }
     Ok(())
 }
+
+/// Largest accepted magnitude of a chain parameter (translation, com,
+/// inertia entry, mass).
+pub const MAX_PARAM: f64 = 1e6;
 
 impl Chain {
     /// Build and validate a chain from its joints (base to tip) and the fixed
@@ -277,7 +289,7 @@ impl Chain {
                     format!("joint {i}: must be ≥ 0, got {}", s.effort_limit),
                 ));
             }
-            if !s.mass.is_finite() || s.mass < 0.0 {
+            if !s.mass.is_finite() || s.mass < 0.0 || s.mass > MAX_PARAM {
                 return Err(GdilError::invalid(
                     "masses",
                     format!("joint {i}: the mass must be finite and ≥ 0, got {}", s.mass),
@@ -1169,6 +1181,10 @@ mod tests {
         assert!(mk(&|s| s.velocity_limit = -1.0).is_err());
         assert!(Chain::new(vec![], Matrix3::identity(), Vector3::zeros()).is_err());
         assert!(mk(&|s| s.lower = f64::NEG_INFINITY).is_ok());
+        // fuzz regression (chain target): huge mass/com overflowed the CRBA to inf
+        assert!(mk(&|s| s.mass = 1e300).is_err());
+        assert!(mk(&|s| s.com.x = -1e300).is_err());
+        assert!(mk(&|s| s.translation.y = 1e7).is_err());
         // fuzz regression (chain target): limits [inf, inf] made IK return q = [inf]
         assert!(
             mk(&|s| {

@@ -101,3 +101,39 @@ fn huge_direction_components_normalise_without_overflow() {
     let v = pose::unit_direction("direction", &[0.0, -1e300, 1e300]).unwrap();
     assert!((v.norm() - 1.0).abs() < 1e-12);
 }
+
+#[test]
+fn chain_rejects_parameters_that_overflow_or_admit_no_q() {
+    // Fuzz crashes (chain target): limits [inf, inf] made IK return q = [inf];
+    // mass/com near 1e300 overflowed the mass matrix to inf.
+    use gdil_core::kinematics::{Chain, JointSpec};
+    use nalgebra::{Matrix3, Vector3};
+    let good = JointSpec {
+        rotation: Matrix3::identity(),
+        translation: Vector3::new(0.0, 0.0, 0.1),
+        axis: Vector3::z(),
+        lower: -1.0,
+        upper: 1.0,
+        velocity_limit: 1.0,
+        effort_limit: 1.0,
+        mass: 1.0,
+        com: Vector3::zeros(),
+        inertia: Matrix3::identity() * 0.01,
+    };
+    let mk = |f: &dyn Fn(&mut JointSpec)| {
+        let mut s = good.clone();
+        f(&mut s);
+        Chain::new(vec![s], Matrix3::identity(), Vector3::zeros())
+    };
+    assert!(mk(&|_| {}).is_ok());
+    assert!(
+        mk(&|s| {
+            s.lower = f64::INFINITY;
+            s.upper = f64::INFINITY;
+        })
+        .is_err()
+    );
+    assert!(mk(&|s| s.mass = 1e300).is_err());
+    assert!(mk(&|s| s.com = Vector3::new(0.0, 0.0, 2.4727e10)).is_err());
+    assert!(mk(&|s| s.inertia = Matrix3::identity() * 1e200).is_err());
+}
