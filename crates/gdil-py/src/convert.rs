@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use gdil_core::Interrupt;
 use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
 
 use crate::errors::{invalid, shape_err, to_py};
@@ -144,6 +145,15 @@ where
 {
     let hook = SignalHook::new();
     let r = py.detach(|| f(&hook));
+    finish(&hook, r)
+}
+
+/// Polling consumes Python's pending KeyboardInterrupt: when a kernel
+/// finished anyway after the hook fired, raise it here so it is never lost.
+fn finish<T>(hook: &SignalHook, r: gdil_core::Result<T>) -> PyResult<T> {
+    if hook.stop.load(Ordering::Relaxed) {
+        return Err(PyKeyboardInterrupt::new_err("interrupted by the user"));
+    }
     to_py(r)
 }
 
@@ -177,5 +187,5 @@ where
             }
         })
     });
-    to_py(r)
+    finish(&hook, r)
 }
