@@ -334,6 +334,25 @@ pub fn particle_rng(seed: u64, i: usize) -> ChaCha8Rng {
     rng
 }
 
+/// Evaluate the `n` particles of `x`, check the objective returned one value
+/// per particle, and let the problem observe them (running bounds).
+fn evaluate_swarm<P: Problem>(
+    problem: &mut P,
+    x: &[f64],
+    n: usize,
+    raws: &mut Vec<P::Raw>,
+) -> Result<()> {
+    problem.evaluate_batch(x, raws)?;
+    if raws.len() != n {
+        return Err(GdilError::Numerical(format!(
+            "objective returned {} values for {n} particles",
+            raws.len()
+        )));
+    }
+    problem.observe(x, raws);
+    Ok(())
+}
+
 /// Minimise `problem` over the box `[lower, upper]` with the A-PSO of spec §4.8.
 ///
 /// `warm` holds `k × d` warm-start positions (row-major, clipped into the
@@ -388,14 +407,7 @@ pub fn optimize<P: Problem>(
     }
 
     let mut raws: Vec<P::Raw> = Vec::with_capacity(n);
-    problem.evaluate_batch(&x, &mut raws)?;
-    if raws.len() != n {
-        return Err(GdilError::Numerical(format!(
-            "objective returned {} values for {n} particles",
-            raws.len()
-        )));
-    }
-    problem.observe(&x, &raws);
+    evaluate_swarm(problem, &x, n, &mut raws)?;
     let mut evaluations = n;
 
     let mut cur_scores: Vec<f64> = raws.iter().map(|r| problem.score(r)).collect();
@@ -464,14 +476,7 @@ pub fn optimize<P: Problem>(
                 vi[j] = vj;
             }
         }
-        problem.evaluate_batch(&x, &mut raws)?;
-        if raws.len() != n {
-            return Err(GdilError::Numerical(format!(
-                "objective returned {} values for {n} particles",
-                raws.len()
-            )));
-        }
-        problem.observe(&x, &raws);
+        evaluate_swarm(problem, &x, n, &mut raws)?;
         evaluations += n;
         iterations = t + 1;
 
