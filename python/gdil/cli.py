@@ -1,4 +1,4 @@
-"""The ``gdil`` command line: ``gdil demo`` and ``gdil bench``."""
+"""The ``gdil`` command line: ``gdil demo``, ``gdil bench``, ``gdil sweep``, ``gdil summary``."""
 
 from __future__ import annotations
 
@@ -17,6 +17,32 @@ def _objects(text: str) -> tuple[int, int]:
     if not 1 <= a <= b <= 6:
         raise argparse.ArgumentTypeError("object counts must satisfy 1 <= LO <= HI <= 6")
     return a, b
+
+
+def _add_backend_args(p: argparse.ArgumentParser) -> None:
+    from .evaluation import BACKENDS, DEFAULT_MAX_RETRIES
+
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="processes",
+        help="scheduler: local worker processes (default), serial (this process), or Ray "
+        "(needs gdil[ray]; each trial a Ray task)",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        help="Ray cluster to join (e.g. ray://head:10001, host:6379 or auto); default: start "
+        "a local Ray instance with this machine's cores",
+    )
+    p.add_argument("--processes", type=int, default=os.cpu_count() or 1, help="worker processes")
+    p.add_argument(
+        "--max-retries",
+        type=int,
+        default=DEFAULT_MAX_RETRIES,
+        help=f"retries of a trial whose worker died (default {DEFAULT_MAX_RETRIES})",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -62,17 +88,50 @@ def _parser() -> argparse.ArgumentParser:
         default=",".join(VARIANTS),
         help=f"comma-separated subset of {','.join(VARIANTS)} (default: all)",
     )
-    bench.add_argument(
-        "--processes", type=int, default=os.cpu_count() or 1, help="worker processes"
-    )
     bench.add_argument("--out", default="bench-out", help="output folder (default bench-out)")
-    bench.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_backend_args(bench)
+
+    sweep = sub.add_parser(
+        "sweep",
+        help="run a grid or list of settings x seeds, write results.jsonl and a summary",
+        description="Run every (setting, seed) trial of a sweep config (YAML or JSON: grid: "
+        "and/or settings: of dotted config keys such as grasp.f_s, pso.n_particles, "
+        "dmp.n_basis; seeds:; objects:; variants:). Rows stream into OUT/results.jsonl; "
+        "a rerun skips the trials already recorded. Ends with the summary of gdil summary.",
+    )
+    sweep.add_argument("config", help="sweep config file (.yaml/.yml or .json)")
+    sweep.add_argument("--out", default=None, help="output folder (default sweep-out/NAME)")
+    sweep.add_argument("--no-summary", action="store_true", help="skip summary.md and plots")
+    _add_backend_args(sweep)
+
+    summary = sub.add_parser(
+        "summary",
+        help="Table-1 report and plots per setting of a results file",
+        description="Turn a results.jsonl of gdil sweep or gdil bench into summary.md (the "
+        "Table-1 layout, one row per setting, SR with 95% Wilson intervals) and PNG plots "
+        "(SR, CT, manipulability, RMSE per setting).",
+    )
+    summary.add_argument("results", help="a results.jsonl file")
+    summary.add_argument("--out", default=None, help="output folder (default: beside RESULTS)")
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``gdil`` console script."""
     args = _parser().parse_args(argv)
+    try:
+        return _run(args)
+    except Exception as exc:
+        from .evaluation import BackendUnavailableError
+        from .sweep import SweepConfigError
+
+        if isinstance(exc, (BackendUnavailableError, SweepConfigError)):
+            print(f"gdil {args.command}: error: {exc}", file=sys.stderr)
+            return 2
+        raise
+
+
+def _run(args: argparse.Namespace) -> int:
     if args.command == "demo":
         from .pipeline import demo
 
@@ -97,9 +156,41 @@ def main(argv: list[str] | None = None) -> int:
             processes=max(1, args.processes),
             out_dir=args.out,
             progress=not args.no_progress,
+            backend=args.backend,
+            address=args.address,
+            max_retries=args.max_retries,
         )
         print(text)
         print(f"\nreport: {Path(args.out) / 'report.md'}", file=sys.stderr)
+        return 0
+    if args.command == "sweep":
+        from .sweep import load_sweep, run_sweep
+
+        cfg = load_sweep(args.config)
+        out = Path(args.out) if args.out else Path("sweep-out") / cfg.name
+        text = run_sweep(
+            cfg,
+            out,
+            backend=args.backend,
+            processes=max(1, args.processes),
+            address=args.address,
+            max_retries=args.max_retries,
+            progress=not args.no_progress,
+            summary=not args.no_summary,
+        )
+        print(text)
+        print(f"\nresults: {out / 'results.jsonl'}", file=sys.stderr)
+        return 0
+    if args.command == "summary":
+        from .sweep import write_summary
+
+        path = Path(args.results)
+        if not path.is_file():
+            print(f"gdil summary: error: no such results file: {path}", file=sys.stderr)
+            return 2
+        out = Path(args.out) if args.out else path.parent
+        print(write_summary(path, out))
+        print(f"\nsummary: {out / 'summary.md'}", file=sys.stderr)
         return 0
     return 2
 

@@ -1,75 +1,156 @@
-"""Seeded multi-trial evaluation: ``gdil bench`` (issue 6).
+"""Seeded multi-trial evaluation: ``gdil bench`` and ``gdil sweep`` (issues 6, 8).
 
-Trials run in worker processes (``spawn``, so no rayon thread pool is ever
-forked); every finished trial is appended to ``results.jsonl`` at once, so a
-crash or an interruption loses nothing, and a rerun skips the trials already
-recorded. The report is a Markdown table in the layout of the paper's Table 1
-with one row per variant (the full method and its ablations, on the same seeds).
+One runner, three schedulers. :func:`run_spec` runs one :class:`TrialSpec`
+(a seeded scene solved by one variant under one setting of the config
+overrides) and returns its row; it never raises, a crash becomes a recorded
+error. :func:`run_trials` skips the specs already in the results file and
+hands the rest to a backend, which only schedules: ``serial`` (this process),
+``processes`` (a ``spawn`` pool, so no rayon thread pool is ever forked) or
+``ray`` (each trial a Ray task, local instance or an existing cluster).
+Every finished trial is appended to ``results.jsonl`` at once, so a crash or
+an interruption loses nothing, and a rerun skips the trials already recorded
+(keyed by setting, variant and seed: no loss, no duplicates).
+
+A worker that dies mid-trial (killed, out of memory) gets its trial retried
+up to ``max_retries`` times; after that the trial is recorded as failed with
+the reason and the run goes on.
+
+The report is a Markdown table in the layout of the paper's Table 1 with one
+row per variant (or per setting of a sweep), all on the same seeds.
 """
 
 from __future__ import annotations
 
 import json
 import multiprocessing as mp
+import os
+import socket
 import sys
 import time
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import dataclass
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from .metrics import TrialResult, summarize, table_markdown
 
 #: The full method and the ablations of issue 6, by name.
 VARIANTS = ("gdil", "no-optimizer", "no-gmm-criteria", "no-dtw", "lwr-only")
 
+#: The schedulers of :func:`run_trials`.
+BACKENDS = ("processes", "serial", "ray")
+
+#: Retries of a trial whose worker died (processes and Ray backends).
+DEFAULT_MAX_RETRIES = 2
+
+RAY_EXTRA_HINT = "install the extra: pip install 'gdil[ray]'"
+
+
+class BackendUnavailableError(RuntimeError):
+    """A backend's optional dependency is missing (e.g. Ray without ``gdil[ray]``)."""
+
 
 @dataclass(frozen=True)
 class TrialSpec:
-    """One unit of work: a seeded scene solved by one variant."""
+    """One unit of work: a seeded scene solved by one variant under one setting.
+
+    Attributes:
+        seed: scene, object count and planner seed.
+        variant: one of :data:`VARIANTS`.
+        min_objects, max_objects: objects per scene (drawn from ``seed``).
+        setting: the setting's id in a sweep ("" = the defaults, ``gdil bench``).
+        settings: dotted config overrides of the setting (``{"grasp.f_s": 1.5}``,
+            see :mod:`gdil.sweep`); empty = the variant's defaults.
+    """
 
     seed: int
     variant: str = "gdil"
     min_objects: int = 3
     max_objects: int = 5
+    setting: str = ""
+    settings: Mapping[str, Any] = field(default_factory=dict, hash=False, compare=False)
 
     @property
     def key(self) -> str:
-        return f"{self.variant}/{self.seed}"
+        return trial_key(self.setting, self.variant, self.seed)
 
 
-def _run_one(spec: TrialSpec) -> dict:
-    """Worker entry point: never raises, a crash becomes a recorded error."""
+def trial_key(setting: str, variant: str, seed: int) -> str:
+    """The resume key of a trial: ``variant/seed`` (bench) or ``setting/variant/seed``."""
+    return f"{setting}/{variant}/{seed}" if setting else f"{variant}/{seed}"
+
+
+def result_key(r: TrialResult) -> str:
+    return trial_key(r.setting, r.variant, r.seed)
+
+
+def _failed_row(spec: TrialSpec, error: str, wall_s: float = 0.0) -> dict:
+    r = TrialResult(
+        seed=spec.seed,
+        variant=spec.variant,
+        n_objects=0,
+        error=error,
+        setting=spec.setting,
+        settings=dict(spec.settings),
+        host=socket.gethostname(),
+        wall_s=wall_s,
+    )
+    return r.to_dict()
+
+
+def run_spec(spec: TrialSpec) -> dict:
+    """Run one trial and return its row (the one runner of every backend).
+
+    Never raises: a crash becomes a row with ``error`` set. Deterministic in
+    everything but the wall-clock fields (``ct_s``, ``wall_s``, ``host``).
+    """
     t0 = time.perf_counter()
     try:
         from .pipeline import run_trial
 
+        gdil = None
+        if spec.settings:
+            from .sweep import build_gdil
+
+            gdil = build_gdil(spec.variant, spec.settings)
         result = run_trial(
             spec.seed,
             variant=spec.variant,
             n_objects=(spec.min_objects, spec.max_objects),
+            gdil=gdil,
         )
     except Exception as exc:  # noqa: BLE001 - recorded, never lost
-        result = TrialResult(
-            seed=spec.seed,
-            variant=spec.variant,
-            n_objects=0,
-            error=f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}",
+        return _failed_row(
+            spec,
+            f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}",
+            time.perf_counter() - t0,
         )
+    result.setting = spec.setting
+    result.settings = dict(spec.settings)
+    result.host = socket.gethostname()
     result.wall_s = time.perf_counter() - t0
     return result.to_dict()
+
+
+# Kept for callers of the issue-6 harness.
+_run_one = run_spec
+
+Runner = Callable[[TrialSpec], dict]
 
 
 def load_results(path: Path) -> list[TrialResult]:
     """Read a results file (one JSON object per line; torn last lines are skipped)."""
     out = []
+    path = Path(path)
     if not path.exists():
         return out
     for line in path.read_text().splitlines():
         try:
             out.append(TrialResult.from_dict(json.loads(line)))
-        except (json.JSONDecodeError, TypeError, KeyError):
+        except (json.JSONDecodeError, TypeError, KeyError, AttributeError):
             continue
     return out
 
@@ -85,58 +166,278 @@ def _progress(done: int, total: int, t0: float, stream=sys.stderr) -> None:
     stream.flush()
 
 
+# ------------------------------------------------------------------ backends
+# A backend only schedules: ``run(specs, runner)`` yields ``(spec, row)`` as
+# each trial finishes (in completion order), exactly once per spec.
+
+
+class SerialBackend:
+    """Every trial in this process, one after the other."""
+
+    name = "serial"
+
+    def run(self, specs: Sequence[TrialSpec], runner: Runner) -> Iterator[tuple[TrialSpec, dict]]:
+        for spec in specs:
+            yield spec, runner(spec)
+
+
+class ProcessBackend:
+    """A pool of ``spawn`` worker processes on this machine.
+
+    A worker that dies breaks the whole pool, and every trial then in flight
+    with it. Those trials are rerun one at a time in a fresh single-worker
+    pool, where a death is attributable: the culprit is retried up to
+    ``max_retries`` times in all and then recorded as failed; its innocent
+    neighbours just finish. The pool is rebuilt for the remaining trials.
+    """
+
+    name = "processes"
+
+    def __init__(self, processes: int = 2, max_retries: int = DEFAULT_MAX_RETRIES) -> None:
+        self.processes = max(1, int(processes))
+        self.max_retries = max(0, int(max_retries))
+
+    def _pool_run(self, specs: list[TrialSpec], runner: Runner, workers: int):
+        """Yield ``(spec, row)`` of finished trials; return (died, never started)."""
+        ctx = mp.get_context("spawn")
+        queue = specs[::-1]  # pop() from the end keeps the submission order
+        pending: dict[Any, TrialSpec] = {}
+        died: list[TrialSpec] = []
+        broken = False
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        try:
+            while (queue or pending) and not broken:
+                while queue and len(pending) < 2 * workers:
+                    spec = queue.pop()
+                    pending[pool.submit(runner, spec)] = spec
+                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    spec = pending.pop(fut)
+                    try:
+                        row = fut.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        died.append(spec)
+                        continue
+                    except Exception as exc:  # noqa: BLE001 - e.g. an unpicklable row
+                        row = _worker_died(spec, exc, 0)
+                    yield spec, row
+            if broken:
+                for fut, spec in pending.items():
+                    if fut.done() and not fut.cancelled() and fut.exception() is None:
+                        yield spec, fut.result()
+                    else:
+                        died.append(spec)
+        finally:
+            pool.shutdown(wait=not broken, cancel_futures=True)
+        return died, queue[::-1]
+
+    def run(self, specs: Sequence[TrialSpec], runner: Runner) -> Iterator[tuple[TrialSpec, dict]]:
+        todo = list(specs)
+        while todo:
+            died, todo = yield from self._pool_run(todo, runner, self.processes)
+            for spec in died:  # alone in a pool, a death is the trial's own
+                for _ in range(self.max_retries):
+                    again, _ = yield from self._pool_run([spec], runner, 1)
+                    if not again:
+                        break
+                else:
+                    yield spec, _worker_died(spec, _ABRUPT, self.max_retries)
+
+
+_ABRUPT = BrokenProcessPool("a worker process terminated abruptly (killed or out of memory)")
+
+
+def _worker_died(spec: TrialSpec, exc: BaseException, retries: int) -> dict:
+    msg = f"{type(exc).__name__}: {exc}".strip().rstrip(":")
+    return _failed_row(spec, f"worker died (after {retries} retries): {msg}")
+
+
+def _import_ray():
+    """Import Ray with its network-facing extras off (usage stats)."""
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    try:
+        import ray
+    except ImportError as exc:
+        raise BackendUnavailableError(
+            f"the ray backend needs Ray, which is not installed: {RAY_EXTRA_HINT}"
+        ) from exc
+    return ray
+
+
+def init_ray(address: str | None = None, num_cpus: int | None = None):
+    """Start (no ``address``) or join (``address``) a Ray instance; returns ``ray``.
+
+    A local instance gets ``num_cpus`` (default: this machine's cores), no
+    dashboard and loopback-only sockets (nothing is reachable from outside and
+    nothing phones home: usage stats are off). Does nothing when Ray is
+    already initialised in this process.
+    """
+    if address is None and "ray" not in sys.modules:
+        # Ray's own switch for a single-machine instance: the node address is
+        # the loopback one (must be set before ray is imported).
+        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+    ray = _import_ray()
+    if ray.is_initialized():
+        return ray
+    kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+    if address is None:
+        ray.init(address="local", num_cpus=num_cpus or os.cpu_count() or 1, **kw)
+    else:
+        ray.init(address=address, **kw)
+    return ray
+
+
+def _call(runner: Runner, spec: TrialSpec) -> dict:
+    """The Ray task: any runner (a plain function, a ``functools.partial``…) on one spec."""
+    return runner(spec)
+
+
+class RayBackend:
+    """Each trial a Ray task (``max_retries`` on worker death), streamed with ``ray.wait``.
+
+    ``address``: an existing cluster (``ray://…`` or ``host:port``, or
+    ``"auto"``); ``None`` starts a local instance with ``num_cpus`` (default:
+    this machine's cores) and shuts it down afterwards. If Ray is already
+    initialised in this process, that session is used and left running.
+    """
+
+    name = "ray"
+
+    def __init__(
+        self,
+        address: str | None = None,
+        *,
+        num_cpus: int | None = None,
+        max_retries: int = DEFAULT_MAX_RETRIES,
+        max_in_flight: int | None = None,
+    ) -> None:
+        _import_ray()  # fail early, with the install hint
+        self.address = address
+        self.num_cpus = num_cpus
+        self.max_retries = max(0, int(max_retries))
+        self.max_in_flight = max_in_flight
+
+    def run(self, specs: Sequence[TrialSpec], runner: Runner) -> Iterator[tuple[TrialSpec, dict]]:
+        import ray  # noqa: F401 - imported by _import_ray in __init__
+
+        owned = not ray.is_initialized()
+        init_ray(self.address, self.num_cpus)
+        try:
+            task = ray.remote(max_retries=self.max_retries, retry_exceptions=False)(_call)
+            window = self.max_in_flight or max(
+                4, 2 * int(ray.cluster_resources().get("CPU", 1) or 1)
+            )
+            queue = list(specs)[::-1]
+            pending: dict[Any, TrialSpec] = {}
+            try:
+                while queue or pending:
+                    while queue and len(pending) < window:
+                        spec = queue.pop()
+                        pending[task.remote(runner, spec)] = spec
+                    done, _ = ray.wait(list(pending), num_returns=1)
+                    for ref in done:
+                        spec = pending.pop(ref)
+                        try:
+                            row = ray.get(ref)
+                        except Exception as exc:  # noqa: BLE001 - retries exhausted
+                            row = _worker_died(spec, exc, self.max_retries)
+                        yield spec, row
+            finally:
+                for ref in pending:  # interrupted: drop what is still queued
+                    ray.cancel(ref, force=True)
+        finally:
+            if owned:
+                ray.shutdown()
+
+
+def make_backend(
+    backend: str = "processes",
+    *,
+    processes: int = 2,
+    address: str | None = None,
+    num_cpus: int | None = None,
+    max_retries: int = DEFAULT_MAX_RETRIES,
+):
+    """The scheduler named ``backend`` (one of :data:`BACKENDS`)."""
+    if backend == "serial":
+        return SerialBackend()
+    if backend == "processes":
+        return SerialBackend() if processes <= 1 else ProcessBackend(processes, max_retries)
+    if backend == "ray":
+        return RayBackend(address, num_cpus=num_cpus, max_retries=max_retries)
+    raise ValueError(f"backend: unknown {backend!r}; choose from {list(BACKENDS)}")
+
+
+# -------------------------------------------------------------------- runner
 def run_trials(
     specs: Sequence[TrialSpec],
     results_path: Path,
     *,
     processes: int = 2,
     progress: bool = True,
-    runner: Callable[[TrialSpec], dict] = _run_one,
+    runner: Runner = run_spec,
+    backend: str | Any = "processes",
+    address: str | None = None,
+    max_retries: int = DEFAULT_MAX_RETRIES,
 ) -> list[TrialResult]:
-    """Run ``specs`` (skipping those already in ``results_path``) and return all results."""
+    """Run ``specs`` (skipping those already in ``results_path``) and return all their results.
+
+    ``backend``: a name of :data:`BACKENDS` (with ``processes`` workers, Ray's
+    ``address``) or a backend object. Rows are appended and flushed as trials
+    finish; the returned results are those of ``specs``, in the file's order.
+    """
+    results_path = Path(results_path)
     results_path.parent.mkdir(parents=True, exist_ok=True)
-    done_keys = {f"{r.variant}/{r.seed}" for r in load_results(results_path)}
-    todo = [s for s in specs if s.key not in done_keys]
+    sched = (
+        make_backend(backend, processes=processes, address=address, max_retries=max_retries)
+        if isinstance(backend, str)
+        else backend
+    )
+    done_keys = {result_key(r) for r in load_results(results_path)}
+    todo, seen = [], set(done_keys)
+    for s in specs:
+        if s.key not in seen:  # also drops duplicated specs
+            seen.add(s.key)
+            todo.append(s)
     t0 = time.perf_counter()
-    with results_path.open("a") as fh:
-
-        def record(row: dict) -> None:
-            fh.write(json.dumps(row) + "\n")
-            fh.flush()
-
-        if processes <= 1:
-            for i, spec in enumerate(todo, 1):
-                record(runner(spec))
+    if todo:
+        with results_path.open("a+b") as fh:  # end a torn last line before appending
+            if fh.tell() and (fh.seek(-1, os.SEEK_END) or fh.read(1) != b"\n"):
+                fh.write(b"\n")
+        with results_path.open("a") as fh:
+            for n, (_spec, row) in enumerate(sched.run(todo, runner), 1):
+                fh.write(json.dumps(row) + "\n")
+                fh.flush()
                 if progress:
-                    _progress(i, len(todo), t0)
-        else:
-            ctx = mp.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=processes, mp_context=ctx) as pool:
-                pending = {pool.submit(runner, s): s for s in todo}
-                n = 0
-                while pending:
-                    finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-                    for fut in finished:
-                        spec = pending.pop(fut)
-                        try:
-                            row = fut.result()
-                        except Exception as exc:  # worker died (killed, OOM)
-                            row = TrialResult(
-                                seed=spec.seed,
-                                variant=spec.variant,
-                                n_objects=0,
-                                error=f"worker died: {type(exc).__name__}: {exc}",
-                            ).to_dict()
-                        record(row)
-                        n += 1
-                        if progress:
-                            _progress(n, len(todo), t0)
+                    _progress(n, len(todo), t0)
     wanted = {s.key for s in specs}
-    return [r for r in load_results(results_path) if f"{r.variant}/{r.seed}" in wanted]
+    return [r for r in load_results(results_path) if result_key(r) in wanted]
 
 
-def report(results: Sequence[TrialResult], variants: Sequence[str] | None = None) -> str:
-    """The Table-1-style Markdown report of ``results``, one row per variant."""
+def group_label(r: TrialResult, settings: bool) -> str:
+    return f"{r.setting or 'default'} · {r.variant}" if settings else r.variant
+
+
+def report(
+    results: Sequence[TrialResult],
+    variants: Sequence[str] | None = None,
+    *,
+    by_setting: bool | None = None,
+) -> str:
+    """The Table-1-style Markdown report of ``results``.
+
+    One row per variant, or (``by_setting``, default: when any result has a
+    setting id) one row per setting and variant, in first-seen order.
+    """
+    if by_setting is None:
+        by_setting = any(r.setting for r in results)
+    if by_setting:
+        labels: Iterable[str] = dict.fromkeys(group_label(r, True) for r in results)
+        summaries = [
+            summarize(lab, [r for r in results if group_label(r, True) == lab]) for lab in labels
+        ]
+        return table_markdown(summaries)
     names = list(variants or dict.fromkeys(r.variant for r in results))
     summaries = [summarize(v, [r for r in results if r.variant == v]) for v in names]
     return table_markdown(summaries)
@@ -152,6 +453,9 @@ def bench(
     processes: int = 2,
     out_dir: str | Path = "bench-out",
     progress: bool = True,
+    backend: str = "processes",
+    address: str | None = None,
+    max_retries: int = DEFAULT_MAX_RETRIES,
 ) -> str:
     """Run ``n_trials`` seeded trials of every variant and write ``report.md``.
 
@@ -167,7 +471,15 @@ def bench(
         for seed in range(first_seed, first_seed + n_trials)
         for v in variants
     ]
-    results = run_trials(specs, out / "results.jsonl", processes=processes, progress=progress)
-    text = report(results, variants)
+    results = run_trials(
+        specs,
+        out / "results.jsonl",
+        processes=processes,
+        progress=progress,
+        backend=backend,
+        address=address,
+        max_retries=max_retries,
+    )
+    text = report(results, variants, by_setting=False)
     (out / "report.md").write_text(text + "\n")
     return text

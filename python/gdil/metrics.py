@@ -69,6 +69,17 @@ class TrialResult:
     rmse_m: float = 0.0  # Eq. 55 over every executed vs planned waypoint
     wall_s: float = 0.0  # total wall time of the trial (planning + simulation)
     error: str = ""  # set when the trial itself crashed
+    setting: str = ""  # setting id of a sweep ("" = defaults)
+    settings: dict = field(default_factory=dict)  # its dotted config overrides
+    host: str = ""  # machine that ran the trial
+
+    @property
+    def failure(self) -> str:
+        """Why the trial failed: its error's first line, else its objects' failure reasons."""
+        if self.error:
+            return self.error.splitlines()[0] if self.error.strip() else "error"
+        reasons = dict.fromkeys(o.reason or "error" for o in self.objects if not o.success)
+        return ", ".join(reasons)
 
     @property
     def n_success(self) -> int:
@@ -82,6 +93,7 @@ class TrialResult:
         d = asdict(self)
         d["n_success"] = self.n_success
         d["success"] = self.success
+        d["failure"] = self.failure
         return d
 
     @classmethod
