@@ -48,7 +48,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-from .evaluation import VARIANTS, TrialSpec, group_label, load_results, report
+from .evaluation import VARIANTS, TrialSpec, group_label, load_results, report, result_key
 from .metrics import TrialResult, summarize
 
 __all__ = [
@@ -392,6 +392,8 @@ def run_sweep(
         address=address,
         max_retries=max_retries,
     )
+    order = {s.key: i for i, s in enumerate(cfg.specs())}  # the config's order, not finish order
+    results.sort(key=lambda r: order.get(result_key(r), len(order)))
     if summary:
         return write_summary(results, out)
     return report(results, by_setting=True)
