@@ -9,6 +9,7 @@ retried, and when it keeps dying its trial is recorded as failed exactly once.
 from __future__ import annotations
 
 import functools
+import importlib.util
 import json
 import os
 import subprocess
@@ -97,7 +98,8 @@ def _rows(path: Path) -> dict[str, dict]:
 
 @pytest.fixture(scope="module")
 def ray_session():
-    pytest.importorskip("ray")
+    if importlib.util.find_spec("ray") is None:  # not importorskip: init_ray imports it
+        pytest.skip("ray is not installed (pip install 'gdil[ray]')")
     from gdil.evaluation import init_ray
 
     ray = init_ray(num_cpus=2)
@@ -258,6 +260,14 @@ def test_gdil_imports_and_explains_without_ray(monkeypatch, capsys):
     assert "gdil[ray]" in capsys.readouterr().err
 
 
+def test_loopback_addresses_keep_ray_on_loopback():
+    from gdil.evaluation import _is_loopback
+
+    assert _is_loopback(None) and _is_loopback("127.0.0.1:6379")
+    assert _is_loopback("ray://localhost:10001") and _is_loopback("[::1]:6379")
+    assert not _is_loopback("10.0.0.5:6379") and not _is_loopback("auto")
+
+
 def test_unknown_backend():
     with pytest.raises(ValueError, match="choose from"):
         make_backend("dask")
@@ -277,6 +287,13 @@ def test_backends_give_the_serial_rows(backend, serial_rows, tmp_path, request):
         assert not row["error"], row["error"]
         assert _deterministic(row) == _deterministic(serial_rows[key]), key
     assert {r["settings"]["pso.n_particles"] for r in rows.values()} == {16, 24}
+
+
+def test_local_ray_instance_is_loopback_only(ray_session):
+    ray = ray_session
+    assert [n["NodeManagerAddress"] for n in ray.nodes()] == ["127.0.0.1"]
+    assert ray.cluster_resources()["CPU"] == 2
+    assert os.environ["RAY_USAGE_STATS_ENABLED"] == "0"
 
 
 # --------------------------------------------------------- worker deaths

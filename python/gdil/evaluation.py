@@ -253,9 +253,27 @@ def _worker_died(spec: TrialSpec, exc: BaseException, retries: int) -> dict:
     return _failed_row(spec, f"worker died (after {retries} retries): {msg}")
 
 
-def _import_ray():
-    """Import Ray with its network-facing extras off (usage stats)."""
+def _is_loopback(address: str | None) -> bool:
+    """No address (a new local instance) or one on this machine's loopback interface."""
+    if address is None:
+        return True
+    host = address.split("://", 1)[-1].rsplit(":", 1)[0].strip("[]")
+    return host in ("localhost", "::1") or host.startswith("127.")
+
+
+def _import_ray(local: bool = False):
+    """Import Ray with its network-facing extras off (usage stats).
+
+    ``local``: the instance is (or will be) on the loopback interface, so make
+    Ray use the loopback address for this node too (Ray otherwise swaps a
+    loopback address for the machine's outward one; it reads the switch when it
+    is first imported).
+    """
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    if local and "ray" not in sys.modules:
+        # Ray's own switch for a single-machine instance: the node address is
+        # the loopback one and every Ray socket binds to it.
+        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
     try:
         import ray
     except ImportError as exc:
@@ -270,14 +288,11 @@ def init_ray(address: str | None = None, num_cpus: int | None = None):
 
     A local instance gets ``num_cpus`` (default: this machine's cores), no
     dashboard and loopback-only sockets (nothing is reachable from outside and
-    nothing phones home: usage stats are off). Does nothing when Ray is
-    already initialised in this process.
+    nothing phones home: usage stats are off), provided Ray was not imported
+    before by something else. Does nothing when Ray is already initialised in
+    this process.
     """
-    if address is None and "ray" not in sys.modules:
-        # Ray's own switch for a single-machine instance: the node address is
-        # the loopback one (must be set before ray is imported).
-        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
-    ray = _import_ray()
+    ray = _import_ray(local=_is_loopback(address))
     if ray.is_initialized():
         return ray
     kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
@@ -312,7 +327,7 @@ class RayBackend:
         max_retries: int = DEFAULT_MAX_RETRIES,
         max_in_flight: int | None = None,
     ) -> None:
-        _import_ray()  # fail early, with the install hint
+        _import_ray(local=_is_loopback(address))  # fail early, with the install hint
         self.address = address
         self.num_cpus = num_cpus
         self.max_retries = max(0, int(max_retries))
