@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 from gdil import cli
 from gdil.evaluation import (
+    VARIANTS,
     BackendUnavailableError,
     ProcessBackend,
     RayBackend,
@@ -239,12 +240,21 @@ def test_summary_report_and_plots(tmp_path, capsys):
     run_trials(specs, path, backend="serial", progress=False, runner=fake_runner)
     assert cli.main(["summary", str(path), "--out", str(tmp_path / "sum")]) == 0
     text = (tmp_path / "sum" / "summary.md").read_text()
-    assert "| low · gdil | 4 |" in text and "| high · gdil | 4 |" in text
+    assert "| low | 4 |" in text and "| high | 4 |" in text
     assert "`grasp.f_s=1.5`" in text and "SR object (%) [95% CI]" in text
     for name in ("sr.png", "ct.png", "manipulability.png", "rmse.png"):
         assert (tmp_path / "sum" / name).stat().st_size > 1000
     assert "Best object SR" in capsys.readouterr().out
     assert write_summary([], tmp_path / "empty").startswith("# Sweep summary (0 trials")
+
+
+def test_report_rows_name_the_variant_only_when_variants_mix():
+    from gdil.evaluation import report
+
+    rows = [TrialResult.from_dict(_fake_row(TrialSpec(0, v, 1, 1, "s"))) for v in VARIANTS[:2]]
+    table = report(rows)
+    assert "| s · gdil | 1 |" in table and f"| s · {VARIANTS[1]} | 1 |" in table
+    assert "| s | 1 |" in report(rows[:1])
 
 
 # ------------------------------------------------------------ optional Ray

@@ -28,7 +28,7 @@ import socket
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
@@ -430,8 +430,13 @@ def run_trials(
     return [r for r in load_results(results_path) if result_key(r) in wanted]
 
 
-def group_label(r: TrialResult, settings: bool) -> str:
-    return f"{r.setting or 'default'} · {r.variant}" if settings else r.variant
+def group_labels(results: Sequence[TrialResult], by_setting: bool) -> list[str]:
+    """The report row of each result: its variant, or its setting id (with the
+    variant when the results mix variants)."""
+    if not by_setting:
+        return [r.variant for r in results]
+    mixed = len({r.variant for r in results}) > 1
+    return [f"{r.setting or 'default'} · {r.variant}" if mixed else r.setting for r in results]
 
 
 def report(
@@ -448,9 +453,10 @@ def report(
     if by_setting is None:
         by_setting = any(r.setting for r in results)
     if by_setting:
-        labels: Iterable[str] = dict.fromkeys(group_label(r, True) for r in results)
+        labs = group_labels(results, True)
         summaries = [
-            summarize(lab, [r for r in results if group_label(r, True) == lab]) for lab in labels
+            summarize(lab, [r for r, lr in zip(results, labs, strict=True) if lr == lab])
+            for lab in dict.fromkeys(labs)
         ]
         return table_markdown(summaries)
     names = list(variants or dict.fromkeys(r.variant for r in results))

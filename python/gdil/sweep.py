@@ -48,7 +48,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-from .evaluation import VARIANTS, TrialSpec, group_label, load_results, report, result_key
+from .evaluation import VARIANTS, TrialSpec, group_labels, load_results, report, result_key
 from .metrics import TrialResult, summarize
 
 __all__ = [
@@ -433,17 +433,18 @@ def write_summary(results: Sequence[TrialResult] | str | Path, out_dir: str | Pa
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     by_setting = any(r.setting for r in results)
-    labels = list(dict.fromkeys(group_label(r, by_setting) for r in results))
-    groups = {lab: [r for r in results if group_label(r, by_setting) == lab] for lab in labels}
+    labs = group_labels(results, by_setting)
+    labels = list(dict.fromkeys(labs))
+    groups = {lab: [r for r, lr in zip(results, labs, strict=True) if lr == lab] for lab in labels}
     summaries = [summarize(lab, groups[lab]) for lab in labels]
     lines = [f"# Sweep summary ({len(results)} trials, {len(labels)} settings)", ""]
     lines.append(report(results, by_setting=by_setting))
     if by_setting:
-        lines += ["", "| Setting | Variant | Overrides |", "|---|---|---|"]
+        lines += ["", "| Report row | Setting | Variant | Overrides |", "|---|---|---|---|"]
         for lab in labels:
             r0 = groups[lab][0]
             ov = ", ".join(f"`{k}={v}`" for k, v in r0.settings.items()) or "—"
-            lines.append(f"| {r0.setting or 'default'} | {r0.variant} | {ov} |")
+            lines.append(f"| {lab} | {r0.setting or 'default'} | {r0.variant} | {ov} |")
     if summaries:
         best = max(summaries, key=lambda s: (s.sr_object, s.sr_task, -s.ct_task_s))
         lo, hi = best.sr_object_ci
