@@ -74,9 +74,10 @@ def _parser() -> argparse.ArgumentParser:
     bench = sub.add_parser(
         "bench",
         help="run N seeded trials of the method and its ablations, write a report",
-        description="Run seeded multi-object trials in parallel processes for the full "
-        "method and its ablations (same seeds) and write a Table-1-style Markdown report. "
-        "Each trial's row is appended to results.jsonl as it finishes; a rerun resumes.",
+        description="Run seeded multi-object trials for the full method and its ablations "
+        "(same seeds) on local processes, serially or on Ray (--backend) and write a "
+        "Table-1-style Markdown report. Each trial's row is appended to results.jsonl as it "
+        "finishes; a rerun resumes.",
     )
     bench.add_argument("--trials", type=int, default=20, help="trials per variant (default 20)")
     bench.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")

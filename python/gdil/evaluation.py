@@ -283,18 +283,26 @@ def _import_ray(local: bool = False):
     return ray
 
 
-def init_ray(address: str | None = None, num_cpus: int | None = None):
+def init_ray(
+    address: str | None = None,
+    num_cpus: int | None = None,
+    *,
+    max_retries: int = DEFAULT_MAX_RETRIES,
+):
     """Start (no ``address``) or join (``address``) a Ray instance; returns ``ray``.
 
     A local instance gets ``num_cpus`` (default: this machine's cores), no
     dashboard and loopback-only sockets (nothing is reachable from outside and
     nothing phones home: usage stats are off), provided Ray was not imported
-    before by something else. Does nothing when Ray is already initialised in
-    this process.
+    before by something else; trials its memory monitor kills are retried
+    ``max_retries`` times too (``RAY_task_oom_retries``, unless set). Does
+    nothing when Ray is already initialised in this process.
     """
     ray = _import_ray(local=_is_loopback(address))
     if ray.is_initialized():
         return ray
+    if address is None:
+        os.environ.setdefault("RAY_task_oom_retries", str(max(0, int(max_retries))))
     kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
     if address is None:
         ray.init(address="local", num_cpus=num_cpus or os.cpu_count() or 1, **kw)
@@ -337,7 +345,7 @@ class RayBackend:
         import ray  # noqa: F401 - imported by _import_ray in __init__
 
         owned = not ray.is_initialized()
-        init_ray(self.address, self.num_cpus)
+        init_ray(self.address, self.num_cpus, max_retries=self.max_retries)
         try:
             task = ray.remote(max_retries=self.max_retries, retry_exceptions=False)(_call)
             window = self.max_in_flight or max(
