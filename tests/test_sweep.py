@@ -306,6 +306,20 @@ def test_local_ray_instance_is_loopback_only(ray_session):
     assert os.environ["RAY_USAGE_STATS_ENABLED"] == "0"
 
 
+def test_cli_sweep_runs_resumes_and_summarises(tmp_path, capsys):
+    cfg = tmp_path / "one.json"  # JSON configs need no PyYAML
+    cfg.write_text(json.dumps({**TINY, "seeds": [1], "grid": {"pso.n_particles": [16]}}))
+    out = tmp_path / "out"
+    argv = ["sweep", str(cfg), "--backend", "serial", "--out", str(out), "--no-progress"]
+    assert cli.main(argv) == 0
+    assert "| pso.max_iter=30,pso.n_particles=16 | 1 |" in capsys.readouterr().out
+    assert cli.main(argv) == 0  # nothing left to run: same single row
+    rows = _rows(out / "results.jsonl")
+    assert list(rows) == ["pso.max_iter=30,pso.n_particles=16/gdil/1"]
+    assert (out / "summary.md").exists() and (out / "sr.png").exists()
+    assert json.loads((out / "sweep.json").read_text())["seeds"] == [1]
+
+
 # --------------------------------------------------------- worker deaths
 def test_ray_retries_a_killed_worker_and_records_every_trial_once(ray_session, tmp_path):
     runner = functools.partial(dying_runner, str(tmp_path), 2, False)

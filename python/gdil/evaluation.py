@@ -311,7 +311,7 @@ def init_ray(
     return ray
 
 
-def _call(runner: Runner, spec: TrialSpec) -> dict:
+def _gdil_trial(runner: Runner, spec: TrialSpec) -> dict:
     """The Ray task: any runner (a plain function, a ``functools.partial``…) on one spec."""
     return runner(spec)
 
@@ -347,7 +347,7 @@ class RayBackend:
         owned = not ray.is_initialized()
         init_ray(self.address, self.num_cpus, max_retries=self.max_retries)
         try:
-            task = ray.remote(max_retries=self.max_retries, retry_exceptions=False)(_call)
+            task = ray.remote(max_retries=self.max_retries, retry_exceptions=False)(_gdil_trial)
             window = self.max_in_flight or max(
                 4, 2 * int(ray.cluster_resources().get("CPU", 1) or 1)
             )
