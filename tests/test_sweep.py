@@ -221,6 +221,33 @@ def test_interrupted_sweep_resumes_without_loss_or_duplicates(tmp_path):
     assert len(_rows(path)) == 6
 
 
+def test_retry_failed_reruns_only_the_crashed_trials(tmp_path):
+    path = tmp_path / "results.jsonl"
+    specs = _specs(4)
+
+    def crashing(spec):
+        if spec.seed == 2:
+            row = TrialResult(spec.seed, spec.variant, 0, error="worker died", setting="a")
+            return row.to_dict()
+        return _fake_row(spec)
+
+    run_trials(specs, path, backend="serial", progress=False, runner=crashing)
+    assert path.read_text().count("\n") == 4 and "\n\n" not in path.read_text()
+    res = run_trials(specs, path, backend="serial", progress=False, runner=fake_runner)
+    assert [r.seed for r in res if r.error] == [2]  # a plain rerun keeps the recorded failure
+    calls = []
+
+    def counting(spec):
+        calls.append(spec.seed)
+        return _fake_row(spec)
+
+    res = run_trials(
+        specs, path, backend="serial", progress=False, runner=counting, retry_failed=True
+    )
+    assert calls == [2] and not any(r.error for r in res)
+    assert len(_rows(path)) == 4
+
+
 def test_resume_refuses_a_setting_id_with_other_overrides(tmp_path):
     doc = {"seeds": 1, "objects": 1, "settings": [{"id": "s", "pso.n_particles": 8}]}
     (tmp_path / "results.jsonl").write_text(

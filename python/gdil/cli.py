@@ -103,6 +103,11 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("config", help="sweep config file (.yaml/.yml or .json)")
     sweep.add_argument("--out", default=None, help="output folder (default sweep-out/NAME)")
     sweep.add_argument("--no-summary", action="store_true", help="skip summary.md and plots")
+    sweep.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="rerun the recorded trials that crashed (e.g. a worker that kept dying)",
+    )
     _add_backend_args(sweep)
 
     summary = sub.add_parser(
@@ -178,6 +183,7 @@ def _run(args: argparse.Namespace) -> int:
             max_retries=args.max_retries,
             progress=not args.no_progress,
             summary=not args.no_summary,
+            retry_failed=args.retry_failed,
         )
         print(text)
         print(f"\nresults: {out / 'results.jsonl'}", file=sys.stderr)

@@ -403,12 +403,15 @@ def run_trials(
     backend: str | Any = "processes",
     address: str | None = None,
     max_retries: int = DEFAULT_MAX_RETRIES,
+    retry_failed: bool = False,
 ) -> list[TrialResult]:
     """Run ``specs`` (skipping those already in ``results_path``) and return all their results.
 
     ``backend``: a name of :data:`BACKENDS` (with ``processes`` workers, Ray's
     ``address``) or a backend object. Rows are appended and flushed as trials
     finish; the returned results are those of ``specs``, in the file's order.
+    ``retry_failed``: first drop the recorded rows of ``specs`` that crashed
+    (``error`` set, e.g. a worker that kept dying) so that they run again.
     """
     results_path = Path(results_path)
     results_path.parent.mkdir(parents=True, exist_ok=True)
@@ -417,6 +420,9 @@ def run_trials(
         if isinstance(backend, str)
         else backend
     )
+    wanted = {s.key for s in specs}
+    if retry_failed:
+        _drop_rows(results_path, lambda r: bool(r.error) and result_key(r) in wanted)
     done_keys = {result_key(r) for r in load_results(results_path)}
     todo, seen = [], set(done_keys)
     for s in specs:
@@ -425,17 +431,45 @@ def run_trials(
             todo.append(s)
     t0 = time.perf_counter()
     if todo:
-        with results_path.open("a+b") as fh:  # end a torn last line before appending
-            if fh.tell() and (fh.seek(-1, os.SEEK_END) or fh.read(1) != b"\n"):
-                fh.write(b"\n")
+        _end_torn_line(results_path)
         with results_path.open("a") as fh:
             for n, (_spec, row) in enumerate(sched.run(todo, runner), 1):
                 fh.write(json.dumps(row) + "\n")
                 fh.flush()
                 if progress:
                     _progress(n, len(todo), t0)
-    wanted = {s.key for s in specs}
     return [r for r in load_results(results_path) if result_key(r) in wanted]
+
+
+def _end_torn_line(path: Path) -> None:
+    """Terminate a torn last line (a crash mid-write) so the next row starts a line."""
+    if not path.exists() or path.stat().st_size == 0:
+        return
+    with path.open("rb+") as fh:
+        fh.seek(-1, os.SEEK_END)
+        if fh.read(1) != b"\n":
+            fh.write(b"\n")
+
+
+def _drop_rows(path: Path, drop: Callable[[TrialResult], bool]) -> int:
+    """Rewrite ``path`` (atomically) without the rows ``drop`` selects and torn lines."""
+    if not path.exists():
+        return 0
+    keep, dropped = [], 0
+    for line in path.read_text().splitlines():
+        try:
+            r = TrialResult.from_dict(json.loads(line))
+        except (json.JSONDecodeError, TypeError, KeyError, AttributeError):
+            continue
+        if drop(r):
+            dropped += 1
+        else:
+            keep.append(line)
+    if dropped:
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        tmp.write_text("".join(line + "\n" for line in keep))
+        os.replace(tmp, path)
+    return dropped
 
 
 def group_labels(results: Sequence[TrialResult], by_setting: bool) -> list[str]:

@@ -374,8 +374,13 @@ def run_sweep(
     max_retries: int = 2,
     progress: bool = True,
     summary: bool = True,
+    retry_failed: bool = False,
 ) -> str:
-    """Run every trial of a sweep (resuming ``out_dir/results.jsonl``); returns the report."""
+    """Run every trial of a sweep (resuming ``out_dir/results.jsonl``); returns the report.
+
+    ``retry_failed``: rerun the recorded trials that crashed (see
+    :func:`gdil.evaluation.run_trials`).
+    """
     from .evaluation import run_trials
 
     cfg = config if isinstance(config, SweepConfig) else load_sweep(config)
@@ -391,6 +396,7 @@ def run_sweep(
         backend=backend,
         address=address,
         max_retries=max_retries,
+        retry_failed=retry_failed,
     )
     order = {s.key: i for i, s in enumerate(cfg.specs())}  # the config's order, not finish order
     results.sort(key=lambda r: order.get(result_key(r), len(order)))
