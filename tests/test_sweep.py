@@ -380,6 +380,21 @@ def test_ray_records_a_trial_that_keeps_killing_its_worker(ray_session, tmp_path
     assert len(list(tmp_path.glob("attempt-a-3-*"))) == 2
 
 
+def raising_runner(spec: TrialSpec) -> dict:
+    if spec.seed == 1:
+        raise RuntimeError("boom")
+    return _fake_row(spec)
+
+
+def test_ray_records_a_runner_exception_without_retrying(ray_session, tmp_path):
+    run_trials(
+        _specs(3), tmp_path / "r.jsonl", backend=RayBackend(), progress=False, runner=raising_runner
+    )
+    rows = _rows(tmp_path / "r.jsonl")
+    assert len(rows) == 3 and rows["a/gdil/1"]["failure"].startswith("ray task failed")
+    assert "boom" in rows["a/gdil/1"]["error"]
+
+
 def test_process_pool_survives_a_dying_worker(tmp_path):
     runner = functools.partial(dying_runner, str(tmp_path), 1, True)
     run_trials(

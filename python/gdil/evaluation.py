@@ -348,6 +348,17 @@ class RayBackend:
         init_ray(self.address, self.num_cpus, max_retries=self.max_retries)
         try:
             task = ray.remote(max_retries=self.max_retries, retry_exceptions=False)(_gdil_trial)
+            rx = ray.exceptions
+            died = tuple(
+                getattr(rx, n)
+                for n in (
+                    "WorkerCrashedError",
+                    "OutOfMemoryError",
+                    "NodeDiedError",
+                    "LocalRayletDiedError",
+                )
+                if hasattr(rx, n)
+            )
             window = self.max_in_flight or max(
                 4, 2 * int(ray.cluster_resources().get("CPU", 1) or 1)
             )
@@ -363,8 +374,10 @@ class RayBackend:
                         spec = pending.pop(ref)
                         try:
                             row = ray.get(ref)
-                        except Exception as exc:  # noqa: BLE001 - retries exhausted
+                        except died as exc:  # retries exhausted
                             row = _worker_died(spec, exc, self.max_retries)
+                        except Exception as exc:  # noqa: BLE001 - e.g. a runner that raised
+                            row = _failed_row(spec, f"ray task failed: {type(exc).__name__}: {exc}")
                         yield spec, row
             finally:
                 for ref in pending:  # interrupted: drop what is still queued
