@@ -36,9 +36,29 @@ class GraspConfig:
             check the loop goes on to K ≥ 2 for such parts. ``None`` gives the
             paper's Criterion 1 exactly. On 200 random scenes (issue-5 checks), T
             parts pass 100 % with the check and 4 % without.
-        fill_all_k: apply the fill check to the boxes of every K (default: K = 1
-            only, i.e. it only decides whether one Gaussian models the part; for
-            K ≥ 2 the paper's criteria apply unchanged).
+        fill_all_k: apply the fill check to the boxes of every K (default True).
+            With False it only decides whether one Gaussian models the part (K = 1)
+            and for K ≥ 2 the paper's criteria apply unchanged; then a U-shaped part
+            is mostly accepted at K = 2 with each box covering one diagonal half of
+            the U (an arm plus half the base, fill ≈ 0.6–0.9): the box centre lies
+            off the sub-parts or at their joint and the grasp yaw is 20–45° off
+            every sub-part (200 scenes, seeds 1000–1199: U median yaw error 19°,
+            2 U parts failing "centre within the chosen sub-part").
+        joint_trim: [ADDED] largest fraction of a box's long side W that may be
+            cut to clear a small Criterion-2 overlap between two boxes of one fit
+            (``None``/0 = off, the paper's strict Criterion 2). Where two sub-parts
+            of a composite part meet (the corner of an L, the joints of a U), EM's
+            soft assignment lets each Gaussian reach a little into its neighbour,
+            so their 1-σ boxes overlap by a sliver although they model different
+            sub-parts; the likelihood optimum does so at every K for some L/U
+            parts, which then ended ungraspable (3 L and 1 U of 200 scenes). The
+            overlapping box end is cut back along the box's own long axis until
+            the two boxes only touch (:func:`gdil.grasp.geometry.trim_joints`);
+            the box keeps θ_t and H, its centre moves away from the joint, W only
+            shrinks (Criterion 1 still holds), and Criterion 2 is then met exactly.
+            An overlap that needs a longer cut is a real one (the loop goes on to
+            K + 1). On the 200 scenes the largest cut needed was 9 % of W (L
+            parts), 6 % (U), 4 % (bars). ``KStep.trimmed`` / ``raw_boxes`` record it.
         use_criteria: False gives the "no GMM criteria" ablation (issue 6): one
             box from the principal axis of the whole object (K = 1, Eqs. 14–15),
             accepted whatever its size; the closing width stays min(H, L_max).
@@ -62,6 +82,14 @@ class GraspConfig:
     EM (spec §3.2, ASSUMED): em_tol 1e-4 (mean log-likelihood change per point),
         em_max_iter 200, em_reg_covar 1e-6 m², em_n_init 3 with k-means++ and the
         fixed ``seed``.
+        em_retries: [ADDED, default 0 = off] when the best of the em_n_init fits of
+            some K ≥ 2 does not end the loop, up to this many further single
+            k-means++ EM runs, seeded from ``SeedSequence([seed, K, attempt])``,
+            are tried in order and the first one meeting the criteria is taken
+            (deterministic). Off by default: with ``joint_trim`` it changes
+            nothing on the 200 evaluation scenes; without it, 4 retries do fix
+            the L parts but cost up to 4 extra EM runs per failing K and once
+            took a poor local optimum of a bar (yaw 10.6° off).
 
     Point preparation (spec §2.2):
         plane_grid: cell size (m) of the table-plane occupancy grid the projected
@@ -105,7 +133,8 @@ class GraspConfig:
     overlap_eps: float = 0.0
     overlap_iou: float = 0.0
     min_fill: float | None = 0.9
-    fill_all_k: bool = False
+    fill_all_k: bool = True
+    joint_trim: float | None = 0.15
     center_on_object: bool = True
     use_criteria: bool = True
     finger_check: bool = True
@@ -121,6 +150,7 @@ class GraspConfig:
     em_reg_covar: float = 1e-6
     em_n_init: int = 3
     em_init: str = "k-means++"
+    em_retries: int = 0
     seed: int = 0
     # points
     plane_grid: float | None = 0.002
@@ -190,6 +220,10 @@ class GraspConfig:
                 raise InvalidInputError(f"GraspConfig.{name}: must be >= 1")
         if self.l_max is not None and not self.l_max > 0:
             raise InvalidInputError("GraspConfig.l_max: must be > 0 (or None)")
+        if self.joint_trim is not None and not 0.0 <= self.joint_trim < 1.0:
+            raise InvalidInputError("GraspConfig.joint_trim: must be in [0, 1) (or None)")
+        if int(self.em_retries) < 0:
+            raise InvalidInputError("GraspConfig.em_retries: must be >= 0")
         if self.min_fill is not None and not 0.0 <= self.min_fill <= 1.0:
             raise InvalidInputError("GraspConfig.min_fill: must be in [0, 1] (or None)")
         if not self.fill_grid > 0:

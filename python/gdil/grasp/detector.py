@@ -22,7 +22,7 @@ from .._validation import as_float_array
 from ..errors import GdilError
 from .config import GraspConfig
 from .geometry import GraspBox, eig_sym2
-from .kloop import GmmFitter, KLoopResult, run_kloop
+from .kloop import GmmFitter, KLoopResult, RetryFitter, run_kloop
 
 DEFAULT_L_MAX = 0.08
 
@@ -338,10 +338,19 @@ class GraspDetector:
         config: :class:`GraspConfig`; defaults are spec §10.
         fitter: optional EM fitter ``(xy, K) -> (weights, means, covariances)``
             for K ≥ 2; default :class:`gdil.GaussianMixture` with the config's EM options.
+        retry_fitter: optional ``(xy, K, attempt) -> (weights, means, covariances)``
+            for the extra restarts of ``GraspConfig.em_retries``; default: single
+            k-means++ runs of :class:`gdil.GaussianMixture` seeded from
+            ``(seed, K, attempt)``. With a custom ``fitter`` and no ``retry_fitter``
+            there are no extra restarts.
     """
 
     def __init__(
-        self, robot: Any, config: GraspConfig | None = None, fitter: GmmFitter | None = None
+        self,
+        robot: Any,
+        config: GraspConfig | None = None,
+        fitter: GmmFitter | None = None,
+        retry_fitter: RetryFitter | None = None,
     ) -> None:
         self.robot = robot
         self.config = config if config is not None else GraspConfig()
@@ -351,6 +360,11 @@ class GraspDetector:
             lm = _attr(robot, "gripper_max_opening", None)
         self.l_max = float(lm) if lm is not None else DEFAULT_L_MAX
         self.fitter = fitter if fitter is not None else self._default_fitter()
+        # extra EM restarts (GraspConfig.em_retries) only with the built-in fitter,
+        # unless one is given explicitly
+        if retry_fitter is None and fitter is None:
+            retry_fitter = self._default_retry_fitter()
+        self.retry_fitter = retry_fitter
         self._ik_kw: dict[str, Any] | None = None
         self._tau_max = None
         if self.config.torque_scaling:
@@ -483,6 +497,9 @@ class GraspDetector:
                 min_fill=0.0 if cfg.min_fill is None else cfg.min_fill,
                 fill_all_k=cfg.fill_all_k,
                 center_fn=center_fn,
+                joint_trim=cfg.joint_trim if cfg.use_criteria else None,
+                retry_fitter=self.retry_fitter,
+                retries=int(cfg.em_retries) if cfg.use_criteria else 0,
             )
         except GdilError as exc:
             return bad(f"grasp-box fitting failed ({exc})", pts, xy)
@@ -726,6 +743,32 @@ class GraspDetector:
                     n_init=cfg.em_n_init,
                     init_params=cfg.em_init,
                     random_state=cfg.seed,
+                ).fit(xy)
+            return gm.weights_, gm.means_, gm.covariances_
+
+        return fit
+
+    def _default_retry_fitter(self) -> RetryFitter:
+        """The extra EM restarts of ``GraspConfig.em_retries``: one k-means++ run each,
+        seeded from ``SeedSequence([seed, K, attempt])`` (deterministic)."""
+        cfg = self.config
+
+        def fit(xy: np.ndarray, k: int, attempt: int):
+            import warnings
+
+            from ..gmm import GaussianMixture
+
+            seed = int(np.random.SeedSequence([cfg.seed, k, attempt]).generate_state(1)[0])
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                gm = GaussianMixture(
+                    n_components=k,
+                    tol=cfg.em_tol,
+                    max_iter=cfg.em_max_iter,
+                    reg_covar=cfg.em_reg_covar,
+                    n_init=1,
+                    init_params=cfg.em_init,
+                    random_state=seed,
                 ).fit(xy)
             return gm.weights_, gm.means_, gm.covariances_
 

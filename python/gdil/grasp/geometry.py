@@ -260,3 +260,92 @@ def criterion2(
         if boxes_overlap(a, b, eps_area, iou)
     ]
     return (not pairs), pairs
+
+
+# ---------------------------------------------------------------------- joint trimming
+#: Gap (m) left between two boxes after trimming, so that float rounding cannot
+#: turn "touching" back into a positive-area overlap.
+TRIM_GAP = 1e-9
+
+
+def trim_cut(a: GraspBox, b: GraspBox) -> tuple[float, float]:
+    """Shortest cut of ``a`` along its long axis that clears its overlap with ``b``.
+
+    The intersection polygon P = a ∩ b is clipped exactly; cutting ``a`` at the
+    end nearer ``b`` back to the nearest vertex of P (plus :data:`TRIM_GAP`)
+    leaves a and b with a zero-area intersection. Returns ``(cut, sign)``: the
+    length (m) removed from W and the end it is removed from (+1 = the +v_max
+    end); ``(0, 0)`` when the boxes do not overlap.
+    """
+    if a.area == 0.0 or b.area == 0.0 or not _sat_overlap(a, b, TOUCH_TOL):
+        return 0.0, 0.0
+    poly = _clip([tuple(p) for p in a.corners], b.corners)
+    if _polygon_area(poly) <= 0.0:
+        return 0.0, 0.0
+    s = (np.asarray(poly) - a.center) @ a.v_max
+    cut_hi = 0.5 * a.W - float(s.min()) + TRIM_GAP  # keep s ≤ min s(P)
+    cut_lo = float(s.max()) + 0.5 * a.W + TRIM_GAP  # keep s ≥ max s(P)
+    return (cut_hi, 1.0) if cut_hi <= cut_lo else (cut_lo, -1.0)
+
+
+def shorten(box: GraspBox, cut: float, sign: float) -> GraspBox:
+    """``box`` with ``cut`` (m) removed from its long side at the ``sign`` end.
+
+    The centre moves by cut/2 away from that end; θ_t and H are unchanged.
+    """
+    w = max(box.W - cut, 0.0)
+    shift = -0.5 * sign * (box.W - w)
+    return GraspBox(
+        box.x + shift * math.cos(box.theta),
+        box.y + shift * math.sin(box.theta),
+        box.theta,
+        w,
+        min(box.H, w),
+    )
+
+
+def trim_joints(
+    boxes: list[GraspBox], max_frac: float, eps_area: float = 0.0, iou: float = 0.0
+) -> tuple[list[GraspBox], bool]:
+    """Remove the small overlaps of neighbouring boxes at the joint of two sub-parts.
+
+    Where two components of a composite part meet (the corner of an L, the
+    joints of a U), EM's soft assignment lets each Gaussian take a little of the
+    other sub-part, so the 1-σ boxes of Eq. (13) can overlap by a thin sliver
+    although the components model different sub-parts. For every overlapping
+    pair (Criterion 2 with ``eps_area`` / ``iou``) the one box end whose cut
+    along its own long axis is the shortest is cut back until the boxes only
+    touch (:func:`trim_cut`). A box may lose at most ``max_frac`` of its
+    original long side W in total; a larger overlap is a real one and is left
+    alone. Boxes only ever get shorter, so Criterion 1 (``W ≤ L_max``) is kept.
+
+    Args:
+        boxes: the boxes of one fit.
+        max_frac: largest total fraction of a box's W that may be cut, in [0, 1).
+
+    Returns:
+        ``(boxes, ok)``: the trimmed boxes and whether no pair overlaps any more
+        (``ok`` False → the input boxes are returned unchanged).
+    """
+    orig = list(boxes)
+    out = list(boxes)
+    budget = [max_frac * b.W for b in orig]
+    for _ in range(4 * len(out)):  # each pass clears at least one pair or stops
+        ok, pairs = criterion2(out, eps_area, iou)
+        if ok:
+            return out, True
+        i, j = pairs[0]
+        best: tuple[float, int, float, float] | None = None  # (fraction, box, cut, sign)
+        for k, other in ((i, j), (j, i)):
+            cut, sign = trim_cut(out[k], out[other])
+            used = orig[k].W - out[k].W
+            if cut > 0 and used + cut <= budget[k]:
+                frac = cut / orig[k].W
+                if best is None or frac < best[0]:
+                    best = (frac, k, cut, sign)
+        if best is None:
+            return orig, False
+        _, k, cut, sign = best
+        out[k] = shorten(out[k], cut, sign)
+    ok, _ = criterion2(out, eps_area, iou)
+    return (out, True) if ok else (orig, False)

@@ -15,12 +15,15 @@ from typing import Literal
 import numpy as np
 
 from ..errors import InvalidInputError
-from .geometry import Criterion1Side, GraspBox, criterion1, criterion2
+from .geometry import Criterion1Side, GraspBox, criterion1, criterion2, trim_joints
 
 Criterion1Mode = Literal["both_all", "literal", "filter"]
 
 #: ``fitter(xy (n, 2), K) -> (weights (K,), means (K, 2), covariances (K, 2, 2))``
 GmmFitter = Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
+#: ``retry_fitter(xy, K, attempt) -> (weights, means, covariances)``: the attempt-th
+#: extra EM run (attempt ≥ 1), deterministic in (seed, K, attempt)
+RetryFitter = Callable[[np.ndarray, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
 #: ``fill(box) -> fraction of the box footprint covered by the object``
 FillFn = Callable[[GraspBox], float]
 #: ``on_object(box) -> whether the box centre lies on the object``
@@ -43,6 +46,11 @@ class KStep:
         error: why the fit failed (then ``boxes`` is empty).
         fill: per box, the fraction of its footprint covered by the object (empty
             when the fill check is off).
+        trimmed: the boxes were shortened at a joint to clear a small overlap
+            (``GraspConfig.joint_trim``); ``raw_boxes`` then holds the Eq. (13) boxes.
+        attempt: which EM initialisation produced the fit (0 = the spec's
+            n_init k-means++ restarts; i ≥ 1 = the i-th extra restart,
+            ``GraspConfig.em_retries``).
     """
 
     K: int
@@ -56,6 +64,9 @@ class KStep:
     accepted: bool = False
     error: str | None = None
     fill: tuple[float, ...] = ()
+    trimmed: bool = False
+    raw_boxes: tuple[GraspBox, ...] = ()
+    attempt: int = 0
 
 
 @dataclass(frozen=True)
@@ -92,6 +103,28 @@ def sample_gaussian(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mu, (d.T @ d) / len(xy)
 
 
+def _flags(
+    K: int,
+    boxes: tuple[GraspBox, ...],
+    *,
+    l_max: float,
+    side: Criterion1Side,
+    fill_fn: FillFn | None,
+    min_fill: float,
+    fill_all_k: bool,
+    center_fn: CenterFn | None,
+) -> tuple[tuple[bool, ...], tuple[float, ...]]:
+    s_w = tuple(criterion1(b, l_max, side) for b in boxes)
+    fill: tuple[float, ...] = ()
+    if fill_fn is not None:
+        fill = tuple(float(fill_fn(b)) for b in boxes)
+        if K == 1 or fill_all_k:
+            s_w = tuple(ok and f >= min_fill for ok, f in zip(s_w, fill, strict=True))
+    if center_fn is not None:
+        s_w = tuple(ok and bool(center_fn(b)) for ok, b in zip(s_w, boxes, strict=True))
+    return s_w, fill
+
+
 def _step(
     K: int,
     weights: np.ndarray,
@@ -107,21 +140,55 @@ def _step(
     min_fill: float,
     fill_all_k: bool,
     center_fn: CenterFn | None,
+    joint_trim: float | None = None,
+    attempt: int = 0,
 ) -> KStep:
     boxes = tuple(GraspBox.from_gaussian(m, c, f_s) for m, c in zip(means, covs, strict=True))
-    s_w = tuple(criterion1(b, l_max, side) for b in boxes)
-    fill: tuple[float, ...] = ()
-    if fill_fn is not None:
-        fill = tuple(float(fill_fn(b)) for b in boxes)
-        if K == 1 or fill_all_k:
-            s_w = tuple(ok and f >= min_fill for ok, f in zip(s_w, fill, strict=True))
-    if center_fn is not None:
-        s_w = tuple(ok and bool(center_fn(b)) for ok, b in zip(s_w, boxes, strict=True))
+    fl = dict(
+        l_max=l_max,
+        side=side,
+        fill_fn=fill_fn,
+        min_fill=min_fill,
+        fill_all_k=fill_all_k,
+        center_fn=center_fn,
+    )
+    s_w, fill = _flags(K, boxes, **fl)
     if K == 1:
-        s_o, pairs = True, []
-    else:
-        s_o, pairs = criterion2(list(boxes), eps_area, iou)
-    return KStep(K, weights, means, covs, boxes, s_w, s_o, tuple(pairs), fill=fill)
+        return KStep(K, weights, means, covs, boxes, s_w, True, (), fill=fill, attempt=attempt)
+    s_o, pairs = criterion2(list(boxes), eps_area, iou)
+    if not s_o and joint_trim is not None and joint_trim > 0:
+        trimmed, ok = trim_joints(list(boxes), joint_trim, eps_area, iou)
+        if ok:
+            new = tuple(trimmed)
+            s_w2, fill2 = _flags(K, new, **fl)
+            return KStep(
+                K,
+                weights,
+                means,
+                covs,
+                new,
+                s_w2,
+                True,
+                (),
+                fill=fill2,
+                trimmed=True,
+                raw_boxes=boxes,
+                attempt=attempt,
+            )
+    return KStep(K, weights, means, covs, boxes, s_w, s_o, tuple(pairs), fill=fill, attempt=attempt)
+
+
+def _keep(st: KStep, mode: str) -> tuple[int, ...]:
+    """Candidate indices if ``st`` ends the loop under ``mode``, else ``()``."""
+    if st.error is not None or not st.s_o:
+        return ()
+    if mode == "both_all" and all(st.s_w):
+        return tuple(range(st.K))
+    if mode == "literal":
+        return tuple(range(st.K))
+    if mode == "filter" and any(st.s_w):
+        return tuple(i for i, ok in enumerate(st.s_w) if ok)
+    return ()
 
 
 def run_kloop(
@@ -139,6 +206,9 @@ def run_kloop(
     min_fill: float = 0.0,
     fill_all_k: bool = False,
     center_fn: CenterFn | None = None,
+    joint_trim: float | None = None,
+    retry_fitter: RetryFitter | None = None,
+    retries: int = 0,
 ) -> KLoopResult:
     """Run the K-increment loop of spec §3.4 on planar points.
 
@@ -158,12 +228,21 @@ def run_kloop(
             applied to the K = 1 box only unless ``fill_all_k``.
         center_fn: optional check joined to Criterion 1 for every box: its centre
             (the grasp point) must lie on the object.
+        joint_trim: when set, a fit whose boxes overlap only by a sliver at a
+            joint is made to meet Criterion 2 by shortening boxes along their
+            long axes, each by at most this fraction of its W
+            (:func:`gdil.grasp.geometry.trim_joints`; ``GraspConfig.joint_trim``).
+        retry_fitter, retries: when the fit of some K ≥ 2 does not end the loop,
+            up to ``retries`` further EM runs ``retry_fitter(xy, K, attempt)``
+            (attempt = 1, 2, …; deterministic seeds) are tried in order and the
+            first one that ends the loop is taken (``GraspConfig.em_retries``).
 
     Returns:
-        The candidates and the record of every K tried. When no K meets the
-        criteria, the fallback of §3.4 keeps, among the K values with S_O = 1,
-        the one with most boxes meeting Criterion 1 (those boxes are the
-        candidates); if there is none the object is ungraspable.
+        The candidates and the record of every K tried (for a K with retries,
+        the fit that was kept: the accepted one, else the spec's fit). When no K
+        meets the criteria, the fallback of §3.4 keeps, among the K values with
+        S_O = 1, the one with most boxes meeting Criterion 1 (those boxes are
+        the candidates); if there is none the object is ungraspable.
     """
     if mode not in ("both_all", "literal", "filter"):
         raise InvalidInputError(
@@ -181,6 +260,7 @@ def run_kloop(
         min_fill=min_fill,
         fill_all_k=fill_all_k,
         center_fn=center_fn,
+        joint_trim=joint_trim,
     )
     mu, cov = sample_gaussian(xy)
     first = _step(1, np.ones(1), mu[None], cov[None], **opts)
@@ -189,26 +269,34 @@ def run_kloop(
         first = _accept(first)
         return KLoopResult("accepted", 1, first, (0,), (first,))
     n = len(xy)
+
+    def attempt_fit(K: int, attempt: int) -> KStep:
+        try:
+            if attempt == 0:
+                w, m, c = fitter(xy, K)
+            else:
+                assert retry_fitter is not None
+                w, m, c = retry_fitter(xy, K, attempt)
+            return _step(K, np.asarray(w), np.asarray(m), np.asarray(c), attempt=attempt, **opts)
+        except Exception as exc:  # noqa: BLE001 - a failed fit only rejects this K
+            e2, e3 = np.zeros((0, 2)), np.zeros((0, 2, 2))
+            return KStep(
+                K, np.zeros(0), e2, e3, (), (), False, (), False, str(exc), attempt=attempt
+            )
+
+    n_retries = retries if retry_fitter is not None else 0
     for K in range(2, k_max + 1):
         if n < K:
             break
-        try:
-            w, m, c = fitter(xy, K)
-            st = _step(K, np.asarray(w), np.asarray(m), np.asarray(c), **opts)
-        except Exception as exc:  # noqa: BLE001 - a failed fit only rejects this K
-            e2, e3 = np.zeros((0, 2)), np.zeros((0, 2, 2))
-            steps.append(KStep(K, np.zeros(0), e2, e3, (), (), False, (), False, str(exc)))
-            continue
-        if not st.s_o:
-            steps.append(st)
-            continue
-        keep: tuple[int, ...] = ()
-        if mode == "both_all" and all(st.s_w):
-            keep = tuple(range(K))
-        elif mode == "literal":
-            keep = tuple(range(K))
-        elif mode == "filter" and any(st.s_w):
-            keep = tuple(i for i, ok in enumerate(st.s_w) if ok)
+        st = attempt_fit(K, 0)
+        keep = _keep(st, mode)
+        for attempt in range(1, n_retries + 1):
+            if keep:
+                break
+            alt = attempt_fit(K, attempt)
+            alt_keep = _keep(alt, mode)
+            if alt_keep:
+                st, keep = alt, alt_keep
         if keep:
             st = _accept(st)
             steps.append(st)
