@@ -75,3 +75,26 @@ def composite_cloud(
     p = np.vstack(parts)
     p[:, :2] = p[:, :2] @ _rot(yaw).T + np.asarray(center)
     return p
+
+
+def spec_cloud(obj, spacing: float = 0.002, table_z: float = 0.0) -> np.ndarray:
+    """Top-face points of a :class:`gdil.scene.objects.ObjectSpec` made of boxes.
+
+    One regular ``spacing`` grid in the object frame, kept where it falls on a
+    geom's footprint (so joints of composite parts are not sampled twice), then
+    put at the object's pose (x, y, yaw) on the table.
+    """
+    half = [(np.asarray(g.pos[:2], float), np.asarray(g.size[:2], float) / 2) for g in obj.geoms]
+    lo = np.min([c - h for c, h in half], axis=0)
+    hi = np.max([c + h for c, h in half], axis=0)
+    u, v = np.meshgrid(
+        np.arange(lo[0] + spacing / 2, hi[0], spacing),
+        np.arange(lo[1] + spacing / 2, hi[1], spacing),
+    )
+    uv = np.column_stack([u.ravel(), v.ravel()])
+    keep = np.zeros(len(uv), bool)
+    for c, h in half:
+        keep |= np.all(np.abs(uv - c) <= h, axis=1)
+    xy = uv[keep] @ _rot(obj.yaw).T + np.array([obj.x, obj.y])
+    z = table_z + max(float(g.size[2]) for g in obj.geoms)
+    return np.column_stack([xy, np.full(len(xy), z)])

@@ -584,3 +584,136 @@ def test_finger_check_keeps_fingers_off_a_t_stem(rng, detector, q_home):
     # The box centred on the cross bar (y ≈ 0.1) has a finger pad on the stem.
     on_bar = [c for c in det.candidates if abs(c.box.y - 0.1) < 0.01 and abs(c.box.x - 0.5) < 0.01]
     assert all(not c.fingers_clear for c in on_bar)
+
+
+# ------------------------------------------------------------- joint trimming (issue 5)
+def test_trim_cut_clears_a_joint_overlap():
+    from gdil.grasp.geometry import shorten, trim_cut, trim_joints
+
+    base = GraspBox(0.0, 0.0, 0.0, 0.08, 0.02)  # along x, y ∈ [−0.01, 0.01]
+    arm = GraspBox(0.03, 0.035, math.pi / 2, 0.06, 0.02)  # along y, reaches y = 0.005
+    assert boxes_overlap(base, arm)
+    cut, sign = trim_cut(arm, base)
+    assert cut == pytest.approx(0.005, abs=1e-8) and sign == -1.0  # its lower end
+    short = shorten(arm, cut, sign)
+    assert short.W == pytest.approx(0.055) and short.H == arm.H
+    assert short.theta == pytest.approx(arm.theta)
+    assert short.y == pytest.approx(0.035 + 0.0025)  # the centre moves off the joint
+    assert not boxes_overlap(base, short)
+    # cutting the base instead would take its whole +x end: the arm is trimmed
+    out, ok = trim_joints([base, arm], 0.15)
+    assert ok and out[0] == base and out[1].W == pytest.approx(0.055)
+    assert criterion2(out)[0]
+    # the same overlap is too large for a 5 % budget: boxes unchanged, not ok
+    out, ok = trim_joints([base, arm], 0.05)
+    assert not ok and out == [base, arm]
+    # separated boxes: nothing to cut
+    assert trim_cut(base, GraspBox(0.0, 0.1, 0.0, 0.02, 0.01)) == (0.0, 0.0)
+    assert trim_joints([base], 0.15) == ([base], True)
+
+
+def test_trim_joints_never_lengthens_and_respects_budget(rng):
+    from gdil.grasp.geometry import trim_joints
+
+    for _ in range(200):
+        boxes = [
+            GraspBox(
+                *rng.uniform(-0.03, 0.03, 2),
+                rng.uniform(-1.5, 1.5),
+                *sorted(rng.uniform(0.005, 0.07, 2), reverse=True),
+            )
+            for _ in range(int(rng.integers(2, 5)))
+        ]
+        out, ok = trim_joints(boxes, 0.2)
+        if ok:
+            assert criterion2(out)[0]
+            for a, b in zip(boxes, out, strict=True):
+                assert b.W <= a.W + 1e-12 and b.W >= 0.8 * a.W - 1e-9 and b.H <= a.H
+                assert _angle_err(a.theta, b.theta) < 1e-6 or b.W == b.H
+        else:
+            assert out == boxes
+
+
+def test_kloop_records_trimmed_boxes(rng, fitter):
+    # an L whose two arm components overlap at the corner (the scene's seed-1173 L)
+    from _grasp_shapes import spec_cloud
+    from gdil.scene.objects import l_shape
+
+    obj = l_shape("L", 0.0923, 0.0314, 0.0347, x=0.4587, y=-0.0611, yaw=2.2522)
+    from gdil.grasp import Occupancy
+
+    xy = plane_points(spec_cloud(obj), 0.002, 5000)
+    occ = Occupancy(xy, 0.004)
+    kw = dict(l_max=L_MAX, fill_fn=occ.fill, min_fill=0.9, center_fn=occ.on_object)
+    strict = run_kloop(xy, fitter, **kw)
+    assert strict.status == "ungraspable"  # the paper's strict Criterion 2 never holds
+    assert all(not s.s_o for s in strict.steps[1:])
+    r = run_kloop(xy, fitter, joint_trim=0.15, **kw)
+    assert r.status == "accepted" and r.K >= 2
+    st = r.step
+    assert st.trimmed and len(st.raw_boxes) == st.K
+    assert not criterion2(list(st.raw_boxes))[0] and criterion2(list(st.boxes))[0]
+    for raw, b in zip(st.raw_boxes, st.boxes, strict=True):
+        assert b.W <= raw.W and b.W >= 0.85 * raw.W - 1e-9
+
+
+def test_em_retries_deterministic_and_recorded(rng, robot, q_home):
+    from _grasp_shapes import spec_cloud
+    from gdil.scene.objects import l_shape
+
+    obj = l_shape("L", 0.0923, 0.0314, 0.0347, x=0.4587, y=-0.0611, yaw=2.2522)
+    cfg = GraspConfig(joint_trim=None, em_retries=4)
+    a = GraspDetector(robot, cfg).detect_object(spec_cloud(obj), q_home)
+    b = GraspDetector(robot, cfg).detect_object(spec_cloud(obj), q_home)
+    assert a.graspable and a.grasp.g == b.grasp.g
+    assert a.kloop.step.attempt >= 1  # the spec's best-of-3 fit overlapped; a retry won
+    assert criterion2([c.box for c in a.candidates])[0]
+    with pytest.raises(InvalidInputError):
+        GraspConfig(em_retries=-1)
+    with pytest.raises(InvalidInputError):
+        GraspConfig(joint_trim=1.0)
+
+
+#: L and U parts of the 200-scene evaluation (seeds 1000–1199) that failed before
+#: joint trimming and the fill check for every K: (seed, dims, x, y, yaw). With
+#: ``joint_trim=None, fill_all_k=False`` the L's came back ungraspable (every
+#: K ≥ 2 fit overlapped at the corner) and the U's were split into diagonal halves.
+FAILED_COMPOSITES = [
+    (1034, "L", (0.0931, 0.0342, 0.0334), 0.5298, 0.0893, 2.563),
+    (1173, "L", (0.0923, 0.0314, 0.0347), 0.4587, -0.0611, 2.2522),
+    (1198, "L", (0.0973, 0.0338, 0.0333), 0.4232, -0.0198, -0.1799),
+    (1017, "U", (0.1215, 0.080, 0.026, 0.0325), 0.4089, -0.1766, 0.9088),
+    (1017, "U", (0.1292, 0.082, 0.0257, 0.0292), 0.5688, -0.0148, -1.162),
+    (1133, "U", (0.1246, 0.0819, 0.0264, 0.0291), 0.5673, -0.0891, 0.8966),
+]
+
+
+@pytest.mark.parametrize("seed,kind,dims,x,y,yaw", FAILED_COMPOSITES)
+def test_regression_failed_composites_synthetic(detector, seed, kind, dims, x, y, yaw):
+    import types
+
+    from _grasp_shapes import spec_cloud
+    from gdil.grasp import score_detection
+    from gdil.scene.objects import l_shape, u_shape
+
+    make = l_shape if kind == "L" else u_shape
+    obj = make(f"{kind}{seed}", *dims, x=x, y=y, yaw=yaw)
+    q = np.array([0.0, -0.122, 0.0, -1.484, 0.0, 1.362, 0.785])  # the look-out pose
+    res = detector.detect([spec_cloud(obj)], q)
+    s = score_detection(types.SimpleNamespace(objects=[obj]), res)[0]
+    assert s.ok, (s, res.objects[0].reason)
+    o = res.objects[0]
+    assert o.K >= 2 and len(o.candidates) >= 2
+    assert criterion2([c.box for c in o.candidates])[0]
+    assert all(c.box.W <= L_MAX for c in o.candidates)
+    # every candidate is a well-filled box on one sub-part, not a diagonal half
+    assert min(o.kloop.step.fill) >= 0.9
+
+
+def test_regression_failed_composites_camera(detector):
+    from gdil.grasp import evaluate_random_scenes
+
+    summ = evaluate_random_scenes(detector, [1017, 1034, 1133, 1173, 1198])
+    comp = [s for s in summ.scores if s.kind in ("L", "T", "U")]
+    assert len(comp) >= 6
+    assert all(s.ok for s in comp), [s for s in comp if not s.ok]

@@ -40,6 +40,9 @@ def _draw_step(ax, step: KStep, f_s: float, faint: bool) -> None:
             continue
         ell = _ellipse_xy(step.means[i], step.covariances[i], f_s)
         ax.plot(ell[:, 0], ell[:, 1], color="k", lw=0.6, alpha=0.6)
+    if not faint and step.trimmed:  # the Eq. (13) boxes before joint trimming
+        for raw in step.raw_boxes:
+            _draw_box(ax, raw, "0.35", lw=0.6, ls="-.", alpha=0.8)
 
 
 def _draw_object(ax, obj: ObjectDetection, f_s: float, history: bool, rank: int | None) -> None:
@@ -110,7 +113,8 @@ def plot_detection(
     of the accepted K; boxes: green = candidate meeting both criteria and
     reachable, orange = W > L_max, red = overlapping, grey = IK failed; thick
     blue = g_opt with its jaw closing axis (purple) and pick rank; dotted: boxes
-    of the rejected K values (``history``).
+    of the rejected K values (``history``); thin dash-dot: the Eq. (13) boxes
+    before joint trimming (``GraspConfig.joint_trim``), when it was applied.
 
     Args:
         result: a :class:`DetectionResult` or one :class:`ObjectDetection`.
