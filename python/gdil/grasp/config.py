@@ -44,6 +44,17 @@ class GraspConfig:
             off the sub-parts or at their joint and the grasp yaw is 20–45° off
             every sub-part (200 scenes, seeds 1000–1199: U median yaw error 19°,
             2 U parts failing "centre within the chosen sub-part").
+        min_fill_split: [ADDED] the fill threshold for the boxes of K ≥ 2 fits
+            (``None``: ``min_fill``). At K = 1 the check only decides whether one
+            Gaussian models the part, and a lenient 0.9 keeps rounded silhouettes
+            and depth dropout from splitting convex parts. The 1-σ box of a
+            rectangular sub-part lies well inside it (fill ≈ 1), while a K = 2 box
+            of a U with wide arms that covers one arm plus half the base misses
+            only the inner corner (fill 0.90–0.96): with 0.9 such boxes were
+            accepted for 54 of 99 U parts, their grasp centre at the arm/base
+            joint (jaw line across the joint in 42); with 0.97 the loop goes on
+            to base + arm boxes (jaw line across a joint in 2 of 99; pass rates
+            of every kind unchanged, also with D435-like depth noise).
         joint_trim: [ADDED] largest fraction of a box's long side W that may be
             cut to clear a small Criterion-2 overlap between two boxes of one fit
             (``None``/0 = off, the paper's strict Criterion 2). Where two sub-parts
@@ -134,6 +145,7 @@ class GraspConfig:
     overlap_iou: float = 0.0
     min_fill: float | None = 0.9
     fill_all_k: bool = True
+    min_fill_split: float | None = 0.97
     joint_trim: float | None = 0.15
     center_on_object: bool = True
     use_criteria: bool = True
@@ -224,8 +236,10 @@ class GraspConfig:
             raise InvalidInputError("GraspConfig.joint_trim: must be in [0, 1) (or None)")
         if int(self.em_retries) < 0:
             raise InvalidInputError("GraspConfig.em_retries: must be >= 0")
-        if self.min_fill is not None and not 0.0 <= self.min_fill <= 1.0:
-            raise InvalidInputError("GraspConfig.min_fill: must be in [0, 1] (or None)")
+        for name in ("min_fill", "min_fill_split"):
+            v = getattr(self, name)
+            if v is not None and not 0.0 <= v <= 1.0:
+                raise InvalidInputError(f"GraspConfig.{name}: must be in [0, 1] (or None)")
         if not self.fill_grid > 0:
             raise InvalidInputError("GraspConfig.fill_grid: must be > 0")
         if self.plane_grid is not None and not self.plane_grid > 0:

@@ -497,6 +497,7 @@ class GraspDetector:
                 min_fill=0.0 if cfg.min_fill is None else cfg.min_fill,
                 fill_all_k=cfg.fill_all_k,
                 center_fn=center_fn,
+                min_fill_split=cfg.min_fill_split,
                 joint_trim=cfg.joint_trim if cfg.use_criteria else None,
                 retry_fitter=self.retry_fitter,
                 retries=int(cfg.em_retries) if cfg.use_criteria else 0,

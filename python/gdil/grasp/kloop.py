@@ -113,13 +113,15 @@ def _flags(
     min_fill: float,
     fill_all_k: bool,
     center_fn: CenterFn | None,
+    min_fill_split: float | None = None,
 ) -> tuple[tuple[bool, ...], tuple[float, ...]]:
     s_w = tuple(criterion1(b, l_max, side) for b in boxes)
     fill: tuple[float, ...] = ()
     if fill_fn is not None:
         fill = tuple(float(fill_fn(b)) for b in boxes)
         if K == 1 or fill_all_k:
-            s_w = tuple(ok and f >= min_fill for ok, f in zip(s_w, fill, strict=True))
+            lo = min_fill if K == 1 or min_fill_split is None else min_fill_split
+            s_w = tuple(ok and f >= lo for ok, f in zip(s_w, fill, strict=True))
     if center_fn is not None:
         s_w = tuple(ok and bool(center_fn(b)) for ok, b in zip(s_w, boxes, strict=True))
     return s_w, fill
@@ -140,6 +142,7 @@ def _step(
     min_fill: float,
     fill_all_k: bool,
     center_fn: CenterFn | None,
+    min_fill_split: float | None = None,
     joint_trim: float | None = None,
     attempt: int = 0,
 ) -> KStep:
@@ -151,6 +154,7 @@ def _step(
         min_fill=min_fill,
         fill_all_k=fill_all_k,
         center_fn=center_fn,
+        min_fill_split=min_fill_split,
     )
     s_w, fill = _flags(K, boxes, **fl)
     if K == 1:
@@ -206,6 +210,7 @@ def run_kloop(
     min_fill: float = 0.0,
     fill_all_k: bool = False,
     center_fn: CenterFn | None = None,
+    min_fill_split: float | None = None,
     joint_trim: float | None = None,
     retry_fitter: RetryFitter | None = None,
     retries: int = 0,
@@ -226,6 +231,8 @@ def run_kloop(
         fill_fn, min_fill: optional footprint-fill check added to Criterion 1: a
             box also needs ``fill_fn(box) >= min_fill`` (see ``GraspConfig.min_fill``);
             applied to the K = 1 box only unless ``fill_all_k``.
+        min_fill_split: the fill threshold for the boxes of K ≥ 2 fits (with
+            ``fill_all_k``); ``None`` = ``min_fill``.
         center_fn: optional check joined to Criterion 1 for every box: its centre
             (the grasp point) must lie on the object.
         joint_trim: when set, a fit whose boxes overlap only by a sliver at a
@@ -260,6 +267,7 @@ def run_kloop(
         min_fill=min_fill,
         fill_all_k=fill_all_k,
         center_fn=center_fn,
+        min_fill_split=min_fill_split,
         joint_trim=joint_trim,
     )
     mu, cov = sample_gaussian(xy)
