@@ -717,3 +717,57 @@ def test_regression_failed_composites_camera(detector):
     comp = [s for s in summ.scores if s.kind in ("L", "T", "U")]
     assert len(comp) >= 6
     assert all(s.ok for s in comp), [s for s in comp if not s.ok]
+
+
+# ------------------------------------------------------- centre-of-mass tie-break
+def test_com_tiebreak_selects_the_candidate_nearest_the_centroid(robot, q_home):
+    from dataclasses import replace
+
+    det = GraspDetector(robot, GraspConfig(com_tiebreak=0.05))
+    box = GraspBox(0.5, 0.0, 0.0, 0.05, 0.02)
+    base = dict(K=3, index=0, s_w=True, s_o=True, z=0.02, z_top=0.03, yaw=0.0)
+    c0 = __import__("gdil.grasp", fromlist=["GraspCandidate"]).GraspCandidate(
+        box=box,
+        pose=np.eye(4),
+        q=q_home,
+        ik_success=True,
+        d=1.0,
+        direction=np.array([0, 0, -1.0]),
+        com_offset=0.03,
+        **base,
+    )
+    near = replace(c0, index=1, d=0.96, com_offset=0.001)  # within 5 % of D_max
+    far_d = replace(c0, index=2, d=0.90, com_offset=0.0)  # > 5 % below: not tied
+    blocked = replace(c0, index=3, d=0.99, com_offset=0.0, fingers_clear=False)
+    assert det.select([c0, near, far_d, blocked]) is near
+    # the paper's rule: argmax D (fingers clear first)
+    paper = GraspDetector(robot, GraspConfig(com_tiebreak=None))
+    assert paper.select([c0, near, far_d, blocked]) is c0
+    assert det.select([blocked]) is blocked and det.select([]) is None
+    with pytest.raises(InvalidInputError):
+        GraspConfig(com_tiebreak=1.5)
+    with pytest.raises(InvalidInputError):
+        GraspConfig(com_metric="nope")
+
+
+def test_com_tiebreak_u_shape_takes_the_base(robot, q_home):
+    from _grasp_shapes import spec_cloud
+    from gdil.scene.objects import u_shape
+
+    # the seed-1133 U: base + two arm boxes; the base box holds the part at its centroid
+    obj = u_shape("U", 0.1246, 0.0819, 0.0264, 0.0291, x=0.5673, y=-0.0891, yaw=0.8966)
+    pts = spec_cloud(obj)
+    q = np.array([0.0, -0.122, 0.0, -1.484, 0.0, 1.362, 0.785])
+    # its base box's D is 5.6 % below the best arm box's: tied at t = 0.1, not at 0.05
+    on = GraspDetector(robot, GraspConfig(com_tiebreak=0.1)).detect_object(pts, q)
+    off = GraspDetector(robot, GraspConfig(com_tiebreak=None)).detect_object(pts, q)
+    dflt = GraspDetector(robot, GraspConfig()).detect_object(pts, q)
+    assert dflt.grasp.g == off.grasp.g
+    assert on.K >= 3 and on.graspable and off.graspable
+    g = on.grasp
+    chosen = next(c for c in on.candidates if c.box == g.box)
+    assert chosen.com_offset == min(c.com_offset for c in on.candidates)
+    assert chosen.com_offset < 0.005
+    assert abs(math.cos(g.theta - obj.yaw)) > 0.99  # along the base (the U's x axis)
+    assert g.d >= 0.9 * on.d_max and on.d_max == off.d_max
+    assert off.grasp.d == off.d_max

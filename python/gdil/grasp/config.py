@@ -132,6 +132,23 @@ class GraspConfig:
         rcond: relative SVD cutoff of the pseudo-inverse.
         torque_scaling: weight torques by their limits, M → diag(τ_max)⁻¹ M (off,
             faithful to the paper); uses ``robot.effort_limits``.
+        com_tiebreak: [ADDED] relative D tolerance t of a tie-break toward the
+            object's centre of mass (``None``/0 = the paper's argmax D). Among the
+            candidates (with fingers clear) whose D ≥ (1 − t)·D_max, the one whose
+            box centre is nearest the planar centroid of the object's silhouette
+            (the centre of mass of a uniform part) is g_opt. A composite or split
+            part held far from its centre of mass pivots about the jaw axis and
+            slips (issue 6). Default 0.05: the D of one box already varies by up
+            to ~3 % (p90) between the two equivalent hand-yaw branches, so D
+            values 5 % apart do not rank grasps meaningfully. On the 200 scenes
+            (seeds 1000–1199) the median lever of gravity about the jaw axis
+            drops from 10.1 to 0.8 mm for U parts (the base box is taken instead
+            of an arm), 23.3 → 22.2 mm (L), 28.6 → 27.3 mm (T), 38.9 → 34.8 mm
+            (bars); the chosen D is at most 6 % below D_max (median 0, U 2 %).
+        com_metric: ``moment_arm`` (default: |(c − p)·v_max|, the distance from
+            the centroid c to the jaw closing line through the box centre p, i.e.
+            the lever of gravity about the jaw axis, which only the pads'
+            torsional friction resists) or ``euclidean`` (‖c − p‖).
         ik_damping, ik_max_iter, ik_tol_pos, ik_tol_rot: DLS IK (spec A13).
     """
 
@@ -181,6 +198,8 @@ class GraspConfig:
     direction_policy: str = "toward_candidate"
     fixed_direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
     dme_form: str = "yoshikawa"
+    com_tiebreak: float | None = 0.05
+    com_metric: str = "moment_arm"
     rcond: float = 1e-6
     torque_scaling: bool = False
     ik_damping: float = 0.05
@@ -201,6 +220,7 @@ class GraspConfig:
             "direction_policy": ("toward_candidate", "fixed"),
             "dme_form": ("yoshikawa", "chiacchio"),
             "grasp_depth": ("offset", "mid"),
+            "com_metric": ("moment_arm", "euclidean"),
         }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
@@ -234,6 +254,8 @@ class GraspConfig:
             raise InvalidInputError("GraspConfig.l_max: must be > 0 (or None)")
         if self.joint_trim is not None and not 0.0 <= self.joint_trim < 1.0:
             raise InvalidInputError("GraspConfig.joint_trim: must be in [0, 1) (or None)")
+        if self.com_tiebreak is not None and not 0.0 <= self.com_tiebreak < 1.0:
+            raise InvalidInputError("GraspConfig.com_tiebreak: must be in [0, 1) (or None)")
         if int(self.em_retries) < 0:
             raise InvalidInputError("GraspConfig.em_retries: must be >= 0")
         for name in ("min_fill", "min_fill_split"):

@@ -5,7 +5,9 @@ K loop (:func:`gdil.grasp.kloop.run_kloop`), give every candidate box a
 top-down grasp pose (tool z along −z_B, jaws closing along the box's minor axis
 v_min), solve its arm configuration by DLS IK seeded at the current
 configuration (spec A13), score it by the dynamic manipulability D of Eq. (26),
-keep g_opt = argmax D (§3.6), and sort the objects by descending D_max.
+keep g_opt = argmax D (§3.6; optionally the candidate nearest the object's
+centroid among those within ``GraspConfig.com_tiebreak`` of D_max), and sort the
+objects by descending D_max.
 """
 
 from __future__ import annotations
@@ -46,6 +48,10 @@ class GraspCandidate:
         direction: p_ee used for D, shape (3,).
         fingers_clear: no object point under either finger pad at the pre-shape
             opening (``GraspConfig.finger_check``).
+        com_offset: distance (m) from the box centre to the object's planar
+            centroid, measured as ``GraspConfig.com_metric`` says (``moment_arm``:
+            along the box long axis v_max, the lever of gravity about the jaw
+            closing axis); used by the ``com_tiebreak`` rule.
     """
 
     box: GraspBox
@@ -62,6 +68,7 @@ class GraspCandidate:
     d: float
     direction: np.ndarray
     fingers_clear: bool = True
+    com_offset: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -118,8 +125,10 @@ class ObjectDetection:
         points: the finite input points used, shape (n, 3).
         xy: the planar data the GMM saw, shape (m, 2).
         kloop: record of the K loop (every K tried, its boxes and flags).
-        candidates: the scored candidates (descending D).
-        grasp: g_opt, or ``None``.
+        candidates: the scored candidates (fingers clear first, then descending D).
+        grasp: g_opt (:meth:`GraspDetector.select`: D_max, or the candidate
+            nearest the centroid among those within ``com_tiebreak`` of D_max),
+            or ``None``.
         notes: informational messages (e.g. dropped non-finite points, fallback used).
     """
 
@@ -140,8 +149,13 @@ class ObjectDetection:
 
     @property
     def d_max(self) -> float:
-        """D_max of the object (0 when ungraspable)."""
-        return 0.0 if self.grasp is None else self.grasp.d
+        """D_max of the object (0 when ungraspable): the largest D among the
+        candidates g_opt was chosen from (those with fingers clear, if any), so
+        the pick order of §3.6 does not depend on ``com_tiebreak``."""
+        if self.grasp is None:
+            return 0.0
+        clear = [c.d for c in self.candidates if c.fingers_clear]
+        return max(clear or [c.d for c in self.candidates] or [self.grasp.d])
 
     @property
     def K(self) -> int:
@@ -520,7 +534,8 @@ class GraspDetector:
             for i, box in ((i, step.boxes[i]) for i in kl.candidates)
         ]
         cands.sort(key=lambda c: (not c.fingers_clear, -c.d))
-        best = cands[0] if cands else None
+        cands = self._with_com_offset(cands, xy)
+        best = self.select(cands)
         if best is not None and not best.fingers_clear:
             notes.append("no candidate leaves both fingers clear; best blocked one kept")
         if best is None or not best.ik_success or not best.d > 0:
@@ -563,6 +578,44 @@ class GraspDetector:
         from .camera import detect_from_camera
 
         return detect_from_camera(self, model, data, camera, q_current, **kwargs)
+
+    def select(self, cands: Sequence[GraspCandidate]) -> GraspCandidate | None:
+        """g_opt among scored candidates (spec §3.6, with the tie-break options).
+
+        Candidates with both fingers clear come first (``finger_check``); among
+        those the largest D wins (D_max). With ``GraspConfig.com_tiebreak = t``
+        every candidate of that group whose D is within ``(1 − t)·D_max`` of the
+        best counts as tied, and the tied one nearest the object's centroid
+        (``com_offset``) is taken instead (ties again: larger D).
+        """
+        if not cands:
+            return None
+        first = min(cands, key=lambda c: (not c.fingers_clear, -c.d))
+        t = self.config.com_tiebreak
+        if t is None or t <= 0 or not first.d > 0:
+            return first
+        tied = [
+            c
+            for c in cands
+            if c.fingers_clear == first.fingers_clear
+            and c.ik_success
+            and c.d >= (1.0 - t) * first.d
+        ]
+        return min(tied, key=lambda c: (c.com_offset, -c.d))
+
+    def _with_com_offset(self, cands: list[GraspCandidate], xy: np.ndarray) -> list[GraspCandidate]:
+        from dataclasses import replace
+
+        c0 = xy.mean(axis=0)  # the silhouette is grid-sampled: its area centroid
+        out = []
+        for c in cands:
+            d = c0 - c.box.center
+            if self.config.com_metric == "moment_arm":
+                off = abs(float(d @ c.box.v_max))
+            else:
+                off = float(np.hypot(d[0], d[1]))
+            out.append(replace(c, com_offset=off))
+        return out
 
     # ------------------------------------------------------------------ internals
     def grasp_height(self, box: GraspBox, points: np.ndarray) -> tuple[float, float]:
