@@ -717,6 +717,18 @@ def test_regression_failed_composites_camera(detector):
     comp = [s for s in summ.scores if s.kind in ("L", "T", "U")]
     assert len(comp) >= 6
     assert all(s.ok for s in comp), [s for s in comp if not s.ok]
+    # grasp-geometry diagnostics: no grasp across a joint, centres well inside
+    assert not any(s.jaw_crosses_joint for s in comp)
+    assert all(s.edge_margin > 0.005 for s in comp)
+    for s in summ.scores:  # K = 1 convex objects: the lever is at most the centre error
+        if s.kind in ("box", "cylinder", "sphere") and s.K == 1:
+            assert s.com_lever <= s.center_err + 1e-9
+    assert "CoM lever" in summ.table()
+    # the same scenes with D435-like depth noise
+    from gdil.camera import DepthNoise
+
+    noisy = evaluate_random_scenes(detector, [1034, 1173], noise=lambda s: DepthNoise(seed=s))
+    assert all(s.ok for s in noisy.scores), [s for s in noisy.scores if not s.ok]
 
 
 # ------------------------------------------------------- centre-of-mass tie-break

@@ -43,6 +43,15 @@ class ObjectScore:
         ok: all checks that apply hold.
         reason: the detector's reason when ungraspable.
         seed: the scene seed (set by :func:`evaluate_random_scenes`).
+        com_lever: distance (m) from the object's true centre of mass (uniform
+            density) to the jaw closing line through the grasp centre, i.e. the
+            lever of gravity about the jaw axis (informative; a large lever lets
+            the part pivot and slip out of the fingers).
+        edge_margin: distance (m) from the grasp centre to the nearest side of
+            the matched (sub-)part (negative when outside; informative).
+        jaw_crosses_joint: the jaw closing segment (grasp centre ± half the
+            approach opening along v_min) passes over another sub-part of a
+            composite part, i.e. the grasp sits across a joint (informative).
     """
 
     name: str | None
@@ -58,6 +67,9 @@ class ObjectScore:
     ok: bool
     reason: str | None = None
     seed: int | None = None
+    com_lever: float = math.nan
+    edge_margin: float = math.nan
+    jaw_crosses_joint: bool = False
 
 
 def _axis_err(a: float, b: float) -> float:
@@ -166,12 +178,57 @@ def score_detection(
         center_ok = inside if composite else (err <= tol_center and inside)
         yaw_ok = composite or math.isnan(yaw_err) or yaw_err <= tol_yaw_deg
         ok = bool(center_ok and yaw_ok and w_ok and comp_ok)
+        lever, margin, cross = _grasp_geometry(obj, parts, best, g)
         scores.append(
             ObjectScore(
-                obj.name, obj.kind, True, g.K, err, inside, yaw_err, aspect, w_ok, comp_ok, ok
+                obj.name,
+                obj.kind,
+                True,
+                g.K,
+                err,
+                inside,
+                yaw_err,
+                aspect,
+                w_ok,
+                comp_ok,
+                ok,
+                com_lever=lever,
+                edge_margin=margin,
+                jaw_crosses_joint=cross,
             )
         )
     return scores
+
+
+def _part_margin(part: tuple, p: np.ndarray) -> float:
+    """Signed distance (m) from ``p`` inward to the nearest side of a part."""
+    centre, yaw, long, short, rnd = part
+    d = p - centre
+    if rnd:
+        return float(long / 2 - np.linalg.norm(d))
+    u = np.array([math.cos(yaw), math.sin(yaw)])
+    v = np.array([-u[1], u[0]])
+    return float(min(long / 2 - abs(d @ u), short / 2 - abs(d @ v)))
+
+
+def _grasp_geometry(obj: Any, parts: list, best: tuple, g: Any) -> tuple[float, float, bool]:
+    """(lever of gravity about the jaw axis, edge margin, jaw line across a joint)."""
+    areas = np.array(
+        [math.pi * (part[2] / 2) ** 2 if part[4] else part[2] * part[3] for part in parts]
+    )
+    com = sum(a * part[0] for a, part in zip(areas, parts, strict=True)) / areas.sum()
+    p = np.array([g.x, g.y])
+    lever = abs(float((com - p) @ g.box.v_max))
+    margin = _part_margin(best, p)
+    cross = False
+    if len(parts) > 1:
+        half = 0.5 * float(getattr(g, "approach_opening", g.H))
+        for t in np.linspace(-half, half, 21):
+            q = p + t * g.box.v_min
+            if any(part is not best and _part_margin(part, q) > 0 for part in parts):
+                cross = True
+                break
+    return lever, margin, cross
 
 
 @dataclass(frozen=True)
@@ -201,14 +258,17 @@ class EvaluationSummary:
         kinds = sorted({x.kind for x in self.scores if x.kind is not None})
         lines = [
             "| kind | objects | pass | graspable | median centre err (mm) | max centre err (mm) "
-            "| median yaw err (°) | max yaw err (°) | K (median) |",
-            "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+            "| median yaw err (°) | max yaw err (°) | K (median) | median CoM lever (mm) "
+            "| jaw across joint |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
         ]
         for k in kinds + ["all"]:
             s = [x for x in self.scores if k == "all" or x.kind == k]
             ce = np.array([x.center_err for x in s if x.graspable]) * 1e3
             ye = np.array([x.yaw_err for x in s if x.graspable and not math.isnan(x.yaw_err)])
             ks = [x.K for x in s if x.graspable]
+            lev = np.array([x.com_lever for x in s if x.graspable]) * 1e3
+            cross = sum(x.jaw_crosses_joint for x in s if x.graspable)
 
             def f(a, fn):
                 return f"{fn(a):.2f}" if len(a) else "—"
@@ -217,7 +277,7 @@ class EvaluationSummary:
                 f"| {k} | {len(s)} | {sum(x.ok for x in s) / len(s):.1%} "
                 f"| {sum(x.graspable for x in s) / len(s):.1%} | {f(ce, np.median)} "
                 f"| {f(ce, np.max)} | {f(ye, np.median)} | {f(ye, np.max)} "
-                f"| {np.median(ks) if ks else '—'} |"
+                f"| {np.median(ks) if ks else '—'} | {f(lev, np.median)} | {cross} |"
             )
         t = np.array(self.times) * 1e3
         lines.append("")
@@ -234,6 +294,7 @@ def evaluate_random_scenes(
     *,
     n_objects: int | None = None,
     l_max: float | None = None,
+    noise: Any = None,
 ) -> EvaluationSummary:
     """Detect grasps in seeded :func:`gdil.scene.random_scene` worlds and score them.
 
@@ -245,6 +306,9 @@ def evaluate_random_scenes(
         detector: a :class:`GraspDetector`.
         seeds: iterable of ints.
         n_objects: objects per scene (default: 1–6 drawn from the seed).
+        noise: optional factory ``noise(seed) -> corrupter`` of a depth corruption
+            (``depth -> depth``) applied before segmentation, e.g.
+            ``lambda s: DepthNoise(seed=s)`` (:class:`gdil.camera.DepthNoise`).
     """
     import time
 
@@ -270,6 +334,8 @@ def evaluate_random_scenes(
         renderer = make_renderer(scene.model, K)
         depth = render_depth(scene.model, scene.data, scene.camera, renderer)
         renderer.close()
+        if noise is not None:
+            depth = noise(int(seed))(depth)
         T = camera_pose(scene.model, scene.data, scene.camera)
         t0 = time.perf_counter()
         seg = segment_depth(depth, K, T)
