@@ -601,7 +601,7 @@ def test_trim_cut_clears_a_joint_overlap():
     assert short.y == pytest.approx(0.035 + 0.0025)  # the centre moves off the joint
     assert not boxes_overlap(base, short)
     # cutting the base instead would take its whole +x end: the arm is trimmed
-    out, ok = trim_joints([base, arm], 0.15)
+    out, ok = trim_joints([base, arm], 0.2)
     assert ok and out[0] == base and out[1].W == pytest.approx(0.055)
     assert criterion2(out)[0]
     # the same overlap is too large for a 5 % budget: boxes unchanged, not ok
@@ -648,13 +648,13 @@ def test_kloop_records_trimmed_boxes(rng, fitter):
     strict = run_kloop(xy, fitter, **kw)
     assert strict.status == "ungraspable"  # the paper's strict Criterion 2 never holds
     assert all(not s.s_o for s in strict.steps[1:])
-    r = run_kloop(xy, fitter, joint_trim=0.15, **kw)
+    r = run_kloop(xy, fitter, joint_trim=0.2, **kw)
     assert r.status == "accepted" and r.K >= 2
     st = r.step
     assert st.trimmed and len(st.raw_boxes) == st.K
     assert not criterion2(list(st.raw_boxes))[0] and criterion2(list(st.boxes))[0]
     for raw, b in zip(st.raw_boxes, st.boxes, strict=True):
-        assert b.W <= raw.W and b.W >= 0.85 * raw.W - 1e-9
+        assert b.W <= raw.W and b.W >= 0.8 * raw.W - 1e-9
 
 
 def test_em_retries_deterministic_and_recorded(rng, robot, q_home):

@@ -61,15 +61,20 @@ class GraspConfig:
             of a composite part meet (the corner of an L, the joints of a U), EM's
             soft assignment lets each Gaussian reach a little into its neighbour,
             so their 1-σ boxes overlap by a sliver although they model different
-            sub-parts; the likelihood optimum does so at every K for some L/U
-            parts, which then ended ungraspable (3 L and 1 U of 200 scenes). The
+            sub-parts. For some parts the likelihood optimum does so at every K
+            (200 scenes, seeds 1000–1199: 3 L parts ungraspable, 1 U reduced to a
+            single fallback box); with ``min_fill_split`` most U parts need their
+            K = 3 base + arm fit, whose arm boxes reach into the base box. The
             overlapping box end is cut back along the box's own long axis until
             the two boxes only touch (:func:`gdil.grasp.geometry.trim_joints`);
             the box keeps θ_t and H, its centre moves away from the joint, W only
-            shrinks (Criterion 1 still holds), and Criterion 2 is then met exactly.
-            An overlap that needs a longer cut is a real one (the loop goes on to
-            K + 1). On the 200 scenes the largest cut needed was 9 % of W (L
-            parts), 6 % (U), 4 % (bars). ``KStep.trimmed`` / ``raw_boxes`` record it.
+            shrinks (Criterion 1 still holds), and Criterion 2 is then met exactly
+            (spec §3.4's positive-area test, ε_A = 0, on the returned boxes). An
+            overlap that needs a longer cut is a real one (the loop goes on to
+            K + 1). On the 200 scenes: trimmed fits for 46 L, 88 U, 3 bar and 2 T
+            parts; cut median / max 2 % / 9 % of W (L), 4 % / 17 % (U), ≤ 4 %
+            (bars, T). 0.2 leaves headroom (0.1 loses one U to the K = 2 fallback).
+            ``KStep.trimmed`` / ``raw_boxes`` record it.
         use_criteria: False gives the "no GMM criteria" ablation (issue 6): one
             box from the principal axis of the whole object (K = 1, Eqs. 14–15),
             accepted whatever its size; the closing width stays min(H, L_max).
@@ -97,10 +102,16 @@ class GraspConfig:
             some K ≥ 2 does not end the loop, up to this many further single
             k-means++ EM runs, seeded from ``SeedSequence([seed, K, attempt])``,
             are tried in order and the first one meeting the criteria is taken
-            (deterministic). Off by default: with ``joint_trim`` it changes
-            nothing on the 200 evaluation scenes; without it, 4 retries do fix
-            the L parts but cost up to 4 extra EM runs per failing K and once
-            took a poor local optimum of a bar (yaw 10.6° off).
+            (deterministic). The K = 3 fits of the L parts that overlapped at
+            the corner have non-overlapping alternatives within 0.1 % of the best
+            log-likelihood, so retries alone also fix those L parts, but not the
+            U parts whose K = 3 optimum is unique (all restarts converge to the
+            same slightly overlapping fit: U 95/99 with 4 retries and no
+            ``joint_trim``). With ``joint_trim`` the pass rates on the 200 scenes
+            are the same with or without retries, while retries also run at K
+            values that fail for structural reasons (K = 2 of a U) and made the
+            slowest object take ~0.3 s instead of ~0.04 s; without trimming they
+            once took a poor local optimum of a bar (yaw 10.6° off). Hence off.
 
     Point preparation (spec §2.2):
         plane_grid: cell size (m) of the table-plane occupancy grid the projected
@@ -163,7 +174,7 @@ class GraspConfig:
     min_fill: float | None = 0.9
     fill_all_k: bool = True
     min_fill_split: float | None = 0.97
-    joint_trim: float | None = 0.15
+    joint_trim: float | None = 0.2
     center_on_object: bool = True
     use_criteria: bool = True
     finger_check: bool = True
