@@ -1,9 +1,10 @@
 """Manipulability–GMM grasp detection (spec §3).
 
 - :mod:`~gdil.grasp.geometry`: grasp boxes (Eqs. 1, 13), Criterion 1, exact
-  oriented-box overlap (Criterion 2).
-- :mod:`~gdil.grasp.kloop`: the K-increment loop with K_max, fallback and the
-  three Criterion-1 modes.
+  oriented-box overlap (Criterion 2), trimming of sliver overlaps at the joints
+  of composite parts (``GraspConfig.joint_trim``).
+- :mod:`~gdil.grasp.kloop`: the K-increment loop with K_max, fallback, the
+  three Criterion-1 modes and optional extra EM restarts.
 - :mod:`~gdil.grasp.detector`: :class:`GraspDetector` (IK + dynamic manipulability
   scoring, g_opt, grasp depth, pick order), :class:`GraspConfig`.
 - :mod:`~gdil.grasp.plot`: :func:`plot_detection` (like Figs. 3/6 of the paper).

@@ -291,7 +291,8 @@ def trim_cut(a: GraspBox, b: GraspBox) -> tuple[float, float]:
 def shorten(box: GraspBox, cut: float, sign: float) -> GraspBox:
     """``box`` with ``cut`` (m) removed from its long side at the ``sign`` end.
 
-    The centre moves by cut/2 away from that end; θ_t and H are unchanged.
+    The centre moves by cut/2 away from that end; θ_t is kept, and H is capped
+    at the new W so that W stays the long side.
     """
     w = max(box.W - cut, 0.0)
     shift = -0.5 * sign * (box.W - w)
