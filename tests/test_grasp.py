@@ -510,7 +510,11 @@ def test_accuracy_random_scenes_200(detector):
     print(summ.table())
     assert summ.rate(("box", "cylinder", "sphere", "bar")) >= 0.98, summ.table()
     assert all(s.w_ok for s in summ.scores if s.graspable)
-    assert summ.rate() >= 0.9, summ.table()
+    # composite parts: K ≥ 2 non-overlapping boxes, centre within the chosen sub-part
+    # (100 % for L, T and U on these seeds with joint_trim / min_fill_split)
+    for kind in ("L", "T", "U"):
+        assert summ.rate((kind,)) >= 0.98, summ.table()
+    assert summ.rate() >= 0.98, summ.table()
 
 
 def test_dme_forms_and_torque_scaling(rng, robot, detector, q_home):
