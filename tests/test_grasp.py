@@ -787,3 +787,25 @@ def test_com_tiebreak_u_shape_takes_the_base(robot, q_home):
     assert abs(math.cos(g.theta - obj.yaw)) > 0.99  # along the base (the U's x axis)
     assert g.d >= 0.9 * on.d_max and on.d_max == off.d_max
     assert off.grasp.d == off.d_max
+
+
+def test_com_slide_moves_the_jaw_line_toward_the_centroid(rng, robot, q_home):
+    pts = box_cloud(rng, (0.5, 0.05), (0.16, 0.03, 0.03), 0.4)
+    base = GraspDetector(robot, GraspConfig(com_slide=False)).detect_object(pts, q_home)
+    det = GraspDetector(robot, GraspConfig(com_slide=True))
+    o = det.detect_object(pts, q_home)
+    assert o.K >= 2 and o.graspable
+    g, b = o.grasp, o.grasp.box
+    assert b == base.grasp.box  # the GMM box is unchanged; only the grasp point moves
+    c = o.xy.mean(axis=0)
+    p, p0 = np.array([g.x, g.y]), b.center
+    shift = p - p0
+    assert abs(shift @ b.v_min) < 1e-12  # along the long axis only
+    assert np.linalg.norm(shift) <= 0.5 * b.W - 0.5 * det.config.finger_width + 1e-12
+    assert abs((c - p) @ b.v_max) < abs((c - p0) @ b.v_max) - 0.01
+    assert np.linalg.norm(g.pose[:2, 3] - p) < 1e-12 and g.d > 0
+    T = np.asarray(robot.fk(g.q))
+    assert np.linalg.norm(T[:3, 3] - g.pose[:3, 3]) < 1e-3
+    assert any("slid" in n for n in o.notes)
+    # deterministic
+    assert det.detect_object(pts, q_home).grasp.g == g.g

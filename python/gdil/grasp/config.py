@@ -160,6 +160,13 @@ class GraspConfig:
             the centroid c to the jaw closing line through the box centre p, i.e.
             the lever of gravity about the jaw axis, which only the pads'
             torsional friction resists) or ``euclidean`` (‖c − p‖).
+        com_slide: [ADDED, off] move the grasp point of g_opt along its box's
+            long axis toward the object's centroid, keeping the finger pads over
+            the box (shift ≤ W/2 − finger_width/2), re-solving IK and D there
+            (:meth:`GraspDetector.slide_to_centroid`); ``Grasp.box`` stays the
+            GMM box, ``Grasp.x, y, pose, q, d`` are those of the moved point. The
+            paper grasps at the box centre; W ≤ L_max only bounds the box, so the
+            jaw line may sit anywhere along it.
         ik_damping, ik_max_iter, ik_tol_pos, ik_tol_rot: DLS IK (spec A13).
     """
 
@@ -211,6 +218,7 @@ class GraspConfig:
     dme_form: str = "yoshikawa"
     com_tiebreak: float | None = 0.05
     com_metric: str = "moment_arm"
+    com_slide: bool = False
     rcond: float = 1e-6
     torque_scaling: bool = False
     ik_damping: float = 0.05

@@ -546,23 +546,29 @@ class GraspDetector:
                 kl,
                 cands,
             )
-        pre = best.pose.copy()
+        at = best
+        if cfg.com_slide:
+            at = self.slide_to_centroid(best, pts, xy, q0, ee)
+            if at is not best:
+                shift = float(np.hypot(at.box.x - best.box.x, at.box.y - best.box.y))
+                notes.append(f"grasp point slid {shift * 1e3:.1f} mm toward the centroid")
+        pre = at.pose.copy()
         pre[2, 3] += cfg.pre_grasp_height
         b = best.box
         grasp = Grasp(
-            x=b.x,
-            y=b.y,
-            z=best.z,
+            x=at.box.x,
+            y=at.box.y,
+            z=at.z,
             theta=b.theta,
             W=b.W,
             H=b.H,
-            yaw=best.yaw,
-            z_top=best.z_top,
+            yaw=at.yaw,
+            z_top=at.z_top,
             opening=min(b.H, self.l_max),
             approach_opening=self.approach_opening(b),
-            d=best.d,
-            q=best.q,
-            pose=best.pose,
+            d=at.d,
+            q=at.q,
+            pose=at.pose,
             pre_grasp_pose=pre,
             box=b,
             K=best.K,
@@ -602,6 +608,40 @@ class GraspDetector:
             and c.d >= (1.0 - t) * first.d
         ]
         return min(tied, key=lambda c: (c.com_offset, -c.d))
+
+    def slide_to_centroid(
+        self,
+        cand: GraspCandidate,
+        points: np.ndarray,
+        xy: np.ndarray,
+        q0: np.ndarray,
+        ee: np.ndarray,
+    ) -> GraspCandidate:
+        """``cand`` with its grasp point moved along the box long axis toward the
+        object's centroid (``GraspConfig.com_slide``).
+
+        The jaw line stays inside the box: the shift is at most W/2 − finger_width/2
+        and stops where the centroid's projection on v_max lies. The moved point
+        is scored like any candidate (grasp height, IK, D, finger check); it
+        replaces ``cand`` only if its IK succeeds with D > 0 and its fingers are
+        clear (or ``cand``'s were not), else half the shift is tried, then none.
+        """
+        from dataclasses import replace
+
+        b = cand.box
+        c0 = xy.mean(axis=0)
+        lim = max(0.5 * b.W - 0.5 * self.config.finger_width, 0.0)
+        t = float(np.clip((c0 - b.center) @ b.v_max, -lim, lim))
+        if abs(t) < 1e-4:
+            return cand
+        for frac in (1.0, 0.5):
+            s = frac * t
+            moved = GraspBox(b.x + s * b.v_max[0], b.y + s * b.v_max[1], b.theta, b.W, b.H)
+            alt = self._score(moved, cand.K, cand.index, cand.s_w, cand.s_o, points, q0, ee)
+            if alt.ik_success and alt.d > 0 and (alt.fingers_clear or not cand.fingers_clear):
+                off = abs(float((c0 - moved.center) @ b.v_max))
+                return replace(alt, com_offset=off)
+        return cand
 
     def _with_com_offset(self, cands: list[GraspCandidate], xy: np.ndarray) -> list[GraspCandidate]:
         from dataclasses import replace
