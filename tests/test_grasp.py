@@ -510,7 +510,11 @@ def test_accuracy_random_scenes_200(detector):
     print(summ.table())
     assert summ.rate(("box", "cylinder", "sphere", "bar")) >= 0.98, summ.table()
     assert all(s.w_ok for s in summ.scores if s.graspable)
-    assert summ.rate() >= 0.9, summ.table()
+    # composite parts: K ≥ 2 non-overlapping boxes, centre within the chosen sub-part
+    # (100 % for L, T and U on these seeds with joint_trim / min_fill_split)
+    for kind in ("L", "T", "U"):
+        assert summ.rate((kind,)) >= 0.98, summ.table()
+    assert summ.rate() >= 0.98, summ.table()
 
 
 def test_dme_forms_and_torque_scaling(rng, robot, detector, q_home):
@@ -584,3 +588,224 @@ def test_finger_check_keeps_fingers_off_a_t_stem(rng, detector, q_home):
     # The box centred on the cross bar (y ≈ 0.1) has a finger pad on the stem.
     on_bar = [c for c in det.candidates if abs(c.box.y - 0.1) < 0.01 and abs(c.box.x - 0.5) < 0.01]
     assert all(not c.fingers_clear for c in on_bar)
+
+
+# ------------------------------------------------------------- joint trimming (issue 5)
+def test_trim_cut_clears_a_joint_overlap():
+    from gdil.grasp.geometry import shorten, trim_cut, trim_joints
+
+    base = GraspBox(0.0, 0.0, 0.0, 0.08, 0.02)  # along x, y ∈ [−0.01, 0.01]
+    arm = GraspBox(0.03, 0.035, math.pi / 2, 0.06, 0.02)  # along y, reaches y = 0.005
+    assert boxes_overlap(base, arm)
+    cut, sign = trim_cut(arm, base)
+    assert cut == pytest.approx(0.005, abs=1e-8) and sign == -1.0  # its lower end
+    short = shorten(arm, cut, sign)
+    assert short.W == pytest.approx(0.055) and short.H == arm.H
+    assert short.theta == pytest.approx(arm.theta)
+    assert short.y == pytest.approx(0.035 + 0.0025)  # the centre moves off the joint
+    assert not boxes_overlap(base, short)
+    # cutting the base instead would take its whole +x end: the arm is trimmed
+    out, ok = trim_joints([base, arm], 0.2)
+    assert ok and out[0] == base and out[1].W == pytest.approx(0.055)
+    assert criterion2(out)[0]
+    # the same overlap is too large for a 5 % budget: boxes unchanged, not ok
+    out, ok = trim_joints([base, arm], 0.05)
+    assert not ok and out == [base, arm]
+    # separated boxes: nothing to cut
+    assert trim_cut(base, GraspBox(0.0, 0.1, 0.0, 0.02, 0.01)) == (0.0, 0.0)
+    assert trim_joints([base], 0.15) == ([base], True)
+
+
+def test_trim_joints_never_lengthens_and_respects_budget(rng):
+    from gdil.grasp.geometry import trim_joints
+
+    for _ in range(200):
+        boxes = [
+            GraspBox(
+                *rng.uniform(-0.03, 0.03, 2),
+                rng.uniform(-1.5, 1.5),
+                *sorted(rng.uniform(0.005, 0.07, 2), reverse=True),
+            )
+            for _ in range(int(rng.integers(2, 5)))
+        ]
+        out, ok = trim_joints(boxes, 0.2)
+        if ok:
+            assert criterion2(out)[0]
+            for a, b in zip(boxes, out, strict=True):
+                assert b.W <= a.W + 1e-12 and b.W >= 0.8 * a.W - 1e-9 and b.H <= a.H
+                assert _angle_err(a.theta, b.theta) < 1e-6 or b.W == b.H
+        else:
+            assert out == boxes
+
+
+def test_kloop_records_trimmed_boxes(rng, fitter):
+    # an L whose two arm components overlap at the corner (the scene's seed-1173 L)
+    from _grasp_shapes import spec_cloud
+    from gdil.scene.objects import l_shape
+
+    obj = l_shape("L", 0.0923, 0.0314, 0.0347, x=0.4587, y=-0.0611, yaw=2.2522)
+    from gdil.grasp import Occupancy
+
+    xy = plane_points(spec_cloud(obj), 0.002, 5000)
+    occ = Occupancy(xy, 0.004)
+    kw = dict(l_max=L_MAX, fill_fn=occ.fill, min_fill=0.9, center_fn=occ.on_object)
+    strict = run_kloop(xy, fitter, **kw)
+    assert strict.status == "ungraspable"  # the paper's strict Criterion 2 never holds
+    assert all(not s.s_o for s in strict.steps[1:])
+    r = run_kloop(xy, fitter, joint_trim=0.2, **kw)
+    assert r.status == "accepted" and r.K >= 2
+    st = r.step
+    assert st.trimmed and len(st.raw_boxes) == st.K
+    assert not criterion2(list(st.raw_boxes))[0] and criterion2(list(st.boxes))[0]
+    for raw, b in zip(st.raw_boxes, st.boxes, strict=True):
+        assert b.W <= raw.W and b.W >= 0.8 * raw.W - 1e-9
+
+
+def test_em_retries_deterministic_and_recorded(rng, robot, q_home):
+    from _grasp_shapes import spec_cloud
+    from gdil.scene.objects import l_shape
+
+    obj = l_shape("L", 0.0923, 0.0314, 0.0347, x=0.4587, y=-0.0611, yaw=2.2522)
+    cfg = GraspConfig(joint_trim=None, em_retries=4)
+    a = GraspDetector(robot, cfg).detect_object(spec_cloud(obj), q_home)
+    b = GraspDetector(robot, cfg).detect_object(spec_cloud(obj), q_home)
+    assert a.graspable and a.grasp.g == b.grasp.g
+    assert a.kloop.step.attempt >= 1  # the spec's best-of-3 fit overlapped; a retry won
+    assert criterion2([c.box for c in a.candidates])[0]
+    with pytest.raises(InvalidInputError):
+        GraspConfig(em_retries=-1)
+    with pytest.raises(InvalidInputError):
+        GraspConfig(joint_trim=1.0)
+
+
+#: L and U parts of the 200-scene evaluation (seeds 1000–1199) that failed before
+#: joint trimming and the fill check for every K: (seed, dims, x, y, yaw). With
+#: ``joint_trim=None, fill_all_k=False`` the L's came back ungraspable (every
+#: K ≥ 2 fit overlapped at the corner) and the U's were split into diagonal halves.
+FAILED_COMPOSITES = [
+    (1034, "L", (0.0931, 0.0342, 0.0334), 0.5298, 0.0893, 2.563),
+    (1173, "L", (0.0923, 0.0314, 0.0347), 0.4587, -0.0611, 2.2522),
+    (1198, "L", (0.0973, 0.0338, 0.0333), 0.4232, -0.0198, -0.1799),
+    (1017, "U", (0.1215, 0.080, 0.026, 0.0325), 0.4089, -0.1766, 0.9088),
+    (1017, "U", (0.1292, 0.082, 0.0257, 0.0292), 0.5688, -0.0148, -1.162),
+    (1133, "U", (0.1246, 0.0819, 0.0264, 0.0291), 0.5673, -0.0891, 0.8966),
+]
+
+
+@pytest.mark.parametrize("seed,kind,dims,x,y,yaw", FAILED_COMPOSITES)
+def test_regression_failed_composites_synthetic(detector, seed, kind, dims, x, y, yaw):
+    import types
+
+    from _grasp_shapes import spec_cloud
+    from gdil.grasp import score_detection
+    from gdil.scene.objects import l_shape, u_shape
+
+    make = l_shape if kind == "L" else u_shape
+    obj = make(f"{kind}{seed}", *dims, x=x, y=y, yaw=yaw)
+    q = np.array([0.0, -0.122, 0.0, -1.484, 0.0, 1.362, 0.785])  # the look-out pose
+    res = detector.detect([spec_cloud(obj)], q)
+    s = score_detection(types.SimpleNamespace(objects=[obj]), res)[0]
+    assert s.ok, (s, res.objects[0].reason)
+    o = res.objects[0]
+    assert o.K >= 2 and len(o.candidates) >= 2
+    assert criterion2([c.box for c in o.candidates])[0]
+    assert all(c.box.W <= L_MAX for c in o.candidates)
+    # every candidate is a well-filled box on one sub-part, not a diagonal half
+    assert min(o.kloop.step.fill) >= 0.9
+
+
+def test_regression_failed_composites_camera(detector):
+    from gdil.grasp import evaluate_random_scenes
+
+    summ = evaluate_random_scenes(detector, [1017, 1034, 1133, 1173, 1198])
+    comp = [s for s in summ.scores if s.kind in ("L", "T", "U")]
+    assert len(comp) >= 6
+    assert all(s.ok for s in comp), [s for s in comp if not s.ok]
+    # grasp-geometry diagnostics: no grasp across a joint, centres well inside
+    assert not any(s.jaw_crosses_joint for s in comp)
+    assert all(s.edge_margin > 0.005 for s in comp)
+    for s in summ.scores:  # K = 1 convex objects: the lever is at most the centre error
+        if s.kind in ("box", "cylinder", "sphere") and s.K == 1:
+            assert s.com_lever <= s.center_err + 1e-9
+    assert "CoM lever" in summ.table()
+    # the same scenes with D435-like depth noise
+    from gdil.camera import DepthNoise
+
+    noisy = evaluate_random_scenes(detector, [1034, 1173], noise=lambda s: DepthNoise(seed=s))
+    assert all(s.ok for s in noisy.scores), [s for s in noisy.scores if not s.ok]
+
+
+# ------------------------------------------------------- centre-of-mass tie-break
+def test_com_tiebreak_selects_the_candidate_nearest_the_centroid(robot, q_home):
+    from dataclasses import replace
+
+    det = GraspDetector(robot, GraspConfig(com_tiebreak=0.05))
+    box = GraspBox(0.5, 0.0, 0.0, 0.05, 0.02)
+    base = dict(K=3, index=0, s_w=True, s_o=True, z=0.02, z_top=0.03, yaw=0.0)
+    c0 = __import__("gdil.grasp", fromlist=["GraspCandidate"]).GraspCandidate(
+        box=box,
+        pose=np.eye(4),
+        q=q_home,
+        ik_success=True,
+        d=1.0,
+        direction=np.array([0, 0, -1.0]),
+        com_offset=0.03,
+        **base,
+    )
+    near = replace(c0, index=1, d=0.96, com_offset=0.001)  # within 5 % of D_max
+    far_d = replace(c0, index=2, d=0.90, com_offset=0.0)  # > 5 % below: not tied
+    blocked = replace(c0, index=3, d=0.99, com_offset=0.0, fingers_clear=False)
+    assert det.select([c0, near, far_d, blocked]) is near
+    # the paper's rule: argmax D (fingers clear first)
+    paper = GraspDetector(robot, GraspConfig(com_tiebreak=None))
+    assert paper.select([c0, near, far_d, blocked]) is c0
+    assert det.select([blocked]) is blocked and det.select([]) is None
+    with pytest.raises(InvalidInputError):
+        GraspConfig(com_tiebreak=1.5)
+    with pytest.raises(InvalidInputError):
+        GraspConfig(com_metric="nope")
+
+
+def test_com_tiebreak_u_shape_takes_the_base(robot, q_home):
+    from _grasp_shapes import spec_cloud
+    from gdil.scene.objects import u_shape
+
+    # the seed-1133 U: base + two arm boxes; the base box holds the part at its centroid
+    obj = u_shape("U", 0.1246, 0.0819, 0.0264, 0.0291, x=0.5673, y=-0.0891, yaw=0.8966)
+    pts = spec_cloud(obj)
+    q = np.array([0.0, -0.122, 0.0, -1.484, 0.0, 1.362, 0.785])
+    # its base box's D is 5.6 % below the best arm box's: tied at t = 0.1, not at 0.05
+    on = GraspDetector(robot, GraspConfig(com_tiebreak=0.1)).detect_object(pts, q)
+    off = GraspDetector(robot, GraspConfig(com_tiebreak=None)).detect_object(pts, q)
+    dflt = GraspDetector(robot, GraspConfig()).detect_object(pts, q)
+    assert dflt.grasp.g == off.grasp.g
+    assert on.K >= 3 and on.graspable and off.graspable
+    g = on.grasp
+    chosen = next(c for c in on.candidates if c.box == g.box)
+    assert chosen.com_offset == min(c.com_offset for c in on.candidates)
+    assert chosen.com_offset < 0.005
+    assert abs(math.cos(g.theta - obj.yaw)) > 0.99  # along the base (the U's x axis)
+    assert g.d >= 0.9 * on.d_max and on.d_max == off.d_max
+    assert off.grasp.d == off.d_max
+
+
+def test_com_slide_moves_the_jaw_line_toward_the_centroid(rng, robot, q_home):
+    pts = box_cloud(rng, (0.5, 0.05), (0.16, 0.03, 0.03), 0.4)
+    base = GraspDetector(robot, GraspConfig(com_slide=False)).detect_object(pts, q_home)
+    det = GraspDetector(robot, GraspConfig(com_slide=True))
+    o = det.detect_object(pts, q_home)
+    assert o.K >= 2 and o.graspable
+    g, b = o.grasp, o.grasp.box
+    assert b == base.grasp.box  # the GMM box is unchanged; only the grasp point moves
+    c = o.xy.mean(axis=0)
+    p, p0 = np.array([g.x, g.y]), b.center
+    shift = p - p0
+    assert abs(shift @ b.v_min) < 1e-12  # along the long axis only
+    assert np.linalg.norm(shift) <= 0.5 * b.W - 0.5 * det.config.finger_width + 1e-12
+    assert abs((c - p) @ b.v_max) < abs((c - p0) @ b.v_max) - 0.01
+    assert np.linalg.norm(g.pose[:2, 3] - p) < 1e-12 and g.d > 0
+    T = np.asarray(robot.fk(g.q))
+    assert np.linalg.norm(T[:3, 3] - g.pose[:3, 3]) < 1e-3
+    assert any("slid" in n for n in o.notes)
+    # deterministic
+    assert det.detect_object(pts, q_home).grasp.g == g.g

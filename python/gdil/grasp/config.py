@@ -36,9 +36,45 @@ class GraspConfig:
             check the loop goes on to K ≥ 2 for such parts. ``None`` gives the
             paper's Criterion 1 exactly. On 200 random scenes (issue-5 checks), T
             parts pass 100 % with the check and 4 % without.
-        fill_all_k: apply the fill check to the boxes of every K (default: K = 1
-            only, i.e. it only decides whether one Gaussian models the part; for
-            K ≥ 2 the paper's criteria apply unchanged).
+        fill_all_k: apply the fill check to the boxes of every K (default True).
+            With False it only decides whether one Gaussian models the part (K = 1)
+            and for K ≥ 2 the paper's criteria apply unchanged; then a U-shaped part
+            is mostly accepted at K = 2 with each box covering one diagonal half of
+            the U (an arm plus half the base, fill ≈ 0.6–0.9): the box centre lies
+            off the sub-parts or at their joint and the grasp yaw is 20–45° off
+            every sub-part (200 scenes, seeds 1000–1199: U median yaw error 19°,
+            2 U parts failing "centre within the chosen sub-part").
+        min_fill_split: [ADDED] the fill threshold for the boxes of K ≥ 2 fits
+            (``None``: ``min_fill``). At K = 1 the check only decides whether one
+            Gaussian models the part, and a lenient 0.9 keeps rounded silhouettes
+            and depth dropout from splitting convex parts. The 1-σ box of a
+            rectangular sub-part lies well inside it (fill ≈ 1), while a K = 2 box
+            of a U with wide arms that covers one arm plus half the base misses
+            only the inner corner (fill 0.90–0.96): with 0.9 such boxes were
+            accepted for 54 of 99 U parts, their grasp centre at the arm/base
+            joint (jaw line across the joint in 42); with 0.97 the loop goes on
+            to base + arm boxes (jaw line across a joint in 2 of 99; pass rates
+            of every kind unchanged, also with D435-like depth noise).
+        joint_trim: [ADDED] largest fraction of a box's long side W that may be
+            cut to clear a small Criterion-2 overlap between two boxes of one fit
+            (``None``/0 = off, the paper's strict Criterion 2). Where two sub-parts
+            of a composite part meet (the corner of an L, the joints of a U), EM's
+            soft assignment lets each Gaussian reach a little into its neighbour,
+            so their 1-σ boxes overlap by a sliver although they model different
+            sub-parts. For some parts the likelihood optimum does so at every K
+            (200 scenes, seeds 1000–1199: 3 L parts ungraspable, 1 U reduced to a
+            single fallback box); with ``min_fill_split`` most U parts need their
+            K = 3 base + arm fit, whose arm boxes reach into the base box. The
+            overlapping box end is cut back along the box's own long axis until
+            the two boxes only touch (:func:`gdil.grasp.geometry.trim_joints`);
+            the box keeps θ_t and H, its centre moves away from the joint, W only
+            shrinks (Criterion 1 still holds), and Criterion 2 is then met exactly
+            (spec §3.4's positive-area test, ε_A = 0, on the returned boxes). An
+            overlap that needs a longer cut is a real one (the loop goes on to
+            K + 1). On the 200 scenes: trimmed fits for 46 L, 88 U, 3 bar and 2 T
+            parts; cut median / max 2 % / 9 % of W (L), 4 % / 17 % (U), ≤ 4 %
+            (bars, T). 0.2 leaves headroom (0.1 loses one U to the K = 2 fallback).
+            ``KStep.trimmed`` / ``raw_boxes`` record it.
         use_criteria: False gives the "no GMM criteria" ablation (issue 6): one
             box from the principal axis of the whole object (K = 1, Eqs. 14–15),
             accepted whatever its size; the closing width stays min(H, L_max).
@@ -62,6 +98,20 @@ class GraspConfig:
     EM (spec §3.2, ASSUMED): em_tol 1e-4 (mean log-likelihood change per point),
         em_max_iter 200, em_reg_covar 1e-6 m², em_n_init 3 with k-means++ and the
         fixed ``seed``.
+        em_retries: [ADDED, default 0 = off] when the best of the em_n_init fits of
+            some K ≥ 2 does not end the loop, up to this many further single
+            k-means++ EM runs, seeded from ``SeedSequence([seed, K, attempt])``,
+            are tried in order and the first one meeting the criteria is taken
+            (deterministic). The K = 3 fits of the L parts that overlapped at
+            the corner have non-overlapping alternatives within 0.1 % of the best
+            log-likelihood, so retries alone also fix those L parts, but not the
+            U parts whose K = 3 optimum is unique (all restarts converge to the
+            same slightly overlapping fit: U 95/99 with 4 retries and no
+            ``joint_trim``). With ``joint_trim`` the pass rates on the 200 scenes
+            are the same with or without retries, while retries also run at K
+            values that fail for structural reasons (K = 2 of a U) and made the
+            slowest object take ~0.3 s instead of ~0.04 s; without trimming they
+            once took a poor local optimum of a bar (yaw 10.6° off). Hence off.
 
     Point preparation (spec §2.2):
         plane_grid: cell size (m) of the table-plane occupancy grid the projected
@@ -93,6 +143,30 @@ class GraspConfig:
         rcond: relative SVD cutoff of the pseudo-inverse.
         torque_scaling: weight torques by their limits, M → diag(τ_max)⁻¹ M (off,
             faithful to the paper); uses ``robot.effort_limits``.
+        com_tiebreak: [ADDED] relative D tolerance t of a tie-break toward the
+            object's centre of mass (``None``/0 = the paper's argmax D). Among the
+            candidates (with fingers clear) whose D ≥ (1 − t)·D_max, the one whose
+            box centre is nearest the planar centroid of the object's silhouette
+            (the centre of mass of a uniform part) is g_opt. A composite or split
+            part held far from its centre of mass pivots about the jaw axis and
+            slips (issue 6). Default 0.05: the D of one box already varies by up
+            to ~3 % (p90) between the two equivalent hand-yaw branches, so D
+            values 5 % apart do not rank grasps meaningfully. On the 200 scenes
+            (seeds 1000–1199) the median lever of gravity about the jaw axis
+            drops from 10.1 to 0.8 mm for U parts (the base box is taken instead
+            of an arm), 23.3 → 22.2 mm (L), 28.6 → 27.3 mm (T), 38.9 → 34.8 mm
+            (bars); the chosen D is at most 6 % below D_max (median 0, U 2 %).
+        com_metric: ``moment_arm`` (default: |(c − p)·v_max|, the distance from
+            the centroid c to the jaw closing line through the box centre p, i.e.
+            the lever of gravity about the jaw axis, which only the pads'
+            torsional friction resists) or ``euclidean`` (‖c − p‖).
+        com_slide: [ADDED, off] move the grasp point of g_opt along its box's
+            long axis toward the object's centroid, keeping the finger pads over
+            the box (shift ≤ W/2 − finger_width/2), re-solving IK and D there
+            (:meth:`GraspDetector.slide_to_centroid`); ``Grasp.box`` stays the
+            GMM box, ``Grasp.x, y, pose, q, d`` are those of the moved point. The
+            paper grasps at the box centre; W ≤ L_max only bounds the box, so the
+            jaw line may sit anywhere along it.
         ik_damping, ik_max_iter, ik_tol_pos, ik_tol_rot: DLS IK (spec A13).
     """
 
@@ -105,7 +179,9 @@ class GraspConfig:
     overlap_eps: float = 0.0
     overlap_iou: float = 0.0
     min_fill: float | None = 0.9
-    fill_all_k: bool = False
+    fill_all_k: bool = True
+    min_fill_split: float | None = 0.97
+    joint_trim: float | None = 0.2
     center_on_object: bool = True
     use_criteria: bool = True
     finger_check: bool = True
@@ -121,6 +197,7 @@ class GraspConfig:
     em_reg_covar: float = 1e-6
     em_n_init: int = 3
     em_init: str = "k-means++"
+    em_retries: int = 0
     seed: int = 0
     # points
     plane_grid: float | None = 0.002
@@ -139,6 +216,9 @@ class GraspConfig:
     direction_policy: str = "toward_candidate"
     fixed_direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
     dme_form: str = "yoshikawa"
+    com_tiebreak: float | None = 0.05
+    com_metric: str = "moment_arm"
+    com_slide: bool = False
     rcond: float = 1e-6
     torque_scaling: bool = False
     ik_damping: float = 0.05
@@ -159,6 +239,7 @@ class GraspConfig:
             "direction_policy": ("toward_candidate", "fixed"),
             "dme_form": ("yoshikawa", "chiacchio"),
             "grasp_depth": ("offset", "mid"),
+            "com_metric": ("moment_arm", "euclidean"),
         }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
@@ -190,8 +271,16 @@ class GraspConfig:
                 raise InvalidInputError(f"GraspConfig.{name}: must be >= 1")
         if self.l_max is not None and not self.l_max > 0:
             raise InvalidInputError("GraspConfig.l_max: must be > 0 (or None)")
-        if self.min_fill is not None and not 0.0 <= self.min_fill <= 1.0:
-            raise InvalidInputError("GraspConfig.min_fill: must be in [0, 1] (or None)")
+        if self.joint_trim is not None and not 0.0 <= self.joint_trim < 1.0:
+            raise InvalidInputError("GraspConfig.joint_trim: must be in [0, 1) (or None)")
+        if self.com_tiebreak is not None and not 0.0 <= self.com_tiebreak < 1.0:
+            raise InvalidInputError("GraspConfig.com_tiebreak: must be in [0, 1) (or None)")
+        if int(self.em_retries) < 0:
+            raise InvalidInputError("GraspConfig.em_retries: must be >= 0")
+        for name in ("min_fill", "min_fill_split"):
+            v = getattr(self, name)
+            if v is not None and not 0.0 <= v <= 1.0:
+                raise InvalidInputError(f"GraspConfig.{name}: must be in [0, 1] (or None)")
         if not self.fill_grid > 0:
             raise InvalidInputError("GraspConfig.fill_grid: must be > 0")
         if self.plane_grid is not None and not self.plane_grid > 0:

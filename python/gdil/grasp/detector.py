@@ -5,7 +5,9 @@ K loop (:func:`gdil.grasp.kloop.run_kloop`), give every candidate box a
 top-down grasp pose (tool z along −z_B, jaws closing along the box's minor axis
 v_min), solve its arm configuration by DLS IK seeded at the current
 configuration (spec A13), score it by the dynamic manipulability D of Eq. (26),
-keep g_opt = argmax D (§3.6), and sort the objects by descending D_max.
+keep g_opt = argmax D (§3.6; optionally the candidate nearest the object's
+centroid among those within ``GraspConfig.com_tiebreak`` of D_max), and sort the
+objects by descending D_max.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from .._validation import as_float_array
 from ..errors import GdilError
 from .config import GraspConfig
 from .geometry import GraspBox, eig_sym2
-from .kloop import GmmFitter, KLoopResult, run_kloop
+from .kloop import GmmFitter, KLoopResult, RetryFitter, run_kloop
 
 DEFAULT_L_MAX = 0.08
 
@@ -46,6 +48,10 @@ class GraspCandidate:
         direction: p_ee used for D, shape (3,).
         fingers_clear: no object point under either finger pad at the pre-shape
             opening (``GraspConfig.finger_check``).
+        com_offset: distance (m) from the box centre to the object's planar
+            centroid, measured as ``GraspConfig.com_metric`` says (``moment_arm``:
+            along the box long axis v_max, the lever of gravity about the jaw
+            closing axis); used by the ``com_tiebreak`` rule.
     """
 
     box: GraspBox
@@ -62,6 +68,7 @@ class GraspCandidate:
     d: float
     direction: np.ndarray
     fingers_clear: bool = True
+    com_offset: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -118,8 +125,10 @@ class ObjectDetection:
         points: the finite input points used, shape (n, 3).
         xy: the planar data the GMM saw, shape (m, 2).
         kloop: record of the K loop (every K tried, its boxes and flags).
-        candidates: the scored candidates (descending D).
-        grasp: g_opt, or ``None``.
+        candidates: the scored candidates (fingers clear first, then descending D).
+        grasp: g_opt (:meth:`GraspDetector.select`: D_max, or the candidate
+            nearest the centroid among those within ``com_tiebreak`` of D_max),
+            or ``None``.
         notes: informational messages (e.g. dropped non-finite points, fallback used).
     """
 
@@ -140,8 +149,13 @@ class ObjectDetection:
 
     @property
     def d_max(self) -> float:
-        """D_max of the object (0 when ungraspable)."""
-        return 0.0 if self.grasp is None else self.grasp.d
+        """D_max of the object (0 when ungraspable): the largest D among the
+        candidates g_opt was chosen from (those with fingers clear, if any), so
+        the pick order of §3.6 does not depend on ``com_tiebreak``."""
+        if self.grasp is None:
+            return 0.0
+        clear = [c.d for c in self.candidates if c.fingers_clear]
+        return max(clear or [c.d for c in self.candidates] or [self.grasp.d])
 
     @property
     def K(self) -> int:
@@ -338,10 +352,19 @@ class GraspDetector:
         config: :class:`GraspConfig`; defaults are spec §10.
         fitter: optional EM fitter ``(xy, K) -> (weights, means, covariances)``
             for K ≥ 2; default :class:`gdil.GaussianMixture` with the config's EM options.
+        retry_fitter: optional ``(xy, K, attempt) -> (weights, means, covariances)``
+            for the extra restarts of ``GraspConfig.em_retries``; default: single
+            k-means++ runs of :class:`gdil.GaussianMixture` seeded from
+            ``(seed, K, attempt)``. With a custom ``fitter`` and no ``retry_fitter``
+            there are no extra restarts.
     """
 
     def __init__(
-        self, robot: Any, config: GraspConfig | None = None, fitter: GmmFitter | None = None
+        self,
+        robot: Any,
+        config: GraspConfig | None = None,
+        fitter: GmmFitter | None = None,
+        retry_fitter: RetryFitter | None = None,
     ) -> None:
         self.robot = robot
         self.config = config if config is not None else GraspConfig()
@@ -351,6 +374,11 @@ class GraspDetector:
             lm = _attr(robot, "gripper_max_opening", None)
         self.l_max = float(lm) if lm is not None else DEFAULT_L_MAX
         self.fitter = fitter if fitter is not None else self._default_fitter()
+        # extra EM restarts (GraspConfig.em_retries) only with the built-in fitter,
+        # unless one is given explicitly
+        if retry_fitter is None and fitter is None:
+            retry_fitter = self._default_retry_fitter()
+        self.retry_fitter = retry_fitter
         self._ik_kw: dict[str, Any] | None = None
         self._tau_max = None
         if self.config.torque_scaling:
@@ -483,6 +511,10 @@ class GraspDetector:
                 min_fill=0.0 if cfg.min_fill is None else cfg.min_fill,
                 fill_all_k=cfg.fill_all_k,
                 center_fn=center_fn,
+                min_fill_split=cfg.min_fill_split,
+                joint_trim=cfg.joint_trim if cfg.use_criteria else None,
+                retry_fitter=self.retry_fitter,
+                retries=int(cfg.em_retries) if cfg.use_criteria else 0,
             )
         except GdilError as exc:
             return bad(f"grasp-box fitting failed ({exc})", pts, xy)
@@ -502,7 +534,8 @@ class GraspDetector:
             for i, box in ((i, step.boxes[i]) for i in kl.candidates)
         ]
         cands.sort(key=lambda c: (not c.fingers_clear, -c.d))
-        best = cands[0] if cands else None
+        cands = self._with_com_offset(cands, xy)
+        best = self.select(cands)
         if best is not None and not best.fingers_clear:
             notes.append("no candidate leaves both fingers clear; best blocked one kept")
         if best is None or not best.ik_success or not best.d > 0:
@@ -513,23 +546,29 @@ class GraspDetector:
                 kl,
                 cands,
             )
-        pre = best.pose.copy()
+        at = best
+        if cfg.com_slide:
+            at = self.slide_to_centroid(best, pts, xy, q0, ee)
+            if at is not best:
+                shift = float(np.hypot(at.box.x - best.box.x, at.box.y - best.box.y))
+                notes.append(f"grasp point slid {shift * 1e3:.1f} mm toward the centroid")
+        pre = at.pose.copy()
         pre[2, 3] += cfg.pre_grasp_height
         b = best.box
         grasp = Grasp(
-            x=b.x,
-            y=b.y,
-            z=best.z,
+            x=at.box.x,
+            y=at.box.y,
+            z=at.z,
             theta=b.theta,
             W=b.W,
             H=b.H,
-            yaw=best.yaw,
-            z_top=best.z_top,
+            yaw=at.yaw,
+            z_top=at.z_top,
             opening=min(b.H, self.l_max),
             approach_opening=self.approach_opening(b),
-            d=best.d,
-            q=best.q,
-            pose=best.pose,
+            d=at.d,
+            q=at.q,
+            pose=at.pose,
             pre_grasp_pose=pre,
             box=b,
             K=best.K,
@@ -545,6 +584,78 @@ class GraspDetector:
         from .camera import detect_from_camera
 
         return detect_from_camera(self, model, data, camera, q_current, **kwargs)
+
+    def select(self, cands: Sequence[GraspCandidate]) -> GraspCandidate | None:
+        """g_opt among scored candidates (spec §3.6, with the tie-break options).
+
+        Candidates with both fingers clear come first (``finger_check``); among
+        those the largest D wins (D_max). With ``GraspConfig.com_tiebreak = t``
+        every candidate of that group whose D is within ``(1 − t)·D_max`` of the
+        best counts as tied, and the tied one nearest the object's centroid
+        (``com_offset``) is taken instead (ties again: larger D).
+        """
+        if not cands:
+            return None
+        first = min(cands, key=lambda c: (not c.fingers_clear, -c.d))
+        t = self.config.com_tiebreak
+        if t is None or t <= 0 or not first.d > 0:
+            return first
+        tied = [
+            c
+            for c in cands
+            if c.fingers_clear == first.fingers_clear
+            and c.ik_success
+            and c.d >= (1.0 - t) * first.d
+        ]
+        return min(tied, key=lambda c: (c.com_offset, -c.d))
+
+    def slide_to_centroid(
+        self,
+        cand: GraspCandidate,
+        points: np.ndarray,
+        xy: np.ndarray,
+        q0: np.ndarray,
+        ee: np.ndarray,
+    ) -> GraspCandidate:
+        """``cand`` with its grasp point moved along the box long axis toward the
+        object's centroid (``GraspConfig.com_slide``).
+
+        The jaw line stays inside the box: the shift is at most W/2 − finger_width/2
+        and stops where the centroid's projection on v_max lies. The moved point
+        is scored like any candidate (grasp height, IK, D, finger check); it
+        replaces ``cand`` only if its IK succeeds with D > 0 and its fingers are
+        clear (or ``cand``'s were not), else half the shift is tried, then none.
+        """
+        from dataclasses import replace
+
+        b = cand.box
+        c0 = xy.mean(axis=0)
+        lim = max(0.5 * b.W - 0.5 * self.config.finger_width, 0.0)
+        t = float(np.clip((c0 - b.center) @ b.v_max, -lim, lim))
+        if abs(t) < 1e-4:
+            return cand
+        for frac in (1.0, 0.5):
+            s = frac * t
+            moved = GraspBox(b.x + s * b.v_max[0], b.y + s * b.v_max[1], b.theta, b.W, b.H)
+            alt = self._score(moved, cand.K, cand.index, cand.s_w, cand.s_o, points, q0, ee)
+            if alt.ik_success and alt.d > 0 and (alt.fingers_clear or not cand.fingers_clear):
+                off = abs(float((c0 - moved.center) @ b.v_max))
+                return replace(alt, com_offset=off)
+        return cand
+
+    def _with_com_offset(self, cands: list[GraspCandidate], xy: np.ndarray) -> list[GraspCandidate]:
+        from dataclasses import replace
+
+        c0 = xy.mean(axis=0)  # the silhouette is grid-sampled: its area centroid
+        out = []
+        for c in cands:
+            d = c0 - c.box.center
+            if self.config.com_metric == "moment_arm":
+                off = abs(float(d @ c.box.v_max))
+            else:
+                off = float(np.hypot(d[0], d[1]))
+            out.append(replace(c, com_offset=off))
+        return out
 
     # ------------------------------------------------------------------ internals
     def grasp_height(self, box: GraspBox, points: np.ndarray) -> tuple[float, float]:
@@ -726,6 +837,32 @@ class GraspDetector:
                     n_init=cfg.em_n_init,
                     init_params=cfg.em_init,
                     random_state=cfg.seed,
+                ).fit(xy)
+            return gm.weights_, gm.means_, gm.covariances_
+
+        return fit
+
+    def _default_retry_fitter(self) -> RetryFitter:
+        """The extra EM restarts of ``GraspConfig.em_retries``: one k-means++ run each,
+        seeded from ``SeedSequence([seed, K, attempt])`` (deterministic)."""
+        cfg = self.config
+
+        def fit(xy: np.ndarray, k: int, attempt: int):
+            import warnings
+
+            from ..gmm import GaussianMixture
+
+            seed = int(np.random.SeedSequence([cfg.seed, k, attempt]).generate_state(1)[0])
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                gm = GaussianMixture(
+                    n_components=k,
+                    tol=cfg.em_tol,
+                    max_iter=cfg.em_max_iter,
+                    reg_covar=cfg.em_reg_covar,
+                    n_init=1,
+                    init_params=cfg.em_init,
+                    random_state=seed,
                 ).fit(xy)
             return gm.weights_, gm.means_, gm.covariances_
 
