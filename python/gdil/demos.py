@@ -574,14 +574,19 @@ SEGMENT_DURATIONS: Mapping[str, float] = {
 def _segment_via(kind: str, p0: np.ndarray, p1: np.ndarray, arc_height: float | None) -> np.ndarray:
     horiz = float(np.linalg.norm((p1 - p0)[:2]))
     if kind in ("approach", "transport"):
-        # An upward arc: over the table clutter / the basket rim.
         if arc_height is None:
             arc_height = max(0.05, 0.3 * horiz) if kind == "transport" else 0.15 * horiz
         if arc_height == 0:
             return np.zeros((0, 3))
-        top = max(p0[2], p1[2])
         mid = 0.5 * (p0 + p1)
-        mid[2] = top + arc_height
+        if kind == "transport":
+            # Over the basket rim: above the higher end point.
+            mid[2] = max(p0[2], p1[2]) + arc_height
+        else:
+            # The approach comes down from the look-out pose: a bulge over the
+            # chord, not a climb above the (already high) start, which would
+            # leave the arm's top-down workspace.
+            mid[2] += arc_height
         return mid[None]
     # Vertical motions (descent, lift, place, retreat): straight, no via-point;
     # the minimum-jerk profile already slows down near the end.
@@ -601,9 +606,11 @@ def segment_demos(
     """Synthetic demonstrations of one default pick-and-place segment.
 
     ``kind`` is one of :data:`SEGMENTS`. ``approach`` and ``transport`` arc
-    upwards through a via-point above the midpoint (height ``arc_height``
-    above the higher end point; default 0.15·horizontal distance for the
-    approach and max(0.05 m, 0.3·horizontal distance) for the transport);
+    upwards through a via-point above the midpoint: the transport
+    ``arc_height`` above the higher end point (default max(0.05 m,
+    0.3·horizontal distance), over the basket rim), the approach
+    ``arc_height`` above the chord's midpoint (default 0.15·horizontal
+    distance);
     the vertical segments (grasp descent, lift, place, retreat) are straight.
     The nominal duration is :data:`SEGMENT_DURATIONS` [kind] unless
     ``duration`` is passed. Other keyword arguments go to :func:`synthetic`.

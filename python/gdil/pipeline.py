@@ -20,10 +20,11 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
+from .errors import InvalidInputError
 from .grasp import GraspConfig, GraspDetector
 from .metrics import ObjectOutcome, TrialResult, summarize, table_markdown
 from .robot import Robot
@@ -39,14 +40,28 @@ class GDILConfig:
     Attributes:
         n_demos: synthetic demonstrations per segment (spec §4.1: six).
         demo_seed: seed of the synthetic demonstrations (deterministic).
+        demo_start: where the nominal demonstrated task starts: ``"look"``
+            (the TCP of the look-out pose, where every approach of the loop
+            starts; the demonstrations are then made on the first run) or
+            ``"home"`` (the robot's home TCP, made at construction).
         nominal_grasp, nominal_place: positions (base frame) of the nominal
-            task the demonstrations show; TS-RIL generalises from it.
+            task the demonstrations show; TS-RIL generalises from it. Every
+            horizontal segment moves clearly along x, y and z so that the
+            DMP's spatial scaling (Eq. 34) is well conditioned on every axis.
         relook: look again after every pick (objects may have moved).
         look_duration: joint-space move to the look-out pose (s).
         match_radius: a detected cluster is attributed to the nearest object
             within this planar distance (m), for bookkeeping only.
-        place_clearance: release height of the object's grasp point above the
-            basket floor, on top of the grasp height above the table (m).
+        place_clearance: height of the held object's bottom above the basket
+            floor at release (m; the wall height, so that a held object is
+            not pushed into the objects already in the basket).
+        guarded_place: stop the place descent and release as soon as the held
+            object touches something (the basket floor or the pile), like a
+            guarded move on a contact sensor; its unexecuted waypoints are
+            left out of the RMSE.
+        pile_margin: the release height is also at least the tallest
+            object placed so far (its height from the point cloud) plus
+            this margin (m), so that objects are not pressed onto the pile.
         max_attempts: picks tried per object before it is given up.
         release_settle: time after opening for the object to come to rest (s).
         observation_noise: optional depth noise model (``gdil.camera.DepthNoise``).
@@ -54,12 +69,15 @@ class GDILConfig:
 
     n_demos: int = 6
     demo_seed: int = 0
-    nominal_grasp: tuple[float, float, float] = (0.55, 0.0, 0.02)
+    demo_start: Literal["look", "home"] = "look"
+    nominal_grasp: tuple[float, float, float] = (0.62, 0.12, 0.02)
     nominal_place: tuple[float, float, float] = (0.45, -0.46, 0.06)
     relook: bool = True
     look_duration: float = 2.0
     match_radius: float = 0.06
-    place_clearance: float = 0.04
+    place_clearance: float = 0.08
+    pile_margin: float = 0.02
+    guarded_place: bool = True
     max_attempts: int = 2
     release_settle: float = 0.8
     observation_noise: Any = None
@@ -112,8 +130,9 @@ class GDIL:
     Args:
         robot: the arm model (:func:`gdil.robots.panda`).
         detector: the manipulability–GMM grasp detector.
-        tsril: a TS-RIL planner; fitted here on synthetic demonstrations of the
-            nominal task if it is not fitted yet.
+        tsril: a TS-RIL planner; if it is not fitted yet, it is fitted on
+            the package's synthetic demonstrations of the nominal task (see
+            ``GDILConfig.demo_start``) at construction or on the first run.
         config: :class:`GDILConfig`.
     """
 
@@ -128,8 +147,18 @@ class GDIL:
         self.detector = detector
         self.tsril = tsril
         self.config = config or GDILConfig()
-        if getattr(tsril, "dmps_", None) is None:
+        if self.config.demo_start not in ("look", "home"):
+            raise InvalidInputError(
+                f"demo_start: must be 'look' or 'home', got {self.config.demo_start!r}"
+            )
+        if getattr(tsril, "dmps_", None) is None and self.config.demo_start == "home":
             tsril.fit(self.demonstrations())
+
+    def _ensure_fitted(self, look_q: np.ndarray) -> None:
+        """Fit TS-RIL on the nominal task from the look-out TCP (``demo_start="look"``)."""
+        if getattr(self.tsril, "dmps_", None) is None:
+            start = np.asarray(self.robot.fk(look_q))[:3, 3]
+            self.tsril.fit(self.demonstrations(start))
 
     def demonstrations(self, start: object = None) -> dict[str, list]:
         """The package's synthetic demonstration set of every segment (deterministic).
@@ -176,29 +205,54 @@ class GDIL:
         names = [self._match(scene, ex, o.points, remaining) for o in det.objects]
         return det, names, ct
 
-    def _place_point(self, scene, k: int, grasp) -> np.ndarray:
-        b = scene.basket
+    def _place_point(self, scene, k: int, grasp, pile: float) -> np.ndarray:
+        """Release point of the k-th placed object; ``pile`` = tallest object placed so far."""
+        b, cfg = scene.basket, self.config
         xy = b.drop_points(k + 1)[k]
         above_table = max(0.0, float(grasp.z) - scene.table.height)
-        return np.array([xy[0], xy[1], b.floor_z + above_table + self.config.place_clearance])
+        clearance = max(cfg.place_clearance, pile + cfg.pile_margin if pile > 0 else 0.0)
+        return np.array([xy[0], xy[1], b.floor_z + above_table + clearance])
 
-    def _execute(self, ex, traj: JointTrajectory):
+    def _execute(self, ex, traj: JointTrajectory, held: str | None = None):
         """Track ``traj``, firing its gripper events.
 
+        With ``config.guarded_place``, the place segment stops as soon as the
+        held object ``held`` touches anything (the gripper then opens there);
+        its remaining waypoints count as not executed.
+
         Returns the per-step logs, the simulated time at which each waypoint
-        was due (gripper actions take time between slices), and a failure reason.
+        was due (gripper actions take time between slices; NaN = never
+        executed), and a failure reason.
         """
         logs, start = [], 0
         due = np.full(len(traj.times), np.nan)
         events = sorted(traj.gripper_events, key=lambda e: e.index)
+        place = traj.segments.get("place")
+        resume = None  # after a guarded stop, the next slice starts where the arm is
         for ev in [*events, None]:
             stop = len(traj.times) - 1 if ev is None else ev.index
             if stop > start:
                 sl = slice(start, stop + 1)
-                due[sl] = ex.time + traj.times[sl] - traj.times[start]
-                lg = ex.track(traj.times[sl] - traj.times[start], traj.q[sl], traj.qd[sl])
+                t_sl = traj.times[sl] - traj.times[start]
+                guard = None
+                if (
+                    self.config.guarded_place
+                    and held is not None
+                    and place is not None
+                    and start < place.start <= stop
+                ):
+                    guard = (held, float(traj.times[place.start] - traj.times[start]))
+                q_sl, qd_sl = traj.q[sl].copy(), traj.qd[sl].copy()
+                if resume is not None:
+                    q_sl[0], qd_sl[0], resume = resume, 0.0, None
+                t0 = ex.time
+                lg = ex.track(t_sl, q_sl, qd_sl, place_guard=guard)
                 logs.append(lg)
-                if not lg.completed:
+                due[sl] = t0 + t_sl
+                if lg.touched:
+                    due[sl][t_sl > lg.t[-1] - t0 + 1e-9] = np.nan
+                    resume = ex.arm_q()
+                elif not lg.completed:
                     return logs, due, ("physics unstable" if lg.unstable else "collision")
             if ev is not None:
                 if ev.action == "close":
@@ -238,9 +292,10 @@ class GDIL:
         from .scene.look import look_pose
 
         look_q = look_pose(scene, q0=ex.arm_q())  # solved once: every look uses the same view
+        self._ensure_fitted(look_q)
         try:
             ex.look(duration=cfg.look_duration, q=look_q)
-            placed = 0
+            placed, pile = 0, 0.0
             while True:
                 remaining = [n for n in names if n not in outcomes]
                 if not remaining:
@@ -273,9 +328,8 @@ class GDIL:
                 ct_obj = ct_det / max(1, len(det.objects))
                 t0 = time.perf_counter()
                 try:
-                    traj = self.tsril.plan(
-                        ex.tcp_pose(), grasp, self._place_point(scene, placed, grasp), ex.arm_q()
-                    )
+                    place_at = self._place_point(scene, placed, grasp, pile)
+                    traj = self.tsril.plan(ex.tcp_pose(), grasp, place_at, ex.arm_q())
                 except Exception as exc:  # noqa: BLE001 - a planning failure is an outcome
                     outcomes[name] = ObjectOutcome(
                         name, kinds[name], False, "planning failed", grasp.d, ct_obj
@@ -286,7 +340,7 @@ class GDIL:
                 ct_total += plan_s
                 ct_obj += plan_s
                 ex.open_gripper(grasp.approach_opening)  # pre-shape (GraspConfig)
-                logs, due, failure = self._execute(ex, traj)
+                logs, due, failure = self._execute(ex, traj, name)
                 dense_t, dense_q, dense_qd, dense_tcp = _concat_logs(logs)
                 reached = np.isfinite(due)  # waypoints executed before any early stop
                 if len(dense_t) and reached.any():
@@ -305,6 +359,9 @@ class GDIL:
                 if where == "basket":
                     outcome = ObjectOutcome(name, kinds[name], True, "", grasp.d, ct_obj)
                     placed += 1
+                    if len(obj.points):  # its height, seen before the pick
+                        top = float(np.nanmax(obj.points[:, 2])) - scene.table.height
+                        pile = max(pile, top)
                 elif failure is not None:
                     outcome = ObjectOutcome(name, kinds[name], False, failure, grasp.d, ct_obj)
                 elif where == "outside":

@@ -45,7 +45,15 @@ therefore adds, as named options:
   Default 3: with 10, the climb drifted whole TS-RIL paths along the
   self-motion manifold into regions where later waypoints were out of reach
   of the ±0.3 rad search box (converged waypoints on six recorded task plans:
-  59–100 % with 10 steps, 91–100 % with 3; mean D 0.344 vs 0.336).
+  59–100 % with 10 steps, 91–100 % with 3; mean D 0.344 vs 0.336);
+- ``posture_weight`` / ``posture``: F1 is scored as
+  ``D·exp(−w·Σᵢ((qᵢ − q_restᵢ)/rangeᵢ)²)`` (the reported manipulability stays
+  D). Without it the swarm and the ascent slide the arm along its
+  self-motion manifold as fast as the search box allows (joint 1 moving
+  0.24 rad per waypoint while the hand stood still), and later segments of
+  the task (the transport to the basket) ran into joint limits. ``posture``
+  is ``"home"`` (the robot's ``q_home``, default), ``"mid"`` (middle of the
+  joint range) or an array of shape (dof,).
 
 Measured on the Panda (``tests/test_pso.py``): 100 % of 200 random reachable
 targets within 1 mm / 0.01 rad (also 1,200+ targets over further seeds); mean
@@ -87,6 +95,8 @@ __all__ = [
 #: enabled"; a wider tube lets the swarm explore the self-motion manifold,
 #: and the DLS refinement removes the residual error).
 DEFAULT_POSE_GUARD = 0.05
+#: Default weight of the posture factor on F1 (see the module docstring).
+DEFAULT_POSTURE_WEIGHT = 1.0
 
 #: ``converged`` tolerances: position error (m) and orientation error (rad).
 POSITION_TOL = 1e-3
@@ -275,9 +285,13 @@ class PoseOptimizerConfig:
     (if gbest does not reach the tolerances, also refine the lowest-F2 particle
     and the projected warm start; keep the best), ``null_space_steps`` /
     ``null_space_step`` (D ascent in the Jacobian null space after the
-    refinement, largest joint change per step in rad; 0 = off). ``converged`` means position error <
+    refinement, largest joint change per step in rad; 0 = off),
+    ``posture_weight`` / ``posture`` (posture factor on F1; 0 = off).
+    ``converged`` means position error <
     ``position_tol`` (1 mm) and orientation error < ``orientation_tol`` (0.01 rad).
     ``seed_per_waypoint``: waypoint k of a path uses ``seed + k``.
+    ``stop_at_unconverged``: :meth:`PoseOptimizer.solve_path` stops after the
+    first unconverged waypoint (a shorter result; for callers that retry).
     """
 
     n_particles: int = 80
@@ -311,6 +325,8 @@ class PoseOptimizerConfig:
     refine_fallback: bool = True
     null_space_steps: int = 3
     null_space_step: float = 0.05
+    posture_weight: float = DEFAULT_POSTURE_WEIGHT
+    posture: Literal["home", "mid"] | np.ndarray = "home"
     refine_damping: float = 0.05
     refine_position_tol: float = 1e-7
     refine_orientation_tol: float = 1e-7
@@ -318,6 +334,7 @@ class PoseOptimizerConfig:
     orientation_tol: float = ORIENTATION_TOL
     seed: int = 0
     seed_per_waypoint: bool = True
+    stop_at_unconverged: bool = False
     parallel_threshold: int = 16
 
     @classmethod
@@ -330,6 +347,7 @@ class PoseOptimizerConfig:
             "refine_steps": 0,
             "refine_fallback": False,
             "null_space_steps": 0,
+            "posture_weight": 0.0,
         }
         base.update(overrides)
         return cls(**base)  # type: ignore[arg-type]
@@ -464,6 +482,17 @@ class PoseOptimizer:
         self.dof = int(self._chain.dof)
         # The core validates every field on each call (named InvalidInputError).
         self._cfg = self.config._as_dict()
+        self._cfg["posture"] = self._posture(self.config.posture)
+
+    def _posture(self, p: object) -> list[float] | None:
+        if isinstance(p, str):
+            if p == "mid":
+                return None
+            if p == "home":
+                home = getattr(self.robot, "q_home", None)
+                return None if home is None else [float(v) for v in np.asarray(home)]
+            raise InvalidInputError(f"posture: must be 'home', 'mid' or an array, got {p!r}")
+        return [float(v) for v in as_float_array("posture", p, shape=(self.dof,))]
 
     def _q(self, name: str, q: object) -> np.ndarray:
         return as_float_array(name, q, shape=(self.dof,))

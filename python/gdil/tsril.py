@@ -155,6 +155,16 @@ class TSRILConfig:
         min_demos: demonstrations required per segment (2).
         use_optimizer: A-PSO pose optimiser (True) or DLS IK (ablation).
         optimizer: a ``gdil.PoseOptimizerConfig`` (None = defaults).
+        posture_retry: posture weights (``PoseOptimizerConfig.posture_weight``)
+            to re-solve the whole path with, in order, while A-PSO leaves a
+            waypoint unconverged (each attempt but the last stops at its
+            first unconverged waypoint, so a failed attempt costs only its
+            prefix). The default weight lets the arm slide along its
+            self-motion manifold for D, which now and then runs a later
+            segment into a joint limit; a stiffer posture keeps the whole
+            task reachable at some cost in D. (Re-solving only the tail from
+            the segment before the first failure did not help: the drift
+            starts in the approach.) ``()`` = no retry.
         ik: keyword arguments of :meth:`gdil.Robot.ik` for the ablation.
         pregrasp_height, lift_height, above_place_height, retreat_height: the
             goal offsets along +z_B (m; spec §4.1: 0.10 m pre-grasp).
@@ -177,6 +187,7 @@ class TSRILConfig:
     min_demos: int = 2
     use_optimizer: bool = True
     optimizer: Any = None
+    posture_retry: tuple[float, ...] = (3.0, 10.0)
     ik: dict[str, Any] = field(default_factory=dict)
     pregrasp_height: float = 0.10
     lift_height: float = 0.10
@@ -588,14 +599,42 @@ class TSRIL:
             "retreat": p_place + c.retreat_height * up,
         }
 
+    def _optimise(self, poses: np.ndarray, dirs: np.ndarray, q0: np.ndarray):
+        """A-PSO over the path with the optimiser's posture weight, then with
+        each ``posture_retry`` weight while a waypoint stays unconverged.
+        Every attempt but the last stops at its first unconverged waypoint;
+        the last one is solved in full."""
+        from .pso import PoseOptimizer, PoseOptimizerConfig
+
+        base = self.config.optimizer or PoseOptimizerConfig()
+        weights = [base.posture_weight, *map(float, self.config.posture_retry)]
+        for i, w in enumerate(weights):
+            last = i == len(weights) - 1
+            cfg = dataclasses.replace(base, posture_weight=w, stop_at_unconverged=not last)
+            sol = PoseOptimizer(self.robot, cfg).solve_path(poses, dirs, q0)
+            if len(sol) == len(poses) and (last or sol.all_converged):
+                return sol
+        return sol
+
+    def _ik_path(self, poses: np.ndarray, q0: np.ndarray):
+        """Warm-started DLS IK at every waypoint: q (n, dof) and the
+        (position error, orientation error, converged) arrays."""
+        qs, pe, oe, conv = [], [], [], []
+        q = q0
+        for T in poses:
+            r = self.robot.ik(T, q, **self.config.ik)
+            q = np.asarray(r.q)
+            qs.append(q)
+            pe.append(float(r.position_error))
+            oe.append(float(r.orientation_error))
+            conv.append(bool(r.converged))
+        return np.stack(qs), (np.asarray(pe), np.asarray(oe), np.asarray(conv))
+
     def _solve(self, poses: np.ndarray, dirs: np.ndarray, q0: np.ndarray):
         """(q, D, position error, orientation error, pose error, converged)."""
         robot = self.robot
         if self.config.use_optimizer:
-            from .pso import PoseOptimizer
-
-            opt = PoseOptimizer(robot, self.config.optimizer)
-            sol = opt.solve_path(poses, dirs, q0)
+            sol = self._optimise(poses, dirs, q0)
             return (
                 np.asarray(sol.q),
                 np.asarray(sol.manipulability),
@@ -604,23 +643,14 @@ class TSRIL:
                 np.asarray(sol.pose_error),
                 np.asarray(sol.converged, dtype=bool),
             )
-        qs, pe, oe, conv = [], [], [], []
-        q = q0
-        for T in poses:
-            r = robot.ik(T, q, **self.config.ik)
-            q = np.asarray(r.q)
-            qs.append(q)
-            pe.append(float(r.position_error))
-            oe.append(float(r.orientation_error))
-            conv.append(bool(r.converged))
-        Q = np.stack(qs)
+        Q, (pe, oe, conv) = self._ik_path(poses, q0)
         D = np.asarray(robot.manipulability(Q, dirs), dtype=float)
         fk = np.asarray(robot.fk(Q))
         f2 = np.sqrt(
             np.sum((fk[:, :3, 3] - poses[:, :3, 3]) ** 2, axis=1)
             + np.sum((fk[:, :3, :3] - poses[:, :3, :3]) ** 2, axis=(1, 2))
         )
-        return Q, D, np.asarray(pe), np.asarray(oe), f2, np.asarray(conv)
+        return Q, D, pe, oe, f2, conv
 
     def plan(
         self,

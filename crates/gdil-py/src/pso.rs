@@ -285,6 +285,19 @@ pub(crate) fn pose_config(cfg: &Bound<'_, PyDict>) -> PyResult<PoseConfig> {
     if let Some(v) = get::<f64>(cfg, "null_space_step")? {
         c.null_space_step = v;
     }
+    if let Some(v) = get::<f64>(cfg, "posture_weight")? {
+        c.posture_weight = v;
+    }
+    // posture: None = mid-range; else a sequence of dof floats.
+    match cfg.get_item("posture")? {
+        Some(v) if !v.is_none() => {
+            c.posture = Some(
+                v.extract::<Vec<f64>>()
+                    .map_err(|_| invalid("posture", "must be None or a sequence of floats"))?,
+            );
+        }
+        _ => {}
+    }
     if let Some(v) = get::<f64>(cfg, "refine_damping")? {
         c.refine_damping = v;
     }
@@ -306,6 +319,9 @@ pub(crate) fn pose_config(cfg: &Bound<'_, PyDict>) -> PyResult<PoseConfig> {
     if let Some(v) = get::<bool>(cfg, "seed_per_waypoint")? {
         c.seed_per_waypoint = v;
     }
+    if let Some(v) = get::<bool>(cfg, "stop_at_unconverged")? {
+        c.stop_at_unconverged = v;
+    }
     to_py(c.validate())?;
     Ok(c)
 }
@@ -326,7 +342,8 @@ type PathArrays<'py> = (
 /// `pose_solve_path(chain, targets (n, 4, 4), directions (n, 3), q0 (dof,), config)
 /// -> (q (n, dof), manipulability, pose_error, position_error, orientation_error,
 /// iterations, evaluations, stalled, converged)`: spec §4.8 waypoint after
-/// waypoint, each warm-started from the previous, with the GIL released.
+/// waypoint, each warm-started from the previous, with the GIL released (a
+/// shorter result with `stop_at_unconverged`).
 #[pyfunction]
 #[pyo3(signature = (chain, targets, directions, q0, config))]
 fn pose_solve_path<'py>(
@@ -363,6 +380,7 @@ fn pose_solve_path<'py>(
         |g: fn(&PoseSolution) -> usize| PyArray1::from_iter(py, sols.iter().map(|s| g(s) as i64));
     let b = |g: fn(&PoseSolution) -> bool| PyArray1::from_iter(py, sols.iter().map(g));
     let q: Vec<f64> = sols.iter().flat_map(|s| s.q.iter().copied()).collect();
+    let n = sols.len(); // shorter than the path with `stop_at_unconverged`
     Ok((
         to_numpy(py, q, &[n, dof])?,
         f(|s| s.manipulability),

@@ -1,9 +1,14 @@
 """Execution primitives on a :class:`gdil.scene.Scene`: tracking, gripper, object state.
 
 The physics runs at the model's fixed step (2 ms). :meth:`Executor.track` drives
-the seven position servos with velocity feed-forward, ``ctrl = q_d + (kv/kp) qd_d``,
-which cancels the servo's damping lag (notes: tracking lag 0.029 -> <= 0.004 rad),
-and logs the joint state and the TCP pose at every control step (= physics step).
+the seven position servos along a cubic Hermite reference through the waypoints
+(positions and velocities; C¹, so the commanded velocity is the derivative of the
+commanded position) with feed-forward,
+``ctrl = q_d + (kv qd_d + b qd_d + M(q_i) qdd_d) / kp``: the velocity term cancels
+the servo's damping lag (notes: tracking lag 0.029 -> <= 0.004 rad), the joint
+damping b and the inertia term (MuJoCo's joint-space inertia with armature at the
+nearest waypoint; gravity is compensated by the model) cancel most of the rest.
+Every control step (= physics step) logs the joint state and the TCP pose.
 Time is simulated time (``data.time``), never wall-clock.
 """
 
@@ -41,10 +46,12 @@ class TrackLog:
         q_ref: commanded reference positions (m, 7).
         tcp_pos: TCP position (m, 3), base frame.
         tcp_rot: TCP orientation (m, 3, 3).
-        completed: False when the run stopped early (instability or ``stop_on_collision``).
+        completed: False when the run stopped early (instability,
+            ``stop_on_collision`` or ``place_guard``).
         unstable: the simulation diverged (non-finite state, or a MuJoCo
             bad-qpos/qvel/qacc warning, after which MuJoCo has reset the state).
         collision: first robot-environment contact as (time, geom1, geom2), or None.
+        touched: the ``place_guard`` object touched something (the run stopped there).
     """
 
     t: np.ndarray
@@ -56,6 +63,7 @@ class TrackLog:
     completed: bool = True
     unstable: bool = False
     collision: tuple[float, str, str] | None = None
+    touched: bool = False
 
     @property
     def max_error(self) -> float:
@@ -63,11 +71,34 @@ class TrackLog:
         return float(np.abs(self.q - self.q_ref).max()) if len(self.t) else 0.0
 
 
+def _hermite(t: np.ndarray, Q: np.ndarray, QD: np.ndarray, ts: np.ndarray):
+    """Cubic Hermite interpolation of knots (t, Q, QD) at times ``ts``.
+
+    Returns q, qd, qdd at ``ts`` (m, 7) and, per sample, the index of the
+    nearest knot (for the inertia feed-forward). After ``t[-1]`` the last knot
+    is held.
+    """
+    tc = np.clip(ts, t[0], t[-1])
+    i = np.clip(np.searchsorted(t, tc, side="right") - 1, 0, len(t) - 2)
+    h = (t[i + 1] - t[i])[:, None]
+    u = ((tc - t[i])[:, None]) / h
+    p0, p1, m0, m1 = Q[i], Q[i + 1], QD[i] * h, QD[i + 1] * h
+    u2, u3 = u * u, u * u * u
+    q = (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * m0 + (-2 * u3 + 3 * u2) * p1
+    q += (u3 - u2) * m1
+    qd = ((6 * u2 - 6 * u) * p0 + (3 * u2 - 4 * u + 1) * m0 + (-6 * u2 + 6 * u) * p1) / h
+    qd += (3 * u2 - 2 * u) * m1 / h
+    qdd = ((12 * u - 6) * p0 + (6 * u - 4) * m0 + (-12 * u + 6) * p1 + (6 * u - 2) * m1) / (h * h)
+    knot = np.where(u[:, 0] < 0.5, i, i + 1)
+    return q, qd, qdd, knot
+
+
 @dataclass
 class _Masks:
     robot: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     finger: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     obj: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    finger_body: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
 
 class Executor:
@@ -77,9 +108,21 @@ class Executor:
         scene: the :class:`Scene` (its ``data`` is stepped in place).
         collision_check_every: check robot-environment contacts every this many
             steps during :meth:`track` (0 disables it).
+        interpolation: reference between waypoints, ``"hermite"`` (cubic
+            through positions and velocities) or ``"linear"`` (positions and
+            velocities interpolated separately, as before).
+        feedforward: ``"inertia"`` (velocity, joint damping and M·qdd terms)
+            or ``"velocity"`` (only ``(kv/kp) qd``).
     """
 
-    def __init__(self, scene: Scene, *, collision_check_every: int = 5):
+    def __init__(
+        self,
+        scene: Scene,
+        *,
+        collision_check_every: int = 5,
+        interpolation: str = "hermite",
+        feedforward: str = "inertia",
+    ):
         self.scene = scene
         self.model, self.data = scene.model, scene.data
         m = self.model
@@ -94,6 +137,18 @@ class Executor:
         # kv/kp of each arm servo: gainprm[0] = kp, biasprm[2] = -kv.
         self.kv_over_kp = -m.actuator_biasprm[self.act, 2] / m.actuator_gainprm[self.act, 0]
         self.collision_check_every = int(collision_check_every)
+        if interpolation not in ("hermite", "linear"):
+            raise InvalidInputError(
+                f"interpolation: must be 'hermite' or 'linear', got {interpolation!r}"
+            )
+        if feedforward not in ("inertia", "velocity"):
+            raise InvalidInputError(
+                f"feedforward: must be 'inertia' or 'velocity', got {feedforward!r}"
+            )
+        self.interpolation, self.feedforward = interpolation, feedforward
+        self.kp = m.actuator_gainprm[self.act, 0].copy()
+        self.joint_damping = m.dof_damping[self.vadr].copy()
+        self._scratch = mujoco.MjData(m)
         self._renderer = None
         #: called with the MjData after every physics step (e.g. a video recorder)
         self.frame_hook = None
@@ -104,7 +159,7 @@ class Executor:
         for n in scene.object_names:
             obj_body[m.body(n).id] = True
         gb = m.geom_bodyid
-        self._masks = _Masks(robot_body[gb], finger_body[gb], obj_body[gb])
+        self._masks = _Masks(robot_body[gb], finger_body[gb], obj_body[gb], finger_body)
 
     # ------------------------------------------------------------------ state
     @property
@@ -195,6 +250,17 @@ class Executor:
         """Both fingers touch object ``name``."""
         return all(self.contacts_between(f, name) > 0 for f in _panda.FINGER_BODIES)
 
+    def _touches(self, body: int) -> bool:
+        """Body ``body`` has a contact with something other than the fingers."""
+        ncon = self.data.ncon
+        if ncon == 0:
+            return False
+        b = self.model.geom_bodyid[self.data.contact.geom[:ncon]]
+        fingers = self._masks.finger_body
+        mine = (b[:, 0] == body) | (b[:, 1] == body)
+        other = np.where(b[:, 0] == body, b[:, 1], b[:, 0])
+        return bool(np.any(mine & ~fingers[other]))
+
     def robot_collision(self) -> tuple[str, str] | None:
         """A current contact of the robot with its environment, as geom names, or None.
 
@@ -252,6 +318,7 @@ class Executor:
         *,
         hold: float = 0.0,
         stop_on_collision: bool = False,
+        place_guard: tuple[str, float] | None = None,
     ) -> TrackLog:
         """Track the joint trajectory ``q(times)`` with the arm's position servos.
 
@@ -266,6 +333,10 @@ class Executor:
             qd: array, shape (n, 7), joint velocities; default ``np.gradient``.
             hold: extra time at the final point (s).
             stop_on_collision: stop at the first robot-environment contact.
+            place_guard: ``(object, t_from)``: from ``t_from`` seconds into the
+                run, stop as soon as the held ``object`` touches anything but
+                the fingers (a guarded place move: release on contact instead
+                of pressing the object into the basket or the pile).
 
         Returns:
             :class:`TrackLog` of every step.
@@ -281,10 +352,21 @@ class Executor:
         t = t - t[0]
         n_steps = max(1, round((t[-1] + hold) / self.dt))
         ts = (np.arange(n_steps) + 1) * self.dt  # reference at the end of each step
-        qref = np.column_stack([np.interp(ts, t, Q[:, j]) for j in range(7)])
-        qdref = np.column_stack([np.interp(ts, t, QD[:, j]) for j in range(7)])
+        if self.interpolation == "hermite" and len(t) > 1:
+            qref, qdref, qddref, knot = _hermite(t, Q, QD, ts)
+        else:
+            qref = np.column_stack([np.interp(ts, t, Q[:, j]) for j in range(7)])
+            qdref = np.column_stack([np.interp(ts, t, QD[:, j]) for j in range(7)])
+            qddref, knot = None, None
         qdref[ts > t[-1]] = 0.0
         ctrl = qref + qdref * self.kv_over_kp
+        if self.feedforward == "inertia":
+            tau = qdref * self.joint_damping
+            if qddref is not None:
+                qddref[ts > t[-1]] = 0.0
+                M = self._arm_inertia(Q)
+                tau += np.einsum("kij,kj->ki", M[knot], qddref)
+            ctrl += tau / self.kp
         lo = self.model.actuator_ctrlrange[self.act, 0]
         hi = self.model.actuator_ctrlrange[self.act, 1]
         np.clip(ctrl, lo, hi, out=ctrl)
@@ -298,6 +380,10 @@ class Executor:
         completed, unstable, collision = True, False, None
         check = self.collision_check_every
         n_bad = _n_bad(d)  # warnings accumulate: compare to the count at the start
+        guard_body, guard_step, touched = -1, n_steps, False
+        if place_guard is not None:
+            guard_body = m.body(place_guard[0]).id
+            guard_step = int(place_guard[1] / self.dt)
         t_prev = d.time
         k = 0
         for k in range(n_steps):
@@ -315,6 +401,9 @@ class Executor:
             t_prev = d.time
             if diverged or not np.isfinite(out_q[k]).all():
                 unstable, completed = True, False
+                break
+            if k >= guard_step and k % max(check, 1) == 0 and self._touches(guard_body):
+                touched, completed = True, False
                 break
             if check and collision is None and k % check == 0:
                 hit = self.robot_collision()
@@ -334,7 +423,24 @@ class Executor:
             completed=completed,
             unstable=unstable,
             collision=collision,
+            touched=touched,
         )
+
+    def _arm_inertia(self, Q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia (with armature) of the arm at each row of ``Q`` (n, 7, 7)."""
+        m, d = self.model, self._scratch
+        d.qpos[:] = self.data.qpos
+        full = np.zeros((m.nv, m.nv))
+        out = np.empty((len(Q), 7, 7))
+        ix = np.ix_(self.vadr, self.vadr)
+        for i, q in enumerate(Q):
+            d.qpos[self.qadr] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_crb(m, d)
+            mujoco.mj_fullM(m, d, full)
+            out[i] = full[ix]
+        return out
 
     def move_joints(self, q, duration: float = 2.0, *, hold: float = 0.2, dt: float = 0.01):
         """Move the arm from its current configuration to ``q`` (7,) along a min-jerk

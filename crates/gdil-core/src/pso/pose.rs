@@ -42,7 +42,14 @@
 //!   and the projected warm start are refined too and the best is kept;
 //! - `null_space_steps` ascent steps on F₁ in the null space of the Jacobian
 //!   (kept only while accurate and improving; default 3, see `gdil.pso`:
-//!   longer climbs drift whole paths out of reach of the search box).
+//!   longer climbs drift whole paths out of reach of the search box);
+//! - `posture_weight` (default [`PoseConfig::DEFAULT_POSTURE_WEIGHT`]): F₁ is
+//!   scored as `D·exp(−w_post·Σᵢ((θᵢ − θ_rest,ᵢ)/(θ_max,ᵢ − θ_min,ᵢ))²)`, so
+//!   along a path the swarm and the null-space ascent do not slide the arm
+//!   along its self-motion manifold toward the joint limits just for a
+//!   slightly larger D (seen on the Panda: joint 1 drifting 0.24 rad per
+//!   waypoint while the hand stands still, until the transport to the
+//!   basket hit joint 1's limit). The reported manipulability is always D.
 //!
 //! Measured on the Panda (200 random reachable targets, q_prev within
 //! 0.15 rad): 100 % within 1 mm / 0.01 rad (also over further seeds), mean
@@ -254,6 +261,11 @@ pub struct PoseConfig {
     pub null_space_steps: usize,
     /// Largest joint change of one null-space step (rad).
     pub null_space_step: f64,
+    /// w_post of the posture factor on F₁ (module docs; 0 = the paper's D).
+    pub posture_weight: f64,
+    /// θ_rest of the posture factor (n values); `None` = the middle of the
+    /// joint range.
+    pub posture: Option<Vec<f64>>,
     /// Initial damping λ of the (Levenberg–Marquardt) refinement steps.
     pub refine_damping: f64,
     /// Refinement stops below this position error (m) …
@@ -270,6 +282,9 @@ pub struct PoseConfig {
     pub project_warm_start: bool,
     /// In a path, waypoint k uses seed `pso.seed + k` (else the same seed everywhere).
     pub seed_per_waypoint: bool,
+    /// A path stops after its first unconverged waypoint (the result is then
+    /// shorter than the path): for callers that retry with other settings.
+    pub stop_at_unconverged: bool,
 }
 
 impl Default for PoseConfig {
@@ -290,6 +305,8 @@ impl Default for PoseConfig {
             refine_fallback: true,
             null_space_steps: 3,
             null_space_step: 0.05,
+            posture_weight: Self::DEFAULT_POSTURE_WEIGHT,
+            posture: None,
             refine_damping: 0.05,
             refine_position_tol: 1e-7,
             refine_orientation_tol: 1e-7,
@@ -297,11 +314,15 @@ impl Default for PoseConfig {
             orientation_tol: 1e-2,
             project_warm_start: true,
             seed_per_waypoint: true,
+            stop_at_unconverged: false,
         }
     }
 }
 
 impl PoseConfig {
+    /// Default w_post of the posture factor (module docs).
+    pub const DEFAULT_POSTURE_WEIGHT: f64 = 1.0;
+
     /// The spec's behaviour without this crate's accuracy additions: no
     /// guard, no refinement (normalisation and sign as in §4.8, corrected).
     pub fn paper_literal() -> Self {
@@ -310,6 +331,7 @@ impl PoseConfig {
             refine_steps: 0,
             refine_fallback: false,
             null_space_steps: 0,
+            posture_weight: 0.0,
             project_warm_start: false,
             ..PoseConfig::default()
         }
@@ -334,6 +356,10 @@ impl PoseConfig {
         nonneg("rcond", self.rcond)?;
         nonneg("refine_damping", self.refine_damping)?;
         nonneg("null_space_step", self.null_space_step)?;
+        nonneg("posture_weight", self.posture_weight)?;
+        if let Some(p) = &self.posture {
+            crate::check::finite("posture", p)?;
+        }
         nonneg("refine_position_tol", self.refine_position_tol)?;
         nonneg("refine_orientation_tol", self.refine_orientation_tol)?;
         nonneg("position_tol", self.position_tol)?;
@@ -513,6 +539,62 @@ impl Bounds {
     }
 }
 
+/// The posture factor `exp(−w_post·Σᵢ((θᵢ − θ_rest,ᵢ)/rangeᵢ)²)` on F₁.
+struct Posture {
+    weight: f64,
+    rest: Vec<f64>,
+    inv_range2: Vec<f64>,
+}
+
+impl Posture {
+    fn new<A: ArmModel>(arm: &A, cfg: &PoseConfig) -> Result<Self> {
+        let (lo, hi) = (arm.lower(), arm.upper());
+        let rest = match &cfg.posture {
+            Some(p) if p.len() != lo.len() => {
+                return Err(GdilError::Shape {
+                    arg: "posture",
+                    expected: format!("({},)", lo.len()),
+                    got: format!("({},)", p.len()),
+                });
+            }
+            Some(p) => p.clone(),
+            None => lo.iter().zip(hi).map(|(l, h)| 0.5 * (l + h)).collect(),
+        };
+        let inv_range2 = lo
+            .iter()
+            .zip(hi)
+            .map(|(l, h)| {
+                let r = h - l;
+                if r.is_finite() && r > 1e-12 {
+                    1.0 / (r * r)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        Ok(Posture {
+            weight: cfg.posture_weight,
+            rest,
+            inv_range2,
+        })
+    }
+
+    /// F₁ as scored: D times the posture factor.
+    #[inline]
+    fn score(&self, q: &[f64], d: f64) -> f64 {
+        if self.weight == 0.0 {
+            return d;
+        }
+        let dev: f64 = q
+            .iter()
+            .zip(&self.rest)
+            .zip(&self.inv_range2)
+            .map(|((x, r), w)| (x - r) * (x - r) * w)
+            .sum();
+        d * (-self.weight * dev).exp()
+    }
+}
+
 /// Min–max normalisation with the `range < 1e-12 → 0` rule.
 fn norm_term(num: f64, lo: f64, hi: f64) -> f64 {
     let range = hi - lo;
@@ -529,6 +611,7 @@ struct WaypointProblem<'a, A: ArmModel> {
     target: Pose,
     dir: Vector3<f64>,
     cfg: &'a PoseConfig,
+    posture: &'a Posture,
     bounds: Bounds,
     fixed: bool,
     /// Lowest-F₂ configuration seen (for the fallback guard).
@@ -559,7 +642,7 @@ impl<A: ArmModel> WaypointProblem<'_, A> {
             self.cfg.rcond,
         ) {
             Ok((pose, d)) => PoseRaw {
-                f1: d,
+                f1: self.posture.score(q, d),
                 f2: pose_error(&pose, &self.target, self.cfg.rotation_weight),
             },
             Err(_) => PoseRaw {
@@ -771,6 +854,7 @@ fn ascend<A: ArmModel>(
     lo: &[f64],
     hi: &[f64],
     cfg: &PoseConfig,
+    posture: &Posture,
 ) -> (Vec<f64>, usize) {
     let n = q.len();
     let mut q = q.to_vec();
@@ -778,6 +862,7 @@ fn ascend<A: ArmModel>(
     let f1 = |q: &[f64]| {
         arm.pose_and_manipulability(q, dir, cfg.manipulability, cfg.rcond)
             .ok()
+            .map(|(pose, d)| (pose, posture.score(q, d)))
     };
     let Some((_, mut d0)) = f1(&q) else {
         return (q, evals);
@@ -863,7 +948,8 @@ pub fn solve<A: ArmModel>(
     cfg.validate()?;
     let dir = unit_direction("direction", direction)?;
     check_q(arm, "q_prev", q_prev)?;
-    solve_unchecked(arm, target, &dir, q_prev, cfg, cfg.pso.seed, intr)
+    let posture = Posture::new(arm, cfg)?;
+    solve_unchecked(arm, target, &dir, q_prev, cfg, cfg.pso.seed, &posture, intr)
 }
 
 fn check_q<A: ArmModel>(arm: &A, arg: &'static str, q: &[f64]) -> Result<()> {
@@ -877,6 +963,7 @@ fn check_q<A: ArmModel>(arm: &A, arg: &'static str, q: &[f64]) -> Result<()> {
     crate::check::finite(arg, q)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn solve_unchecked<A: ArmModel>(
     arm: &A,
     target: &Pose,
@@ -884,6 +971,7 @@ fn solve_unchecked<A: ArmModel>(
     q_prev: &[f64],
     cfg: &PoseConfig,
     seed: u64,
+    posture: &Posture,
     intr: &dyn Interrupt,
 ) -> Result<PoseSolution> {
     let (lo, hi, qc) = search_box(arm.lower(), arm.upper(), q_prev, cfg.search_halfwidth);
@@ -892,6 +980,7 @@ fn solve_unchecked<A: ArmModel>(
         target: *target,
         dir: *dir,
         cfg,
+        posture,
         bounds: Bounds::empty(),
         fixed: false,
         best_f2: (f64::INFINITY, qc.clone()),
@@ -974,7 +1063,7 @@ fn solve_unchecked<A: ArmModel>(
         if let Some((qb, (ok, _, _))) = best {
             q = qb;
             if ok && cfg.null_space_steps > 0 {
-                let (qa, ev) = ascend(arm, target, dir, &q, &lo, &hi, cfg);
+                let (qa, ev) = ascend(arm, target, dir, &q, &lo, &hi, cfg, posture);
                 extra_evals += ev;
                 q = qa;
             }
@@ -1014,6 +1103,7 @@ pub fn solve_path<A: ArmModel>(
         .chunks_exact(3)
         .map(|p| unit_direction("directions", p))
         .collect::<Result<Vec<_>>>()?;
+    let posture = Posture::new(arm, cfg)?;
     let mut out = Vec::with_capacity(targets.len());
     let mut q_prev = q0.to_vec();
     for (k, (target, dir)) in targets.iter().zip(&dirs).enumerate() {
@@ -1023,9 +1113,13 @@ pub fn solve_path<A: ArmModel>(
         } else {
             cfg.pso.seed
         };
-        let sol = solve_unchecked(arm, target, dir, &q_prev, cfg, seed, intr)?;
+        let sol = solve_unchecked(arm, target, dir, &q_prev, cfg, seed, &posture, intr)?;
         q_prev.clone_from(&sol.q);
+        let stop = cfg.stop_at_unconverged && !sol.converged;
         out.push(sol);
+        if stop {
+            break;
+        }
     }
     Ok(out)
 }
