@@ -293,6 +293,15 @@ def test_segment_demos_shapes_and_arcs():
         assert np.all(np.diff(d.positions[:, 2]) <= 1e-12)  # monotone descent
     assert desc[0].name == "grasp_descent#0"
     assert D.SEGMENT_DURATIONS["grasp_descent"] == 1.0
+    # The approach comes down from a high start: it bulges over its chord and
+    # never climbs above the start.
+    high = np.array([0.49, 0.0, 0.6])
+    ap = D.segment_demos("approach", high, [0.65, -0.2, 0.12], amplitude=0, noise=0)
+    for d in ap:
+        assert d.positions[:, 2].max() <= high[2] + 1e-9
+    chord_mid = 0.5 * (high[2] + 0.12)
+    mid = ap[0].positions[len(ap[0]) // 2]
+    assert mid[2] > chord_mid
     flat = D.segment_demos("approach", START, GOAL, arc_height=0, amplitude=0, noise=0)
     line = np.cross(flat[0].positions - START, GOAL - START)
     assert np.abs(line).max() < 1e-12

@@ -77,3 +77,18 @@ def test_video_recorder_writes_an_mp4(tmp_path):
     assert 5 <= len(rec.frames) <= 6
     path = rec.write(tmp_path / "t.mp4")
     assert path.stat().st_size > 0
+
+
+def test_demo_start_option():
+    from gdil.errors import InvalidInputError
+    from gdil.pipeline import GDIL, GDILConfig
+    from gdil.tsril import TSRIL, default_segments
+
+    robot = panda()
+    det = GraspDetector(robot, GraspConfig())
+    lazy = GDIL(robot, det, TSRIL(robot, default_segments()))
+    assert getattr(lazy.tsril, "dmps_", None) is None  # fitted on the first run
+    home = GDIL(robot, det, TSRIL(robot, default_segments()), GDILConfig(demo_start="home"))
+    assert home.tsril.dmps_ is not None
+    with pytest.raises(InvalidInputError, match="demo_start"):
+        GDIL(robot, det, TSRIL(robot, default_segments()), GDILConfig(demo_start="anywhere"))

@@ -321,3 +321,54 @@ def test_bad_input(robot, opt):
         PoseOptimizer(object())
     # Every error is a ValueError.
     assert issubclass(errors.InvalidInputError, ValueError)
+
+
+# --------------------------------------------------------------------------
+# posture factor and fail-fast paths
+# --------------------------------------------------------------------------
+
+
+def _still_hand_path(robot, n=30):
+    """The hand stands still from the home pose: any joint motion is self-motion."""
+    T = np.repeat(robot.fk(robot.q_home)[None], n, axis=0)
+    dirs = np.repeat(np.array([[0.0, 0.0, -1.0]]), n, axis=0)
+    return T, dirs, np.asarray(robot.q_home, dtype=float)
+
+
+def test_posture_factor_stops_the_self_motion_drift(robot):
+    T, dirs, q0 = _still_hand_path(robot)
+    free = PoseOptimizer(robot, PoseOptimizerConfig(posture_weight=0.0)).solve_path(T, dirs, q0)
+    held = PoseOptimizer(robot, PoseOptimizerConfig(posture_weight=10.0)).solve_path(T, dirs, q0)
+    assert free.all_converged and held.all_converged
+    drift_free = np.abs(free.q[-1] - q0).max()
+    drift_held = np.abs(held.q[-1] - q0).max()
+    # Without it the swarm climbs D along the self-motion manifold.
+    assert drift_free > 0.5
+    assert drift_held < 0.5 * drift_free
+    # The reported manipulability is D itself, not the posture-scored F1.
+    d = np.asarray(robot.manipulability(held.q, dirs))
+    np.testing.assert_allclose(held.manipulability, d, rtol=1e-9)
+
+
+def test_posture_options(robot):
+    T, dirs, q0 = _still_hand_path(robot, 3)
+    mid = PoseOptimizer(robot, PoseOptimizerConfig(posture="mid")).solve_path(T, dirs, q0)
+    arr = PoseOptimizer(robot, PoseOptimizerConfig(posture=q0)).solve_path(T, dirs, q0)
+    assert mid.all_converged and arr.all_converged
+    with pytest.raises(errors.InvalidInputError, match="posture"):
+        PoseOptimizer(robot, PoseOptimizerConfig(posture="elbow-up"))
+    with pytest.raises(errors.ShapeError, match="posture"):
+        PoseOptimizer(robot, PoseOptimizerConfig(posture=np.zeros(6)))
+    with pytest.raises(errors.InvalidInputError, match="posture_weight"):
+        PoseOptimizer(robot, PoseOptimizerConfig(posture_weight=-1.0)).solve_path(T, dirs, q0)
+
+
+def test_stop_at_unconverged_returns_the_prefix(robot):
+    T, dirs, q0 = _line_path(robot, 6)
+    T[3, :3, 3] = [2.0, 0.0, 0.5]  # out of reach
+    cfg = PoseOptimizerConfig(stop_at_unconverged=True)
+    sol = PoseOptimizer(robot, cfg).solve_path(T, dirs, q0)
+    assert len(sol) == 4 and sol.converged[:3].all() and not sol.converged[3]
+    full = PoseOptimizer(robot).solve_path(T, dirs, q0)
+    assert len(full) == 6
+    np.testing.assert_array_equal(sol.q, full.q[:4])

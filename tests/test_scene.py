@@ -276,3 +276,59 @@ def test_track_flags_instability_only_when_new(tmp_path, monkeypatch):
     d.qvel[m.jnt_dofadr[m.body("cube").jntadr[0]]] = np.nan  # diverged state
     log = ex.track(t, Q)
     assert log.unstable and not log.completed
+
+
+def test_hermite_reference_passes_through_the_waypoints():
+    from gdil.scene.execution import _hermite
+
+    t = np.array([0.0, 0.3, 0.5, 1.0])
+    Q = np.random.default_rng(0).normal(size=(4, 7))
+    QD = np.random.default_rng(1).normal(size=(4, 7))
+    q, qd, qdd, knot = _hermite(t, Q, QD, t)
+    np.testing.assert_allclose(q, Q, atol=1e-12)
+    np.testing.assert_allclose(qd, QD, atol=1e-12)
+    # Velocities are the derivative of the positions (central differences).
+    ts = np.linspace(0.01, 0.99, 50)
+    h = 1e-6
+    qp, *_ = _hermite(t, Q, QD, ts + h)
+    qm, *_ = _hermite(t, Q, QD, ts - h)
+    _, qd_mid, _, _ = _hermite(t, Q, QD, ts)
+    np.testing.assert_allclose((qp - qm) / (2 * h), qd_mid, atol=1e-5)
+    assert list(knot) == [0, 1, 2, 3]
+
+
+def test_feedforward_cuts_the_tracking_lag():
+    errs = {}
+    q1 = HOME + np.array([0.4, 0.3, -0.3, 0.4, 0.3, -0.4, 0.5])
+    t = np.linspace(0.0, 1.0, 11)
+    s_ = 3 * t**2 - 2 * t**3
+    Q = HOME + s_[:, None] * (q1 - HOME)
+    for mode in ("linear", "hermite"):
+        s = build_scene([])
+        ff = "velocity" if mode == "linear" else "inertia"
+        ex = Executor(s, interpolation=mode, feedforward=ff)
+        t0 = ex.time
+        log = ex.track(t, Q)
+        at = np.clip(np.searchsorted(log.t - t0, t - 1e-9), 0, len(log.t) - 1)
+        errs[mode] = float(np.abs(log.q[at] - Q).max())  # at the waypoints
+    assert errs["hermite"] < 0.6 * errs["linear"], errs
+    with pytest.raises(InvalidInputError, match="interpolation"):
+        Executor(build_scene([]), interpolation="spline")
+    with pytest.raises(InvalidInputError, match="feedforward"):
+        Executor(build_scene([]), feedforward="torque")
+
+
+def test_place_guard_stops_when_the_held_object_touches_down():
+    obj = box("b", (0.04, 0.05, 0.04), x=0.5, y=0.1, yaw=0.3, mass=0.2)
+    ex, _, _, c = _pick(obj, 0.05)
+    s = ex.scene
+    ik = SiteIK(s.model, s.tcp_site, s.arm_joints, q_rest=s.home)
+    T_up = ex.tcp_pose()
+    T_down = T_up.copy()
+    T_down[2, 3] -= 0.2 + 0.03  # 3 cm below the pick height: into the table
+    t, q = cartesian_segment(ik, T_up, T_down, 1.5, ex.arm_q(), dt=0.02)
+    log = ex.track(t, q, place_guard=("b", 0.0))
+    assert log.touched and not log.completed
+    assert log.t[-1] - log.t[0] < 1.5
+    # It stopped with the box back on the table, not pressed into it.
+    assert ex.object_pose("b")[2, 3] == pytest.approx(c[2], abs=0.005)
