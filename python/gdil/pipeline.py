@@ -437,13 +437,21 @@ def _variant_configs(variant: str) -> tuple[GraspConfig, TSRILConfig]:
     return gc, tc
 
 
-def make_gdil(variant: str = "gdil", config: GDILConfig | None = None) -> GDIL:
-    """The GD-IL loop on the Panda with the settings of ``variant``."""
+def make_gdil(
+    variant: str = "gdil",
+    config: GDILConfig | None = None,
+    *,
+    grasp_config: GraspConfig | None = None,
+    tsril_config: TSRILConfig | None = None,
+) -> GDIL:
+    """The GD-IL loop on the Panda with the settings of ``variant`` (or the
+    given grasp / TS-RIL configs instead of the variant's)."""
     from .robots import panda
     from .tsril import default_segments
 
     robot = panda()
     gc, tc = _variant_configs(variant)
+    gc, tc = grasp_config or gc, tsril_config or tc
     return GDIL(robot, GraspDetector(robot, gc), TSRIL(robot, default_segments(), tc), config)
 
 

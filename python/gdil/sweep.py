@@ -167,17 +167,12 @@ def apply_settings(variant: str, settings: Mapping[str, Any]):
 def build_gdil(variant: str, settings: Mapping[str, Any]):
     """The GD-IL loop of ``variant`` with the dotted ``settings`` overrides applied.
 
-    The same construction as :func:`gdil.pipeline.make_gdil`, with the configs
-    of :func:`apply_settings`.
+    :func:`gdil.pipeline.make_gdil` with the configs of :func:`apply_settings`.
     """
-    from .grasp import GraspDetector
-    from .pipeline import GDIL
-    from .robots import panda
-    from .tsril import TSRIL, default_segments
+    from .pipeline import make_gdil
 
     gcfg, gc, tc = apply_settings(variant, settings)
-    robot = panda()
-    return GDIL(robot, GraspDetector(robot, gc), TSRIL(robot, default_segments(), tc), gcfg)
+    return make_gdil(variant, gcfg, grasp_config=gc, tsril_config=tc)
 
 
 # ------------------------------------------------------------ sweep configs
