@@ -337,8 +337,11 @@ def _still_hand_path(robot, n=30):
 
 def test_posture_factor_stops_the_self_motion_drift(robot):
     T, dirs, q0 = _still_hand_path(robot)
-    free = PoseOptimizer(robot, PoseOptimizerConfig(posture_weight=0.0)).solve_path(T, dirs, q0)
-    held = PoseOptimizer(robot, PoseOptimizerConfig(posture_weight=10.0)).solve_path(T, dirs, q0)
+    swarm = {"hold_position": 0.0, "hold_orientation": 0.0}  # the swarm at every waypoint
+    cfg = PoseOptimizerConfig(posture_weight=0.0, **swarm)
+    free = PoseOptimizer(robot, cfg).solve_path(T, dirs, q0)
+    cfg = PoseOptimizerConfig(posture_weight=10.0, **swarm)
+    held = PoseOptimizer(robot, cfg).solve_path(T, dirs, q0)
     assert free.all_converged and held.all_converged
     drift_free = np.abs(free.q[-1] - q0).max()
     drift_held = np.abs(held.q[-1] - q0).max()
@@ -372,3 +375,15 @@ def test_stop_at_unconverged_returns_the_prefix(robot):
     full = PoseOptimizer(robot).solve_path(T, dirs, q0)
     assert len(full) == 6
     np.testing.assert_array_equal(sol.q, full.q[:4])
+
+
+def test_still_waypoints_are_held_without_the_swarm(robot):
+    T, dirs, q0 = _still_hand_path(robot, 10)
+    T[5:, 0, 3] += 0.05  # one jump in the middle
+    sol = PoseOptimizer(robot).solve_path(T, dirs, q0)
+    assert sol.all_converged
+    assert sol.iterations[0] > 0 and sol.iterations[5] > 0  # the swarm ran
+    assert np.all(sol.iterations[1:5] == 0) and np.all(sol.iterations[6:] == 0)  # held
+    np.testing.assert_allclose(sol.q[1:5], np.repeat(sol.q[:1], 4, axis=0), atol=1e-6)
+    off = PoseOptimizerConfig(hold_position=0.0, hold_orientation=0.0)
+    assert np.all(PoseOptimizer(robot, off).solve_path(T, dirs, q0).iterations > 0)

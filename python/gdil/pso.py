@@ -292,6 +292,11 @@ class PoseOptimizerConfig:
     ``seed_per_waypoint``: waypoint k of a path uses ``seed + k``.
     ``stop_at_unconverged``: :meth:`PoseOptimizer.solve_path` stops after the
     first unconverged waypoint (a shorter result; for callers that retry).
+    ``hold_position`` (m) / ``hold_orientation`` (rad): in a path, a waypoint
+    whose target moved less than both from the previous one (after a
+    converged waypoint) is solved by the refinement from the previous
+    configuration alone, without the swarm (0 = always the swarm); about
+    40 % of a pick-and-place plan (the DMP's settling tails and slow starts).
     """
 
     n_particles: int = 80
@@ -335,6 +340,8 @@ class PoseOptimizerConfig:
     seed: int = 0
     seed_per_waypoint: bool = True
     stop_at_unconverged: bool = False
+    hold_position: float = 2e-3
+    hold_orientation: float = 0.02
     parallel_threshold: int = 16
 
     @classmethod
@@ -348,6 +355,8 @@ class PoseOptimizerConfig:
             "refine_fallback": False,
             "null_space_steps": 0,
             "posture_weight": 0.0,
+            "hold_position": 0.0,
+            "hold_orientation": 0.0,
         }
         base.update(overrides)
         return cls(**base)  # type: ignore[arg-type]

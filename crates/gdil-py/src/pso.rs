@@ -319,6 +319,12 @@ pub(crate) fn pose_config(cfg: &Bound<'_, PyDict>) -> PyResult<PoseConfig> {
     if let Some(v) = get::<bool>(cfg, "seed_per_waypoint")? {
         c.seed_per_waypoint = v;
     }
+    if let Some(v) = get::<f64>(cfg, "hold_position")? {
+        c.hold_position = v;
+    }
+    if let Some(v) = get::<f64>(cfg, "hold_orientation")? {
+        c.hold_orientation = v;
+    }
     if let Some(v) = get::<bool>(cfg, "stop_at_unconverged")? {
         c.stop_at_unconverged = v;
     }

@@ -282,6 +282,15 @@ pub struct PoseConfig {
     pub project_warm_start: bool,
     /// In a path, waypoint k uses seed `pso.seed + k` (else the same seed everywhere).
     pub seed_per_waypoint: bool,
+    /// In a path, a waypoint whose target moved less than this (m) …
+    pub hold_position: f64,
+    /// … and this (rad) from the previous waypoint's target, after a
+    /// converged waypoint, is solved by the refinement from the previous
+    /// configuration alone (no swarm; 0 = always the swarm). The DMP's
+    /// settling tails and slow starts are such waypoints (about 40 % of a
+    /// pick-and-place plan); re-running the swarm there only slides the arm
+    /// along its self-motion manifold.
+    pub hold_orientation: f64,
     /// A path stops after its first unconverged waypoint (the result is then
     /// shorter than the path): for callers that retry with other settings.
     pub stop_at_unconverged: bool,
@@ -315,6 +324,8 @@ impl Default for PoseConfig {
             project_warm_start: true,
             seed_per_waypoint: true,
             stop_at_unconverged: false,
+            hold_position: 2e-3,
+            hold_orientation: 0.02,
         }
     }
 }
@@ -332,6 +343,8 @@ impl PoseConfig {
             refine_fallback: false,
             null_space_steps: 0,
             posture_weight: 0.0,
+            hold_position: 0.0,
+            hold_orientation: 0.0,
             project_warm_start: false,
             ..PoseConfig::default()
         }
@@ -357,6 +370,8 @@ impl PoseConfig {
         nonneg("refine_damping", self.refine_damping)?;
         nonneg("null_space_step", self.null_space_step)?;
         nonneg("posture_weight", self.posture_weight)?;
+        nonneg("hold_position", self.hold_position)?;
+        nonneg("hold_orientation", self.hold_orientation)?;
         if let Some(p) = &self.posture {
             crate::check::finite("posture", p)?;
         }
@@ -1084,6 +1099,34 @@ fn solve_unchecked<A: ArmModel>(
     })
 }
 
+/// A near-still waypoint: the refinement from `q_prev` within the search
+/// box; `None` when it does not reach the `converged` tolerances (the
+/// caller then runs the swarm).
+fn hold<A: ArmModel>(
+    arm: &A,
+    target: &Pose,
+    dir: &Vector3<f64>,
+    q_prev: &[f64],
+    cfg: &PoseConfig,
+) -> Result<Option<PoseSolution>> {
+    let (lo, hi, qc) = search_box(arm.lower(), arm.upper(), q_prev, cfg.search_halfwidth);
+    let (q, ev) = refine(arm, target, &qc, &lo, &hi, cfg);
+    let (pose, d) = arm.pose_and_manipulability(&q, dir, cfg.manipulability, cfg.rcond)?;
+    let (f2, pe, oe) = pose_errors(&pose, target, cfg.rotation_weight);
+    let converged = pe < cfg.position_tol && oe < cfg.orientation_tol;
+    Ok(converged.then_some(PoseSolution {
+        q,
+        manipulability: d,
+        pose_error: f2,
+        position_error: pe,
+        orientation_error: oe,
+        iterations: 0,
+        evaluations: ev + 1,
+        stalled: false,
+        converged,
+    }))
+}
+
 /// Solve a discretised trajectory waypoint after waypoint, each warm-started
 /// from the previous solution (`q0` for the first). `directions` holds one
 /// 3-vector per target (row-major). `intr` is polled every waypoint and
@@ -1113,7 +1156,20 @@ pub fn solve_path<A: ArmModel>(
         } else {
             cfg.pso.seed
         };
-        let sol = solve_unchecked(arm, target, dir, &q_prev, cfg, seed, &posture, intr)?;
+        let still = k > 0
+            && out.last().is_some_and(|s: &PoseSolution| s.converged)
+            && (target.translation - targets[k - 1].translation).norm() < cfg.hold_position
+            && rotation_angle(&(targets[k - 1].rotation.transpose() * target.rotation))
+                < cfg.hold_orientation;
+        let held = if still {
+            hold(arm, target, dir, &q_prev, cfg)?
+        } else {
+            None
+        };
+        let sol = match held {
+            Some(sol) => sol,
+            None => solve_unchecked(arm, target, dir, &q_prev, cfg, seed, &posture, intr)?,
+        };
         q_prev.clone_from(&sol.q);
         let stop = cfg.stop_at_unconverged && !sol.converged;
         out.push(sol);
