@@ -71,36 +71,50 @@ def test_reproduces_mean_demonstration(demos, forcing, integrator):
     dmp = _fit(demos, forcing, integrator=integrator)
     mean = Y.mean(0)
     tt, yy, yd, ydd = dmp.rollout(mean[0], mean[-1])
-    assert tt[0] == 0.0 and tt[-1] == pytest.approx(t[-1] - t[0])
+    # The default rollout lasts (1 + settle)·τ = 1.5 τ (settling tail).
+    assert tt[0] == 0.0 and tt[-1] == pytest.approx(1.5 * (t[-1] - t[0]))
     assert yy.shape == yd.shape == ydd.shape == (tt.shape[0], 3)
     err = rmse(resample(tt, yy, t - t[0]), mean)
+    print(f"reproduction RMSE {forcing}/{integrator}: {err * 1e3:.3f} mm")
     assert err < 0.02 * path_length(mean), (err, path_length(mean))
     assert np.all(np.isfinite(ydd))
+    t1, _, _, _ = dmp.rollout(mean[0], mean[-1], settle=0.0)
+    assert t1[-1] == pytest.approx(t[-1] - t[0])
+
+
+def _goals(g0, n=8, seed=3):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        offset = rng.normal(size=3)
+        offset *= rng.uniform(0.05, 0.30) / np.linalg.norm(offset)
+        yield g0 + offset
+    for dist in (0.05, 0.30):  # both ends of the range, along the worst axis (x)
+        yield g0 + np.array([dist, 0.0, 0.0])
 
 
 @pytest.mark.parametrize("forcing", FORCINGS)
-def test_new_goals_reached_without_overshoot(demos, forcing):
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_new_goals_reached_without_overshoot(demos, forcing, integrator):
+    """Issue 4: a new goal 5–30 cm away is reached within 1 mm by the default
+    rollout (1.5 τ, settling tail included), with no overshoot beyond 5 %."""
     _, Y = demos
-    dmp = _fit(demos, forcing)
+    dmp = _fit(demos, forcing, integrator=integrator)
     start = Y.mean(0)[0]
-    g0 = Y.mean(0)[-1]
-    rng = np.random.default_rng(3)
-    for _ in range(8):
-        offset = rng.normal(size=3)
-        offset *= rng.uniform(0.05, 0.30) / np.linalg.norm(offset)
-        goal = g0 + offset
-        # At t = τ the phase is s = 0.01 and the motion has nearly stopped ...
-        _, yy, _, _ = dmp.rollout(start, goal)
-        assert np.linalg.norm(yy[-1] - goal) < 2e-3
-        # ... after a settling phase (forcing faded out) it rests on the goal.
-        _, yy, yd, _ = dmp.rollout(start, goal, duration=1.5 * dmp.tau_)
-        assert np.linalg.norm(yy[-1] - goal) < 1e-3
+    worst = 0.0
+    for goal in _goals(Y.mean(0)[-1]):
+        _, yy, yd, _ = dmp.rollout(start, goal)
+        err = np.linalg.norm(yy[-1] - goal)
+        worst = max(worst, err)
+        assert err < 1e-3, err
         assert np.linalg.norm(yd[-1]) < 5e-3
         disp = goal - start
         dist = np.linalg.norm(disp)
-        u = disp / dist
-        overshoot = float(np.max((yy - goal) @ u))
+        overshoot = float(np.max((yy - goal) @ (disp / dist)))
         assert overshoot < 0.05 * dist, (overshoot, dist)
+        # Without the tail the state at t = τ is close but not yet within 1 mm.
+        _, y_tau, _, _ = dmp.rollout(start, goal, settle=0.0)
+        assert np.linalg.norm(y_tau[-1] - goal) < 3e-3
+    print(f"worst goal error {forcing}/{integrator}: {worst * 1e3:.4f} mm")
 
 
 def test_goal_error_after_new_start(demos):
@@ -152,6 +166,88 @@ def test_degenerate_dimension_keeps_demonstrated_shape():
     assert np.all(np.isfinite(yy))
 
 
+def _lift_demo(n=500, duration=2.0):
+    """A transport-like reach whose z rises only 2 mm net under a 3 cm lift arc."""
+    t = np.linspace(0.0, duration, n)
+    x = t / duration
+    a = np.array([0.40, -0.10, 0.20])
+    b = np.array([0.60, 0.10, 0.202])  # z: +2 mm, just above eps_amp = 1 mm
+    y = a + (b - a) * minjerk(x)[:, None]
+    y[:, 2] += 0.03 * np.sin(np.pi * x) ** 2
+    return t, y
+
+
+@pytest.mark.parametrize("forcing", FORCINGS)
+def test_tiny_demonstrated_amplitude_does_not_blow_up(forcing):
+    """Issue 4: a dimension demonstrated with a 2 mm displacement (and a 3 cm
+    arc) generalised to a 20 cm displacement. Plain Eq. 34 scaling multiplies
+    the arc by 100; the widened guard (amp_ratio_min) keeps the path bounded."""
+    t, y = _lift_demo()
+    start = y[0]
+    goal = y[-1] + np.array([0.0, 0.0, 0.198])  # new z displacement: 20 cm
+    # Plain spec guard (eps_amp only): the z shape is scaled by 0.2 / 0.002 = 100.
+    plain = DMP(forcing=forcing, amp_ratio_min=0.0).imitate(t, y)
+    assert not plain.degenerate_[2]
+    _, yp, _, _ = plain.rollout(start, goal)
+    assert np.max(np.abs(yp[:, 2] - start[2])) > 1.0  # metres of excursion
+    # Default: z is under the guard (ratio ≈ 0.06 < 0.5), x and y stay scaled.
+    dmp = DMP(forcing=forcing).imitate(t, y)
+    assert dmp.degenerate_.tolist() == [False, False, True]
+    assert dmp.amplitude_ratio_[2] < 0.1
+    _, yy, _, ydd = dmp.rollout(start, goal)
+    assert np.all(np.isfinite(yy)) and np.all(np.isfinite(ydd))
+    assert np.linalg.norm(yy[-1] - goal) < 1e-3
+    # Bounded and sensible: z stays within [start, goal] widened by the
+    # demonstrated 3 cm arc (plus 5 mm), x and y never leave their new range.
+    lo, hi = min(start[2], goal[2]), max(start[2], goal[2])
+    assert yy[:, 2].min() > lo - 0.005 and yy[:, 2].max() < hi + 0.035
+    for j in (0, 1):
+        a, b = sorted((start[j], goal[j]))
+        assert a - 1e-3 < yy[:, j].min() and yy[:, j].max() < b + 1e-3
+    # The demonstrated start/goal are still reproduced.
+    tt, yr, _, _ = dmp.rollout(y[0], y[-1])
+    assert rmse(resample(tt, yr, t), y) < 0.02 * path_length(y)
+
+
+def test_scaled_dimensions_extent_is_bounded(demos):
+    """A spatially scaled dimension's path extent stays below |g − y₀| / amp_ratio_min."""
+    _, Y = demos
+    dmp = _fit(demos, "lwr")
+    start = Y.mean(0)[0]
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        goal = start + rng.uniform(-0.5, 0.5, 3)
+        _, yy, _, _ = dmp.rollout(start, goal)
+        extent = yy.max(0) - yy.min(0)
+        bound = np.abs(goal - start) / dmp.amp_ratio_min + 2e-3
+        scaled = ~dmp.degenerate_
+        assert np.all(extent[scaled] <= bound[scaled]), (extent, bound)
+
+
+def test_em_sample_cap_keeps_the_reproduction(demos):
+    """gmm_max_samples (EM on 200 bin means per demonstration) against EM on
+    every sample: same reproduction RMSE on a 1,000-step reach (the benchmark's)."""
+    n = 1000
+    t = np.linspace(0.0, 2.0, n)
+    x = t / 2.0
+    a, b = np.array([0.40, -0.20, 0.35]), np.array([0.55, 0.15, 0.12])
+    y = a + (b - a) * minjerk(x)[:, None]
+    y[:, 2] += 0.04 * np.sin(np.pi * x) ** 2
+    errs = {}
+    for cap in (0, 200):
+        dmp = DMP(forcing="gmr", n_basis=50, gmm_max_samples=cap).imitate(t, y)
+        tt, yy, _, _ = dmp.rollout(y[0], y[-1])
+        errs[cap] = rmse(resample(tt, yy, t), y)
+    print(f"reproduction RMSE: all samples {errs[0] * 1e3:.3f} mm, cap 200 {errs[200] * 1e3:.3f} mm")
+    assert errs[200] <= errs[0] + 5e-5
+    # The noisy multi-demonstration case stays well inside the 2 % tolerance.
+    tn, Yn = demos
+    err = rmse(
+        resample(*_fit(demos, "gmr").rollout(Yn.mean(0)[0], Yn.mean(0)[-1])[:2], tn), Yn.mean(0)
+    )
+    assert err < 0.005 * path_length(Yn.mean(0))
+
+
 def test_single_demonstration_is_valid(demos):
     t, Y = demos
     dmp = DMP(forcing="lwr").imitate(t, Y[0])
@@ -177,6 +273,11 @@ def test_attributes_and_options(demos):
     np.testing.assert_allclose(a.rollout()[1], b.rollout()[1], atol=1e-9)
     assert "DMP(" in repr(dmp)
     assert gdil.DMP is DMP
+    assert dmp.gmm_n_iter_ == [0, 0, 0]  # LWR forcing: no GMM
+    assert dmp.amplitude_ratio_.shape == (3,)
+    assert np.all((dmp.amplitude_ratio_ > 0.5) & (dmp.amplitude_ratio_ <= 1.0))
+    g = _fit(demos, "gmr")
+    assert all(1 <= n <= g.gmm_max_iter for n in g.gmm_n_iter_)
 
 
 def test_input_is_not_modified(demos):
@@ -212,6 +313,12 @@ def test_bad_input(demos):
         DMP(forcing="lwr", smoothing=(10, 3)).imitate(t, Y)
     with pytest.raises(InvalidInputError, match="n_basis"):
         DMP(n_basis=1).imitate(t, Y)
+    with pytest.raises(InvalidInputError, match="gmm_init"):
+        DMP(gmm_init="median").imitate(t, Y)
+    with pytest.raises(InvalidInputError, match="gmm_max_samples"):
+        DMP(gmm_max_samples=-1).imitate(t, Y)
+    with pytest.raises(InvalidInputError, match="amp_ratio_min"):
+        DMP(amp_ratio_min=1.5).imitate(t, Y)
     dmp.imitate(t, Y)
     with pytest.raises(ShapeError):
         dmp.rollout(np.zeros(2), np.zeros(3))
@@ -219,6 +326,8 @@ def test_bad_input(demos):
         dmp.rollout(tau=-1.0)
     with pytest.raises(InvalidInputError, match="dt"):
         dmp.rollout(dt=0.0)
+    with pytest.raises(InvalidInputError, match="settle"):
+        dmp.rollout(settle=-0.5)
     with pytest.raises(NonFiniteError):
         dmp.rollout(goal=np.array([np.nan, 0, 0]))
 

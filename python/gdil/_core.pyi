@@ -30,6 +30,10 @@ class DmpModel:
     @property
     def degenerate(self) -> list[bool]: ...
     @property
+    def amplitude_ratio(self) -> Array: ...
+    @property
+    def gmm_n_iter(self) -> list[int]: ...
+    @property
     def times(self) -> Array: ...
     @property
     def phase(self) -> Array: ...
@@ -45,6 +49,7 @@ class DmpModel:
         dt: float = 0.002,
         integrator: str = "euler",
         duration: float | None = None,
+        settle: float = 0.5,
     ) -> tuple[Array, Array, Array, Array]:
         """(t (n,), Y (n, d), Yd (n, d), Ydd (n, d))."""
     def forcing(self, s: float, start: Array, goal: Array) -> Array: ...
@@ -68,6 +73,9 @@ def dmp_imitate(
     eps_amp: float = 1e-3,
     smoothing: tuple[int, int] | None = None,
     spatial_scaling: bool = True,
+    gmm_init: str = "time",
+    gmm_max_samples: int = 200,
+    amp_ratio_min: float = 0.5,
 ) -> DmpModel:
     """Fit a DMP to aligned demonstrations y (n_demos, T, d) on the grid t (T,)."""
 

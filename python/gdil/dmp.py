@@ -15,10 +15,25 @@ Model (spec equation numbers):
 
 Policies (spec §4.6 / §4.3 guards):
 
-* **Degenerate amplitude.** In a dimension where the demonstrated
-  ``|ḡ − ȳ₀| < eps_amp`` (1 mm by default) the weights are fitted with
-  ``ξ = s`` and the rollout uses ``f = Φ(s)·w · s``: the demonstrated motion in
-  that dimension is reproduced as is (no spatial scaling there).
+* **Amplitude guard** (spec §4.6 item 2, widened; A18). In a dimension where
+  the demonstrated ``|ḡ − ȳ₀| < eps_amp`` (1 mm by default), *or* where
+  ``|ḡ − ȳ₀|`` is less than ``amp_ratio_min`` (0.5) times the demonstrated
+  extent of that dimension (max − min of the mean demonstration), the weights
+  are fitted with ``ξ = s`` and the rollout uses ``f = Φ(s)·w · s``: the
+  demonstrated excursion is reproduced at its demonstrated size and the
+  critically damped spring carries the motion to the new goal. Without the
+  ratio test a dimension whose demonstrated displacement is just above
+  ``eps_amp`` but which carries a shape (a 2 mm net rise under a 3 cm lift
+  arc) would have its shape multiplied by ``(g − y₀)/(ḡ − ȳ₀)`` (×100 for a
+  new 20 cm displacement: metres of excursion). With it, a spatially scaled
+  dimension's extent is at most ``|g − y₀| / amp_ratio_min``.
+  ``amp_ratio_min=0`` restores the plain ``eps_amp`` guard.
+* **Settling.** :meth:`DMP.rollout` runs for ``(1 + settle)·τ`` by default
+  (``settle = 0.5``): at ``t = τ`` the phase is ``s = 0.01`` but the state
+  still carries the forcing-term approximation error times the spatial
+  scaling (about 1 mm for goals 30 cm away); past ``τ`` the forcing term fades
+  out over ``0.1·τ`` and the spring (time constant ``2τ/α_z``) settles on the
+  goal. ``settle=0`` stops at ``τ``.
 * **Goal at the start.** In a non-degenerate dimension a new goal equal to (or
   within a millimetre of) the start scales the forcing term by the tiny
   ``g − y₀``: the system stays at (or glides critically damped to) the goal.
@@ -43,6 +58,7 @@ __all__ = ["DMP", "as_demonstrations"]
 _FORCING = ("gmr", "lwr")
 _INTEGRATORS = ("euler", "rk4")
 _WEIGHT_FITS = ("lwr", "lstsq")
+_GMM_INITS = ("time", "phase", "kmeans++")
 
 
 def _check_times(t: object) -> np.ndarray:
@@ -120,7 +136,18 @@ class DMP:
         per dimension and regresses it with GMR (Eqs. 38–48, the paper);
         ``"lwr"`` fits the kernel weights to the raw pooled target (ablation).
     n_gmm_components : int
-        K_g (8), initialised with Calinon's time-based equal slices.
+        K_g (8).
+    gmm_init : {"time", "phase", "kmeans++"}
+        Initialisation of the forcing-term GMM: ``"time"`` (default, the
+        spec's §4.5 choice) is Calinon's time-based scheme with K_g equal
+        slices of the time grid; ``"phase"`` uses K_g equal-width slices of
+        the phase range; ``"kmeans++"`` is the §3.2 scheme (best of 3).
+    gmm_max_samples : int
+        EM runs on at most this many (s, f) samples per demonstration (200;
+        0 = all): a longer grid is cut into this many equal bins and EM sees
+        the bin means (GMR is still evaluated at every grid phase). Not in the
+        paper; it only bounds the EM cost (reproduction RMSE of the 1,000-step
+        benchmark reach 0.440 mm against 0.442 mm without the cap).
     dt : float
         Default rollout step (2 ms).
     integrator : {"euler", "rk4"}
@@ -136,6 +163,12 @@ class DMP:
         normalised basis.
     eps_amp : float
         Degenerate-amplitude threshold ε_amp (1e-3, units of Y).
+    amp_ratio_min : float
+        Amplitude-significance threshold in [0, 1] (0.5): a dimension is
+        spatially scaled only if its demonstrated |ḡ − ȳ₀| is at least this
+        fraction of its demonstrated extent (see "Amplitude guard" above).
+    settle : float
+        Default settling tail of :meth:`rollout`, as a fraction of τ (0.5).
     spatial_scaling : bool
         Scale the forcing term by the new g − y₀ (Eq. 34). ``False`` keeps the
         demonstrated amplitude (the spec's "refit w online" option, A22).
@@ -160,7 +193,11 @@ class DMP:
     mean_demo_ : array, shape (T, d)
         Mean aligned demonstration.
     degenerate_ : array of bool, shape (d,)
-        Dimensions under the degenerate-amplitude guard.
+        Dimensions under the amplitude guard (not spatially scaled).
+    amplitude_ratio_ : array, shape (d,)
+        Demonstrated |ḡ − ȳ₀| over the demonstrated extent, per dimension.
+    gmm_n_iter_ : list of int
+        EM iterations of each dimension's forcing-term GMM (0 for LWR).
     centers_, widths_ : array, shape (n_basis,)
     """
 
@@ -184,6 +221,10 @@ class DMP:
         gmm_tol: float = 1e-4,
         gmm_max_iter: int = 200,
         lstsq_ridge: float = 1e-10,
+        gmm_init: str = "time",
+        gmm_max_samples: int = 200,
+        amp_ratio_min: float = 0.5,
+        settle: float = 0.5,
     ) -> None:
         self.n_dims = n_dims
         self.n_basis = n_basis
@@ -203,6 +244,10 @@ class DMP:
         self.gmm_tol = gmm_tol
         self.gmm_max_iter = gmm_max_iter
         self.lstsq_ridge = lstsq_ridge
+        self.gmm_init = gmm_init
+        self.gmm_max_samples = gmm_max_samples
+        self.amp_ratio_min = amp_ratio_min
+        self.settle = settle
 
     # ------------------------------------------------------------------ checks
     def _smoothing(self) -> tuple[int, int] | None:
@@ -237,6 +282,20 @@ class DMP:
             )
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise InvalidInputError(f"dt: must be a finite positive step, got {self.dt!r}")
+        if self.gmm_init not in _GMM_INITS:
+            raise InvalidInputError(
+                f"gmm_init: must be one of {_GMM_INITS}, got {self.gmm_init!r}"
+            )
+        if not isinstance(self.gmm_max_samples, (int, np.integer)) or self.gmm_max_samples < 0:
+            raise InvalidInputError(
+                f"gmm_max_samples: must be an int ≥ 0 (0 = no cap), got {self.gmm_max_samples!r}"
+            )
+        if not (np.isfinite(self.amp_ratio_min) and 0.0 <= self.amp_ratio_min <= 1.0):
+            raise InvalidInputError(
+                f"amp_ratio_min: must be in [0, 1], got {self.amp_ratio_min!r}"
+            )
+        if not (np.isfinite(self.settle) and self.settle >= 0):
+            raise InvalidInputError(f"settle: must be finite and ≥ 0, got {self.settle!r}")
 
     # --------------------------------------------------------------------- API
     def imitate(self, t: object, Y: object) -> DMP:
@@ -280,6 +339,9 @@ class DMP:
             eps_amp=float(self.eps_amp),
             smoothing=self._smoothing(),
             spatial_scaling=bool(self.spatial_scaling),
+            gmm_init=self.gmm_init,
+            gmm_max_samples=int(self.gmm_max_samples),
+            amp_ratio_min=float(self.amp_ratio_min),
         )
         self.model_ = model
         self.weights_ = model.weights
@@ -291,6 +353,8 @@ class DMP:
         self.t_ = model.times
         self.mean_demo_ = model.mean_demo
         self.degenerate_ = np.asarray(model.degenerate, dtype=bool)
+        self.amplitude_ratio_ = model.amplitude_ratio
+        self.gmm_n_iter_ = list(model.gmm_n_iter)
         self.centers_ = model.centers
         self.widths_ = model.widths
         self.n_demos_ = int(Y.shape[0])
@@ -310,6 +374,7 @@ class DMP:
         dt: float | None = None,
         integrator: str | None = None,
         duration: float | None = None,
+        settle: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Generate a motion from ``start`` (at rest) to ``goal`` (spec §4.7).
 
@@ -319,15 +384,18 @@ class DMP:
             New start y₀ and goal g (default: the demonstrated means).
         tau : float, optional
             Temporal scaling (default: the demonstrated duration ``tau_``); the
-            motion lasts ``tau`` seconds, with the same shape.
+            motion's shape takes ``tau`` seconds, plus the settling tail.
         dt : float, optional
             Integration step (default ``self.dt``); shrunk slightly so that the
-            last sample is exactly at ``t = tau``.
+            last sample is exactly at the end of the duration.
         integrator : {"euler", "rk4"}, optional
         duration : float, optional
-            Integrate over [0, duration] instead of [0, tau]. A longer duration
-            lets the motion settle on the goal: after tau the forcing term fades
-            out linearly over 0.1·tau and the critically damped spring takes over.
+            Integrate over [0, duration] (default ``(1 + settle)·tau``). Past
+            tau the forcing term fades out linearly over 0.1·tau and the
+            critically damped spring settles on the goal.
+        settle : float, optional
+            Settling tail as a fraction of tau (default ``self.settle`` = 0.5;
+            ignored when ``duration`` is given; 0 = stop at tau).
 
         Returns
         -------
@@ -349,6 +417,9 @@ class DMP:
             raise InvalidInputError(f"integrator: must be one of {_INTEGRATORS}, got {integ!r}")
         if duration is not None and not (np.isfinite(duration) and duration > 0):
             raise InvalidInputError(f"duration: must be a finite positive time, got {duration!r}")
+        settle = self.settle if settle is None else settle
+        if not (np.isfinite(settle) and settle >= 0):
+            raise InvalidInputError(f"settle: must be finite and ≥ 0, got {settle!r}")
         return model.rollout(
             start,
             goal,
@@ -356,6 +427,7 @@ class DMP:
             dt=float(dt),
             integrator=integ,
             duration=None if duration is None else float(duration),
+            settle=float(settle),
         )
 
     def forcing_term(self, s: float, start: object | None = None, goal: object | None = None):

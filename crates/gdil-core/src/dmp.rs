@@ -15,18 +15,24 @@
 //!   divides each by its own `g_n − y₀,n` instead), then either
 //!   - [`ForcingModel::Gmr`] (default): one GMM over `(s, f)` per dimension
 //!     (Eqs. 38–41; `K_g` components initialised with Calinon's time-based
-//!     scheme, equal slices of the time grid) and GMR at the grid phases
-//!     (Eq. 48) gives the smooth `f̂_target`; or
+//!     scheme, equal slices of the time grid, [`GmmInit`]; EM on at most
+//!     `gmm_max_samples` = 200 bin means per demonstration) and GMR at every
+//!     grid phase (Eq. 48) gives the smooth `f̂_target`; or
 //!   - [`ForcingModel::Lwr`] (ablation): `f̂_target` is the pooled raw target
 //!     itself (its mean over demonstrations, which is what a pooled LWR fit
 //!     with a common `ξ_t` reduces to).
 //!
 //!   The kernel weights are then fitted to `f̂_target` by LWR with
 //!   `ξ_t = s_t (ḡ − ȳ₀)` (Eqs. 49–50), or by global least squares.
-//! * Degenerate-amplitude guard (spec §4.6 item 2): in a dimension with
-//!   `|ḡ − ȳ₀| < ε_amp` the fit uses `ξ_t = s_t` and the rollout uses
-//!   `f = Φ(s)·w · s` (no spatial scaling there; the demonstrated motion in
-//!   that dimension is reproduced in absolute terms).
+//! * Amplitude guard (spec §4.6 item 2, widened): in a dimension with
+//!   `|ḡ − ȳ₀| < ε_amp`, or with `|ḡ − ȳ₀|` below `amp_ratio_min` (0.5) times
+//!   the demonstrated extent of that dimension, the fit uses `ξ_t = s_t` and
+//!   the rollout uses `f = Φ(s)·w · s` (no spatial scaling there; the
+//!   demonstrated excursion is reproduced in absolute terms and the spring
+//!   carries the motion to the new goal). This bounds the generalised path:
+//!   a scaled dimension's extent is at most `|g − y₀| / amp_ratio_min`.
+//! * Rollout duration: `(1 + settle) τ` by default (settle = 0.5); past τ the
+//!   forcing term fades out over 0.1 τ and the spring settles on the goal.
 //! * Goal at (or within ε of) the start in a non-degenerate dimension: the
 //!   forcing term is scaled by the tiny `g − y₀`, so the system simply
 //!   converges from `y₀` to `g` as a critically damped spring, with no
@@ -61,6 +67,20 @@ pub enum WeightFit {
     LeastSquares,
 }
 
+/// Initial parameters of the forcing-term GMM over (s, f) (spec §4.5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GmmInit {
+    /// Calinon's time-based scheme with `K_g` equal slices of the time grid
+    /// (time quantiles: slice weights, means and covariances), the spec's
+    /// choice (§4.5 "Assumed settings") and the default.
+    TimeSlices,
+    /// `K_g` equal-width slices of the phase range (pbdlib's
+    /// `init_GMM_timeBased` applied literally to s).
+    PhaseSlices,
+    /// k-means++ seeds, best of 3 (the grasp GMM's §3.2 scheme).
+    KMeansPlusPlus,
+}
+
 /// Numerical integrator of Eq. 33.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Integrator {
@@ -90,6 +110,22 @@ pub struct DmpConfig {
     /// EM tolerance and iteration cap (spec §3.2: 1e-4, 200).
     pub gmm_tol: f64,
     pub gmm_max_iter: usize,
+    /// Initialisation of the forcing-term GMM (spec §4.5: Calinon's time-based
+    /// scheme, equal slices of the time grid; see [`GmmInit`]).
+    pub gmm_init: GmmInit,
+    /// Cap on the number of `(s, f)` samples per demonstration that EM runs
+    /// on (200; 0 = no cap) [ASSUMED, implementation choice, not in the
+    /// paper]. Above it each demonstration's time grid is cut into this many
+    /// equal consecutive bins and EM sees the bin means of (s, f) (pooled over
+    /// demonstrations, so the spread between demonstrations is kept); GMR is
+    /// still evaluated at every grid phase. EM's cost is linear in the sample
+    /// count while the forcing term is smooth on the scale of a bin (10 ms
+    /// for a 2 s segment, ≥ 4 bins per kernel spacing for `N_b ≤ 50`), and
+    /// averaging within a bin keeps the noise reduction of the full sample.
+    /// Measured effect (1,000-step reach of the benchmark): reproduction RMSE
+    /// 0.440 mm with the cap against 0.442 mm without; 6 noisy 400-step
+    /// demonstrations: 0.84 against 0.81 mm (see `benches/bench_dmp.rs`).
+    pub gmm_max_samples: usize,
     /// Kernel-weight fit (LWR default, global least squares option).
     pub weight_fit: WeightFit,
     /// Relative ridge of the least-squares weight fit.
@@ -98,6 +134,20 @@ pub struct DmpConfig {
     pub normalize_amplitude: bool,
     /// Degenerate-amplitude threshold `ε_amp` (1e-3, in the units of `y`).
     pub eps_amp: f64,
+    /// Amplitude-significance threshold ρ of the widened §4.6 guard
+    /// [ASSUMED; A18]: a dimension is spatially scaled by `(g − y₀)/(ḡ − ȳ₀)`
+    /// (Eq. 34) only if its demonstrated amplitude is at least ρ times its
+    /// demonstrated extent (max − min of the mean demonstration); otherwise it
+    /// is treated like a degenerate dimension (`ξ = s` at fit, `f = Φ(s)·w·s`
+    /// at rollout: the demonstrated excursion is reproduced at its demonstrated
+    /// size while the spring carries the motion to the new goal). A
+    /// dimension whose motion is mostly shape (a lift arc returning near its
+    /// start) would otherwise have that shape multiplied by
+    /// `(g − y₀)/(ḡ − ȳ₀)`, which is unbounded as `ḡ − ȳ₀ → ε_amp` (a 2 mm
+    /// demonstrated rise generalised to 20 cm multiplies a 3 cm arc by 100).
+    /// With the guard the scaled shape's extent is at most `|g − y₀|/ρ`.
+    /// Default 0.5; 0 restores the plain `ε_amp` guard of the spec.
+    pub amp_ratio_min: f64,
     /// Savitzky–Golay smoothing `(window, order)` of the positions before
     /// differentiation (spec §4.2 item 6; `None` = off). Assumes a uniform grid.
     pub smoothing: Option<(usize, usize)>,
@@ -119,10 +169,13 @@ impl Default for DmpConfig {
             gmm_reg_covar: 1e-6,
             gmm_tol: 1e-4,
             gmm_max_iter: 200,
+            gmm_init: GmmInit::TimeSlices,
+            gmm_max_samples: 200,
             weight_fit: WeightFit::Lwr,
             lstsq_ridge: 1e-10,
             normalize_amplitude: false,
             eps_amp: 1e-3,
+            amp_ratio_min: 0.5,
             smoothing: None,
             spatial_scaling: true,
         }
@@ -148,6 +201,12 @@ impl DmpConfig {
             return Err(GdilError::invalid(
                 "eps_amp",
                 format!("must be finite and ≥ 0, got {}", self.eps_amp),
+            ));
+        }
+        if !(self.amp_ratio_min.is_finite() && (0.0..=1.0).contains(&self.amp_ratio_min)) {
+            return Err(GdilError::invalid(
+                "amp_ratio_min",
+                format!("must be in [0, 1], got {}", self.amp_ratio_min),
             ));
         }
         if self.n_gmm_components == 0 {
@@ -190,8 +249,13 @@ pub struct Dmp {
     pub start: Vec<f64>,
     /// Mean demonstrated goal `ḡ` (length d).
     pub goal: Vec<f64>,
-    /// Dimensions where `|ḡ − ȳ₀| < ε_amp` (degenerate-amplitude guard).
+    /// Dimensions under the amplitude guard, whose forcing term is not
+    /// spatially scaled: `|ḡ − ȳ₀| < ε_amp` (spec §4.6 item 2) or
+    /// `|ḡ − ȳ₀| < amp_ratio_min · extent` (see [`DmpConfig::amp_ratio_min`]).
     pub degenerate: Vec<bool>,
+    /// `|ḡ − ȳ₀|` over the demonstrated extent (max − min of the mean
+    /// demonstration) per dimension, in [0, 1] (1 for a constant dimension).
+    pub amplitude_ratio: Vec<f64>,
     /// Times of the demonstration grid, shifted to start at 0 (length T).
     pub times: Vec<f64>,
     /// Phase `s_t` on the grid (length T).
@@ -202,6 +266,9 @@ pub struct Dmp {
     pub forcing_target: Vec<f64>,
     /// Mean (over demonstrations) aligned positions, `T × d` row-major.
     pub mean_demo: Vec<f64>,
+    /// EM iterations of each dimension's forcing-term GMM (0 with LWR forcing
+    /// or a constant target), a diagnostic.
+    pub gmm_n_iter: Vec<usize>,
 }
 
 /// A rolled-out trajectory: `n` samples of a `dim`-dimensional motion.
@@ -209,7 +276,7 @@ pub struct Dmp {
 pub struct Rollout {
     pub n: usize,
     pub dim: usize,
-    /// Times (length n), from 0 to τ inclusive.
+    /// Times (length n), from 0 to the rollout duration inclusive.
     pub t: Vec<f64>,
     /// Positions, velocities, accelerations (`n × dim` row-major).
     pub y: Vec<f64>,
@@ -227,10 +294,17 @@ pub struct RolloutOptions {
     pub dt: f64,
     /// Euler (default) or RK4.
     pub integrator: Integrator,
-    /// Integrate over `[0, duration]` (`None` = `[0, τ]`). A duration past τ
-    /// lets the motion settle on the goal: after τ the forcing term fades out
-    /// linearly over 0.1 τ and the critically damped spring takes over.
+    /// Integrate over `[0, duration]` (`None` = `[0, (1 + settle) τ]`). Past
+    /// τ the forcing term fades out linearly over 0.1 τ and the critically
+    /// damped spring takes over, so the motion settles on the goal.
     pub duration: Option<f64>,
+    /// Settling tail of the default duration, as a fraction of τ (0.5)
+    /// [ASSUMED, spec §4.7 gives no duration]. At `t = τ` the phase is
+    /// `s = 0.01` and the state is close to, but not on, the goal: the
+    /// residual of the forcing-term approximation, multiplied by the spatial
+    /// scaling `(g − y₀)/(ḡ − ȳ₀)`, reaches ~1 mm for goals 30 cm away. The
+    /// tail lets the spring (time constant `2τ/α_z`) remove it; 0 = stop at τ.
+    pub settle: f64,
 }
 
 impl Default for RolloutOptions {
@@ -240,6 +314,7 @@ impl Default for RolloutOptions {
             dt: 0.002,
             integrator: Integrator::Euler,
             duration: None,
+            settle: 0.5,
         }
     }
 }
@@ -398,7 +473,26 @@ impl Dmp {
             }
         }
         let amp: Vec<f64> = (0..dim).map(|j| goal[j] - start[j]).collect();
-        let degenerate: Vec<bool> = amp.iter().map(|a| a.abs() < config.eps_amp).collect();
+        // Demonstrated extent (max − min of the mean demonstration) per dimension
+        // and the amplitude guard (spec §4.6 item 2, widened by `amp_ratio_min`).
+        let amplitude_ratio: Vec<f64> = (0..dim)
+            .map(|j| {
+                let col = mean_demo.iter().skip(j).step_by(dim);
+                let lo = col.clone().copied().fold(f64::INFINITY, f64::min);
+                let hi = col.copied().fold(f64::NEG_INFINITY, f64::max);
+                let extent = hi - lo;
+                if extent > 0.0 {
+                    (amp[j].abs() / extent).min(1.0)
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        let degenerate: Vec<bool> = amp
+            .iter()
+            .zip(&amplitude_ratio)
+            .map(|(a, r)| a.abs() < config.eps_amp || *r < config.amp_ratio_min)
+            .collect();
         let normalized: Vec<bool> = degenerate
             .iter()
             .map(|&dg| config.normalize_amplitude && !dg)
@@ -438,6 +532,7 @@ impl Dmp {
         }
 
         // f̂_target (T × d).
+        let mut gmm_n_iter = vec![0; dim];
         let forcing_target = match config.forcing {
             ForcingModel::Lwr => {
                 let mut mean = vec![0.0; nt * dim];
@@ -451,7 +546,11 @@ impl Dmp {
                 }
                 mean
             }
-            ForcingModel::Gmr => gmr_forcing(&phase, &ftarget, n_demos, dim, config, intr)?,
+            ForcingModel::Gmr => {
+                let (f, it) = gmr_forcing(&phase, &ftarget, n_demos, dim, config, intr)?;
+                gmm_n_iter = it;
+                f
+            }
         };
 
         // Kernel weights against ξ_t = s_t · amp_eff (Eqs. 49–50).
@@ -483,10 +582,12 @@ impl Dmp {
             start,
             goal,
             degenerate,
+            amplitude_ratio,
             times,
             phase,
             forcing_target,
             mean_demo,
+            gmm_n_iter,
         })
     }
 
@@ -519,8 +620,8 @@ impl Dmp {
         Ok(out)
     }
 
-    /// Integrate Eq. 33 from `start` (at rest) towards `goal` over `[0, τ]`
-    /// (or `[0, duration]`).
+    /// Integrate Eq. 33 from `start` (at rest) towards `goal` over
+    /// `[0, duration]` (default `[0, (1 + settle) τ]`, see [`RolloutOptions`]).
     pub fn rollout(&self, start: &[f64], goal: &[f64], opts: &RolloutOptions) -> Result<Rollout> {
         check::finite_matrix("start", start, 1, self.dim)?;
         check::finite_matrix("goal", goal, 1, self.dim)?;
@@ -537,7 +638,13 @@ impl Dmp {
                 format!("must be a finite positive step, got {}", opts.dt),
             ));
         }
-        let span = opts.duration.unwrap_or(tau);
+        if !(opts.settle.is_finite() && opts.settle >= 0.0) {
+            return Err(GdilError::invalid(
+                "settle",
+                format!("must be finite and ≥ 0, got {}", opts.settle),
+            ));
+        }
+        let span = opts.duration.unwrap_or((1.0 + opts.settle) * tau);
         if !(span.is_finite() && span > 0.0) {
             return Err(GdilError::invalid(
                 "duration",
@@ -678,9 +785,12 @@ impl Dmp {
 /// `ftarget` is `n_demos × T × dim`; returns `f̂` at the grid phases, `T × dim`.
 /// The forcing values are standardised (divided by their standard deviation)
 /// before EM so that `gmm_reg_covar` has the same meaning for every
-/// dimension; the GMM is initialised with Calinon's time-based scheme (`K_g`
-/// equal slices of the time grid: slice weights, means and covariances), then
-/// refined by EM (`gdil_core::gmm::fit`) and conditioned on s by
+/// dimension. EM runs on the pooled `(s, f)` samples of every demonstration,
+/// or, with more than `gmm_max_samples` grid steps, on the means of that many
+/// equal consecutive bins of each demonstration (see
+/// [`DmpConfig::gmm_max_samples`]). The GMM is initialised by
+/// [`DmpConfig::gmm_init`] (Calinon's time-based scheme by default), refined
+/// by EM (`gdil_core::gmm::fit`) and conditioned on s at every grid phase by
 /// `gdil_core::gmr::predict` (Eq. 48). A dimension whose target is constant
 /// is returned as that constant (no mixture to fit).
 fn gmr_forcing(
@@ -690,15 +800,33 @@ fn gmr_forcing(
     dim: usize,
     config: &DmpConfig,
     intr: &dyn Interrupt,
-) -> Result<Vec<f64>> {
+) -> Result<(Vec<f64>, Vec<usize>)> {
     let nt = phase.len();
-    let k = config.n_gmm_components.min(nt);
     let n = n_demos * nt;
+    // EM samples: every grid sample, or (above the cap) the means of
+    // `per_demo` equal consecutive bins of the time grid in every demonstration.
+    let per_demo = if config.gmm_max_samples == 0 {
+        nt
+    } else {
+        config.gmm_max_samples.clamp(2, nt)
+    };
+    let bins: Vec<(usize, usize)> = (0..per_demo)
+        .map(|b| {
+            (
+                b * nt / per_demo,
+                ((b + 1) * nt / per_demo).max(b * nt / per_demo + 1),
+            )
+        })
+        .collect();
+    let nsub = bins.len();
+    let m = n_demos * nsub;
+    let k = config.n_gmm_components.min(m);
     let mut out = vec![0.0; nt * dim];
-    let mut x = vec![0.0; n * 2];
+    let mut iters = vec![0; dim];
+    let mut x = vec![0.0; m * 2];
     for j in 0..dim {
         intr.check()?;
-        // Standardise f.
+        // Standardise f (statistics over every sample).
         let (mut mean, mut m2) = (0.0, 0.0);
         for (c, v) in ftarget.iter().skip(j).step_by(dim).enumerate() {
             let delta = v - mean;
@@ -714,57 +842,104 @@ fn gmr_forcing(
             continue;
         }
         for dmo in 0..n_demos {
-            for (t, &st) in phase.iter().enumerate() {
-                let r = dmo * nt + t;
-                x[2 * r] = st;
-                x[2 * r + 1] = (ftarget[r * dim + j] - mean) / sd;
+            for (i, &(lo, hi)) in bins.iter().enumerate() {
+                let r = dmo * nsub + i;
+                let inv = 1.0 / (hi - lo) as f64;
+                let (mut ss, mut ff) = (0.0, 0.0);
+                for t in lo..hi {
+                    ss += phase[t];
+                    ff += ftarget[(dmo * nt + t) * dim + j];
+                }
+                x[2 * r] = ss * inv;
+                x[2 * r + 1] = (ff * inv - mean) / sd;
             }
         }
-        let (w0, mu0, prec0) = time_slices(&x, phase.len(), n_demos, k, config.gmm_reg_covar)?;
-        let opts = FitOptions {
-            n_components: k,
-            tol: config.gmm_tol,
-            max_iter: config.gmm_max_iter,
-            reg_covar: config.gmm_reg_covar,
-            n_init: 1,
-            weights_init: Some(w0),
-            means_init: Some(mu0),
-            precisions_init: Some(prec0),
-            seed: 0,
-            ..FitOptions::default()
-        };
-        let fit = gmm::fit(&x, n, 2, &opts, intr).map_err(|e| match e {
+        let numerical = |e: GdilError| match e {
             GdilError::Numerical(m) => GdilError::Numerical(format!(
                 "forcing-term GMM of dimension {j}: {m}; try fewer n_gmm_components or a larger \
                  gmm_reg_covar"
             )),
             other => other,
-        })?;
+        };
+        let mut opts = FitOptions {
+            n_components: k,
+            tol: config.gmm_tol,
+            max_iter: config.gmm_max_iter,
+            reg_covar: config.gmm_reg_covar,
+            n_init: 1,
+            seed: 0,
+            ..FitOptions::default()
+        };
+        if config.gmm_init == GmmInit::KMeansPlusPlus {
+            opts.init = gmm::Init::KMeansPlusPlus;
+            opts.n_init = 3;
+        } else {
+            let by_phase = config.gmm_init == GmmInit::PhaseSlices;
+            let (w0, mu0, prec0) =
+                time_slices(&x, nsub, n_demos, k, config.gmm_reg_covar, by_phase)?;
+            opts.weights_init = Some(w0);
+            opts.means_init = Some(mu0);
+            opts.precisions_init = Some(prec0);
+        }
+        let fit = gmm::fit(&x, m, 2, &opts, intr).map_err(numerical)?;
+        iters[j] = fit.n_iter;
         let fhat = gmr::predict(&fit.model, phase, nt, &[0], None)?.means;
         for t in 0..nt {
             out[t * dim + j] = mean + sd * fhat[t];
         }
     }
-    Ok(out)
+    Ok((out, iters))
 }
 
-/// Calinon's time-based initialisation: `k` equal slices of the time grid
-/// (pooled over demonstrations). Returns (weights, means k×2, precisions k×2×2).
-/// `x` is `(n_demos · T) × 2`, demonstration-major.
+/// Calinon's time-based initialisation: `k` slices of the samples, either
+/// equal slices of the time grid (time quantiles, `by_phase = false`) or
+/// equal-width slices of the phase range `[min s, max s]` (pbdlib's
+/// `init_GMM_timeBased` applied to s, `by_phase = true`; an empty slice takes
+/// the nearest grid sample). Pooled over demonstrations. Returns (weights,
+/// means k×2, precisions k×2×2). `x` is `(n_demos · T) × 2`,
+/// demonstration-major, with s decreasing along each demonstration.
 fn time_slices(
     x: &[f64],
     nt: usize,
     n_demos: usize,
     k: usize,
     reg: f64,
+    by_phase: bool,
 ) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)> {
     let mut w = Vec::with_capacity(k);
     let mut mu = Vec::with_capacity(2 * k);
     let mut prec = Vec::with_capacity(4 * k);
-    let total = (nt * n_demos) as f64;
-    for c in 0..k {
-        let lo = c * nt / k;
-        let hi = ((c + 1) * nt / k).max(lo + 1).min(nt);
+    // Slice boundaries as grid index ranges [lo, hi) (s is decreasing in t).
+    let bounds: Vec<(usize, usize)> = if by_phase {
+        let (s_hi, s_lo) = (x[0], x[2 * (nt - 1)]);
+        let mut b = Vec::with_capacity(k);
+        let mut lo = 0;
+        for c in 0..k {
+            // slice c covers s ∈ (s_hi − (c+1)Δ, s_hi − cΔ]
+            let edge = s_hi - (c + 1) as f64 * (s_hi - s_lo) / k as f64;
+            let mut hi = lo;
+            while hi < nt && (c + 1 == k || x[2 * hi] > edge) {
+                hi += 1;
+            }
+            if hi == lo {
+                // empty slice: borrow the nearest sample
+                let at = lo.min(nt - 1);
+                b.push((at, at + 1));
+            } else {
+                b.push((lo, hi));
+                lo = hi;
+            }
+        }
+        b
+    } else {
+        (0..k)
+            .map(|c| {
+                let lo = c * nt / k;
+                (lo, ((c + 1) * nt / k).max(lo + 1).min(nt))
+            })
+            .collect()
+    };
+    for &(lo, hi) in &bounds {
         let cnt = ((hi - lo) * n_demos) as f64;
         let (mut ms, mut mf) = (0.0, 0.0);
         for dmo in 0..n_demos {
@@ -797,9 +972,14 @@ fn time_slices(
                 "time-slice covariance of the forcing-term GMM is singular".into(),
             ));
         }
-        w.push(cnt / total);
+        w.push(cnt);
         mu.extend_from_slice(&[ms, mf]);
         prec.extend_from_slice(&[cff / det, -csf / det, -csf / det, css / det]);
+    }
+    // Borrowed samples can make the counts exceed the total: normalise.
+    let sum: f64 = w.iter().sum();
+    for v in &mut w {
+        *v /= sum;
     }
     Ok((w, mu, prec))
 }
@@ -890,7 +1070,7 @@ mod tests {
                     ..Default::default()
                 };
                 let r = dmp.rollout(&y[..3], &y[y.len() - 3..], &opts).unwrap();
-                assert_eq!(r.n, 1001);
+                assert_eq!(r.n, 1501); // τ = 2 s plus the 0.5 τ settling tail
                 let e = rmse(&r.y, &y, 3);
                 eprintln!("{integ:?} {wf:?} rmse {e}");
                 assert!(e < 5e-3, "{integ:?} {wf:?} rmse {e}");
@@ -914,8 +1094,8 @@ mod tests {
         let r = dmp
             .rollout(&dmp.start.clone(), &dmp.goal.clone(), &opts)
             .unwrap();
-        assert_eq!(r.n, 401);
-        // Compare on the demonstration grid (401 rollout samples vs 400 grid points).
+        assert_eq!(r.n, 601);
+        // Compare on the demonstration grid (rollout every 5 ms vs 400 grid points).
         let mut err = 0.0;
         for (k, &tk) in t.iter().enumerate() {
             let i = ((tk / 0.005).round() as usize).min(r.n - 1);

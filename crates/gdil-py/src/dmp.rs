@@ -1,7 +1,9 @@
 //! `gdil._core.dmp_imitate` and the fitted `DmpModel` (spec §4.3–4.7).
 //! Thin glue: argument conversion and checks; the work is `gdil_core::dmp`.
 
-use gdil_core::dmp::{Dmp, DmpConfig, ForcingModel, Integrator, RolloutOptions, WeightFit};
+use gdil_core::dmp::{
+    Dmp, DmpConfig, ForcingModel, GmmInit, Integrator, RolloutOptions, WeightFit,
+};
 use numpy::PyArrayDyn;
 use pyo3::prelude::*;
 
@@ -36,6 +38,18 @@ fn parse_weight_fit(s: &str) -> PyResult<WeightFit> {
     }
 }
 
+fn parse_gmm_init(s: &str) -> PyResult<GmmInit> {
+    match s {
+        "time" => Ok(GmmInit::TimeSlices),
+        "phase" => Ok(GmmInit::PhaseSlices),
+        "kmeans++" => Ok(GmmInit::KMeansPlusPlus),
+        _ => Err(invalid(
+            "gmm_init",
+            format!("must be 'time', 'phase' or 'kmeans++', got {s:?}"),
+        )),
+    }
+}
+
 fn parse_integrator(s: &str) -> PyResult<Integrator> {
     match s {
         "euler" => Ok(Integrator::Euler),
@@ -53,7 +67,8 @@ fn parse_integrator(s: &str) -> PyResult<Integrator> {
     t, y, *, n_basis = 30, alpha_z = 25.0, beta_z = 6.25, alpha_s = 4.605170185988092,
     forcing = "gmr", n_gmm_components = 8, gmm_reg_covar = 1e-6, gmm_tol = 1e-4,
     gmm_max_iter = 200, weight_fit = "lwr", lstsq_ridge = 1e-10, normalize_amplitude = false,
-    eps_amp = 1e-3, smoothing = None, spatial_scaling = true
+    eps_amp = 1e-3, smoothing = None, spatial_scaling = true, gmm_init = "time",
+    gmm_max_samples = 200, amp_ratio_min = 0.5
 ))]
 #[allow(clippy::too_many_arguments)]
 fn dmp_imitate(
@@ -75,6 +90,9 @@ fn dmp_imitate(
     eps_amp: f64,
     smoothing: Option<(usize, usize)>,
     spatial_scaling: bool,
+    gmm_init: &str,
+    gmm_max_samples: usize,
+    amp_ratio_min: f64,
 ) -> PyResult<DmpModel> {
     let t = extract("t", t)?;
     t.require_ndim("t", 1, "(T,)")?;
@@ -103,6 +121,9 @@ fn dmp_imitate(
         eps_amp,
         smoothing,
         spatial_scaling,
+        gmm_init: parse_gmm_init(gmm_init)?,
+        gmm_max_samples,
+        amp_ratio_min,
     };
     let (n_demos, dim) = (shape[0], shape[2]);
     let inner = run_detached(py, |hook| {
@@ -115,9 +136,11 @@ type Arr<'py> = Bound<'py, PyArrayDyn<f64>>;
 
 #[pymethods]
 impl DmpModel {
-    /// Integrate Eq. 33 from `start` to `goal` over [0, tau] (or [0, duration]):
-    /// returns (t, Y, Yd, Ydd).
-    #[pyo3(signature = (start, goal, tau = None, dt = 0.002, integrator = "euler", duration = None))]
+    /// Integrate Eq. 33 from `start` to `goal` over [0, (1 + settle) tau] (or
+    /// [0, duration]): returns (t, Y, Yd, Ydd).
+    #[pyo3(signature = (
+        start, goal, tau = None, dt = 0.002, integrator = "euler", duration = None, settle = 0.5
+    ))]
     #[allow(clippy::type_complexity, clippy::too_many_arguments)]
     fn rollout<'py>(
         &self,
@@ -128,6 +151,7 @@ impl DmpModel {
         dt: f64,
         integrator: &str,
         duration: Option<f64>,
+        settle: f64,
     ) -> PyResult<(Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>)> {
         let d = self.inner.dim;
         let start = extract("start", start)?;
@@ -142,6 +166,7 @@ impl DmpModel {
             dt,
             integrator: parse_integrator(integrator)?,
             duration,
+            settle,
         };
         let r = to_py(self.inner.rollout(&start.data, &goal.data, &opts))?;
         let (n, d) = (r.n, r.dim);
@@ -207,6 +232,14 @@ impl DmpModel {
     #[getter]
     fn degenerate(&self) -> Vec<bool> {
         self.inner.degenerate.clone()
+    }
+    #[getter]
+    fn amplitude_ratio<'py>(&self, py: Python<'py>) -> PyResult<Arr<'py>> {
+        to_numpy(py, self.inner.amplitude_ratio.clone(), &[self.inner.dim])
+    }
+    #[getter]
+    fn gmm_n_iter(&self) -> Vec<usize> {
+        self.inner.gmm_n_iter.clone()
     }
     #[getter]
     fn times<'py>(&self, py: Python<'py>) -> PyResult<Arr<'py>> {

@@ -60,8 +60,11 @@ fuzz_target!(|data: &[u8]| {
             Integrator::Rk4
         },
         duration: if b.bool() { None } else { Some(b.f64()) },
+        settle: if b.bool() { 0.5 } else { b.f64() },
     };
-    let span = opts.duration.or(tau).unwrap_or(1.0);
+    let span = opts
+        .duration
+        .unwrap_or((1.0 + opts.settle.abs().min(1e6)) * tau.unwrap_or(dmp.tau));
     if !(span / dt <= 20_000.0) {
         return;
     }
