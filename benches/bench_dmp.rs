@@ -1,5 +1,8 @@
 //! DMP fit + rollout (spec §4.3–4.7): a 1,000-step 3-D segment, 50 kernels.
-//! Target (issue 4): under 2 ms for fit + rollout with the LWR forcing path.
+//! Target (issue 4): under 2 ms for fit + rollout with the paper's GMR forcing
+//! path. The rollout covers the 1,000 steps of τ (`settle = 0`, the same span
+//! as the peers in `compare_dmp.py`); `gmr-allsamples` runs EM on every
+//! sample (`gmm_max_samples = 0`, the pre-cap behaviour) for comparison.
 
 use std::hint::black_box;
 
@@ -28,11 +31,21 @@ pub fn benches(c: &mut Criterion) {
     let (t, y) = demo(1000);
     let start = [y[0], y[1], y[2]];
     let goal = [y[2997], y[2998], y[2999]];
-    let opts = RolloutOptions::default(); // dt = 2 ms ⇒ 1,001 steps over τ = 2 s
-    for (name, forcing) in [("lwr", ForcingModel::Lwr), ("gmr", ForcingModel::Gmr)] {
+    // dt = 2 ms ⇒ 1,001 samples over τ = 2 s (no settling tail).
+    let opts = RolloutOptions {
+        settle: 0.0,
+        ..RolloutOptions::default()
+    };
+    let cap = DmpConfig::default().gmm_max_samples;
+    for (name, forcing, max_samples) in [
+        ("lwr", ForcingModel::Lwr, cap),
+        ("gmr", ForcingModel::Gmr, cap),
+        ("gmr-allsamples", ForcingModel::Gmr, 0),
+    ] {
         let cfg = DmpConfig {
             n_basis: 50,
             forcing,
+            gmm_max_samples: max_samples,
             ..DmpConfig::default()
         };
         if Dmp::imitate(&t, &y, 1, 3, &cfg, &Never).is_err() {

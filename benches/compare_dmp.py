@@ -2,7 +2,9 @@
 
 Same demonstration for every library: a 1,000-step 3-D minimum-jerk reach
 with a lateral arc over 2 s; 50 kernels per dimension; the rollout goes from
-the demonstrated start to the demonstrated goal at a 2 ms step. Each row
+the demonstrated start to the demonstrated goal at a 2 ms step over τ (gdil
+with ``settle=0``, the peers' span; gdil's default adds a 0.5 τ settling tail,
+reported in its own row). Each row
 also reports the library's reproduction RMSE (Eq. 55) against the
 demonstration. pydmps is a bench-only peer (``pip install pydmps``); it is
 skipped when missing.
@@ -38,9 +40,9 @@ def run(quick: bool) -> list[Row]:
     repeat = 3 if quick else 7
     rows: list[Row] = []
 
-    def ours(forcing):
+    def ours(forcing, settle=0.0):
         dmp = gdil.DMP(n_dims=3, n_basis=50, forcing=forcing, dt=dt).imitate(t, y)
-        return dmp.rollout(y[0], y[-1])
+        return dmp.rollout(y[0], y[-1], settle=settle)
 
     cases = {}
     for forcing in ("lwr", "gmr"):
@@ -61,6 +63,18 @@ def run(quick: bool) -> list[Row]:
                 "gdil (self)",
                 None,
                 f"RMSE gdil-{forcing} {err * 1e3:.3f} mm",
+            )
+        )
+
+    if "gmr" in cases:
+        tm = median_time(lambda: ours("gmr", settle=0.5), repeat=repeat)
+        rows.append(
+            Row(
+                "dmp fit+rollout gmr T=1000 d=3 nb=50 (default 1.5τ rollout)",
+                tm,
+                "gdil (self)",
+                None,
+                "rollout includes the settling tail",
             )
         )
 

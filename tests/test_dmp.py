@@ -238,7 +238,7 @@ def test_em_sample_cap_keeps_the_reproduction(demos):
         dmp = DMP(forcing="gmr", n_basis=50, gmm_max_samples=cap).imitate(t, y)
         tt, yy, _, _ = dmp.rollout(y[0], y[-1])
         errs[cap] = rmse(resample(tt, yy, t), y)
-    print(f"reproduction RMSE: all samples {errs[0] * 1e3:.3f} mm, cap 200 {errs[200] * 1e3:.3f} mm")
+    print(f"RMSE: all samples {errs[0] * 1e3:.3f} mm, cap 200 {errs[200] * 1e3:.3f} mm")
     assert errs[200] <= errs[0] + 5e-5
     # The noisy multi-demonstration case stays well inside the 2 % tolerance.
     tn, Yn = demos

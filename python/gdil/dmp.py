@@ -147,7 +147,8 @@ class DMP:
         0 = all): a longer grid is cut into this many equal bins and EM sees
         the bin means (GMR is still evaluated at every grid phase). Not in the
         paper; it only bounds the EM cost (reproduction RMSE of the 1,000-step
-        benchmark reach 0.440 mm against 0.442 mm without the cap).
+        benchmark reach 0.445 mm against 0.448 mm without the cap; fit + rollout
+        1.5 ms against 3.7 ms).
     dt : float
         Default rollout step (2 ms).
     integrator : {"euler", "rk4"}
@@ -283,17 +284,13 @@ class DMP:
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise InvalidInputError(f"dt: must be a finite positive step, got {self.dt!r}")
         if self.gmm_init not in _GMM_INITS:
-            raise InvalidInputError(
-                f"gmm_init: must be one of {_GMM_INITS}, got {self.gmm_init!r}"
-            )
+            raise InvalidInputError(f"gmm_init: must be one of {_GMM_INITS}, got {self.gmm_init!r}")
         if not isinstance(self.gmm_max_samples, (int, np.integer)) or self.gmm_max_samples < 0:
             raise InvalidInputError(
                 f"gmm_max_samples: must be an int ≥ 0 (0 = no cap), got {self.gmm_max_samples!r}"
             )
         if not (np.isfinite(self.amp_ratio_min) and 0.0 <= self.amp_ratio_min <= 1.0):
-            raise InvalidInputError(
-                f"amp_ratio_min: must be in [0, 1], got {self.amp_ratio_min!r}"
-            )
+            raise InvalidInputError(f"amp_ratio_min: must be in [0, 1], got {self.amp_ratio_min!r}")
         if not (np.isfinite(self.settle) and self.settle >= 0):
             raise InvalidInputError(f"settle: must be finite and ≥ 0, got {self.settle!r}")
 

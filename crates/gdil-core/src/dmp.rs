@@ -39,6 +39,7 @@
 //!   division anywhere and no blow-up (documented policy).
 
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 use crate::check;
 use crate::error::{GdilError, Result};
@@ -122,9 +123,11 @@ pub struct DmpConfig {
     /// count while the forcing term is smooth on the scale of a bin (10 ms
     /// for a 2 s segment, ≥ 4 bins per kernel spacing for `N_b ≤ 50`), and
     /// averaging within a bin keeps the noise reduction of the full sample.
-    /// Measured effect (1,000-step reach of the benchmark): reproduction RMSE
-    /// 0.440 mm with the cap against 0.442 mm without; 6 noisy 400-step
-    /// demonstrations: 0.84 against 0.81 mm (see `benches/bench_dmp.rs`).
+    /// Measured effect (printed by `tests/test_dmp.py -s`): reproduction RMSE
+    /// of the 1,000-step benchmark reach 0.445 mm with the cap against
+    /// 0.448 mm without; six noisy 400-step demonstrations 1.308 against
+    /// 1.297 mm (2 % of the path is 9.3 mm). EM cost of the benchmark fit:
+    /// 1.5 ms against 3.7 ms for fit + rollout (`benches/bench_dmp.rs`).
     pub gmm_max_samples: usize,
     /// Kernel-weight fit (LWR default, global least squares option).
     pub weight_fit: WeightFit,
@@ -821,11 +824,11 @@ fn gmr_forcing(
     let nsub = bins.len();
     let m = n_demos * nsub;
     let k = config.n_gmm_components.min(m);
-    let mut out = vec![0.0; nt * dim];
-    let mut iters = vec![0; dim];
-    let mut x = vec![0.0; m * 2];
-    for j in 0..dim {
+    // One independent GMM per dimension (spec §4.5 default), fitted in
+    // parallel; each result depends only on its own dimension's data.
+    let fit_dim = |j: usize| -> Result<(Vec<f64>, usize)> {
         intr.check()?;
+        let mut x = vec![0.0; m * 2];
         // Standardise f (statistics over every sample).
         let (mut mean, mut m2) = (0.0, 0.0);
         for (c, v) in ftarget.iter().skip(j).step_by(dim).enumerate() {
@@ -836,10 +839,7 @@ fn gmr_forcing(
         let sd = (m2 / n as f64).sqrt();
         let constant = sd.is_nan() || sd <= 1e-12 * (1.0 + mean.abs());
         if constant {
-            for row in out.chunks_mut(dim) {
-                row[j] = mean;
-            }
-            continue;
+            return Ok((vec![mean; nt], 0));
         }
         for dmo in 0..n_demos {
             for (i, &(lo, hi)) in bins.iter().enumerate() {
@@ -882,10 +882,18 @@ fn gmr_forcing(
             opts.precisions_init = Some(prec0);
         }
         let fit = gmm::fit(&x, m, 2, &opts, intr).map_err(numerical)?;
-        iters[j] = fit.n_iter;
         let fhat = gmr::predict(&fit.model, phase, nt, &[0], None)?.means;
-        for t in 0..nt {
-            out[t * dim + j] = mean + sd * fhat[t];
+        Ok((fhat.iter().map(|v| mean + sd * v).collect(), fit.n_iter))
+    };
+    let cols: Vec<Result<(Vec<f64>, usize)>> = (0..dim).into_par_iter().map(fit_dim).collect();
+    let mut out = vec![0.0; nt * dim];
+    let mut iters = vec![0; dim];
+    // First error in dimension order (deterministic whatever the scheduling).
+    for (j, col) in cols.into_iter().enumerate() {
+        let (col, it) = col?;
+        iters[j] = it;
+        for (t, v) in col.into_iter().enumerate() {
+            out[t * dim + j] = v;
         }
     }
     Ok((out, iters))
@@ -1182,6 +1190,114 @@ mod tests {
             dmp.rollout(&[0.0; 2], &[1.0; 3], &RolloutOptions::default())
                 .is_err()
         );
+    }
+
+    #[test]
+    fn settling_tail_reaches_new_goals_within_a_millimetre() {
+        // A reach that ends at rest (min-jerk plus a sin² arc), as demonstrations do.
+        let n = 500;
+        let t: Vec<f64> = (0..n).map(|k| 2.0 * k as f64 / (n - 1) as f64).collect();
+        let mut y = Vec::with_capacity(n * 3);
+        for &tk in &t {
+            let x = tk / 2.0;
+            let m = 10.0 * x.powi(3) - 15.0 * x.powi(4) + 6.0 * x.powi(5);
+            let arc = 0.04 * (std::f64::consts::PI * x).sin().powi(2);
+            y.extend([0.3 + 0.2 * m - 0.5 * arc, 0.2 * m, 0.5 - 0.3 * m + arc]);
+        }
+        for forcing in [ForcingModel::Gmr, ForcingModel::Lwr] {
+            let cfg = DmpConfig {
+                forcing,
+                ..DmpConfig::default()
+            };
+            let dmp = Dmp::imitate(&t, &y, 1, 3, &cfg, &Never).unwrap();
+            for off in [[0.05, 0.0, 0.0], [0.3, 0.0, 0.0], [0.1, -0.2, 0.15]] {
+                let goal: Vec<f64> = dmp.goal.iter().zip(off).map(|(g, o)| g + o).collect();
+                let r = dmp
+                    .rollout(&dmp.start.clone(), &goal, &RolloutOptions::default())
+                    .unwrap();
+                assert!((r.t[r.n - 1] - 3.0).abs() < 1e-12); // (1 + 0.5) τ
+                let last = &r.y[(r.n - 1) * 3..];
+                let err: f64 = last
+                    .iter()
+                    .zip(&goal)
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum::<f64>()
+                    .sqrt();
+                assert!(err < 1e-3, "{forcing:?} {off:?}: {err}");
+            }
+        }
+    }
+
+    #[test]
+    fn shape_dominated_dimension_is_not_amplitude_scaled() {
+        // z rises 2 mm net under a 3 cm arc; generalise to a 20 cm rise.
+        let n = 400;
+        let t: Vec<f64> = (0..n).map(|k| 2.0 * k as f64 / (n - 1) as f64).collect();
+        let mut y = Vec::with_capacity(n * 3);
+        for &tk in &t {
+            let x = tk / 2.0;
+            let m = 10.0 * x.powi(3) - 15.0 * x.powi(4) + 6.0 * x.powi(5);
+            let arc = 0.03 * (std::f64::consts::PI * x).sin().powi(2);
+            y.extend([0.4 + 0.2 * m, -0.1 + 0.2 * m, 0.2 + 0.002 * m + arc]);
+        }
+        let start = [y[0], y[1], y[2]];
+        let goal = [y[3 * n - 3], y[3 * n - 2], y[3 * n - 1] + 0.198];
+        let zmax = |cfg: &DmpConfig| {
+            let dmp = Dmp::imitate(&t, &y, 1, 3, cfg, &Never).unwrap();
+            let r = dmp
+                .rollout(&start, &goal, &RolloutOptions::default())
+                .unwrap();
+            let z: Vec<f64> = r.y.iter().skip(2).step_by(3).copied().collect();
+            (dmp, z)
+        };
+        let plain = DmpConfig {
+            amp_ratio_min: 0.0,
+            ..DmpConfig::default()
+        };
+        let (dmp, z) = zmax(&plain);
+        assert!(!dmp.degenerate[2]);
+        assert!(z.iter().any(|v| (v - start[2]).abs() > 1.0), "no blow-up?");
+        let (dmp, z) = zmax(&DmpConfig::default());
+        assert_eq!(dmp.degenerate, vec![false, false, true]);
+        assert!(dmp.amplitude_ratio[2] < 0.1);
+        let hi = z.iter().copied().fold(f64::MIN, f64::max);
+        let lo = z.iter().copied().fold(f64::MAX, f64::min);
+        assert!(hi < goal[2] + 0.035 && lo > start[2] - 0.005, "{lo} {hi}");
+        assert!((z[z.len() - 1] - goal[2]).abs() < 1e-3);
+        let bad = DmpConfig {
+            amp_ratio_min: 1.5,
+            ..DmpConfig::default()
+        };
+        assert!(Dmp::imitate(&t, &y, 1, 3, &bad, &Never).is_err());
+        let o = RolloutOptions {
+            settle: -1.0,
+            ..Default::default()
+        };
+        assert!(dmp.rollout(&start, &goal, &o).is_err());
+    }
+
+    #[test]
+    fn em_on_bin_means_matches_em_on_every_sample() {
+        let (t, y) = minjerk([0.3, 0.0, 0.5], [0.5, 0.2, 0.2], 1000, 2.0);
+        let fit = |cap| {
+            let cfg = DmpConfig {
+                gmm_max_samples: cap,
+                ..DmpConfig::default()
+            };
+            Dmp::imitate(&t, &y, 1, 3, &cfg, &Never).unwrap()
+        };
+        let (all, binned) = (fit(0), fit(200));
+        let scale = all
+            .forcing_target
+            .iter()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let worst = all
+            .forcing_target
+            .iter()
+            .zip(&binned.forcing_target)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(worst < 0.05 * scale, "{worst} vs {scale}");
+        assert!(binned.gmm_n_iter.iter().all(|&k| k >= 1));
     }
 
     #[test]

@@ -12,6 +12,7 @@
 use faer::prelude::*;
 
 use crate::error::{GdilError, Result};
+use crate::gmm::exp_neg;
 
 /// Below this kernel-activation sum the forcing term is taken as 0 (only far
 /// outside the phase range, where `s` is ~0 anyway).
@@ -73,7 +74,7 @@ impl Basis {
             let d = s - c;
             let a = h * d * d;
             // exp(−60) ≈ 1e-26: skip the far kernels (only a few are active at any s).
-            let v = if a > 60.0 { 0.0 } else { (-a).exp() };
+            let v = if a > 60.0 { 0.0 } else { exp_neg(-a) };
             *o = v;
             sum += v;
         }
