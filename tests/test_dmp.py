@@ -248,6 +248,16 @@ def test_em_sample_cap_keeps_the_reproduction(demos):
     assert err < 0.005 * path_length(Yn.mean(0))
 
 
+@pytest.mark.parametrize("init", ["time", "phase", "kmeans++"])
+def test_gmm_init_options_reproduce(demos, init):
+    t, Y = demos
+    dmp = _fit(demos, "gmr", gmm_init=init)
+    mean = Y.mean(0)
+    tt, yy, _, _ = dmp.rollout(mean[0], mean[-1])
+    assert rmse(resample(tt, yy, t), mean) < 0.02 * path_length(mean)
+    assert len(dmp.gmm_n_iter_) == 3
+
+
 def test_single_demonstration_is_valid(demos):
     t, Y = demos
     dmp = DMP(forcing="lwr").imitate(t, Y[0])

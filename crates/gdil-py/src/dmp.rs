@@ -7,7 +7,7 @@ use gdil_core::dmp::{
 use numpy::PyArrayDyn;
 use pyo3::prelude::*;
 
-use crate::convert::{extract, run_detached, to_numpy};
+use crate::convert::{extract, run_detached_watched, to_numpy};
 use crate::errors::{invalid, shape_err, to_py};
 
 /// A fitted DMP (one segment): weights, τ, demonstrated start and goal.
@@ -126,7 +126,9 @@ fn dmp_imitate(
         amp_ratio_min,
     };
     let (n_demos, dim) = (shape[0], shape[2]);
-    let inner = run_detached(py, |hook| {
+    // The per-dimension forcing GMMs run on rayon workers: watch for Ctrl-C
+    // from the calling thread.
+    let inner = run_detached_watched(py, |hook| {
         Dmp::imitate(&t.data, &y.data, n_demos, dim, &config, hook)
     })?;
     Ok(DmpModel { inner })
