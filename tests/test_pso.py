@@ -384,6 +384,8 @@ def test_still_waypoints_are_held_without_the_swarm(robot):
     assert sol.all_converged
     assert sol.iterations[0] > 0 and sol.iterations[5] > 0  # the swarm ran
     assert np.all(sol.iterations[1:5] == 0) and np.all(sol.iterations[6:] == 0)  # held
-    np.testing.assert_allclose(sol.q[1:5], np.repeat(sol.q[:1], 4, axis=0), atol=1e-6)
+    # Held waypoints only take the null-space ascent steps from the previous one.
+    steps = np.abs(np.diff(sol.q[:5], axis=0)).max(axis=1)
+    assert np.all(steps <= 3 * 4 * 0.05 + 1e-9)
     off = PoseOptimizerConfig(hold_position=0.0, hold_orientation=0.0)
     assert np.all(PoseOptimizer(robot, off).solve_path(T, dirs, q0).iterations > 0)

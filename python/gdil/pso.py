@@ -294,8 +294,8 @@ class PoseOptimizerConfig:
     first unconverged waypoint (a shorter result; for callers that retry).
     ``hold_position`` (m) / ``hold_orientation`` (rad): in a path, a waypoint
     whose target moved less than both from the previous one (after a
-    converged waypoint) is solved by the refinement from the previous
-    configuration alone, without the swarm (0 = always the swarm); about
+    converged waypoint) is solved by the refinement and the null-space ascent
+    from the previous configuration alone, without the swarm (0 = always the swarm); about
     40 % of a pick-and-place plan (the DMP's settling tails and slow starts).
     """
 

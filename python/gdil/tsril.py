@@ -187,7 +187,7 @@ class TSRILConfig:
     min_demos: int = 2
     use_optimizer: bool = True
     optimizer: Any = None
-    posture_retry: tuple[float, ...] = (10.0,)
+    posture_retry: tuple[float, ...] = (3.0, 10.0)
     ik: dict[str, Any] = field(default_factory=dict)
     pregrasp_height: float = 0.10
     lift_height: float = 0.10

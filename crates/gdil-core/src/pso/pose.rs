@@ -285,8 +285,9 @@ pub struct PoseConfig {
     /// In a path, a waypoint whose target moved less than this (m) …
     pub hold_position: f64,
     /// … and this (rad) from the previous waypoint's target, after a
-    /// converged waypoint, is solved by the refinement from the previous
-    /// configuration alone (no swarm; 0 = always the swarm). The DMP's
+    /// converged waypoint, is solved by the refinement and the null-space
+    /// ascent from the previous configuration alone (no swarm; 0 = always
+    /// the swarm). The DMP's
     /// settling tails and slow starts are such waypoints (about 40 % of a
     /// pick-and-place plan); re-running the swarm there only slides the arm
     /// along its self-motion manifold.
@@ -1100,17 +1101,28 @@ fn solve_unchecked<A: ArmModel>(
 }
 
 /// A near-still waypoint: the refinement from `q_prev` within the search
-/// box; `None` when it does not reach the `converged` tolerances (the
-/// caller then runs the swarm).
+/// box, then the null-space ascent; `None` when the refinement does not
+/// reach the `converged` tolerances (the caller then runs the swarm).
 fn hold<A: ArmModel>(
     arm: &A,
     target: &Pose,
     dir: &Vector3<f64>,
     q_prev: &[f64],
     cfg: &PoseConfig,
+    posture: &Posture,
 ) -> Result<Option<PoseSolution>> {
     let (lo, hi, qc) = search_box(arm.lower(), arm.upper(), q_prev, cfg.search_halfwidth);
-    let (q, ev) = refine(arm, target, &qc, &lo, &hi, cfg);
+    let (mut q, mut ev) = refine(arm, target, &qc, &lo, &hi, cfg);
+    let (pose, _) = arm.pose_and_manipulability(&q, dir, cfg.manipulability, cfg.rcond)?;
+    let (_, pe, oe) = pose_errors(&pose, target, cfg.rotation_weight);
+    if !(pe < cfg.position_tol && oe < cfg.orientation_tol) {
+        return Ok(None);
+    }
+    if cfg.null_space_steps > 0 {
+        let (qa, ea) = ascend(arm, target, dir, &q, &lo, &hi, cfg, posture);
+        q = qa;
+        ev += ea;
+    }
     let (pose, d) = arm.pose_and_manipulability(&q, dir, cfg.manipulability, cfg.rcond)?;
     let (f2, pe, oe) = pose_errors(&pose, target, cfg.rotation_weight);
     let converged = pe < cfg.position_tol && oe < cfg.orientation_tol;
@@ -1162,7 +1174,7 @@ pub fn solve_path<A: ArmModel>(
             && rotation_angle(&(targets[k - 1].rotation.transpose() * target.rotation))
                 < cfg.hold_orientation;
         let held = if still {
-            hold(arm, target, dir, &q_prev, cfg)?
+            hold(arm, target, dir, &q_prev, cfg, &posture)?
         } else {
             None
         };
