@@ -169,13 +169,18 @@ where
     let hook = SignalHook::watched();
     let r = py.detach(|| {
         let watcher = std::thread::current();
+        // Set before the unpark: `is_finished` turns true only once the thread
+        // has exited, after the wake-up token was consumed, which cost a full
+        // 20 ms tick on about half of the short calls.
+        let done = AtomicBool::new(false);
         std::thread::scope(|s| {
             let h = s.spawn(|| {
                 let r = f(&hook);
+                done.store(true, Ordering::Release);
                 watcher.unpark(); // wake the watcher at once, not at its next tick
                 r
             });
-            while !h.is_finished() {
+            while !done.load(Ordering::Acquire) && !h.is_finished() {
                 std::thread::park_timeout(Duration::from_millis(20));
                 if Python::attach(|py| py.check_signals().is_err()) {
                     hook.stop.store(true, Ordering::Relaxed);
