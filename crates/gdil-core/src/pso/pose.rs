@@ -287,10 +287,10 @@ pub struct PoseConfig {
     /// … and this (rad) from the previous waypoint's target, after a
     /// converged waypoint, is solved by the refinement and the null-space
     /// ascent from the previous configuration alone (no swarm; 0 = always
-    /// the swarm). The DMP's
-    /// settling tails and slow starts are such waypoints (about 40 % of a
-    /// pick-and-place plan); re-running the swarm there only slides the arm
-    /// along its self-motion manifold.
+    /// the swarm). With the defaults (1 cm, 0.1 rad) the swarm runs on about
+    /// 40 % of a pick-and-place plan's waypoints, where the hand moves fast;
+    /// the DMP's slow starts and settling tails are held. Measured on six
+    /// seeded trials: CT −25 %, mean D 0.346 → 0.345, none unconverged.
     pub hold_orientation: f64,
     /// A path stops after its first unconverged waypoint (the result is then
     /// shorter than the path): for callers that retry with other settings.
@@ -325,8 +325,8 @@ impl Default for PoseConfig {
             project_warm_start: true,
             seed_per_waypoint: true,
             stop_at_unconverged: false,
-            hold_position: 2e-3,
-            hold_orientation: 0.02,
+            hold_position: 1e-2,
+            hold_orientation: 0.1,
         }
     }
 }
