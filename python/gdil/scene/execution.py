@@ -98,7 +98,6 @@ class _Masks:
     robot: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     finger: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     obj: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
-    finger_body: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
 
 
 class Executor:
@@ -159,7 +158,7 @@ class Executor:
         for n in scene.object_names:
             obj_body[m.body(n).id] = True
         gb = m.geom_bodyid
-        self._masks = _Masks(robot_body[gb], finger_body[gb], obj_body[gb], finger_body)
+        self._masks = _Masks(robot_body[gb], finger_body[gb], obj_body[gb])
 
     # ------------------------------------------------------------------ state
     @property
@@ -255,11 +254,11 @@ class Executor:
         ncon = self.data.ncon
         if ncon == 0:
             return False
-        b = self.model.geom_bodyid[self.data.contact.geom[:ncon]]
-        fingers = self._masks.finger_body
+        g = self.data.contact.geom[:ncon]
+        b = self.model.geom_bodyid[g]
         mine = (b[:, 0] == body) | (b[:, 1] == body)
-        other = np.where(b[:, 0] == body, b[:, 1], b[:, 0])
-        return bool(np.any(mine & ~fingers[other]))
+        other = np.where(b[:, 0] == body, g[:, 1], g[:, 0])
+        return bool(np.any(mine & ~self._masks.finger[other]))
 
     def robot_collision(self) -> tuple[str, str] | None:
         """A current contact of the robot with its environment, as geom names, or None.

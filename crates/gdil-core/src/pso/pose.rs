@@ -1085,19 +1085,37 @@ fn solve_unchecked<A: ArmModel>(
             }
         }
     }
-    let (pose, d) = arm.pose_and_manipulability(&q, dir, cfg.manipulability, cfg.rcond)?;
-    let (f2, pe, oe) = pose_errors(&pose, target, cfg.rotation_weight);
-    Ok(PoseSolution {
-        converged: pe < cfg.position_tol && oe < cfg.orientation_tol,
-        q,
-        manipulability: d,
-        pose_error: f2,
-        position_error: pe,
-        orientation_error: oe,
-        iterations: out.iterations,
-        evaluations: out.evaluations + extra_evals + 1,
-        stalled: out.stalled,
-    })
+    let mut sol = PoseSolution::at(arm, target, dir, q, cfg)?;
+    sol.iterations = out.iterations;
+    sol.evaluations += out.evaluations + extra_evals;
+    sol.stalled = out.stalled;
+    Ok(sol)
+}
+
+impl PoseSolution {
+    /// The errors, D and `converged` flag of `q` for `target` (one model
+    /// evaluation; no iterations).
+    fn at<A: ArmModel>(
+        arm: &A,
+        target: &Pose,
+        dir: &Vector3<f64>,
+        q: Vec<f64>,
+        cfg: &PoseConfig,
+    ) -> Result<Self> {
+        let (pose, d) = arm.pose_and_manipulability(&q, dir, cfg.manipulability, cfg.rcond)?;
+        let (f2, pe, oe) = pose_errors(&pose, target, cfg.rotation_weight);
+        Ok(PoseSolution {
+            converged: pe < cfg.position_tol && oe < cfg.orientation_tol,
+            q,
+            manipulability: d,
+            pose_error: f2,
+            position_error: pe,
+            orientation_error: oe,
+            iterations: 0,
+            evaluations: 1,
+            stalled: false,
+        })
+    }
 }
 
 /// A near-still waypoint: the refinement from `q_prev` within the search
@@ -1113,8 +1131,7 @@ fn hold<A: ArmModel>(
 ) -> Result<Option<PoseSolution>> {
     let (lo, hi, qc) = search_box(arm.lower(), arm.upper(), q_prev, cfg.search_halfwidth);
     let (mut q, mut ev) = refine(arm, target, &qc, &lo, &hi, cfg);
-    let (pose, _) = arm.pose_and_manipulability(&q, dir, cfg.manipulability, cfg.rcond)?;
-    let (_, pe, oe) = pose_errors(&pose, target, cfg.rotation_weight);
+    let (_, pe, oe) = pose_errors(&arm.pose(&q)?, target, cfg.rotation_weight);
     if !(pe < cfg.position_tol && oe < cfg.orientation_tol) {
         return Ok(None);
     }
@@ -1123,20 +1140,9 @@ fn hold<A: ArmModel>(
         q = qa;
         ev += ea;
     }
-    let (pose, d) = arm.pose_and_manipulability(&q, dir, cfg.manipulability, cfg.rcond)?;
-    let (f2, pe, oe) = pose_errors(&pose, target, cfg.rotation_weight);
-    let converged = pe < cfg.position_tol && oe < cfg.orientation_tol;
-    Ok(converged.then_some(PoseSolution {
-        q,
-        manipulability: d,
-        pose_error: f2,
-        position_error: pe,
-        orientation_error: oe,
-        iterations: 0,
-        evaluations: ev + 1,
-        stalled: false,
-        converged,
-    }))
+    let mut sol = PoseSolution::at(arm, target, dir, q, cfg)?;
+    sol.evaluations += ev;
+    Ok(sol.converged.then_some(sol))
 }
 
 /// Solve a discretised trajectory waypoint after waypoint, each warm-started
