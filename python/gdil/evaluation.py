@@ -141,18 +141,20 @@ _run_one = run_spec
 Runner = Callable[[TrialSpec], dict]
 
 
-def load_results(path: Path) -> list[TrialResult]:
-    """Read a results file (one JSON object per line; torn last lines are skipped)."""
-    out = []
-    path = Path(path)
+def _rows(path: Path) -> Iterator[tuple[str, TrialResult]]:
+    """(line, parsed row) of a results file; torn or foreign lines are skipped."""
     if not path.exists():
-        return out
+        return
     for line in path.read_text().splitlines():
         try:
-            out.append(TrialResult.from_dict(json.loads(line)))
+            yield line, TrialResult.from_dict(json.loads(line))
         except (json.JSONDecodeError, TypeError, KeyError, AttributeError):
             continue
-    return out
+
+
+def load_results(path: Path) -> list[TrialResult]:
+    """Read a results file (one JSON object per line; torn last lines are skipped)."""
+    return [r for _, r in _rows(Path(path))]
 
 
 def _progress(done: int, total: int, t0: float, stream=sys.stderr) -> None:
@@ -466,14 +468,8 @@ def _end_torn_line(path: Path) -> None:
 
 def _drop_rows(path: Path, drop: Callable[[TrialResult], bool]) -> int:
     """Rewrite ``path`` (atomically) without the rows ``drop`` selects and torn lines."""
-    if not path.exists():
-        return 0
     keep, dropped = [], 0
-    for line in path.read_text().splitlines():
-        try:
-            r = TrialResult.from_dict(json.loads(line))
-        except (json.JSONDecodeError, TypeError, KeyError, AttributeError):
-            continue
+    for line, r in _rows(path):
         if drop(r):
             dropped += 1
         else:
