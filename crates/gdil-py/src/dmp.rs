@@ -4,8 +4,10 @@
 use gdil_core::dmp::{
     Dmp, DmpConfig, ForcingModel, GmmInit, Integrator, RolloutOptions, WeightFit,
 };
+use gdil_core::lwr::Basis;
 use numpy::PyArrayDyn;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 use crate::convert::{extract, run_detached_watched, to_numpy};
 use crate::errors::{invalid, shape_err, to_py};
@@ -47,6 +49,28 @@ fn parse_gmm_init(s: &str) -> PyResult<GmmInit> {
             "gmm_init",
             format!("must be 'time', 'phase' or 'kmeans++', got {s:?}"),
         )),
+    }
+}
+
+fn forcing_name(f: ForcingModel) -> &'static str {
+    match f {
+        ForcingModel::Gmr => "gmr",
+        ForcingModel::Lwr => "lwr",
+    }
+}
+
+fn weight_fit_name(w: WeightFit) -> &'static str {
+    match w {
+        WeightFit::Lwr => "lwr",
+        WeightFit::LeastSquares => "lstsq",
+    }
+}
+
+fn gmm_init_name(g: GmmInit) -> &'static str {
+    match g {
+        GmmInit::TimeSlices => "time",
+        GmmInit::PhaseSlices => "phase",
+        GmmInit::KMeansPlusPlus => "kmeans++",
     }
 }
 
@@ -136,8 +160,131 @@ fn dmp_imitate(
 
 type Arr<'py> = Bound<'py, PyArrayDyn<f64>>;
 
+/// Everything a fitted model holds, as plain Python values (pickle support).
+fn model_state<'py>(py: Python<'py>, m: &Dmp) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let c = &m.config;
+    d.set_item("n_basis", c.n_basis)?;
+    d.set_item("alpha_z", c.alpha_z)?;
+    d.set_item("beta_z", c.beta_z)?;
+    d.set_item("alpha_s", c.alpha_s)?;
+    d.set_item("forcing", forcing_name(c.forcing))?;
+    d.set_item("n_gmm_components", c.n_gmm_components)?;
+    d.set_item("gmm_reg_covar", c.gmm_reg_covar)?;
+    d.set_item("gmm_tol", c.gmm_tol)?;
+    d.set_item("gmm_max_iter", c.gmm_max_iter)?;
+    d.set_item("gmm_init", gmm_init_name(c.gmm_init))?;
+    d.set_item("gmm_max_samples", c.gmm_max_samples)?;
+    d.set_item("weight_fit", weight_fit_name(c.weight_fit))?;
+    d.set_item("lstsq_ridge", c.lstsq_ridge)?;
+    d.set_item("normalize_amplitude", c.normalize_amplitude)?;
+    d.set_item("eps_amp", c.eps_amp)?;
+    d.set_item("amp_ratio_min", c.amp_ratio_min)?;
+    d.set_item("smoothing", c.smoothing)?;
+    d.set_item("spatial_scaling", c.spatial_scaling)?;
+    d.set_item("dim", m.dim)?;
+    d.set_item("centers", m.basis.centers.clone())?;
+    d.set_item("widths", m.basis.widths.clone())?;
+    d.set_item("weights", m.weights.clone())?;
+    d.set_item("tau", m.tau)?;
+    d.set_item("start", m.start.clone())?;
+    d.set_item("goal", m.goal.clone())?;
+    d.set_item("degenerate", m.degenerate.clone())?;
+    d.set_item("amplitude_ratio", m.amplitude_ratio.clone())?;
+    d.set_item("times", m.times.clone())?;
+    d.set_item("phase", m.phase.clone())?;
+    d.set_item("forcing_target", m.forcing_target.clone())?;
+    d.set_item("mean_demo", m.mean_demo.clone())?;
+    d.set_item("gmm_n_iter", m.gmm_n_iter.clone())?;
+    Ok(d)
+}
+
+fn item<'py, T: FromPyObject<'py>>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<T> {
+    match d.get_item(key)? {
+        Some(v) => v.extract(),
+        None => Err(invalid("state", format!("missing key {key:?}"))),
+    }
+}
+
+/// Rebuild a fitted model from [`model_state`], checking every length.
+#[pyfunction]
+fn _dmp_from_state(state: &Bound<'_, PyDict>) -> PyResult<DmpModel> {
+    let config = DmpConfig {
+        n_basis: item(state, "n_basis")?,
+        alpha_z: item(state, "alpha_z")?,
+        beta_z: item(state, "beta_z")?,
+        alpha_s: item(state, "alpha_s")?,
+        forcing: parse_forcing(&item::<String>(state, "forcing")?)?,
+        n_gmm_components: item(state, "n_gmm_components")?,
+        gmm_reg_covar: item(state, "gmm_reg_covar")?,
+        gmm_tol: item(state, "gmm_tol")?,
+        gmm_max_iter: item(state, "gmm_max_iter")?,
+        gmm_init: parse_gmm_init(&item::<String>(state, "gmm_init")?)?,
+        gmm_max_samples: item(state, "gmm_max_samples")?,
+        weight_fit: parse_weight_fit(&item::<String>(state, "weight_fit")?)?,
+        lstsq_ridge: item(state, "lstsq_ridge")?,
+        normalize_amplitude: item(state, "normalize_amplitude")?,
+        eps_amp: item(state, "eps_amp")?,
+        amp_ratio_min: item(state, "amp_ratio_min")?,
+        smoothing: item(state, "smoothing")?,
+        spatial_scaling: item(state, "spatial_scaling")?,
+    };
+    let dim: usize = item(state, "dim")?;
+    let basis = Basis {
+        centers: item(state, "centers")?,
+        widths: item(state, "widths")?,
+    };
+    let m = Dmp {
+        config,
+        dim,
+        weights: item(state, "weights")?,
+        tau: item(state, "tau")?,
+        start: item(state, "start")?,
+        goal: item(state, "goal")?,
+        degenerate: item(state, "degenerate")?,
+        amplitude_ratio: item(state, "amplitude_ratio")?,
+        times: item(state, "times")?,
+        phase: item(state, "phase")?,
+        forcing_target: item(state, "forcing_target")?,
+        mean_demo: item(state, "mean_demo")?,
+        gmm_n_iter: item(state, "gmm_n_iter")?,
+        basis,
+    };
+    let nb = m.basis.centers.len();
+    let nt = m.times.len();
+    let ok = dim > 0
+        && nb >= 2
+        && m.basis.widths.len() == nb
+        && m.weights.len() == dim * nb
+        && m.start.len() == dim
+        && m.goal.len() == dim
+        && m.degenerate.len() == dim
+        && m.amplitude_ratio.len() == dim
+        && m.phase.len() == nt
+        && m.forcing_target.len() == nt * dim
+        && m.mean_demo.len() == nt * dim
+        && m.tau.is_finite()
+        && m.tau > 0.0;
+    if !ok {
+        return Err(invalid(
+            "state",
+            "inconsistent array lengths: not the state of a fitted DmpModel",
+        ));
+    }
+    Ok(DmpModel { inner: m })
+}
+
 #[pymethods]
 impl DmpModel {
+    /// Pickle support: the model rebuilt from its state, bit for bit.
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        let f = py.import("gdil._core")?.getattr("_dmp_from_state")?;
+        Ok((f, (model_state(py, &self.inner)?,)))
+    }
+
     /// Integrate Eq. 33 from `start` to `goal` over [0, (1 + settle) tau] (or
     /// [0, duration]): returns (t, Y, Yd, Ydd).
     #[pyo3(signature = (
@@ -268,5 +415,6 @@ impl DmpModel {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<DmpModel>()?;
     m.add_function(wrap_pyfunction!(dmp_imitate, m)?)?;
+    m.add_function(wrap_pyfunction!(_dmp_from_state, m)?)?;
     Ok(())
 }
