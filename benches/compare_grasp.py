@@ -24,7 +24,7 @@ from compare import Row, median_time  # noqa: E402
 
 def _robot():
     try:
-        from gdil import robots
+        from gdil.robot import franka as robots
 
         return robots.panda(), "gdil.Robot"
     except (ImportError, AttributeError):
@@ -58,16 +58,16 @@ def cpu_time(fn, n: int = 20) -> float:
 
 def run(quick: bool = False) -> list[Row]:
     import mujoco
-    from gdil.camera import Intrinsics, camera_pose, make_renderer, render_depth
     from gdil.grasp import GraspConfig, GraspDetector
-    from gdil.perception import segment_depth
-    from gdil.scene import random_scene
-    from gdil.scene.look import look_pose
+    from gdil.perception.segmentation import segment_depth
+    from gdil.sim import random_scene
+    from gdil.sim.camera import camera_pose, intrinsics, make_renderer, render_depth
+    from gdil.sim.look import look_pose
 
     robot, rname = _robot()
     fitter = None
     try:
-        from gdil.gmm import GaussianMixture  # noqa: F401
+        from gdil.learn.gmm import GaussianMixture  # noqa: F401
     except ImportError:
         sys.path.insert(0, str(HERE.parent / "tests"))
         from _grasp_shapes import em_shim
@@ -101,7 +101,7 @@ def run(quick: bool = False) -> list[Row]:
     qs = look_pose(scene)
     scene.data.qpos[scene.arm_qpos_adr] = qs
     mujoco.mj_forward(scene.model, scene.data)
-    K = Intrinsics.from_mujoco(scene.model, scene.camera)
+    K = intrinsics(scene.model, scene.camera)
     renderer = make_renderer(scene.model, K)
     depth = render_depth(scene.model, scene.data, scene.camera, renderer)
     T = camera_pose(scene.model, scene.data, scene.camera)

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 from compare import Row, median_time
-from gdil.pso import PoseOptimizer, PoseOptimizerConfig
-from gdil.robots import panda
+from gdil.robot.franka import panda
+from gdil.robot.pose_optimizer import PoseOptimizer, PoseOptimizerConfig
 
 Q0 = np.array([0.1, -0.3, 0.05, -2.2, 0.05, 1.9, 0.7])
 

@@ -24,7 +24,7 @@ HERE = Path(__file__).resolve().parent
 
 
 def _setup(n: int):
-    from gdil.robots import panda
+    from gdil.robot.franka import panda
 
     robot = panda()
     qs = robot.random_configurations(n, seed=0)

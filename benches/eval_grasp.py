@@ -36,10 +36,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sklearn", action="store_true", help="EM by scikit-learn (reference)")
     args = ap.parse_args(argv)
 
-    from gdil.grasp import GraspConfig, GraspDetector, evaluate_random_scenes
+    from gdil.experiments.grasp_eval import evaluate_random_scenes
+    from gdil.grasp import GraspConfig, GraspDetector
 
     try:
-        from gdil import robots
+        from gdil.robot import franka as robots
 
         robot = robots.panda()
     except (ImportError, AttributeError):
@@ -74,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         seeds = list(range(args.start, args.start + args.scenes))
     noise = None
     if args.noise:
-        from gdil.camera import DepthNoise
+        from gdil.perception.camera import DepthNoise
 
         def noise(seed: int) -> DepthNoise:
             return DepthNoise(seed=seed)

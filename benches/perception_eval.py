@@ -18,17 +18,17 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported (headless
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
-from gdil.camera import (  # noqa: E402
-    DepthNoise,
-    Intrinsics,
+from gdil.perception.camera import DepthNoise
+from gdil.perception.segmentation import PerceptionConfig, score_segmentation, segment_depth  # noqa: E402
+from gdil.sim import random_scene  # noqa: E402
+from gdil.sim.camera import (
     camera_pose,
+    intrinsics,
     make_renderer,
     render_depth,
     render_segmentation,
 )
-from gdil.perception import PerceptionConfig, score_segmentation, segment_depth  # noqa: E402
-from gdil.scene import random_scene  # noqa: E402
-from gdil.scene.look import look_pose  # noqa: E402
+from gdil.sim.look import look_pose  # noqa: E402
 
 
 def evaluate(
@@ -43,7 +43,7 @@ def evaluate(
         m, d = scene.model, scene.data
         d.qpos[scene.arm_qpos_adr] = look_pose(scene)
         mujoco.mj_forward(m, d)
-        K = Intrinsics.from_mujoco(m, scene.camera)
+        K = intrinsics(m, scene.camera)
         r = make_renderer(m, K)
         render_depth(m, d, scene.camera, r)  # first frame is slow (GL warm-up)
         t0 = time.perf_counter()

@@ -12,16 +12,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported (headless
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
-from gdil.camera import (  # noqa: E402
-    Intrinsics,
-    camera_pose,
-    make_renderer,
-    render_depth,
-    render_rgb,
-    render_segmentation,
-)
-from gdil.perception import segment_depth  # noqa: E402
-from gdil.scene import (  # noqa: E402
+from gdil.perception.segmentation import segment_depth  # noqa: E402
+from gdil.sim import (
     Executor,
     SiteIK,
     bar,
@@ -32,6 +24,14 @@ from gdil.scene import (  # noqa: E402
     look_pose,
     random_scene,
     top_down,
+)
+from gdil.sim.camera import (
+    camera_pose,
+    intrinsics,
+    make_renderer,
+    render_depth,
+    render_rgb,
+    render_segmentation,
 )
 
 
@@ -49,7 +49,7 @@ def render_figures():
     m, d = s.model, s.data
     d.qpos[s.arm_qpos_adr] = look_pose(s)
     mujoco.mj_forward(m, d)
-    K = Intrinsics.from_mujoco(m, s.camera)
+    K = intrinsics(m, s.camera)
     t0 = time.perf_counter()
     r = make_renderer(m, K)
     t_ctx = 1000 * (time.perf_counter() - t0)

@@ -15,7 +15,7 @@ import math
 import time
 
 import numpy as np
-from gdil.scene import Executor, SiteIK, cartesian_segment, random_scene, top_down
+from gdil.sim import Executor, SiteIK, cartesian_segment, random_scene, top_down
 
 _PART = {"L": 0, "T": 1, "U": 0}
 

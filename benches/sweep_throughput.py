@@ -23,7 +23,7 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from gdil.evaluation import (  # noqa: E402
+from gdil.experiments.trials import (
     ProcessBackend,
     RayBackend,
     SerialBackend,

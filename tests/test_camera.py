@@ -7,20 +7,18 @@ import math
 import mujoco
 import numpy as np
 import pytest
-from gdil.camera import (
-    DepthNoise,
-    Intrinsics,
-    backproject,
+from gdil.errors import InvalidInputError
+from gdil.perception.camera import DepthNoise, Intrinsics, backproject, to_base
+from gdil.sim import box, build_scene
+from gdil.sim.camera import (
     camera_pose,
     hand_eye,
+    intrinsics,
     make_renderer,
     render_depth,
     render_segmentation,
-    to_base,
 )
-from gdil.errors import InvalidInputError
-from gdil.scene import box, build_scene
-from gdil.scene.look import coverage, look_pose
+from gdil.sim.look import coverage, look_pose
 
 
 def _user_model(cam_pos=(0.1, -0.05, 0.5), box_pos=(0.15, 0.05, 0.02), half=0.02):
@@ -38,20 +36,20 @@ def _user_model(cam_pos=(0.1, -0.05, 0.5), box_pos=(0.15, 0.05, 0.02), half=0.02
 
 def test_intrinsics_from_fovy():
     s = build_scene([])
-    K = Intrinsics.from_mujoco(s.model, "wrist")
+    K = intrinsics(s.model, "wrist")
     f = 240 / math.tan(math.radians(29))
     assert K.fx == pytest.approx(432.97, abs=0.01) and K.fx == pytest.approx(f)
     assert (K.cx, K.cy, K.width, K.height) == (319.5, 239.5, 640, 480)
-    K2 = Intrinsics.from_mujoco(s.model, "wrist", 320, 240)
+    K2 = intrinsics(s.model, "wrist", 320, 240)
     assert K2.fy == pytest.approx(f / 2) and K2.cx == 159.5
     np.testing.assert_allclose(K.matrix[0], [K.fx, 0, 319.5])
     with pytest.raises(InvalidInputError):
-        Intrinsics.from_mujoco(s.model, "nope")
+        intrinsics(s.model, "nope")
 
 
 def test_user_scene_backprojection_and_row_order():
     m, d = _user_model()
-    K = Intrinsics.from_mujoco(m, "top")
+    K = intrinsics(m, "top")
     r = make_renderer(m, K)
     depth = render_depth(m, d, "top", r)
     assert depth.shape == (240, 320) and depth.dtype == np.float32
@@ -78,7 +76,7 @@ def test_optical_frame_convention():
     # optical z = world -z, optical y (image down) = world -y.
     np.testing.assert_allclose(T[:3, :3], np.diag([1.0, -1.0, -1.0]), atol=1e-12)
     np.testing.assert_allclose(T[:3, 3], [0.1, -0.05, 0.5])
-    K = Intrinsics.from_mujoco(m, "top")
+    K = intrinsics(m, "top")
     p = np.array([[0.01, -0.02, 0.4], [0.0, 0.0, 1.0]])
     uv = K.project(p)
     np.testing.assert_allclose(uv[1], [K.cx, K.cy])
@@ -97,7 +95,7 @@ def test_wrist_camera_box_top_accuracy():
     assert coverage(s, q) == pytest.approx(1.0)
     d.qpos[s.arm_qpos_adr] = q
     mujoco.mj_forward(m, d)
-    K = Intrinsics.from_mujoco(m, s.camera)
+    K = intrinsics(m, s.camera)
     r = make_renderer(m, K)
     depth = render_depth(m, d, s.camera, r)
     seg = render_segmentation(m, d, s.camera, r).ravel()
@@ -172,7 +170,7 @@ def test_intrinsics_sensorsize_camera_matches_render():
     m = spec.compile()
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
-    K = Intrinsics.from_mujoco(m, "c")
+    K = intrinsics(m, "c")
     r = make_renderer(m, K)
     depth = render_depth(m, d, "c", r)
     r.close()
@@ -189,10 +187,10 @@ def test_headless_rendering_when_mujoco_is_imported_first():
 
     code = (
         "import mujoco\n"
-        "from gdil.scene import build_scene\n"
-        "from gdil.camera import Intrinsics, make_renderer, render_depth\n"
+        "from gdil.sim import build_scene\n"
+        "from gdil.sim.camera import intrinsics, make_renderer, render_depth\n"
         "s = build_scene([])\n"
-        "r = make_renderer(s.model, Intrinsics.from_mujoco(s.model, 'wrist', 64, 48))\n"
+        "r = make_renderer(s.model, intrinsics(s.model, 'wrist', 64, 48))\n"
         "print(render_depth(s.model, s.data, 'wrist', r).shape)\n"
     )
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}

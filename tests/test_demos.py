@@ -8,8 +8,8 @@ import os
 import gdil
 import numpy as np
 import pytest
-from gdil import demos as D
 from gdil import errors
+from gdil.learn import demos as D
 
 START = np.array([0.3, 0.0, 0.5])
 GOAL = np.array([0.5, 0.2, 0.2])
@@ -338,7 +338,7 @@ def test_pick_and_place_chain():
 def test_align_demonstrations():
     demos = D.synthetic(START, GOAL, 5, seed=2)
     t, y = D.align_demonstrations(demos)
-    from gdil.dtw import median_reference
+    from gdil.learn.dtw import median_reference
 
     r = median_reference([len(d) for d in demos])
     assert y.shape == (5, len(demos[r]), 3)

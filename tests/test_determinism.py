@@ -88,7 +88,7 @@ def routines(panda) -> dict:
         return _digest(*m.rollout())
 
     def scene():
-        from gdil.scene import random_objects
+        from gdil.sim import random_objects
 
         return hashlib.sha256(repr(random_objects(4, seed=13)).encode()).hexdigest()
 

@@ -10,7 +10,7 @@ import pytest
 from dtaidistance import dtw as dtw1
 from dtaidistance import dtw_ndim
 from gdil import errors
-from gdil.dtw import median_reference
+from gdil.learn.dtw import median_reference
 from scipy.spatial.distance import cdist
 from tslearn.metrics import dtw_path, dtw_path_from_metric
 
@@ -399,7 +399,7 @@ def test_align_bad_input():
 
 
 def test_align_accepts_demonstrations():
-    from gdil import demos as D
+    from gdil.learn import demos as D
 
     ds = D.synthetic([0.3, 0.0, 0.5], [0.5, 0.2, 0.2], 3, seed=5)
     np.testing.assert_array_equal(gdil.align(ds), gdil.align([d.positions for d in ds]))

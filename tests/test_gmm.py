@@ -11,13 +11,8 @@ import warnings
 import gdil
 import numpy as np
 import pytest
-from gdil.errors import (
-    InvalidInputError,
-    NonFiniteError,
-    NotFittedError,
-    ShapeError,
-)
-from gdil.gmm import ConvergenceWarning
+from gdil.errors import InvalidInputError, NonFiniteError, NotFittedError, ShapeError
+from gdil.learn.gmm import ConvergenceWarning
 
 sk_mixture = pytest.importorskip("sklearn.mixture")
 

@@ -23,6 +23,7 @@ from gdil.grasp import (
     sample_gaussian,
     wrap_half_pi,
 )
+from gdil.sim.camera import detect_from_camera
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -32,7 +33,7 @@ L_MAX = 0.08
 # ----------------------------------------------------------------------------- fixtures
 def _fitter():
     """The EM fitter of the K loop: gdil.GaussianMixture with the spec §3.2 settings."""
-    from gdil.gmm import GaussianMixture
+    from gdil.learn.gmm import GaussianMixture
 
     def fit(xy, k):
         gm = GaussianMixture(
@@ -50,7 +51,7 @@ def fitter():
 
 @pytest.fixture(scope="module")
 def robot():
-    from gdil import robots
+    from gdil.robot import franka as robots
 
     return robots.panda()
 
@@ -464,25 +465,25 @@ def test_plot_detection(tmp_path, rng, detector, q_home):
 # ----------------------------------------------------------------------------- scenes
 def test_detect_from_camera_random_scene(robot, detector):
     import mujoco
-    from gdil.scene import random_scene
-    from gdil.scene.look import look_pose
+    from gdil.sim import random_scene
+    from gdil.sim.look import look_pose
 
     scene = random_scene(4, 3)
     q = look_pose(scene)
     scene.data.qpos[scene.arm_qpos_adr] = q
     mujoco.mj_forward(scene.model, scene.data)
-    res = detector.detect_from_camera(scene.model, scene.data, scene.camera)  # q from data
+    res = detect_from_camera(detector, scene.model, scene.data, scene.camera)  # q from data
     assert len(res) == 4 and len(res.ranked) == 4
     assert np.allclose(res.q_current, q)
     assert "observation" in res.extras and res.extras["perception_s"] > 0
-    from gdil.grasp import score_detection
+    from gdil.experiments.grasp_eval import score_detection
 
     assert all(s.ok for s in score_detection(scene, res)), score_detection(scene, res)
     # D435-like depth noise and dropout: still every object found and graspable
-    from gdil.camera import DepthNoise
+    from gdil.perception.camera import DepthNoise
 
-    noisy = detector.detect_from_camera(
-        scene.model, scene.data, scene.camera, q, noise=DepthNoise()
+    noisy = detect_from_camera(
+        detector, scene.model, scene.data, scene.camera, q, noise=DepthNoise()
     )
     assert len(noisy.ranked) == 4
     for s in score_detection(scene, noisy):
@@ -492,7 +493,7 @@ def test_detect_from_camera_random_scene(robot, detector):
 
 
 def test_accuracy_random_scenes_fast(detector):
-    from gdil.grasp import evaluate_random_scenes
+    from gdil.experiments.grasp_eval import evaluate_random_scenes
 
     summ = evaluate_random_scenes(detector, range(10), n_objects=6)
     assert summ.n_detected == summ.n_objects == 60
@@ -504,7 +505,7 @@ def test_accuracy_random_scenes_fast(detector):
 
 @pytest.mark.slow
 def test_accuracy_random_scenes_200(detector):
-    from gdil.grasp import evaluate_random_scenes
+    from gdil.experiments.grasp_eval import evaluate_random_scenes
 
     summ = evaluate_random_scenes(detector, range(1000, 1200))
     print(summ.table())
@@ -641,7 +642,7 @@ def test_trim_joints_never_lengthens_and_respects_budget(rng):
 def test_kloop_records_trimmed_boxes(rng, fitter):
     # an L whose two arm components overlap at the corner (the scene's seed-1173 L)
     from _grasp_shapes import spec_cloud
-    from gdil.scene.objects import l_shape
+    from gdil.sim.objects import l_shape
 
     obj = l_shape("L", 0.0923, 0.0314, 0.0347, x=0.4587, y=-0.0611, yaw=2.2522)
     from gdil.grasp import Occupancy
@@ -663,7 +664,7 @@ def test_kloop_records_trimmed_boxes(rng, fitter):
 
 def test_em_retries_deterministic_and_recorded(rng, robot, q_home):
     from _grasp_shapes import spec_cloud
-    from gdil.scene.objects import l_shape
+    from gdil.sim.objects import l_shape
 
     obj = l_shape("L", 0.0923, 0.0314, 0.0347, x=0.4587, y=-0.0611, yaw=2.2522)
     cfg = GraspConfig(joint_trim=None, em_retries=4)
@@ -697,8 +698,8 @@ def test_regression_failed_composites_synthetic(detector, seed, kind, dims, x, y
     import types
 
     from _grasp_shapes import spec_cloud
-    from gdil.grasp import score_detection
-    from gdil.scene.objects import l_shape, u_shape
+    from gdil.experiments.grasp_eval import score_detection
+    from gdil.sim.objects import l_shape, u_shape
 
     make = l_shape if kind == "L" else u_shape
     obj = make(f"{kind}{seed}", *dims, x=x, y=y, yaw=yaw)
@@ -715,7 +716,7 @@ def test_regression_failed_composites_synthetic(detector, seed, kind, dims, x, y
 
 
 def test_regression_failed_composites_camera(detector):
-    from gdil.grasp import evaluate_random_scenes
+    from gdil.experiments.grasp_eval import evaluate_random_scenes
 
     summ = evaluate_random_scenes(detector, [1017, 1034, 1133, 1173, 1198])
     comp = [s for s in summ.scores if s.kind in ("L", "T", "U")]
@@ -729,7 +730,7 @@ def test_regression_failed_composites_camera(detector):
             assert s.com_lever <= s.center_err + 1e-9
     assert "CoM lever" in summ.table()
     # the same scenes with D435-like depth noise
-    from gdil.camera import DepthNoise
+    from gdil.perception.camera import DepthNoise
 
     noisy = evaluate_random_scenes(detector, [1034, 1173], noise=lambda s: DepthNoise(seed=s))
     assert all(s.ok for s in noisy.scores), [s for s in noisy.scores if not s.ok]
@@ -768,7 +769,7 @@ def test_com_tiebreak_selects_the_candidate_nearest_the_centroid(robot, q_home):
 
 def test_com_tiebreak_u_shape_takes_the_base(robot, q_home):
     from _grasp_shapes import spec_cloud
-    from gdil.scene.objects import u_shape
+    from gdil.sim.objects import u_shape
 
     # the seed-1133 U: base + two arm boxes; the base box holds the part at its centroid
     obj = u_shape("U", 0.1246, 0.0819, 0.0264, 0.0291, x=0.5673, y=-0.0891, yaw=0.8966)

@@ -7,8 +7,9 @@ import json
 import numpy as np
 import pytest
 from gdil.errors import ShapeError
-from gdil.evaluation import TrialSpec, load_results, report, run_trials
-from gdil.metrics import ObjectOutcome, TrialResult, rmse, summarize, wilson_interval
+from gdil.experiments.metrics import ObjectOutcome, TrialResult, summarize, wilson_interval
+from gdil.experiments.trials import TrialSpec, load_results, report, run_trials
+from gdil.geometry import rmse
 
 
 def test_rmse_eq55_against_numpy(rng):

@@ -18,7 +18,7 @@ def test_error_hierarchy_is_value_error():
 
 
 def test_panda_assets_are_installed():
-    from gdil.assets import panda_mesh_dir, panda_urdf_path
+    from gdil.robot.assets import panda_mesh_dir, panda_urdf_path
 
     assert panda_urdf_path().is_file()
     assert (panda_mesh_dir() / "collision" / "link0.stl").is_file()

@@ -5,19 +5,19 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from gdil.camera import DepthNoise, Intrinsics, make_renderer, render_segmentation
 from gdil.errors import InvalidInputError
-from gdil.perception import (
+from gdil.perception.camera import DepthNoise
+from gdil.perception.segmentation import (
     PerceptionConfig,
     euclidean_clusters,
     extract_objects,
     fit_plane_ransac,
-    observe,
     score_segmentation,
     voxel_downsample,
 )
-from gdil.scene import random_scene
-from gdil.scene.look import look_pose
+from gdil.sim import random_scene
+from gdil.sim.camera import intrinsics, make_renderer, observe, render_segmentation
+from gdil.sim.look import look_pose
 
 
 def _blob(rng, centre, n=500, size=0.02):
@@ -91,7 +91,7 @@ def _look(seed, n):
 
 def _score(scene, config=None, noise=None):
     m, d = scene.model, scene.data
-    r = make_renderer(m, Intrinsics.from_mujoco(m, scene.camera))
+    r = make_renderer(m, intrinsics(m, scene.camera))
     obs = observe(m, d, scene.camera, config, renderer=r, noise=noise)
     gt = render_segmentation(m, d, scene.camera, r)
     r.close()

@@ -7,11 +7,11 @@ import math
 
 import numpy as np
 import pytest
+from gdil.experiments.factory import make_gdil
 from gdil.grasp import GraspConfig, GraspDetector
-from gdil.pipeline import make_gdil
-from gdil.robots import panda
-from gdil.scene import build_scene
-from gdil.scene.objects import bar, box
+from gdil.robot.franka import panda
+from gdil.sim import build_scene
+from gdil.sim.objects import bar, box
 
 
 @pytest.fixture(scope="module")
@@ -65,8 +65,8 @@ def test_no_criteria_ablation_takes_the_whole_object_box():
 
 def test_video_recorder_writes_an_mp4(tmp_path):
     pytest.importorskip("imageio_ffmpeg")
-    from gdil.scene.execution import Executor
-    from gdil.video import Recorder
+    from gdil.sim.execution import Executor
+    from gdil.sim.video import Recorder
 
     scene = _scene()
     ex = Executor(scene)
@@ -81,8 +81,8 @@ def test_video_recorder_writes_an_mp4(tmp_path):
 
 def test_demo_start_option():
     from gdil.errors import InvalidInputError
-    from gdil.pipeline import GDIL, GDILConfig
-    from gdil.tsril import TSRIL, default_segments
+    from gdil.plan.loop import GDIL, GDILConfig
+    from gdil.plan.tsril import TSRIL, default_segments
 
     robot = panda()
     det = GraspDetector(robot, GraspConfig())

@@ -12,8 +12,14 @@ import gdil
 import numpy as np
 import pytest
 from gdil import errors
-from gdil.pso import PathSolution, PoseOptimizer, PoseOptimizerConfig, Solution, minimize
-from gdil.robots import panda
+from gdil.robot.franka import panda
+from gdil.robot.pose_optimizer import (
+    PathSolution,
+    PoseOptimizer,
+    PoseOptimizerConfig,
+    Solution,
+    minimize,
+)
 
 
 @pytest.fixture(scope="module")

@@ -493,7 +493,7 @@ def test_dtw_length_one_both_sides():
 @FAST
 @given(st.data(), st.integers(0, 300))
 def test_perception_hostile(data, n):
-    from gdil import perception
+    from gdil.perception import segmentation as perception
 
     P = data.draw(values((n, 3), scale=0.1))
     Pp = data.draw(presented(P))
@@ -516,7 +516,7 @@ def test_perception_hostile(data, n):
 @FAST
 @given(st.data(), st.integers(0, 12), st.integers(0, 12))
 def test_backproject_hostile(data, h, w):
-    from gdil.camera import Intrinsics, backproject
+    from gdil.perception.camera import Intrinsics, backproject
 
     depth = data.draw(values((h, w)))
     K = Intrinsics(fx=100.0, fy=100.0, cx=w / 2, cy=h / 2, width=w, height=h)

@@ -8,8 +8,8 @@ import pinocchio as pin
 import pytest
 from gdil import _core
 from gdil.errors import InvalidInputError, NonFiniteError, ShapeError
-from gdil.robot import RobotModelError
-from gdil.robots import panda
+from gdil.robot.franka import panda
+from gdil.robot.model import RobotModelError
 
 FRAME = "panda_hand_tcp"
 
@@ -264,15 +264,15 @@ def test_bad_inputs(robot):
 
 def test_bad_urdf_frame_lists_frames(tmp_path):
     with pytest.raises(RobotModelError, match="panda_hand_tcp"):
-        gdil.Robot.from_urdf(gdil.assets.panda_urdf_path(), "no_such_frame")
+        gdil.Robot.from_urdf(gdil.robot.assets.panda_urdf_path(), "no_such_frame")
     with pytest.raises(RobotModelError, match="no joint"):
-        gdil.Robot.from_urdf(gdil.assets.panda_urdf_path(), FRAME, joints=["bogus"])
+        gdil.Robot.from_urdf(gdil.robot.assets.panda_urdf_path(), FRAME, joints=["bogus"])
     with pytest.raises(FileNotFoundError):
         gdil.Robot.from_urdf(tmp_path / "missing.urdf", FRAME)
 
 
 def test_from_urdf_default_joints_locks_fingers():
-    r = gdil.Robot.from_urdf(gdil.assets.panda_urdf_path(), FRAME)
+    r = gdil.Robot.from_urdf(gdil.robot.assets.panda_urdf_path(), FRAME)
     assert r.dof == 7 and r.gripper_max_opening == pytest.approx(0.08)
     q = r.random_configurations(3, seed=1)
     np.testing.assert_allclose(r.mass_matrix(q), panda().mass_matrix(q), atol=1e-12)

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 from gdil.errors import InvalidInputError
-from gdil.scene import (
+from gdil.sim import (
     GRASPABLE_WIDTH,
     GRIP_MAX,
     HOME,
@@ -24,8 +24,8 @@ from gdil.scene import (
     t_shape,
     u_shape,
 )
-from gdil.scene.execution import Executor
-from gdil.scene.ik import SiteIK, cartesian_segment, top_down
+from gdil.sim.execution import Executor
+from gdil.sim.ik import SiteIK, cartesian_segment, top_down
 
 
 @pytest.fixture(scope="module")
@@ -250,7 +250,7 @@ def test_object_parts_ground_truth():
 
 
 def test_basket_drop_points_and_contains():
-    from gdil.scene import Basket
+    from gdil.sim import Basket
 
     b = Basket()
     pts = b.drop_points(8)
@@ -279,7 +279,7 @@ def test_track_flags_instability_only_when_new(tmp_path, monkeypatch):
 
 
 def test_hermite_reference_passes_through_the_waypoints():
-    from gdil.scene.execution import _hermite
+    from gdil.sim.execution import _hermite
 
     t = np.array([0.0, 0.3, 0.5, 1.0])
     Q = np.random.default_rng(0).normal(size=(4, 7))

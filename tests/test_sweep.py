@@ -18,7 +18,17 @@ from pathlib import Path
 
 import pytest
 from gdil import cli
-from gdil.evaluation import (
+from gdil.experiments.metrics import ObjectOutcome, TrialResult
+from gdil.experiments.sweep import (
+    SweepConfigError,
+    apply_settings,
+    load_sweep,
+    parse_sweep,
+    run_sweep,
+    valid_keys,
+    write_summary,
+)
+from gdil.experiments.trials import (
     VARIANTS,
     BackendUnavailableError,
     ProcessBackend,
@@ -27,16 +37,6 @@ from gdil.evaluation import (
     load_results,
     make_backend,
     run_trials,
-)
-from gdil.metrics import ObjectOutcome, TrialResult
-from gdil.sweep import (
-    SweepConfigError,
-    apply_settings,
-    load_sweep,
-    parse_sweep,
-    run_sweep,
-    valid_keys,
-    write_summary,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -101,7 +101,7 @@ def _rows(path: Path) -> dict[str, dict]:
 def ray_session():
     if importlib.util.find_spec("ray") is None:  # not importorskip: init_ray imports it
         pytest.skip("ray is not installed (pip install 'gdil[ray]')")
-    from gdil.evaluation import init_ray
+    from gdil.experiments.trials import init_ray
 
     ray = init_ray(num_cpus=2)
     # The test module's runners are not importable in Ray's workers: ship them by value.
@@ -276,7 +276,7 @@ def test_summary_report_and_plots(tmp_path, capsys):
 
 
 def test_report_rows_name_the_variant_only_when_variants_mix():
-    from gdil.evaluation import report
+    from gdil.experiments.trials import report
 
     rows = [TrialResult.from_dict(_fake_row(TrialSpec(0, v, 1, 1, "s"))) for v in VARIANTS[:2]]
     table = report(rows)
@@ -298,7 +298,7 @@ def test_gdil_imports_and_explains_without_ray(monkeypatch, capsys):
 
 
 def test_loopback_addresses_keep_ray_on_loopback():
-    from gdil.evaluation import _is_loopback
+    from gdil.experiments.trials import _is_loopback
 
     assert _is_loopback(None) and _is_loopback("127.0.0.1:6379")
     assert _is_loopback("ray://localhost:10001") and _is_loopback("[::1]:6379")

@@ -5,16 +5,10 @@ from __future__ import annotations
 import gdil
 import numpy as np
 import pytest
-from gdil import demos
 from gdil.errors import InvalidInputError, NonFiniteError, NotFittedError, ShapeError
-from gdil.tsril import (
-    DEFAULT_SEGMENTS,
-    TSRIL,
-    GraspTarget,
-    Segment,
-    TSRILConfig,
-    top_down_rotation,
-)
+from gdil.geometry import top_down_rotation
+from gdil.learn import demos
+from gdil.plan.tsril import DEFAULT_SEGMENTS, TSRIL, GraspTarget, Segment, TSRILConfig
 
 GRASP = GraspTarget(position=np.array([0.5, -0.1, 0.05]), yaw=0.3, opening=0.04)
 PLACE = np.array([0.35, 0.35, 0.15])

@@ -1,7 +1,16 @@
 """gdil: GD-IL grasp detection and two-stage imitation learning for 7-DoF arms.
 
-The numerical kernels live in the Rust extension :mod:`gdil._core`; this
-package holds the Python front (estimators, robot model, camera, MuJoCo scene).
+The numerical kernels live in the Rust extension :mod:`gdil._core`; the
+package is laid out by stage (see README, "Architecture"):
+
+- :mod:`gdil.geometry`: rotations, slerp, min-jerk, RMSE
+- :mod:`gdil.learn`: GMM/EM, GMR, DTW, DMP, demonstrations
+- :mod:`gdil.robot`: the robot model (pinocchio → Rust chain), the Panda, the pose optimiser
+- :mod:`gdil.perception`: pinhole camera maths and segmentation, no simulator
+- :mod:`gdil.grasp`: manipulability–GMM grasp detection
+- :mod:`gdil.plan`: TS-RIL and the GD-IL task loop
+- :mod:`gdil.sim`: the MuJoCo scene, cameras, execution
+- :mod:`gdil.experiments`: variants, trials, sweeps, metrics, reports
 """
 
 from __future__ import annotations
@@ -14,25 +23,52 @@ import os as _os
 if not _os.environ.get("DISPLAY") and not _os.environ.get("WAYLAND_DISPLAY"):
     _os.environ.setdefault("MUJOCO_GL", "egl")
 
-from . import demos, errors, pso, robots  # noqa: E402
-from ._core import __version__  # noqa: E402
-from .dmp import DMP  # noqa: E402
-from .dtw import align, dtw, dtw_distance  # noqa: E402  (the function shadows the module name)
-from .gmm import GaussianMixture  # noqa: E402
-from .gmr import GMR  # noqa: E402
-from .grasp import (  # noqa: E402
-    Grasp,
-    GraspBox,
-    GraspConfig,
-    GraspDetector,
-    detect_from_camera,
-    plot_detection,
+from . import (  # noqa: E402
+    _compat,  # noqa: E402
+    errors,
+    geometry,
+    grasp,
+    learn,
+    perception,
+    plan,
+    robot,
+    sim,
 )
-from .pso import PathSolution, PoseOptimizer, PoseOptimizerConfig, Solution  # noqa: E402
-from .robot import IkSolution, Robot, RobotModelError, RobotState  # noqa: E402
-from .tsril import TSRIL, GraspTarget, JointTrajectory, Segment, TSRILConfig  # noqa: E402
+from ._core import __version__  # noqa: E402
+from .grasp import Grasp, GraspBox, GraspConfig, GraspDetector, plot_detection  # noqa: E402
+from .learn import DMP, GMR, GaussianMixture, align, demos, dtw, dtw_distance  # noqa: E402
+from .plan import (  # noqa: E402
+    GDIL,
+    TSRIL,
+    GDILConfig,
+    GraspTarget,
+    JointTrajectory,
+    Segment,
+    TSRILConfig,  # noqa: E402
+)
+from .robot import (  # noqa: E402  # noqa: E402
+    IkSolution,
+    PathSolution,
+    PoseOptimizer,
+    PoseOptimizerConfig,
+    Robot,
+    RobotModelError,
+    RobotState,
+    Solution,
+)
+from .robot import franka as _franka  # noqa: E402
+from .robot import pose_optimizer as pso  # noqa: E402
+from .sim.camera import detect_from_camera  # noqa: E402
 
-__all__ = ["__version__", "errors"]
+_compat.install()
+
+#: ``gdil.robots.panda()``: the ready-made robots (module :mod:`gdil.robot.franka`).
+robots = _franka
+# Public short paths that are plain aliases of their modules (``import gdil.pso`` works).
+_compat.alias({"gdil.robots": robots, "gdil.pso": pso, "gdil.demos": demos})
+
+__all__ = ["__version__", "errors", "geometry"]
+__all__ += ["experiments", "grasp", "learn", "perception", "plan", "robot", "sim"]
 __all__ += ["GMR", "GaussianMixture"]
 __all__ += ["DMP"]
 __all__ += ["align", "demos", "dtw", "dtw_distance"]
@@ -46,4 +82,17 @@ __all__ += [
     "plot_detection",
 ]
 __all__ += ["PathSolution", "PoseOptimizer", "PoseOptimizerConfig", "Solution", "pso"]
-__all__ += ["GraspTarget", "JointTrajectory", "Segment", "TSRIL", "TSRILConfig"]
+__all__ += ["GDIL", "GDILConfig", "GraspTarget", "JointTrajectory", "Segment"]
+__all__ += ["TSRIL", "TSRILConfig"]
+
+
+def __getattr__(name: str):
+    # ``gdil.experiments`` is imported on first use: it pulls in the whole
+    # evaluation stack (schedulers, reports), which a user of the pieces never needs.
+    import importlib
+
+    if name == "experiments":
+        return importlib.import_module(".experiments", __name__)
+    if f"{__name__}.{name}" in _compat.MOVED:  # an old module path, e.g. gdil.scene
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module 'gdil' has no attribute {name!r}")

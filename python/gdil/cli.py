@@ -20,7 +20,7 @@ def _objects(text: str) -> tuple[int, int]:
 
 
 def _add_backend_args(p: argparse.ArgumentParser) -> None:
-    from .evaluation import BACKENDS, DEFAULT_MAX_RETRIES
+    from .experiments.trials import BACKENDS, DEFAULT_MAX_RETRIES
 
     p.add_argument(
         "--backend",
@@ -46,7 +46,7 @@ def _add_backend_args(p: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .evaluation import VARIANTS
+    from .experiments.trials import VARIANTS
 
     ap = argparse.ArgumentParser(
         prog="gdil",
@@ -128,8 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _run(args)
     except Exception as exc:
-        from .evaluation import BackendUnavailableError
-        from .sweep import SweepConfigError
+        from .experiments.sweep import SweepConfigError
+        from .experiments.trials import BackendUnavailableError
 
         if isinstance(exc, (BackendUnavailableError, SweepConfigError)):
             print(f"gdil {args.command}: error: {exc}", file=sys.stderr)
@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     if args.command == "demo":
-        from .pipeline import demo
+        from .experiments.factory import demo
 
         text = demo(
             seed=args.seed,
@@ -151,7 +151,7 @@ def _run(args: argparse.Namespace) -> int:
         print(text)
         return 0
     if args.command == "bench":
-        from .evaluation import bench
+        from .experiments.trials import bench
 
         text = bench(
             args.trials,
@@ -170,7 +170,7 @@ def _run(args: argparse.Namespace) -> int:
         print(f"\nreport: {Path(args.out) / 'report.md'}", file=sys.stderr)
         return 0
     if args.command == "sweep":
-        from .sweep import load_sweep, run_sweep
+        from .experiments.sweep import load_sweep, run_sweep
 
         cfg = load_sweep(args.config)
         out = Path(args.out) if args.out else Path("sweep-out") / cfg.name
@@ -189,7 +189,7 @@ def _run(args: argparse.Namespace) -> int:
         print(f"\nresults: {out / 'results.jsonl'}", file=sys.stderr)
         return 0
     if args.command == "summary":
-        from .sweep import write_summary
+        from .experiments.sweep import write_summary
 
         path = Path(args.results)
         if not path.is_file():

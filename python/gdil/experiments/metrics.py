@@ -13,8 +13,6 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ._validation import as_float_array
-
 # Failure reasons recorded per object (issue 6).
 FAILURE_REASONS = (
     "not detected",
@@ -26,21 +24,6 @@ FAILURE_REASONS = (
     "physics unstable",
     "error",
 )
-
-
-def rmse(actual: object, target: object) -> float:
-    """Root-mean-square Euclidean deviation of waypoints, Eq. (55).
-
-    Args:
-        actual: array, shape (n, 3) — executed end-effector waypoints.
-        target: array, shape (n, 3) — planned end-effector waypoints.
-
-    Returns:
-        sqrt(1/n · Σ‖p_wp,i − p_target,i‖²), in the units of the inputs (metres).
-    """
-    a = as_float_array("actual", actual, ndim=2, min_rows=1)
-    t = as_float_array("target", target, shape=a.shape)
-    return float(np.sqrt(np.mean(np.sum((a - t) ** 2, axis=1))))
 
 
 @dataclass

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..grasp import plot_detection
+
 
 def _plt():
     import matplotlib
@@ -90,8 +92,6 @@ def write_trial_plots(log, out_dir: Path, robot=None) -> list[Path]:
         fig.savefig(paths[-1], dpi=110)
         plt.close(fig)
     if log.detections:
-        from .grasp import plot_detection
-
         paths.append(out_dir / "detection.png")
         plot_detection(log.detections[0], paths[-1])
     return paths

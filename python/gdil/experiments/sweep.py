@@ -48,8 +48,16 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-from .evaluation import VARIANTS, TrialSpec, group_labels, load_results, report, result_key
+from ..grasp import GraspConfig
+from ..learn.dmp import DMP
+from ..plan.loop import GDILConfig
+from ..plan.tsril import TSRILConfig
+from ..robot.model import Robot
+from ..robot.pose_optimizer import PoseOptimizerConfig
+from .factory import _variant_configs, make_gdil
 from .metrics import TrialResult, summarize
+from .plots import _plt
+from .trials import VARIANTS, TrialSpec, group_labels, load_results, report, result_key, run_trials
 
 __all__ = [
     "Setting",
@@ -74,12 +82,6 @@ class SweepConfigError(ValueError):
 @cache
 def valid_keys() -> dict[str, tuple[str, ...]]:
     """The valid fields of every setting namespace (``{"grasp": ("f_s", …), …}``)."""
-    from .dmp import DMP
-    from .grasp import GraspConfig
-    from .pipeline import GDILConfig
-    from .pso import PoseOptimizerConfig
-    from .robot import Robot
-    from .tsril import TSRILConfig
 
     def fields(cls, skip=()):
         return tuple(f.name for f in dataclasses.fields(cls) if f.name not in skip)
@@ -136,10 +138,6 @@ def apply_settings(variant: str, settings: Mapping[str, Any]):
     Validates what can be validated without the robot (GraspConfig,
     TSRILConfig); raises :class:`SweepConfigError` on an unknown key or value.
     """
-    from .pipeline import GDILConfig, _variant_configs
-    from .pso import PoseOptimizerConfig
-    from .tsril import TSRILConfig
-
     groups = _split(settings)
     try:
         gc, tc = _variant_configs(variant)
@@ -169,8 +167,6 @@ def build_gdil(variant: str, settings: Mapping[str, Any]):
 
     :func:`gdil.pipeline.make_gdil` with the configs of :func:`apply_settings`.
     """
-    from .pipeline import make_gdil
-
     gcfg, gc, tc = apply_settings(variant, settings)
     return make_gdil(variant, gcfg, grasp_config=gc, tsril_config=tc)
 
@@ -376,8 +372,6 @@ def run_sweep(
     ``retry_failed``: rerun the recorded trials that crashed (see
     :func:`gdil.evaluation.run_trials`).
     """
-    from .evaluation import run_trials
-
     cfg = config if isinstance(config, SweepConfig) else load_sweep(config)
     out = Path(out_dir) if out_dir is not None else Path("sweep-out") / cfg.name
     out.mkdir(parents=True, exist_ok=True)
@@ -463,8 +457,6 @@ def write_summary(results: Sequence[TrialResult] | str | Path, out_dir: str | Pa
 
 
 def _plots(labels, groups, summaries, out: Path) -> list[Path]:
-    from .plots import _plt
-
     plt = _plt()
     x = list(range(len(labels)))
     short = [lab if len(lab) <= 40 else lab[:37] + "…" for lab in labels]

@@ -35,10 +35,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .factory import VARIANTS, run_trial
 from .metrics import TrialResult, summarize, table_markdown
-
-#: The full method and the ablations of issue 6, by name.
-VARIANTS = ("gdil", "no-optimizer", "no-gmm-criteria", "no-dtw", "lwr-only")
 
 #: The schedulers of :func:`run_trials`.
 BACKENDS = ("processes", "serial", "ray")
@@ -109,8 +107,6 @@ def run_spec(spec: TrialSpec) -> dict:
     """
     t0 = time.perf_counter()
     try:
-        from .pipeline import run_trial
-
         gdil = None
         if spec.settings:
             from .sweep import build_gdil

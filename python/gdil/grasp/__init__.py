@@ -8,8 +8,10 @@
 - :mod:`~gdil.grasp.detector`: :class:`GraspDetector` (IK + dynamic manipulability
   scoring, g_opt, grasp depth, pick order), :class:`GraspConfig`.
 - :mod:`~gdil.grasp.plot`: :func:`plot_detection` (like Figs. 3/6 of the paper).
-- :mod:`~gdil.grasp.camera`: :func:`detect_from_camera` (depth → objects → grasps).
-- :mod:`~gdil.grasp.evaluate`: scoring against true object poses of :mod:`gdil.scene`.
+
+Straight from a MuJoCo camera: :func:`gdil.sim.camera.detect_from_camera`
+(depth → objects → grasps); scoring against the true object poses of a
+simulated scene: :mod:`gdil.experiments.grasp_eval`.
 
 Example::
 
@@ -24,13 +26,12 @@ Example::
         print(obj.key, obj.reason)         # "ungraspable: ..."
     gdil.plot_detection(res, "detection.png")
 
-    # straight from a MuJoCo camera (any model; e.g. gdil.scene.random_scene)
-    res = det.detect_from_camera(scene.model, scene.data, "wrist")
+    # straight from a MuJoCo camera (any model; e.g. gdil.sim.random_scene)
+    res = gdil.detect_from_camera(det, scene.model, scene.data, "wrist")
 """
 
 from __future__ import annotations
 
-from .camera import detect_from_camera
 from .config import GraspConfig
 from .detector import (
     DetectionResult,
@@ -43,7 +44,6 @@ from .detector import (
     plane_points,
     top_down_pose,
 )
-from .evaluate import EvaluationSummary, ObjectScore, evaluate_random_scenes, score_detection
 from .geometry import (
     GraspBox,
     boxes_overlap,
@@ -57,7 +57,6 @@ from .plot import plot_detection
 
 __all__ = [
     "DetectionResult",
-    "EvaluationSummary",
     "Grasp",
     "GraspBox",
     "GraspCandidate",
@@ -66,20 +65,16 @@ __all__ = [
     "KLoopResult",
     "KStep",
     "ObjectDetection",
-    "ObjectScore",
     "Occupancy",
     "boxes_overlap",
     "criterion1",
     "criterion2",
-    "detect_from_camera",
     "dynamic_manipulability",
-    "evaluate_random_scenes",
     "intersection_area",
     "plane_points",
     "plot_detection",
     "run_kloop",
     "sample_gaussian",
-    "score_detection",
     "top_down_pose",
     "wrap_half_pi",
 ]

@@ -576,15 +576,6 @@ class GraspDetector:
         dt = time.perf_counter() - t0
         return ObjectDetection(key, "ok", None, pts, xy, kl, tuple(cands), grasp, tuple(notes), dt)
 
-    def detect_from_camera(
-        self, model: Any, data: Any, camera: str | int, q_current: Any = None, **kwargs: Any
-    ) -> DetectionResult:
-        """Depth image → segmented objects → ranked grasps; see
-        :func:`gdil.grasp.camera.detect_from_camera` for the keyword options."""
-        from .camera import detect_from_camera
-
-        return detect_from_camera(self, model, data, camera, q_current, **kwargs)
-
     def select(self, cands: Sequence[GraspCandidate]) -> GraspCandidate | None:
         """g_opt among scored candidates (spec §3.6, with the tie-break options).
 
@@ -814,7 +805,7 @@ class GraspDetector:
     def _default_fitter(self) -> GmmFitter:
         cfg = self.config
         try:
-            from ..gmm import GaussianMixture as _check  # noqa: F401
+            from ..learn.gmm import GaussianMixture as _check  # noqa: F401
         except ImportError as exc:  # pragma: no cover - only without the stats module
             raise ImportError(
                 "GraspDetector needs gdil.GaussianMixture (gdil.gmm) for K >= 2, "
@@ -824,7 +815,7 @@ class GraspDetector:
         def fit(xy: np.ndarray, k: int):
             import warnings
 
-            from ..gmm import GaussianMixture  # stats branch
+            from ..learn.gmm import GaussianMixture  # stats branch
 
             with warnings.catch_warnings():
                 # a non-converged fit is still a valid candidate set (spec: max_iter cap)
@@ -850,7 +841,7 @@ class GraspDetector:
         def fit(xy: np.ndarray, k: int, attempt: int):
             import warnings
 
-            from ..gmm import GaussianMixture
+            from ..learn.gmm import GaussianMixture
 
             seed = int(np.random.SeedSequence([cfg.seed, k, attempt]).generate_state(1)[0])
             with warnings.catch_warnings():

@@ -45,9 +45,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validation import as_float_array
+from .._validation import as_float_array
+from ..errors import InvalidInputError, ShapeError
 from .dtw import align as _align
-from .errors import InvalidInputError, ShapeError
+from .dtw import median_reference
 
 __all__ = [
     "SEGMENTS",
@@ -324,8 +325,6 @@ def align_demonstrations(
     for k, dm in enumerate(demos):
         if not isinstance(dm, Demonstration):
             raise InvalidInputError(f"demos[{k}]: must be a Demonstration, got {type(dm).__name__}")
-    from .dtw import median_reference
-
     ref = median_reference([len(d) for d in demos]) if reference is None else reference
     y = _align([d.positions for d in demos], ref, window=window)
     ref = int(ref) % len(demos)

@@ -49,9 +49,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from . import _core
-from ._validation import as_float_array
-from .errors import InvalidInputError, NotFittedError, ShapeError
+from .. import _core
+from .._validation import as_float_array
+from ..errors import InvalidInputError, NotFittedError, ShapeError
 
 __all__ = ["DMP", "as_demonstrations"]
 

@@ -26,9 +26,9 @@ from typing import Literal
 
 import numpy as np
 
-from . import _core
-from ._validation import as_float_array
-from .errors import InvalidInputError, ShapeError
+from .. import _core
+from .._validation import as_float_array
+from ..errors import InvalidInputError, ShapeError
 
 Metric = Literal["euclidean", "sqeuclidean"]
 

@@ -33,9 +33,9 @@ import warnings
 
 import numpy as np
 
-from . import _core
-from ._validation import as_float_array, check_random_state
-from .errors import InvalidInputError, NotFittedError
+from .. import _core
+from .._validation import as_float_array, check_random_state
+from ..errors import InvalidInputError, NotFittedError
 
 __all__ = ["ConvergenceWarning", "GaussianMixture"]
 

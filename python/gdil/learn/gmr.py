@@ -21,9 +21,9 @@ import numbers
 
 import numpy as np
 
-from . import _core
-from ._validation import as_float_array
-from .errors import InvalidInputError, NotFittedError, ShapeError
+from .. import _core
+from .._validation import as_float_array
+from ..errors import InvalidInputError, NotFittedError, ShapeError
 from .gmm import GaussianMixture
 
 __all__ = ["GMR"]

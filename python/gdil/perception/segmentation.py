@@ -2,7 +2,7 @@
 
 Pipeline (:func:`segment_depth`, or :func:`observe` which renders first):
 
-1. Back-project every valid depth pixel by Eq. (27) (:func:`gdil.camera.backproject`)
+1. Back-project every valid depth pixel by Eq. (27) (:func:`gdil.perception.camera.backproject`)
    and transform to the base frame with ^B T_C. Pixels nearer than ``min_depth``
    (0.1 m, a D435's minimum range; it also masks the gripper fingers that the
    wrist camera sees) or missing (0/NaN) are dropped.
@@ -33,16 +33,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import as_float_array
-from .camera import (
-    Intrinsics,
-    _rays,
-    camera_pose,
-    make_renderer,
-    render_depth,
-    to_base,
-)
-from .errors import InvalidInputError, NumericalError
+from .._validation import as_float_array
+from ..errors import InvalidInputError, NumericalError
+from .camera import Intrinsics, _rays, to_base
 
 
 @dataclass
@@ -379,49 +372,6 @@ def segment_depth(
 
 
 @dataclass
-class Observation:
-    """One look: the depth image, the camera model and pose, and the segmentation."""
-
-    depth: np.ndarray
-    intrinsics: Intrinsics
-    T_base_cam: np.ndarray
-    segmentation: Segmentation
-
-    @property
-    def objects(self) -> list[np.ndarray]:
-        return self.segmentation.objects
-
-
-def observe(
-    model,
-    data,
-    camera: str | int,
-    config: PerceptionConfig | None = None,
-    *,
-    renderer=None,
-    base: str | None = None,
-    noise=None,
-) -> Observation:
-    """Render ``camera``'s depth in the current state and extract the objects.
-
-    Works on any MuJoCo model; ``base`` names the robot base body (default
-    ``panda_link0`` when present, else the world). ``noise`` is an optional
-    callable on the depth image (e.g. :class:`gdil.camera.DepthNoise`).
-    ``data`` must be forward-evaluated (``mj_forward``) for the current state.
-    """
-    if renderer is not None:
-        K = Intrinsics.from_mujoco(model, camera, renderer.width, renderer.height)
-    else:
-        K = Intrinsics.from_mujoco(model, camera)
-        renderer = make_renderer(model, K)
-    depth = render_depth(model, data, camera, renderer)
-    if noise is not None:
-        depth = noise(depth)
-    T = camera_pose(model, data, camera, base=base)
-    return Observation(depth, K, T, segment_depth(depth, K, T, config))
-
-
-@dataclass
 class SegmentationScore:
     """Comparison of a :class:`Segmentation` with ground-truth labels.
 
@@ -475,14 +425,12 @@ def score_segmentation(
 
 
 __all__ = [
-    "Observation",
     "PerceptionConfig",
     "Segmentation",
     "crop",
     "euclidean_clusters",
     "extract_objects",
     "fit_plane_ransac",
-    "observe",
     "SegmentationScore",
     "score_segmentation",
     "segment_depth",

@@ -31,16 +31,19 @@ learn from one).
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
-from ._validation import as_float_array
-from .dmp import DMP
-from .errors import InvalidInputError, NotFittedError, ShapeError
+from .._validation import as_float_array
+from ..errors import InvalidInputError, NotFittedError, ShapeError
+from ..geometry import _orthonormalize, slerp_rotations, top_down_rotation
+from ..learn.dmp import DMP
+from ..learn.dtw import align
+from ..robot.pose_optimizer import PoseOptimizer, PoseOptimizerConfig
+from .trajectory import GripperEvent, JointTrajectory
 
 __all__ = [
     "DEFAULT_SEGMENTS",
@@ -118,17 +121,6 @@ class GraspTarget:
     position: np.ndarray
     yaw: float = 0.0
     opening: float | None = None
-
-
-@dataclass(frozen=True)
-class GripperEvent:
-    """A gripper command at ``time`` (after waypoint ``index``, end of ``segment``)."""
-
-    time: float
-    action: Literal["open", "close"]
-    width: float | None
-    segment: str
-    index: int
 
 
 @dataclass
@@ -217,162 +209,6 @@ class TSRILConfig:
             v = getattr(self, k)
             if not np.isfinite(v):
                 raise InvalidInputError(f"{k}: must be finite, got {v!r}")
-
-
-@dataclass
-class JointTrajectory:
-    """A timed joint trajectory with everything needed to inspect or plot it.
-
-    Attributes:
-        times: array, shape (n,): time stamps (s), strictly increasing.
-        q: array, shape (n, dof): joint positions at the waypoints.
-        qd: array, shape (n, dof): joint velocities (central differences,
-            zero at both ends).
-        labels: list of n segment names.
-        segments: ``{name: slice}`` of each segment's waypoints.
-        target_poses: array, shape (n, 4, 4): waypoint targets (p*, R*).
-        ee_path: array, shape (n, 3): target end-effector positions Γ_Gen.
-        ee_actual: array, shape (n, 3): FK positions of ``q``.
-        directions: array, shape (n, 3): p_ee (unit) per waypoint.
-        manipulability: array, shape (n,): D (Eq. 26) along the path.
-        position_error, orientation_error: arrays, shape (n,): per waypoint (m, rad).
-        pose_error: array, shape (n,): F2 (Eq. 52c).
-        converged: array of bool, shape (n,).
-        gripper_events: list of :class:`GripperEvent`.
-        time_scale: ``{segment: factor}`` applied to respect velocity limits (≥ 1).
-        rollouts: ``{segment: (t, Y, Yd, Ydd)}`` dense DMP rollouts (segment-local time).
-        max_joint_step: largest |Δq| between consecutive waypoints (rad).
-    """
-
-    times: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    labels: list[str]
-    segments: dict[str, slice]
-    target_poses: np.ndarray
-    ee_path: np.ndarray
-    ee_actual: np.ndarray
-    directions: np.ndarray
-    manipulability: np.ndarray
-    position_error: np.ndarray
-    orientation_error: np.ndarray
-    pose_error: np.ndarray
-    converged: np.ndarray
-    gripper_events: list[GripperEvent]
-    time_scale: dict[str, float]
-    rollouts: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
-    max_joint_step: float
-
-    def __len__(self) -> int:
-        return int(self.times.shape[0])
-
-    @property
-    def duration(self) -> float:
-        return float(self.times[-1] - self.times[0])
-
-    @property
-    def rmse(self) -> float:
-        """Eq. 55: RMSE between the actual and target waypoint positions (m)."""
-        d = self.ee_actual - self.ee_path
-        return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
-
-    @property
-    def mean_manipulability(self) -> float:
-        return float(np.mean(self.manipulability))
-
-    def plot(self, axes=None):
-        """Plot the end-effector path (3-D), D and the position error over time."""
-        import matplotlib.pyplot as plt
-
-        if axes is None:
-            fig = plt.figure(figsize=(12, 4))
-            axes = [
-                fig.add_subplot(1, 3, 1, projection="3d"),
-                fig.add_subplot(1, 3, 2),
-                fig.add_subplot(1, 3, 3),
-            ]
-        ax3, axd, axe = axes
-        for name, sl in self.segments.items():
-            p = self.ee_path[sl]
-            ax3.plot(p[:, 0], p[:, 1], p[:, 2], label=name)
-            axd.plot(self.times[sl], self.manipulability[sl], label=name)
-            axe.plot(self.times[sl], 1e3 * self.position_error[sl], label=name)
-        a = self.ee_actual
-        ax3.plot(a[:, 0], a[:, 1], a[:, 2], "k.", ms=3, label="actual")
-        ax3.set_title("end-effector path")
-        axd.set_title("dynamic manipulability D")
-        axd.set_xlabel("t (s)")
-        axe.set_title("position error (mm)")
-        axe.set_xlabel("t (s)")
-        ax3.legend(fontsize=7)
-        return axes
-
-
-# ---------------------------------------------------------------- rotations
-
-
-def top_down_rotation(yaw: float) -> np.ndarray:
-    """Tool z along −z_B, tool x at angle ``yaw`` in the base XY plane, shape (3, 3)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
-
-
-def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method)."""
-    m = R
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
-    else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
-    q = np.asarray(q)
-    return q / np.linalg.norm(q)
-
-
-def _matrix_from_quat(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def slerp_rotations(R0: np.ndarray, R1: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Rotations along the shortest arc from R0 to R1 at fractions ``u``, shape (n, 3, 3)."""
-    q0, q1 = _quat_from_matrix(R0), _quat_from_matrix(R1)
-    dot = float(q0 @ q1)
-    if dot < 0:
-        q1, dot = -q1, -dot
-    dot = min(1.0, dot)
-    theta = math.acos(dot)
-    out = []
-    for a in np.asarray(u, dtype=float):
-        if theta < 1e-9:
-            q = q0
-        else:
-            q = (math.sin((1 - a) * theta) * q0 + math.sin(a * theta) * q1) / math.sin(theta)
-        out.append(_matrix_from_quat(q / np.linalg.norm(q)))
-    return np.stack(out)
-
-
-def _orthonormalize(R: np.ndarray) -> np.ndarray:
-    u, _, vt = np.linalg.svd(R)
-    r = u @ vt
-    if np.linalg.det(r) < 0:
-        u[:, -1] *= -1
-        r = u @ vt
-    return r
 
 
 # ------------------------------------------------------------------ inputs
@@ -534,8 +370,6 @@ class TSRIL:
         duration = float(t_ref[-1] - t_ref[0])
         n = len(t_ref)
         if self.config.use_dtw:
-            from .dtw import align
-
             Y = align([p for _, p in arrays], ref, window=self.config.dtw_window)
         else:
             u = np.linspace(0.0, 1.0, n)
@@ -604,8 +438,6 @@ class TSRIL:
         each ``posture_retry`` weight while a waypoint stays unconverged.
         Every attempt but the last stops at its first unconverged waypoint;
         the last one is solved in full."""
-        from .pso import PoseOptimizer, PoseOptimizerConfig
-
         base = self.config.optimizer or PoseOptimizerConfig()
         weights = [base.posture_weight, *map(float, self.config.posture_retry)]
         for i, w in enumerate(weights):

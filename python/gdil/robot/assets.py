@@ -12,7 +12,7 @@ import sys
 from functools import cache
 from pathlib import Path
 
-from .errors import GdilError
+from ..errors import GdilError
 
 
 class AssetNotFoundError(GdilError, FileNotFoundError):

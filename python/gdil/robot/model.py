@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _core
-from ._validation import as_float_array
-from .errors import InvalidInputError
+from .. import _core
+from .._validation import as_float_array
+from ..errors import InvalidInputError
 
 KINDS = ("dynamic", "yoshikawa", "chiacchio")
 

@@ -77,9 +77,9 @@ from typing import Literal
 
 import numpy as np
 
-from . import _core
-from ._validation import as_float_array
-from .errors import InvalidInputError, ShapeError
+from .. import _core
+from .._validation import as_float_array
+from ..errors import InvalidInputError, ShapeError
 
 __all__ = [
     "DEFAULT_POSE_GUARD",

@@ -1,13 +1,13 @@
 """The MuJoCo tabletop world: Panda, table, basket, wrist camera and objects.
 
->>> from gdil.scene import random_scene
+>>> from gdil.sim import random_scene
 >>> scene = random_scene(4, seed=0)          # doctest: +SKIP
 >>> scene.model, scene.data, scene.camera    # doctest: +SKIP
 """
 
 from __future__ import annotations
 
-from ._panda import GRIP_MAX, HOME, KV_RATIO
+from ..geometry import min_jerk
 from .builder import (
     OVERHEAD,
     PLACEMENT_REGION,
@@ -22,7 +22,7 @@ from .builder import (
     random_scene,
 )
 from .execution import Executor, TrackLog
-from .ik import IkResult, SiteIK, cartesian_segment, min_jerk, top_down
+from .ik import IkResult, SiteIK, cartesian_segment, top_down
 from .look import LOOK_HEIGHT, coverage, look_pose
 from .objects import (
     GRASPABLE_WIDTH,
@@ -40,6 +40,7 @@ from .objects import (
     t_shape,
     u_shape,
 )
+from .panda import GRIP_MAX, HOME, KV_RATIO
 
 __all__ = [
     "GRASPABLE_WIDTH",

@@ -16,14 +16,8 @@ import mujoco
 import numpy as np
 
 from ..errors import InvalidInputError
-from . import _panda
-from .objects import (
-    KINDS,
-    PALETTE,
-    ObjectSpec,
-    footprint_distance,
-    make_object,
-)
+from . import panda as _panda
+from .objects import KINDS, PALETTE, ObjectSpec, footprint_distance, make_object
 
 #: Height of the table top in the base frame (m).
 TABLE_HEIGHT = 0.0

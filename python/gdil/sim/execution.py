@@ -21,8 +21,10 @@ import numpy as np
 
 from .._validation import as_float_array
 from ..errors import InvalidInputError
-from . import _panda
+from . import panda as _panda
 from .builder import Scene
+from .camera import intrinsics, make_renderer, observe
+from .look import look_pose
 
 _BAD = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
@@ -459,8 +461,6 @@ class Executor:
         Moves with :meth:`move_joints` (``duration`` s, then 0.3 s hold so the arm is
         still when the image is taken), or teleports with :meth:`set_arm`.
         """
-        from .look import look_pose
-
         target = look_pose(self.scene, q0=self.arm_q()) if q is None else q
         if teleport:
             self.set_arm(target)
@@ -473,13 +473,10 @@ class Executor:
         Returns a :class:`gdil.perception.Observation` (base-frame point sets).
         The renderer is created once per executor and reused.
         """
-        from ..camera import Intrinsics, make_renderer
-        from ..perception import observe
-
         if self.scene.camera is None:
             raise InvalidInputError("the scene has no wrist camera")
         if self._renderer is None:
-            K = Intrinsics.from_mujoco(self.model, self.scene.camera)
+            K = intrinsics(self.model, self.scene.camera)
             self._renderer = make_renderer(self.model, K)
         mujoco.mj_forward(self.model, self.data)
         return observe(

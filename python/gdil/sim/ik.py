@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from ..geometry import min_jerk
+
 
 @dataclass
 class IkResult:
@@ -132,12 +134,6 @@ def top_down(x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
     T[:3, :3] = np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
     T[:3, 3] = (x, y, z)
     return T
-
-
-def min_jerk(s: np.ndarray) -> np.ndarray:
-    """Min-jerk time scaling 10 s^3 - 15 s^4 + 6 s^5 on s in [0, 1]."""
-    s = np.clip(s, 0.0, 1.0)
-    return s**3 * (10 - 15 * s + 6 * s * s)
 
 
 def cartesian_segment(

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..camera import Intrinsics, camera_pose
 from ..errors import NumericalError
+from .camera import camera_pose, intrinsics
 from .ik import SiteIK
 
 #: Default camera height above the table for :func:`look_pose` (m).
@@ -75,7 +75,7 @@ def coverage(scene, q: np.ndarray, *, step: float = 0.01, margin_px: int = 0) ->
     d.qpos[scene.arm_qpos_adr] = q
     mujoco.mj_kinematics(m, d)
     T = camera_pose(m, d, scene.camera)
-    K = Intrinsics.from_mujoco(m, scene.camera)
+    K = intrinsics(m, scene.camera)
     lo, hi = scene.table.lower, scene.table.upper
     xs = np.arange(lo[0] + step / 2, hi[0], step)
     ys = np.arange(lo[1] + step / 2, hi[1], step)

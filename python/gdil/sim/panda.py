@@ -21,7 +21,7 @@ import re
 import mujoco
 import numpy as np
 
-from ..assets import panda_mesh_dir, panda_urdf_path
+from ..robot.assets import panda_mesh_dir, panda_urdf_path
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 ARM_ACTUATORS = tuple(f"panda_act{i}" for i in range(1, 8))

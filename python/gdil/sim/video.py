@@ -11,7 +11,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .errors import GdilError
+from ..errors import GdilError
 
 
 class VideoUnavailableError(GdilError, ImportError):

@@ -16,8 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from .detector import DetectionResult
-from .geometry import criterion2
+from ..grasp.detector import DetectionResult
+from ..grasp.geometry import criterion2
+from ..perception.segmentation import segment_depth
+from ..sim import random_scene
+from ..sim.camera import camera_pose, intrinsics, make_renderer, render_depth
+from ..sim.look import look_pose
 
 COMPOSITE_KINDS = ("L", "T", "U")
 
@@ -314,11 +318,6 @@ def evaluate_random_scenes(
 
     import mujoco
 
-    from ..camera import Intrinsics, camera_pose, make_renderer, render_depth
-    from ..perception import segment_depth
-    from ..scene import random_scene
-    from ..scene.look import look_pose
-
     lm = detector.l_max if l_max is None else l_max
     scores: list[ObjectScore] = []
     times: list[float] = []
@@ -330,7 +329,7 @@ def evaluate_random_scenes(
         q = look_pose(scene)
         scene.data.qpos[scene.arm_qpos_adr] = q
         mujoco.mj_forward(scene.model, scene.data)
-        K = Intrinsics.from_mujoco(scene.model, scene.camera)
+        K = intrinsics(scene.model, scene.camera)
         renderer = make_renderer(scene.model, K)
         depth = render_depth(scene.model, scene.data, scene.camera, renderer)
         renderer.close()

@@ -12,7 +12,7 @@ from functools import cache
 import numpy as np
 
 from .assets import panda_urdf_path
-from .robot import Robot
+from .model import Robot
 
 #: Panda "ready" pose (inside the joint limits).
 PANDA_Q_HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])

@@ -1,0 +1,1 @@
+"""Experiments: variants, seeded trials, schedulers, sweeps, metrics and reports (spec §6)."""

@@ -1,0 +1,34 @@
+"""Perception without a simulator: pinhole camera maths and object segmentation (spec §2)."""
+
+from __future__ import annotations
+
+from .camera import DepthNoise, Intrinsics, backproject, to_base
+from .segmentation import (
+    PerceptionConfig,
+    Segmentation,
+    SegmentationScore,
+    crop,
+    euclidean_clusters,
+    extract_objects,
+    fit_plane_ransac,
+    score_segmentation,
+    segment_depth,
+    voxel_downsample,
+)
+
+__all__ = [
+    "DepthNoise",
+    "Intrinsics",
+    "PerceptionConfig",
+    "Segmentation",
+    "SegmentationScore",
+    "backproject",
+    "crop",
+    "euclidean_clusters",
+    "extract_objects",
+    "fit_plane_ransac",
+    "score_segmentation",
+    "segment_depth",
+    "to_base",
+    "voxel_downsample",
+]

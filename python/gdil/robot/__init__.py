@@ -1,0 +1,21 @@
+"""The robot: the model pinocchio reads and Rust evaluates, the Panda, the pose optimiser."""
+
+from __future__ import annotations
+
+from .franka import PANDA_GRIPPER_MAX_OPENING, PANDA_Q_HOME, panda
+from .model import IkSolution, Robot, RobotModelError, RobotState
+from .pose_optimizer import PathSolution, PoseOptimizer, PoseOptimizerConfig, Solution
+
+__all__ = [
+    "PANDA_GRIPPER_MAX_OPENING",
+    "PANDA_Q_HOME",
+    "IkSolution",
+    "PathSolution",
+    "PoseOptimizer",
+    "PoseOptimizerConfig",
+    "Robot",
+    "RobotModelError",
+    "RobotState",
+    "Solution",
+    "panda",
+]
