@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from gdil.demos import SEGMENTS
-from gdil.scene import Executor, SiteIK, box, build_scene, cartesian_segment, look_pose, top_down
+from gdil.learn.demos import SEGMENTS
+from gdil.sim import Executor, SiteIK, box, build_scene, cartesian_segment, look_pose, top_down
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
@@ -256,7 +256,7 @@ def _joint_state(typestore, names, positions, stamp_ns: int, ros1: bool):
 
 
 def _tf(typestore, T4: np.ndarray, parent: str, child: str, stamp_ns: int, ros1: bool):
-    from gdil.tsril import _quat_from_matrix
+    from gdil.geometry import quat_from_matrix as _quat_from_matrix
 
     T = typestore.types
     sec, nsec = divmod(int(stamp_ns), 1_000_000_000)

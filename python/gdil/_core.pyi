@@ -1,6 +1,8 @@
 # Hand-written stubs of the Rust extension gdil._core (crates/gdil-py).
 # Arrays are float64, C order; shapes are given in each docstring.
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
@@ -53,6 +55,10 @@ class DmpModel:
     ) -> tuple[Array, Array, Array, Array]:
         """(t (n,), Y (n, d), Yd (n, d), Ydd (n, d))."""
     def forcing(self, s: float, start: Array, goal: Array) -> Array: ...
+    def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]: ...
+
+def _dmp_from_state(state: dict[str, Any]) -> DmpModel:
+    """Rebuild a pickled DmpModel (its ``__reduce__`` state), checking every length."""
 
 def dmp_imitate(
     t: Array,

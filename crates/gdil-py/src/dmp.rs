@@ -199,9 +199,12 @@ fn model_state<'py>(py: Python<'py>, m: &Dmp) -> PyResult<Bound<'py, PyDict>> {
     Ok(d)
 }
 
-fn item<'py, T: FromPyObject<'py>>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<T> {
+fn item<'py, T>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<T>
+where
+    T: for<'a> FromPyObject<'a, 'py>,
+{
     match d.get_item(key)? {
-        Some(v) => v.extract(),
+        Some(v) => v.extract::<T>().map_err(Into::into),
         None => Err(invalid("state", format!("missing key {key:?}"))),
     }
 }

@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InvalidInputError, ShapeError
+from ..geometry import _matrix_from_quat
 
 __all__ = [
     "PANDA_ARM_JOINTS",
@@ -193,18 +194,6 @@ def _stamp_ns(msg: Any, bag_ns: int) -> int:
     return ns if ns > 0 else int(bag_ns)
 
 
-def _quat_xyzw_to_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
-    n = np.sqrt(x * x + y * y + z * z + w * w)
-    x, y, z, w = x / n, y / n, z / n, w / n
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
 class _TfEdges:
     """Transforms parent → child collected from /tf and /tf_static, by child frame."""
 
@@ -242,7 +231,7 @@ class _TfEdges:
             Q = np.stack([np.interp(xi, x, Q[:, k]) for k in range(4)], 1)
         out = np.repeat(np.eye(4)[None], len(ns), 0)
         for i, (p, q) in enumerate(zip(P, Q, strict=True)):
-            out[i, :3, :3] = _quat_xyzw_to_matrix(q[1], q[2], q[3], q[0])
+            out[i, :3, :3] = _matrix_from_quat(q / np.linalg.norm(q))
             out[i, :3, 3] = p
         return out
 

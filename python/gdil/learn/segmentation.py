@@ -40,8 +40,8 @@ from typing import Any
 
 import numpy as np
 
-from ..demos import SEGMENTS
 from ..errors import InvalidInputError
+from .demos import SEGMENTS
 from .recording import Recording
 
 __all__ = [
@@ -199,12 +199,40 @@ def _check_stamps(rec: Recording, cfg: SegmentationConfig) -> None:
 
 
 def _savgol(x: np.ndarray, dt: float, window: float, deriv: int) -> np.ndarray:
-    from scipy.signal import savgol_filter
-
+    """Savitzky–Golay smoothing (deriv 0) or first derivative (deriv 1) along axis 0:
+    a cubic least-squares fit over ``window`` seconds around every sample; the first
+    and last half-windows use the fit of the first (last) full window."""
+    x = np.asarray(x, dtype=np.float64)
     n = max(5, int(round(window / dt)) | 1)
-    n = min(n, len(x) - (1 - len(x) % 2))
+    n = min(n, len(x) if len(x) % 2 else len(x) - 1)
     order = min(3, n - 1)
-    return savgol_filter(x, n, order, deriv=deriv, delta=dt, axis=0, mode="interp")
+    half = n // 2
+    u = np.arange(-half, half + 1, dtype=np.float64)
+    V = u[:, None] ** np.arange(order + 1)[None, :]  # (n, order+1)
+    pinv = np.linalg.pinv(V)  # rows: coefficients of the fitted polynomial
+    flat = x.reshape(len(x), -1)
+    out = np.empty_like(flat)
+    coef = pinv[deriv] * (1.0 if deriv == 0 else 1.0 / dt)
+    for j in range(flat.shape[1]):
+        out[half : len(x) - half, j] = np.convolve(flat[:, j], coef[::-1], mode="valid")
+    # Edges: evaluate the end windows' polynomials at the edge samples.
+    powers = np.arange(order + 1)
+    for sl, uu in ((slice(0, n), u[:half]), (slice(len(x) - n, len(x)), u[half + 1 :])):
+        c = pinv @ flat[sl]  # (order+1, k)
+        if deriv == 0:
+            B = uu[:, None] ** powers[None, :]
+        else:
+            B = (
+                np.where(
+                    powers[None, :] > 0,
+                    powers[None, :] * uu[:, None] ** np.maximum(powers - 1, 0)[None, :],
+                    0.0,
+                )
+                / dt
+            )
+        rows = np.arange(half) if sl.start == 0 else np.arange(len(x) - half, len(x))
+        out[rows] = B @ c
+    return out.reshape(x.shape)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -443,7 +471,7 @@ def segment(
     if marks is not None:
         return _from_marks(recording, marks)
     if robot is None:
-        from ..robots import panda
+        from ..robot.franka import panda
 
         robot = panda()
     P = recording.tcp_poses(robot)[:, :3, 3]

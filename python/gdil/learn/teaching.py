@@ -30,8 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from ..demos import SEGMENTS, Demonstration, load_dir, save
 from ..errors import InvalidInputError
+from ..geometry import _quat_from_matrix
+from .demos import SEGMENTS, Demonstration, load_dir, save
 from .recording import Recording, read_recording
 from .segmentation import Segmentation, SegmentationConfig, SegmentationError, segment
 
@@ -45,9 +46,7 @@ __all__ = [
 
 def _quat_wxyz(R: np.ndarray) -> np.ndarray:
     """Unit quaternions (w, x, y, z) of rotation matrices (n, 3, 3), sign-continuous."""
-    from scipy.spatial.transform import Rotation
-
-    q = Rotation.from_matrix(R).as_quat()[:, [3, 0, 1, 2]]  # scipy: x, y, z, w
+    q = np.stack([_quat_from_matrix(r) for r in R])
     flip = np.cumprod(np.r_[1.0, np.sign(np.sum(q[1:] * q[:-1], axis=1) + 1e-300)])
     return q * flip[:, None]
 
@@ -171,7 +170,7 @@ def teach(
         ``refused`` with the reason; nothing raises for one bad recording.
     """
     if robot is None:
-        from ..robots import panda
+        from ..robot.franka import panda
 
         robot = panda()
     cfg = config or SegmentationConfig()

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from ..demos import SEGMENTS
+from .demos import SEGMENTS
 from .recording import Recording
 from .segmentation import Segmentation
 
