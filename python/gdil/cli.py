@@ -1,4 +1,4 @@
-"""The ``gdil`` command line: ``gdil demo``, ``gdil bench``, ``gdil sweep``, ``gdil summary``."""
+"""The ``gdil`` command line: ``gdil demo``, ``bench``, ``sweep``, ``summary``, ``teach``."""
 
 from __future__ import annotations
 
@@ -17,6 +17,12 @@ def _objects(text: str) -> tuple[int, int]:
     if not 1 <= a <= b <= 6:
         raise argparse.ArgumentTypeError("object counts must satisfy 1 <= LO <= HI <= 6")
     return a, b
+
+
+_DEMOS_HELP = (
+    "learn from the demonstrations in DIR (DIR/<segment>/*.npz, as gdil teach writes them) "
+    "instead of the synthetic ones; their DMPs are fitted once and cached"
+)
 
 
 def _add_backend_args(p: argparse.ArgumentParser) -> None:
@@ -70,6 +76,7 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="gdil-out", help="output folder (default gdil-out)")
     demo.add_argument("--video", action="store_true", help="also write an MP4 (needs gdil[video])")
     demo.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    demo.add_argument("--demos", default=None, help=_DEMOS_HELP)
 
     bench = sub.add_parser(
         "bench",
@@ -90,6 +97,7 @@ def _parser() -> argparse.ArgumentParser:
         help=f"comma-separated subset of {','.join(VARIANTS)} (default: all)",
     )
     bench.add_argument("--out", default="bench-out", help="output folder (default bench-out)")
+    bench.add_argument("--demos", default=None, help=_DEMOS_HELP)
     _add_backend_args(bench)
 
     sweep = sub.add_parser(
@@ -119,6 +127,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     summary.add_argument("results", help="a results.jsonl file")
     summary.add_argument("--out", default=None, help="output folder (default: beside RESULTS)")
+
+    from .learn.teach_command import add_parser as add_teach
+
+    add_teach(sub)
     return ap
 
 
@@ -138,6 +150,10 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.command == "teach":
+        from .learn.teach_command import run
+
+        return run(args)
     if args.command == "demo":
         from .experiments.factory import demo
 
@@ -147,6 +163,7 @@ def _run(args: argparse.Namespace) -> int:
             out_dir=Path(args.out),
             plots=not args.no_plots,
             video=args.video,
+            demos=args.demos,
         )
         print(text)
         return 0
@@ -165,6 +182,7 @@ def _run(args: argparse.Namespace) -> int:
             backend=args.backend,
             address=args.address,
             max_retries=args.max_retries,
+            demos=args.demos,
         )
         print(text)
         print(f"\nreport: {Path(args.out) / 'report.md'}", file=sys.stderr)

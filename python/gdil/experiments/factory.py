@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -45,13 +47,16 @@ def make_gdil(
     *,
     grasp_config: GraspConfig | None = None,
     tsril_config: TSRILConfig | None = None,
+    demonstrations: Mapping[str, Sequence[Any]] | None = None,
 ) -> GDIL:
     """The GD-IL loop on the Panda with the settings of ``variant`` (or the
-    given grasp / TS-RIL configs instead of the variant's)."""
+    given grasp / TS-RIL configs instead of the variant's), learning from
+    ``demonstrations`` (or ``config.demos``) when given, else synthetic ones."""
     robot = panda()
     gc, tc = _variant_configs(variant)
     gc, tc = grasp_config or gc, tsril_config or tc
-    return GDIL(robot, GraspDetector(robot, gc), TSRIL(robot, default_segments(), tc), config)
+    tsril = TSRIL(robot, default_segments(), tc)
+    return GDIL(robot, GraspDetector(robot, gc), tsril, config, demonstrations=demonstrations)
 
 
 def run_trial(
@@ -80,17 +85,26 @@ def demo(
     *,
     plots: bool = True,
     video: bool = False,
+    demos: str | Path | None = None,
 ) -> str:
-    """``gdil demo``: one trial of the default scene; returns the printed report."""
+    """``gdil demo``: one trial of the default scene; returns the printed report.
+
+    ``demos``: a directory of taught demonstrations (``gdil teach --out``) to learn
+    from instead of the synthetic ones."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    g = make_gdil("gdil")
+    g = make_gdil("gdil", None if demos is None else GDILConfig(demos=str(demos)))
     video_path = out_dir / "trial.mp4" if video else None
     result, log = run_trial(seed, n_objects=n_objects, record=True, gdil=g, video=video_path)
     wall = time.perf_counter() - t0
+    learned = "synthetic demonstrations"
+    if demos is not None:
+        cached = " (DMPs from the cache)" if g.fit_from_cache_ else ""
+        learned = f"demonstrations taught in {demos}{cached}"
     lines = [
         f"GD-IL demo: seed {seed}, {result.n_objects} objects, {wall:.1f} s wall time",
+        f"learned from {learned}",
         "",
         table_markdown([summarize("gdil", [result])]),
         "",

@@ -524,18 +524,28 @@ def bench(
     backend: str = "processes",
     address: str | None = None,
     max_retries: int = DEFAULT_MAX_RETRIES,
+    demos: str | Path | None = None,
 ) -> str:
     """Run ``n_trials`` seeded trials of every variant and write ``report.md``.
 
     Returns the Markdown report (also written to ``out_dir/report.md``; the
-    per-trial rows are in ``out_dir/results.jsonl``).
+    per-trial rows are in ``out_dir/results.jsonl``). ``demos``: a directory of
+    taught demonstrations (``gdil teach --out``) every variant learns from instead
+    of the synthetic ones (the ``gdil.demos`` setting; use its own ``out_dir``:
+    the resume key is variant and seed).
     """
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
         raise ValueError(f"variants: unknown {unknown}; choose from {list(VARIANTS)}")
     out = Path(out_dir)
+    settings: dict[str, Any] = {}
+    if demos is not None:
+        from ..learn.teaching import load_demonstration_set
+
+        load_demonstration_set(demos)  # a bad directory fails here, not in every trial
+        settings["gdil.demos"] = str(Path(demos).resolve())
     specs = [
-        TrialSpec(seed, v, min_objects, max_objects)
+        TrialSpec(seed, v, min_objects, max_objects, "", settings)
         for seed in range(first_seed, first_seed + n_trials)
         for v in variants
     ]
@@ -549,5 +559,7 @@ def bench(
         max_retries=max_retries,
     )
     text = report(results, variants, by_setting=False)
+    if demos is not None:
+        text = f"Demonstrations taught in {demos}.\n\n{text}"
     (out / "report.md").write_text(text + "\n")
     return text

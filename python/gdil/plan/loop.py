@@ -17,6 +17,7 @@ planned waypoints; SR per object and per task.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -65,6 +66,11 @@ class GDILConfig:
         max_attempts: picks tried per object before it is given up.
         release_settle: time after opening for the object to come to rest (s).
         observation_noise: optional depth noise model (``gdil.camera.DepthNoise``).
+        demos: a directory of taught demonstrations (``DIR/<segment>/*.npz``, as
+            ``gdil teach`` writes them) to fit TS-RIL on instead of the synthetic
+            ones (None). Fitted at construction, once per content (``demo_cache``).
+        demo_cache: the cache directory of fitted DMPs (None = $GDIL_CACHE_DIR or
+            ~/.cache/gdil/tsril; see :mod:`gdil.learn.fit_cache`).
     """
 
     n_demos: int = 6
@@ -81,6 +87,8 @@ class GDILConfig:
     max_attempts: int = 2
     release_settle: float = 0.8
     observation_noise: Any = None
+    demos: str | None = None
+    demo_cache: str | None = None
 
 
 @dataclass
@@ -134,6 +142,10 @@ class GDIL:
             the package's synthetic demonstrations of the nominal task (see
             ``GDILConfig.demo_start``) at construction or on the first run.
         config: :class:`GDILConfig`.
+        demonstrations: a demonstration set ``{segment: [Demonstration, ...]}``
+            (e.g. :func:`gdil.learn.teaching.teach`'s) to fit ``tsril`` on instead
+            of the synthetic one; it overrides ``config.demos``. Taught sets are
+            fitted at construction, cached by content (:mod:`gdil.learn.fit_cache`).
     """
 
     def __init__(
@@ -142,6 +154,8 @@ class GDIL:
         detector: GraspDetector,
         tsril: TSRIL,
         config: GDILConfig | None = None,
+        *,
+        demonstrations: Mapping[str, Sequence[Any]] | None = None,
     ) -> None:
         self.robot = robot
         self.detector = detector
@@ -151,8 +165,19 @@ class GDIL:
             raise InvalidInputError(
                 f"demo_start: must be 'look' or 'home', got {self.config.demo_start!r}"
             )
-        if getattr(tsril, "dmps_", None) is None and self.config.demo_start == "home":
-            tsril.fit(self.demonstrations())
+        #: True when the taught set's DMPs came from the cache (None: not taught).
+        self.fit_from_cache_: bool | None = None
+        if demonstrations is None and self.config.demos is not None:
+            from ..learn.teaching import load_demonstration_set
+
+            demonstrations = load_demonstration_set(self.config.demos)
+        if getattr(tsril, "dmps_", None) is None:
+            if demonstrations is not None:
+                from ..learn.fit_cache import fit_cached
+
+                self.fit_from_cache_ = fit_cached(tsril, demonstrations, self.config.demo_cache)
+            elif self.config.demo_start == "home":
+                tsril.fit(self.demonstrations())
 
     def _ensure_fitted(self, look_q: np.ndarray) -> None:
         """Fit TS-RIL on the nominal task from the look-out TCP (``demo_start="look"``)."""
