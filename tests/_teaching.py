@@ -256,7 +256,7 @@ def _joint_state(typestore, names, positions, stamp_ns: int, ros1: bool):
 
 
 def _tf(typestore, T4: np.ndarray, parent: str, child: str, stamp_ns: int, ros1: bool):
-    from gdil.geometry import quat_from_matrix as _quat_from_matrix
+    from gdil.geometry import _quat_from_matrix
 
     T = typestore.types
     sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
