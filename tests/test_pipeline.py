@@ -1,4 +1,4 @@
-"""The main job end to end on a small scene (issue 6), and its ablation switches."""
+"""The main job end to end on a small MuJoCo scene (issue 6), and its ablation switches."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 from gdil.experiments.factory import make_gdil
+from gdil.experiments.trial import run_on_scene
 from gdil.grasp import GraspConfig, GraspDetector
 from gdil.robot.franka import panda
 from gdil.sim import build_scene
@@ -24,7 +25,7 @@ def _scene():
 
 
 def test_small_trial_places_everything_and_reports_metrics(gdil_loop):
-    result, log = gdil_loop.run(_scene(), seed=0, record=True)
+    result, log = run_on_scene(gdil_loop, _scene())
     assert result.n_objects == 2
     assert [o.reason for o in result.objects if not o.success] == []
     assert result.success
@@ -39,8 +40,8 @@ def test_small_trial_places_everything_and_reports_metrics(gdil_loop):
 
 
 def test_same_seed_same_trial(gdil_loop):
-    a, _ = gdil_loop.run(_scene(), seed=0)
-    b, _ = gdil_loop.run(_scene(), seed=0)
+    a, _ = run_on_scene(gdil_loop, _scene())
+    b, _ = run_on_scene(gdil_loop, _scene())
     assert [o.success for o in a.objects] == [o.success for o in b.objects]
     assert a.et_s == b.et_s and a.rmse_m == b.rmse_m and a.manipulability == b.manipulability
 

@@ -15,6 +15,7 @@ package is laid out by stage (see README, "Architecture"):
 
 from __future__ import annotations
 
+import importlib as _importlib
 import os as _os
 
 # Headless rendering: with no display, MuJoCo must use EGL (Mesa llvmpipe works
@@ -32,7 +33,6 @@ from . import (  # noqa: E402
     perception,
     plan,
     robot,
-    sim,
 )
 from ._core import __version__  # noqa: E402
 from .grasp import Grasp, GraspBox, GraspConfig, GraspDetector, plot_detection  # noqa: E402
@@ -40,9 +40,11 @@ from .learn import DMP, GMR, GaussianMixture, align, demos, dtw, dtw_distance  #
 from .plan import (  # noqa: E402
     GDIL,
     TSRIL,
+    Environment,
     GDILConfig,
     GraspTarget,
     JointTrajectory,
+    Judge,
     Segment,
     TSRILConfig,  # noqa: E402
 )
@@ -58,7 +60,6 @@ from .robot import (  # noqa: E402  # noqa: E402
 )
 from .robot import franka as _franka  # noqa: E402
 from .robot import pose_optimizer as pso  # noqa: E402
-from .sim.camera import detect_from_camera  # noqa: E402
 
 _compat.install()
 
@@ -82,17 +83,19 @@ __all__ += [
     "plot_detection",
 ]
 __all__ += ["PathSolution", "PoseOptimizer", "PoseOptimizerConfig", "Solution", "pso"]
-__all__ += ["GDIL", "GDILConfig", "GraspTarget", "JointTrajectory", "Segment"]
+__all__ += ["Environment", "GDIL", "GDILConfig", "GraspTarget", "JointTrajectory", "Judge"]
+__all__ += ["Segment"]
 __all__ += ["TSRIL", "TSRILConfig"]
 
 
 def __getattr__(name: str):
-    # ``gdil.experiments`` is imported on first use: it pulls in the whole
-    # evaluation stack (schedulers, reports), which a user of the pieces never needs.
-    import importlib
-
-    if name == "experiments":
-        return importlib.import_module(".experiments", __name__)
+    # ``gdil.experiments`` and ``gdil.sim`` are imported on first use: they pull
+    # in the evaluation stack and MuJoCo, which a user of the pieces (or of the
+    # loop on a robot, behind the environment seam) never needs.
+    if name in ("experiments", "sim"):
+        return _importlib.import_module(f".{name}", __name__)
+    if name == "detect_from_camera":
+        return _importlib.import_module(".sim.camera", __name__).detect_from_camera
     if f"{__name__}.{name}" in _compat.MOVED:  # an old module path, e.g. gdil.scene
-        return importlib.import_module(f"{__name__}.{name}")
+        return _importlib.import_module(f"{__name__}.{name}")
     raise AttributeError(f"module 'gdil' has no attribute {name!r}")

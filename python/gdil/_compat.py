@@ -33,9 +33,18 @@ MOVED: dict[str, tuple[str, ...]] = {
     "gdil.grasp.camera": ("gdil.sim.camera",),
     "gdil.grasp.evaluate": ("gdil.experiments.grasp_eval",),
     "gdil.tsril": ("gdil.plan.tsril", "gdil.plan.trajectory", "gdil.geometry"),
-    "gdil.pipeline": ("gdil.plan.loop", "gdil.experiments.factory"),
-    "gdil.evaluation": ("gdil.experiments.trials", "gdil.experiments.factory"),
-    "gdil.sweep": ("gdil.experiments.sweep",),
+    "gdil.pipeline": (
+        "gdil.plan.loop",
+        "gdil.experiments.factory",
+        "gdil.experiments.trial",
+        "gdil.experiments.demo",
+    ),
+    "gdil.evaluation": (
+        "gdil.experiments.trials",
+        "gdil.experiments.variants",
+        "gdil.experiments.trial",
+    ),
+    "gdil.sweep": ("gdil.experiments.sweep", "gdil.experiments.factory"),
     "gdil.metrics": ("gdil.experiments.metrics", "gdil.geometry"),
     "gdil.plots": ("gdil.experiments.plots",),
 }

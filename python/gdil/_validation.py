@@ -74,3 +74,82 @@ def check_random_state(random_state: object) -> int:
             f"random_state: must be None or an int, got {type(random_state).__name__}"
         )
     return int(random_state) & 0xFFFF_FFFF_FFFF_FFFF
+
+
+# ------------------------------------------------------------------ configs
+# Every config dataclass of gdil is frozen and checks itself in __post_init__
+# with these helpers, so that a bad field raises the same error type
+# (InvalidInputError) with the same message shape: "Config.field: must be …, got …".
+
+
+def _config_error(cfg: object, name: str, rule: str) -> InvalidInputError:
+    value = getattr(cfg, name)
+    return InvalidInputError(f"{type(cfg).__name__}.{name}: must be {rule}, got {value!r}")
+
+
+def _is_int(v: object) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def _is_real(v: object) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(
+        v, (bool, np.bool_)
+    )
+
+
+def check_config(
+    cfg: object,
+    *,
+    choices: dict[str, tuple[object, ...]] | None = None,
+    positive: tuple[str, ...] = (),
+    nonneg: tuple[str, ...] = (),
+    finite: tuple[str, ...] = (),
+    fraction: tuple[str, ...] = (),
+    ints: dict[str, int] | None = None,
+    optional: tuple[str, ...] = (),
+) -> None:
+    """Check a config dataclass; raise :class:`InvalidInputError` on its first bad field.
+
+    Args:
+        cfg: the config (its class name prefixes the message).
+        choices: ``{field: allowed values}``.
+        positive, nonneg, finite: real fields that must be > 0, ≥ 0, finite.
+        fraction: real fields in [0, 1].
+        ints: ``{field: minimum}`` for integer fields.
+        optional: fields that may also be None (then skipped).
+    """
+    for name, allowed in (choices or {}).items():
+        if getattr(cfg, name) not in allowed:
+            raise _config_error(cfg, name, f"one of {allowed}")
+    rules = (
+        (positive, lambda v: v > 0, "a finite number > 0"),
+        (nonneg, lambda v: v >= 0, "a finite number ≥ 0"),
+        (finite, lambda v: True, "a finite number"),
+        (fraction, lambda v: 0 <= v <= 1, "a number in [0, 1]"),
+    )
+    for names, ok, rule in rules:
+        for name in names:
+            v = getattr(cfg, name)
+            if v is None and name in optional:
+                continue
+            if not (_is_real(v) and np.isfinite(v) and ok(v)):
+                raise _config_error(cfg, name, rule + (" or None" if name in optional else ""))
+    for name, low in (ints or {}).items():
+        v = getattr(cfg, name)
+        if v is None and name in optional:
+            continue
+        if not (_is_int(v) and v >= low):
+            raise _config_error(
+                cfg, name, f"an int ≥ {low}" + (" or None" if name in optional else "")
+            )
+
+
+def check_vector(cfg: object, name: str, length: int) -> None:
+    """A field holding ``length`` finite numbers (a tuple in a frozen config)."""
+    v = getattr(cfg, name)
+    if not (
+        isinstance(v, (tuple, list, np.ndarray))
+        and len(v) == length
+        and all(_is_real(x) and np.isfinite(x) for x in v)
+    ):
+        raise _config_error(cfg, name, f"{length} finite numbers")

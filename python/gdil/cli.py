@@ -46,7 +46,7 @@ def _add_backend_args(p: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .experiments.trials import VARIANTS
+    from .experiments.variants import VARIANTS
 
     ap = argparse.ArgumentParser(
         prog="gdil",
@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _run(args)
     except Exception as exc:
-        from .experiments.sweep import SweepConfigError
+        from .experiments.settings import SweepConfigError
         from .experiments.trials import BackendUnavailableError
 
         if isinstance(exc, (BackendUnavailableError, SweepConfigError)):
@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     if args.command == "demo":
-        from .experiments.factory import demo
+        from .experiments.demo import demo
 
         text = demo(
             seed=args.seed,

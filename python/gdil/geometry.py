@@ -82,18 +82,20 @@ def min_jerk(s: np.ndarray) -> np.ndarray:
     return s**3 * (10 - 15 * s + 6 * s * s)
 
 
-def rmse(actual: object, target: object) -> float:
+def rmse(actual: object, target: object, *, finite: bool = True) -> float:
     """Root-mean-square Euclidean deviation of waypoints, Eq. (55).
 
     Args:
         actual: array, shape (n, 3) — executed end-effector waypoints.
         target: array, shape (n, 3) — planned end-effector waypoints.
+        finite: reject NaN/inf (False: they propagate, e.g. into the RMSE of
+            a diverged simulation, which is then NaN).
 
     Returns:
         sqrt(1/n · Σ‖p_wp,i − p_target,i‖²), in the units of the inputs (metres).
     """
-    a = as_float_array("actual", actual, ndim=2, min_rows=1)
-    t = as_float_array("target", target, shape=a.shape)
+    a = as_float_array("actual", actual, ndim=2, min_rows=1, finite=finite)
+    t = as_float_array("target", target, shape=a.shape, finite=finite)
     return float(np.sqrt(np.mean(np.sum((a - t) ** 2, axis=1))))
 
 

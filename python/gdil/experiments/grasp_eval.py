@@ -11,9 +11,11 @@ composite parts.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, replace
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from ..grasp.detector import DetectionResult
@@ -314,10 +316,6 @@ def evaluate_random_scenes(
             (``depth -> depth``) applied before segmentation, e.g.
             ``lambda s: DepthNoise(seed=s)`` (:class:`gdil.camera.DepthNoise`).
     """
-    import time
-
-    import mujoco
-
     lm = detector.l_max if l_max is None else l_max
     scores: list[ObjectScore] = []
     times: list[float] = []

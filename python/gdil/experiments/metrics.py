@@ -2,7 +2,9 @@
 
 A trial is one multi-object pick-and-place task; its objects succeed or fail
 individually (the paper's SR is most plausibly counted per object grasp, spec
-§7.4 note 3), and the task succeeds when every object does.
+§7.4 note 3), and the task succeeds when every object does. The loop records
+the task (:class:`gdil.plan.TaskLog`); :func:`trial_result` turns it into
+the metrics of one trial, :func:`summarize` aggregates trials.
 """
 
 from __future__ import annotations
@@ -13,29 +15,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-# Failure reasons recorded per object (issue 6).
-FAILURE_REASONS = (
-    "not detected",
-    "ungraspable",
-    "planning failed",
-    "slipped",
-    "collision",
-    "dropped outside",
-    "physics unstable",
-    "error",
-)
-
-
-@dataclass
-class ObjectOutcome:
-    """What happened to one object of a trial."""
-
-    name: str
-    kind: str
-    success: bool
-    reason: str = ""  # one of FAILURE_REASONS when not successful
-    d_max: float = 0.0  # D of the chosen grasp (Eq. 26)
-    ct_s: float = 0.0  # planning wall time for this object (detection share + TS-RIL + PSO)
+from ..geometry import rmse
+from ..plan.loop import FAILURE_REASONS, ObjectOutcome, TaskLog
 
 
 @dataclass
@@ -84,6 +65,33 @@ class TrialResult:
         objs = [ObjectOutcome(**o) for o in d.get("objects", [])]
         keep = {k: d[k] for k in cls.__dataclass_fields__ if k in d and k != "objects"}
         return cls(objects=objs, **keep)
+
+
+def trial_result(log: TaskLog, *, seed: int = 0, variant: str = "") -> TrialResult:
+    """The metrics of one task: CT and ET as recorded, mean D (Eq. 26) over the
+    executed waypoints of every pick, RMSE (Eq. 55) of their TCP positions
+    against the planned ones."""
+    done = [p for p in log.picks if len(p.executed_tcp)]
+    d = np.concatenate([p.executed_d for p in done]) if done else np.zeros(0)
+    err = (
+        rmse(
+            np.concatenate([p.executed_tcp for p in done]),
+            np.concatenate([p.planned_tcp for p in done]),
+            finite=False,
+        )
+        if done
+        else 0.0
+    )
+    return TrialResult(
+        seed=seed,
+        variant=variant,
+        n_objects=len(log.outcomes),
+        objects=list(log.outcomes),
+        ct_s=log.ct_s,
+        et_s=log.et_s,
+        manipulability=float(np.mean(d)) if len(d) else 0.0,
+        rmse_m=err,
+    )
 
 
 def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -170,3 +178,15 @@ def table_markdown(summaries: Sequence[Summary]) -> str:
             f"| {100 * s.sr_task:.1f} [{100 * tlo:.0f}–{100 * thi:.0f}] | {fails} |"
         )
     return "\n".join(lines)
+
+
+__all__ = [
+    "FAILURE_REASONS",
+    "ObjectOutcome",
+    "Summary",
+    "TrialResult",
+    "summarize",
+    "table_markdown",
+    "trial_result",
+    "wilson_interval",
+]

@@ -18,157 +18,43 @@ every (setting, variant, seed) is one trial, run by any backend of
       - {id: small-swarm, pso.n_particles: 40}
       - {id: paper, variant: gdil}
 
-A setting key is ``NAMESPACE.FIELD`` on the real configuration objects:
-
-- ``gdil.*``  :class:`gdil.pipeline.GDILConfig` (execution loop)
-- ``grasp.*`` :class:`gdil.GraspConfig` (f_s, k_max, l_max, …)
-- ``tsril.*`` :class:`gdil.TSRILConfig` (n_wp, use_dtw, forcing, …)
-- ``dmp.*``   :class:`gdil.DMP` keyword arguments (n_basis, alpha_z, …;
-  ``TSRILConfig.dmp``)
-- ``pso.*``   :class:`gdil.PoseOptimizerConfig` (n_particles, omega_max,
-  w_manipulability, w_pose, …; ``TSRILConfig.optimizer``)
-- ``ik.*``    :meth:`gdil.Robot.ik` keyword arguments of the DLS ablation
-  (``TSRILConfig.ik``)
-
-Unknown namespaces or fields are rejected before anything runs, with the
-valid names in the message. A setting's overrides apply on top of its
-variant's configuration.
+A setting key is ``NAMESPACE.FIELD`` on the real configuration objects
+(``grasp.f_s``, ``pso.n_particles``, ``dmp.n_basis``…; the namespaces are
+listed in :mod:`gdil.experiments.settings`, the one place that applies
+overrides). Unknown namespaces or fields are rejected before anything runs,
+with the valid names in the message. A setting's overrides apply on top of
+its variant's (:mod:`gdil.experiments.variants`).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import inspect
 import itertools
 import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from functools import cache
 from pathlib import Path
 from typing import Any
 
-from ..grasp import GraspConfig
-from ..learn.dmp import DMP
-from ..plan.loop import GDILConfig
-from ..plan.tsril import TSRILConfig
-from ..robot.model import Robot
-from ..robot.pose_optimizer import PoseOptimizerConfig
-from .factory import _variant_configs, make_gdil
 from .metrics import TrialResult, summarize
 from .plots import _plt
-from .trials import VARIANTS, TrialSpec, group_labels, load_results, report, result_key, run_trials
+from .settings import SweepConfigError, apply_settings, valid_keys
+from .trials import TrialSpec, group_labels, load_results, report, result_key, run_trials
+from .variants import VARIANTS
 
 __all__ = [
     "Setting",
     "SweepConfig",
     "SweepConfigError",
     "apply_settings",
-    "build_gdil",
     "load_sweep",
     "parse_sweep",
+    "run_sweep",
     "valid_keys",
     "write_summary",
 ]
 
 TOP_LEVEL_KEYS = ("name", "seeds", "objects", "variant", "variants", "grid", "settings")
-
-
-class SweepConfigError(ValueError):
-    """A sweep config that cannot be run (unknown key, bad value, duplicate id…)."""
-
-
-# ------------------------------------------------------------- setting keys
-@cache
-def valid_keys() -> dict[str, tuple[str, ...]]:
-    """The valid fields of every setting namespace (``{"grasp": ("f_s", …), …}``)."""
-
-    def fields(cls, skip=()):
-        return tuple(f.name for f in dataclasses.fields(cls) if f.name not in skip)
-
-    def params(fn, skip=()):
-        ps = inspect.signature(fn).parameters.values()
-        return tuple(
-            p.name for p in ps if p.name not in ("self", *skip) and p.kind is not p.VAR_KEYWORD
-        )
-
-    ik = inspect.signature(Robot.ik).parameters.values()
-    return {
-        "gdil": fields(GDILConfig, ("observation_noise",)),
-        "grasp": fields(GraspConfig),
-        "tsril": fields(TSRILConfig, ("dmp", "optimizer", "ik")),
-        "dmp": params(DMP.__init__, ("n_dims",)),
-        "pso": fields(PoseOptimizerConfig),
-        "ik": tuple(p.name for p in ik if p.kind is p.KEYWORD_ONLY),
-    }
-
-
-def _split(settings: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
-    """Group dotted overrides by namespace, rejecting unknown keys (naming the valid ones)."""
-    keys = valid_keys()
-    out: dict[str, dict[str, Any]] = {ns: {} for ns in keys}
-    for key, value in settings.items():
-        ns, dot, name = str(key).partition(".")
-        if not dot or ns not in keys:
-            raise SweepConfigError(
-                f"setting key {key!r}: expected NAMESPACE.FIELD with NAMESPACE one of "
-                f"{sorted(keys)} (e.g. grasp.f_s, pso.n_particles, dmp.n_basis)"
-            )
-        if name not in keys[ns]:
-            raise SweepConfigError(
-                f"setting key {key!r}: {ns} has no field {name!r}; valid {ns}.* fields: "
-                + ", ".join(keys[ns])
-            )
-        out[ns][name] = value
-    return out
-
-
-def _coerce(cls: type, changes: dict[str, Any]) -> dict[str, Any]:
-    """YAML lists become tuples where the dataclass field defaults to a tuple."""
-    defaults = {f.name: f.default for f in dataclasses.fields(cls)}
-    return {
-        k: tuple(v) if isinstance(v, list) and isinstance(defaults.get(k), tuple) else v
-        for k, v in changes.items()
-    }
-
-
-def apply_settings(variant: str, settings: Mapping[str, Any]):
-    """The (GDILConfig, GraspConfig, TSRILConfig) of ``variant`` with ``settings`` applied.
-
-    Validates what can be validated without the robot (GraspConfig,
-    TSRILConfig); raises :class:`SweepConfigError` on an unknown key or value.
-    """
-    groups = _split(settings)
-    try:
-        gc, tc = _variant_configs(variant)
-        gcfg = dataclasses.replace(GDILConfig(), **_coerce(GDILConfig, groups["gdil"]))
-        gc = dataclasses.replace(gc, **_coerce(type(gc), groups["grasp"]))
-        changes = _coerce(TSRILConfig, groups["tsril"])
-        if groups["dmp"]:
-            changes["dmp"] = {**tc.dmp, **groups["dmp"]}
-        if groups["ik"]:
-            changes["ik"] = {**tc.ik, **groups["ik"]}
-        if groups["pso"]:
-            base = tc.optimizer if tc.optimizer is not None else PoseOptimizerConfig()
-            changes["optimizer"] = dataclasses.replace(
-                base, **_coerce(PoseOptimizerConfig, groups["pso"])
-            )
-        tc = dataclasses.replace(tc, **changes)
-        tc.validate()
-    except SweepConfigError:
-        raise
-    except (ValueError, TypeError) as exc:
-        raise SweepConfigError(f"settings {dict(settings)}: {exc}") from exc
-    return gcfg, gc, tc
-
-
-def build_gdil(variant: str, settings: Mapping[str, Any]):
-    """The GD-IL loop of ``variant`` with the dotted ``settings`` overrides applied.
-
-    :func:`gdil.pipeline.make_gdil` with the configs of :func:`apply_settings`.
-    """
-    gcfg, gc, tc = apply_settings(variant, settings)
-    return make_gdil(variant, gcfg, grasp_config=gc, tsril_config=tc)
 
 
 # ------------------------------------------------------------ sweep configs

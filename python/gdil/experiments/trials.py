@@ -35,8 +35,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .factory import VARIANTS, run_trial
+from ..errors import InvalidInputError
+from .factory import build_gdil
 from .metrics import TrialResult, summarize, table_markdown
+from .trial import run_trial
+from .variants import VARIANTS
 
 #: The schedulers of :func:`run_trials`.
 BACKENDS = ("processes", "serial", "ray")
@@ -107,11 +110,7 @@ def run_spec(spec: TrialSpec) -> dict:
     """
     t0 = time.perf_counter()
     try:
-        gdil = None
-        if spec.settings:
-            from .sweep import build_gdil
-
-            gdil = build_gdil(spec.variant, spec.settings)
+        gdil = build_gdil(spec.variant, spec.settings)
         result = run_trial(
             spec.seed,
             variant=spec.variant,
@@ -532,7 +531,7 @@ def bench(
     """
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
-        raise ValueError(f"variants: unknown {unknown}; choose from {list(VARIANTS)}")
+        raise InvalidInputError(f"variants: unknown {unknown}; choose from {list(VARIANTS)}")
     out = Path(out_dir)
     specs = [
         TrialSpec(seed, v, min_objects, max_objects)

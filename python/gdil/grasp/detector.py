@@ -12,16 +12,19 @@ objects by descending D_max.
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
+import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from .._validation import as_float_array
 from ..errors import GdilError
+from ..learn.gmm import GaussianMixture
 from .config import GraspConfig
 from .geometry import GraspBox, eig_sym2
 from .kloop import GmmFitter, KLoopResult, RetryFitter, run_kloop
@@ -617,8 +620,6 @@ class GraspDetector:
         replaces ``cand`` only if its IK succeeds with D > 0 and its fingers are
         clear (or ``cand``'s were not), else half the shift is tried, then none.
         """
-        from dataclasses import replace
-
         b = cand.box
         c0 = xy.mean(axis=0)
         lim = max(0.5 * b.W - 0.5 * self.config.finger_width, 0.0)
@@ -635,8 +636,6 @@ class GraspDetector:
         return cand
 
     def _with_com_offset(self, cands: list[GraspCandidate], xy: np.ndarray) -> list[GraspCandidate]:
-        from dataclasses import replace
-
         c0 = xy.mean(axis=0)  # the silhouette is grid-sampled: its area centroid
         out = []
         for c in cands:
@@ -745,8 +744,6 @@ class GraspDetector:
 
     def _ik_options(self) -> dict[str, Any]:
         """The IK options of the config, under the names ``robot.ik`` accepts."""
-        import inspect
-
         cfg = self.config
         synonyms = {
             ("damping", "lam", "lambda_"): cfg.ik_damping,
@@ -804,19 +801,8 @@ class GraspDetector:
 
     def _default_fitter(self) -> GmmFitter:
         cfg = self.config
-        try:
-            from ..learn.gmm import GaussianMixture as _check  # noqa: F401
-        except ImportError as exc:  # pragma: no cover - only without the stats module
-            raise ImportError(
-                "GraspDetector needs gdil.GaussianMixture (gdil.gmm) for K >= 2, "
-                "or an explicit fitter=(xy, K) -> (weights, means, covariances)"
-            ) from exc
 
         def fit(xy: np.ndarray, k: int):
-            import warnings
-
-            from ..learn.gmm import GaussianMixture  # stats branch
-
             with warnings.catch_warnings():
                 # a non-converged fit is still a valid candidate set (spec: max_iter cap)
                 warnings.simplefilter("ignore", UserWarning)
@@ -839,10 +825,6 @@ class GraspDetector:
         cfg = self.config
 
         def fit(xy: np.ndarray, k: int, attempt: int):
-            import warnings
-
-            from ..learn.gmm import GaussianMixture
-
             seed = int(np.random.SeedSequence([cfg.seed, k, attempt]).generate_state(1)[0])
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)

@@ -9,7 +9,7 @@ so that the boxes of rejected K values can be plotted too.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -350,6 +350,4 @@ def run_kloop(
 
 
 def _accept(st: KStep) -> KStep:
-    from dataclasses import replace
-
     return replace(st, accepted=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from .camera import DepthNoise, Intrinsics, backproject, to_base
 from .segmentation import (
+    Observation,
     PerceptionConfig,
     Segmentation,
     SegmentationScore,
@@ -19,6 +20,7 @@ from .segmentation import (
 __all__ = [
     "DepthNoise",
     "Intrinsics",
+    "Observation",
     "PerceptionConfig",
     "Segmentation",
     "SegmentationScore",

@@ -372,6 +372,37 @@ def segment_depth(
 
 
 @dataclass
+class Observation:
+    """One look: the depth image, the camera model and pose, and the segmentation.
+
+    An :class:`gdil.plan.Frame` (what the GD-IL loop reads: ``objects``),
+    whether the depth came from a renderer, a camera or a recording.
+    """
+
+    depth: np.ndarray
+    intrinsics: Intrinsics
+    T_base_cam: np.ndarray
+    segmentation: Segmentation
+
+    @property
+    def objects(self) -> list[np.ndarray]:
+        return self.segmentation.objects
+
+    @classmethod
+    def from_depth(
+        cls,
+        depth: np.ndarray,
+        intrinsics: Intrinsics,
+        T_base_cam: np.ndarray,
+        config: PerceptionConfig | None = None,
+    ) -> Observation:
+        """Segment a depth image (h, w) seen with ``intrinsics`` from ``T_base_cam`` (4, 4)."""
+        return cls(
+            depth, intrinsics, T_base_cam, segment_depth(depth, intrinsics, T_base_cam, config)
+        )
+
+
+@dataclass
 class SegmentationScore:
     """Comparison of a :class:`Segmentation` with ground-truth labels.
 

@@ -1,22 +1,38 @@
-"""Planning: TS-RIL (spec §4) and the GD-IL task loop (spec §5)."""
+"""Planning: TS-RIL (spec §4) and the GD-IL task loop (spec §5) behind the environment seam.
+
+The loop (:class:`GDIL`) knows the world only through the protocols of
+:mod:`gdil.plan.environment` (:class:`Environment`, :class:`Judge`); nothing
+here imports a simulator.
+"""
 
 from __future__ import annotations
 
-from .loop import GDIL, GDILConfig, PickLog, TrialLog
+from .environment import LOCATIONS, Environment, ExecutionLog, Frame, Judge, Location, PlaceGuard
+from .loop import FAILURE_REASONS, GDIL, GDILConfig, ObjectOutcome, PickLog, TaskLog, TrialLog
 from .trajectory import GripperEvent, JointTrajectory
 from .tsril import DEFAULT_SEGMENTS, TSRIL, GraspTarget, Segment, TSRILConfig, default_segments
 
 __all__ = [
     "DEFAULT_SEGMENTS",
+    "FAILURE_REASONS",
     "GDIL",
+    "LOCATIONS",
+    "Environment",
+    "ExecutionLog",
+    "Frame",
     "GDILConfig",
     "GraspTarget",
     "GripperEvent",
     "JointTrajectory",
+    "Judge",
+    "Location",
+    "ObjectOutcome",
     "PickLog",
+    "PlaceGuard",
     "Segment",
     "TSRIL",
     "TSRILConfig",
+    "TaskLog",
     "TrialLog",
     "default_segments",
 ]

@@ -21,8 +21,10 @@ from .builder import (
     random_objects,
     random_scene,
 )
+from .environment import MujocoEnvironment
 from .execution import Executor, TrackLog
 from .ik import IkResult, SiteIK, cartesian_segment, top_down
+from .judge import MATCH_RADIUS, SceneJudge
 from .look import LOOK_HEIGHT, coverage, look_pose
 from .objects import (
     GRASPABLE_WIDTH,
@@ -49,6 +51,7 @@ __all__ = [
     "KINDS",
     "KV_RATIO",
     "LOOK_HEIGHT",
+    "MATCH_RADIUS",
     "OVERHEAD",
     "PLACEMENT_REGION",
     "TABLE_HEIGHT",
@@ -56,6 +59,8 @@ __all__ = [
     "Basket",
     "CameraSpec",
     "Executor",
+    "MujocoEnvironment",
+    "SceneJudge",
     "GeomSpec",
     "IkResult",
     "ObjectSpec",

@@ -23,8 +23,9 @@ Debian packages: ``libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri``.
 from __future__ import annotations
 
 import math
+import os
+import sys
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import mujoco
@@ -33,7 +34,7 @@ import numpy as np
 from ..errors import InvalidInputError
 from ..grasp import DetectionResult, GraspDetector
 from ..perception.camera import Intrinsics
-from ..perception.segmentation import PerceptionConfig, Segmentation, segment_depth
+from ..perception.segmentation import Observation, PerceptionConfig
 
 
 def _ensure_headless_gl() -> None:
@@ -45,9 +46,6 @@ def _ensure_headless_gl() -> None:
     renderer's context class is replaced by the EGL one, provided PyOpenGL has not
     been initialised for another platform yet.
     """
-    import os
-    import sys
-
     if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
         return
     try:
@@ -247,20 +245,6 @@ def hand_eye(model: mujoco.MjModel, camera: str | int) -> np.ndarray:
     return T
 
 
-@dataclass
-class Observation:
-    """One look: the depth image, the camera model and pose, and the segmentation."""
-
-    depth: np.ndarray
-    intrinsics: Intrinsics
-    T_base_cam: np.ndarray
-    segmentation: Segmentation
-
-    @property
-    def objects(self) -> list[np.ndarray]:
-        return self.segmentation.objects
-
-
 def observe(
     model,
     data,
@@ -287,7 +271,7 @@ def observe(
     if noise is not None:
         depth = noise(depth)
     T = camera_pose(model, data, camera, base=base)
-    return Observation(depth, K, T, segment_depth(depth, K, T, config))
+    return Observation.from_depth(depth, K, T, config)
 
 
 def arm_qpos(model: Any, data: Any, joint_names: list[str] | tuple[str, ...]) -> np.ndarray:

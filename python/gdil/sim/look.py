@@ -9,6 +9,7 @@ length; :func:`look_pose` puts the camera 0.68 m above the table centre by defau
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from ..errors import NumericalError
@@ -38,8 +39,6 @@ def look_pose(
     cx, cy = scene.table.center if center is None else center
     ik = SiteIK(m, scene.tcp_site, scene.arm_joints, q_rest=scene.home)
     # Camera-to-TCP transform (rigid, both on the hand), from any configuration.
-    import mujoco
-
     d = ik.data
     d.qpos[:] = scene.data.qpos
     d.qpos[ik.qadr] = scene.home
@@ -67,8 +66,6 @@ def coverage(scene, q: np.ndarray, *, step: float = 0.01, margin_px: int = 0) ->
     Samples the table on a ``step`` grid, projects it with the camera pose of
     ``q`` (frustum test only, no occlusion).
     """
-    import mujoco
-
     m = scene.model
     d = mujoco.MjData(m)
     d.qpos[:] = scene.data.qpos

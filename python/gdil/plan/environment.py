@@ -1,0 +1,223 @@
+"""The seam between the GD-IL task loop and the world it acts in (issue 12).
+
+:class:`gdil.plan.loop.GDIL` knows the world only through two protocols:
+
+- an :class:`Environment` acts and senses: the clock, the arm's joint
+  configuration and TCP pose, a look at the workspace (base-frame points per
+  object, plus the raw frame for plots), a joint-space move, the execution of
+  a planned :class:`~gdil.plan.trajectory.JointTrajectory` (its gripper
+  events included, with an optional :class:`PlaceGuard`), the gripper, and
+  where the k-th object is put down;
+- a :class:`Judge` keeps the books of the task: which detection is which
+  object, and where an object ended up after a pick (in the basket, still in
+  the gripper, on the table, or lost).
+
+The MuJoCo scene implements both on the simulation side
+(:class:`gdil.sim.MujocoEnvironment`, :class:`gdil.sim.SceneJudge`, judging
+from the simulator's true object state); a robot, or a recorded camera frame,
+implements the same methods without any simulator. Neither protocol needs
+MuJoCo, and nothing in :mod:`gdil.plan` imports it.
+
+Frames: every pose and point is in the robot base frame {B} (z up), in metres
+and radians; times are seconds of the environment's own clock (simulated time
+in MuJoCo, wall time on a robot).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Literal, Protocol, runtime_checkable
+
+import numpy as np
+
+from ..perception.camera import Intrinsics
+from .trajectory import JointTrajectory
+
+__all__ = [
+    "LOCATIONS",
+    "Environment",
+    "ExecutionLog",
+    "Frame",
+    "Judge",
+    "Location",
+    "PlaceGuard",
+]
+
+#: Where an object can be after a pick (:meth:`Judge.locate`).
+Location = Literal["basket", "gripper", "table", "outside"]
+LOCATIONS: tuple[Location, ...] = ("basket", "gripper", "table", "outside")
+
+
+@runtime_checkable
+class Frame(Protocol):
+    """One look at the workspace (:meth:`Environment.observe`).
+
+    ``objects`` is what the loop uses; the raw frame (depth image, pinhole
+    intrinsics, camera pose) is kept for plots and may be ``None`` when the
+    points did not come from a depth camera. :class:`gdil.perception.Observation`
+    is a ``Frame``.
+
+    Attributes:
+        objects: per-object point sets, each an array of shape (n_i, 3) in {B}.
+        depth: array, shape (h, w), metres (0 or NaN = no return), or None.
+        intrinsics: the depth camera's :class:`~gdil.perception.camera.Intrinsics`, or None.
+        T_base_cam: array, shape (4, 4): ^B T_C of the optical frame, or None.
+    """
+
+    @property
+    def objects(self) -> Sequence[np.ndarray]: ...
+
+    @property
+    def depth(self) -> np.ndarray | None: ...
+
+    @property
+    def intrinsics(self) -> Intrinsics | None: ...
+
+    @property
+    def T_base_cam(self) -> np.ndarray | None: ...
+
+
+@dataclass(frozen=True)
+class PlaceGuard:
+    """Stop the place descent as soon as the held object touches something.
+
+    Like a guarded move on a contact or force sensor: from the first waypoint
+    of segment ``segment`` on, the environment stops the arm when object
+    ``held`` (the :class:`Judge`'s name of the object being carried) touches
+    anything but the fingers; the trajectory's next gripper event (the
+    release) then fires where the arm stopped, and the waypoints not reached
+    count as not executed.
+    """
+
+    held: str
+    segment: str = "place"
+
+
+@dataclass
+class ExecutionLog:
+    """What :meth:`Environment.execute` did, for the metrics and the plots.
+
+    Attributes:
+        t: array, shape (m,): the environment's clock at every logged step (s).
+        q, qd: arrays, shape (m, dof): measured joint positions and velocities.
+        tcp: array, shape (m, 3): measured TCP positions in {B}.
+        due: array, shape (n_wp,): the clock time at which each waypoint of
+            the trajectory was due (gripper actions take time between the
+            parts of a trajectory); NaN = never executed (an early stop).
+        failure: why the execution stopped early (``"collision"``,
+            ``"physics unstable"``), or None. A guarded stop is no failure.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    tcp: np.ndarray
+    due: np.ndarray
+    failure: str | None = None
+
+    @property
+    def reached(self) -> np.ndarray:
+        """Boolean mask (n_wp,) of the waypoints that were executed."""
+        return np.isfinite(self.due)
+
+    def at_waypoints(self) -> tuple[np.ndarray, np.ndarray]:
+        """Measured (q (k, dof), tcp (k, 3)) at the due time of each reached waypoint.
+
+        Each is the first logged step at or after the waypoint's due time.
+        """
+        if not len(self.t) or not self.reached.any():
+            dof = self.q.shape[1] if self.q.ndim == 2 else 0
+            return np.zeros((0, dof)), np.zeros((0, 3))
+        when = self.due[self.reached]
+        idx = np.clip(np.searchsorted(self.t, when - 1e-9), 0, len(self.t) - 1)
+        return self.q[idx], self.tcp[idx]
+
+
+@runtime_checkable
+class Environment(Protocol):
+    """All the GD-IL loop knows of the world it acts in.
+
+    Implementations: :class:`gdil.sim.MujocoEnvironment` (the built-in
+    scene); a robot driver or a recorded camera frame implements the same
+    methods (a read-only environment may raise on the motion methods).
+    """
+
+    @property
+    def time(self) -> float:
+        """The environment's clock (s): simulated time, or wall time on a robot."""
+        ...
+
+    @property
+    def table_height(self) -> float:
+        """z (m, in {B}) of the surface the objects are picked from."""
+        ...
+
+    def arm_q(self) -> np.ndarray:
+        """The arm's joint configuration, shape (dof,) (rad)."""
+        ...
+
+    def tcp_pose(self) -> np.ndarray:
+        """The TCP pose ^B T_TCP, shape (4, 4)."""
+        ...
+
+    def look_configuration(self) -> np.ndarray:
+        """The joint configuration (dof,) from which the camera sees the whole workspace.
+
+        The loop moves there before every look. The MuJoCo scene solves it
+        with the robot model's IK (:func:`gdil.sim.look_pose`); a robot may
+        return a taught configuration, a recorded frame the one it was taken at.
+        """
+        ...
+
+    def observe(self) -> Frame:
+        """Look at the workspace from the current configuration."""
+        ...
+
+    def move_to(self, q: np.ndarray, duration: float) -> None:
+        """Move the arm to ``q`` (dof,) in ``duration`` s and come to rest there."""
+        ...
+
+    def execute(self, trajectory: JointTrajectory, guard: PlaceGuard | None = None) -> ExecutionLog:
+        """Track ``trajectory`` from the current configuration, firing its gripper events."""
+        ...
+
+    def open_gripper(self, width: float | None = None) -> None:
+        """Open the jaws to ``width`` (m; None = fully)."""
+        ...
+
+    def close_gripper(self, width: float | None = None) -> None:
+        """Close the jaws onto an object ``width`` (m) wide (None = fully)."""
+        ...
+
+    def wait(self, duration: float) -> None:
+        """Let ``duration`` s pass with the arm held still (a released object settles)."""
+        ...
+
+    def place_point(self, k: int) -> np.ndarray:
+        """Where the k-th placed object goes (k = 0, 1, …): (x, y, z of the place surface), (3,)."""
+        ...
+
+
+@runtime_checkable
+class Judge(Protocol):
+    """The bookkeeping of a task: object identities and where objects are.
+
+    The simulation judges from the true object state
+    (:class:`gdil.sim.SceneJudge`); on a robot this is whatever tells a
+    placed object from a dropped one (an operator, a scale, a second look).
+    """
+
+    def objects(self) -> Mapping[str, str]:
+        """``{name: kind}`` of every object of the task, in task order."""
+        ...
+
+    def attribute(
+        self, points: Sequence[np.ndarray], candidates: Sequence[str]
+    ) -> list[str | None]:
+        """The name among ``candidates`` of each detected point set, or None (no such object)."""
+        ...
+
+    def locate(self, name: str) -> Location:
+        """Where object ``name`` is now (one of :data:`LOCATIONS`)."""
+        ...
