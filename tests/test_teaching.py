@@ -125,7 +125,7 @@ def test_savgol_matches_scipy(rng):
 
 def _refusal(rec: Recording) -> str:
     with pytest.raises(SegmentationError) as info:
-        segment(rec)
+        segment(rec, robot=panda())
     assert info.value.recording == rec.name
     return info.value.reason
 
@@ -163,6 +163,8 @@ def test_every_refusal_has_its_reason(takes):
 def test_user_marks_replace_detection(takes):
     tk = takes[1]
     rec = _rec(tk)
+    with pytest.raises(InvalidInputError, match="no tool-frame poses; pass the robot"):
+        segment(rec)
     seg = segment(rec, marks=tk.truth)
     assert seg.source == "marks" and seg.boundaries == {k: tuple(v) for k, v in tk.truth.items()}
     edges = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]
@@ -240,9 +242,11 @@ def test_teach_refuses_duplicate_stems_and_unknown_marks(recorded, tmp_path):
     twin = other / p.name
     twin.write_bytes(p.read_bytes())
     with pytest.raises(InvalidInputError, match="rename the files"):
-        teach([p, twin])
+        teach([p, twin], robot=panda())
     with pytest.raises(InvalidInputError, match="no recording named"):
-        teach([p], marks={"nope": [0, 1, 2, 3, 4, 5, 6]})
+        teach([p], robot=panda(), marks={"nope": [0, 1, 2, 3, 4, 5, 6]})
+    with pytest.raises(InvalidInputError, match="robot"):
+        teach([p], robot=None)
 
 
 def test_cli_teach(recorded, tmp_path, capsys):
@@ -268,7 +272,7 @@ def test_cli_teach(recorded, tmp_path, capsys):
 @pytest.fixture(scope="session")
 def taught(recorded, tmp_path_factory):
     out = tmp_path_factory.mktemp("taught")
-    teach([p for p, _ in recorded], out, plots=False)
+    teach([p for p, _ in recorded], out, robot=panda(), plots=False)
     return out
 
 
@@ -315,6 +319,7 @@ def test_fit_cache_hits_on_the_same_content_only(taught, robot, tmp_path):
 
 def test_main_job_runs_on_taught_demonstrations(taught, tmp_path, monkeypatch):
     from gdil.experiments.factory import make_gdil
+    from gdil.experiments.trial import run_on_scene
     from gdil.plan.loop import GDILConfig
     from gdil.sim import build_scene
     from gdil.sim.objects import box
@@ -324,7 +329,7 @@ def test_main_job_runs_on_taught_demonstrations(taught, tmp_path, monkeypatch):
     assert g.fit_from_cache_ is False and g.tsril.dmps_ is not None
     assert make_gdil("gdil", GDILConfig(demos=str(taught))).fit_from_cache_ is True
     # taught near (0.62, 0.12); grasped elsewhere on the table
-    result, _ = g.run(build_scene([box("b0").at(0.48, -0.12, 0.4)]), seed=0)
+    result, _ = run_on_scene(g, build_scene([box("b0").at(0.48, -0.12, 0.4)]))
     assert [o.reason for o in result.objects] == [""] and result.success
     with pytest.raises(InvalidInputError, match="no folder for segment"):
         make_gdil("gdil", GDILConfig(demos=str(tmp_path)))

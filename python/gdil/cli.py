@@ -52,7 +52,7 @@ def _add_backend_args(p: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .experiments.trials import VARIANTS
+    from .experiments.variants import VARIANTS
 
     ap = argparse.ArgumentParser(
         prog="gdil",
@@ -128,7 +128,7 @@ def _parser() -> argparse.ArgumentParser:
     summary.add_argument("results", help="a results.jsonl file")
     summary.add_argument("--out", default=None, help="output folder (default: beside RESULTS)")
 
-    from .learn.teach_command import add_parser as add_teach
+    from .experiments.teach import add_parser as add_teach
 
     add_teach(sub)
     return ap
@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _run(args)
     except Exception as exc:
-        from .experiments.sweep import SweepConfigError
+        from .experiments.settings import SweepConfigError
         from .experiments.trials import BackendUnavailableError
 
         if isinstance(exc, (BackendUnavailableError, SweepConfigError)):
@@ -151,11 +151,11 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     if args.command == "teach":
-        from .learn.teach_command import run
+        from .experiments.teach import run
 
         return run(args)
     if args.command == "demo":
-        from .experiments.factory import demo
+        from .experiments.demo import demo
 
         text = demo(
             seed=args.seed,

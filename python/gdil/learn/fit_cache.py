@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from .._core import __version__
+
 __all__ = ["cache_key", "default_cache_dir", "fit_cached"]
 
 _FORMAT = 1
@@ -50,8 +52,6 @@ def _arrays(demo: Any) -> tuple[np.ndarray, np.ndarray]:
 
 def cache_key(tsril: Any, demos_by_segment: Mapping[str, Any]) -> str:
     """SHA-256 of the demonstration arrays, the segments and the TS-RIL config."""
-    from .. import __version__
-
     h = hashlib.sha256()
     cfg = json.dumps(dataclasses.asdict(tsril.config), sort_keys=True, default=repr)
     segs = [dataclasses.astuple(s) for s in tsril.segments]

@@ -456,8 +456,8 @@ def segment(
     Args:
         recording: a :class:`~gdil.learn.recording.Recording`.
         config: :class:`SegmentationConfig`.
-        robot: the robot model for the TCP when the recording has no tf
-            (default :func:`gdil.robots.panda`).
+        robot: the robot model for the TCP when the recording has no tf (e.g.
+            :func:`gdil.robot.franka.panda`).
         marks: the user's own segment times instead of detection: ``{segment:
             (start, end)}`` or the 7 boundaries of contiguous segments (s).
 
@@ -470,9 +470,10 @@ def segment(
     _check_stamps(recording, cfg)
     if marks is not None:
         return _from_marks(recording, marks)
-    if robot is None:
-        from ..robot.franka import panda
-
-        robot = panda()
+    if robot is None and recording.tcp is None:
+        raise InvalidInputError(
+            f"robot: recording {recording.name!r} has no tool-frame poses; pass the robot "
+            "model (e.g. gdil.robot.franka.panda()) for the TCP by forward kinematics"
+        )
     P = recording.tcp_poses(robot)[:, :3, 3]
     return _detect(recording, P, cfg)

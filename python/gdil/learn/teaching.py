@@ -35,6 +35,7 @@ from ..geometry import _quat_from_matrix
 from .demos import SEGMENTS, Demonstration, load_dir, save
 from .recording import Recording, read_recording
 from .segmentation import Segmentation, SegmentationConfig, SegmentationError, segment
+from .teaching_plot import plot_recording
 
 __all__ = [
     "TeachResult",
@@ -147,8 +148,8 @@ def teach(
     recordings: Sequence[str | Path | Recording],
     out_dir: str | Path | None = None,
     *,
+    robot: Any,
     config: SegmentationConfig | None = None,
-    robot: Any = None,
     marks: Mapping[str, object] | None = None,
     plots: bool = True,
     read_options: Mapping[str, Any] | None = None,
@@ -159,7 +160,7 @@ def teach(
         recordings: file paths (bags, ROS 2 bag directories, CSV) or Recordings.
         out_dir: where to write (see the module docs); ``None`` = only return them.
         config: :class:`SegmentationConfig`.
-        robot: the robot model for FK (default :func:`gdil.robots.panda`).
+        robot: the robot model for FK (e.g. :func:`gdil.robot.franka.panda`).
         marks: ``{recording name (file stem): marks}``: the user's own segment times
             for those recordings (see :func:`gdil.learn.segmentation.segment`).
         plots: write one PNG per recording.
@@ -169,10 +170,8 @@ def teach(
         :class:`TeachResult`. Unreadable or unsegmentable recordings are in
         ``refused`` with the reason; nothing raises for one bad recording.
     """
-    if robot is None:
-        from ..robot.franka import panda
-
-        robot = panda()
+    if robot is None or not hasattr(robot, "fk"):
+        raise InvalidInputError("robot: needs the robot model (e.g. gdil.robot.franka.panda())")
     cfg = config or SegmentationConfig()
     marks = dict(marks or {})
     res = TeachResult()
@@ -240,8 +239,6 @@ def teach(
                 ],
             }
         if out is not None and plots and rec is not None:
-            from .teaching_plot import plot_recording
-
             (out / "plots").mkdir(exist_ok=True)
             res.plots.append(
                 plot_recording(

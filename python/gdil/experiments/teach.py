@@ -9,6 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InvalidInputError
+from ..learn.teaching import teach
+from ..robot.franka import panda
 
 __all__ = ["add_parser", "run"]
 
@@ -67,8 +69,6 @@ def _marks(path: str | None) -> dict[str, Any] | None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``gdil teach``; prints the per-recording table and where things went."""
-    from .teaching import teach
-
     read = {
         "joint_topic": args.joint_topic,
         "gripper_topic": args.gripper_topic,
@@ -79,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
         res = teach(
             args.recordings,
             args.out,
+            robot=panda(),
             marks=_marks(args.marks),
             plots=not args.no_plots,
             read_options=read,
