@@ -53,23 +53,43 @@ def _quat_wxyz(R: np.ndarray) -> np.ndarray:
 
 
 def demonstrations_from(
-    recording: Recording, segmentation: Segmentation, robot: Any
+    recording: Recording,
+    segmentation: Segmentation,
+    robot: Any,
+    *,
+    cut_pauses: float | None = 0.1,
 ) -> dict[str, Demonstration]:
     """One :class:`Demonstration` per segment: the TCP samples inside its (start, end).
 
     Times start at 0 in every segment; orientations are unit quaternions (w, x, y, z).
+
+    ``cut_pauses``: a pause longer than this (s) *inside* a segment, between two of its
+    detected strokes (a hesitation), is cut out and the later samples are moved back in
+    time by its length; ``None`` keeps it. A hesitation left in would be learned: DTW
+    aligns the other demonstrations onto the reference's time axis (the median-length
+    one, which may be the hesitating take), and the DMP then stops halfway every time
+    (``benches/teach_eval.py --generalise``). User marks have no strokes: nothing is cut.
     """
     T = recording.tcp_poses(robot)
     t = recording.t
     out = {}
     for name, (a, b) in segmentation.boundaries.items():
-        idx = np.flatnonzero((t >= a - 1e-9) & (t <= b + 1e-9))
+        keep = (t >= a - 1e-9) & (t <= b + 1e-9)
+        shift = np.zeros(len(t))
+        inside = [s for s in segmentation.strokes if s.t0 >= a - 1e-9 and s.t1 <= b + 1e-9]
+        if cut_pauses is not None:
+            for s0, s1 in zip(inside, inside[1:], strict=False):
+                if s1.t0 - s0.t1 > cut_pauses:
+                    keep &= ~((t > s0.t1) & (t < s1.t0))
+                    shift[t >= s1.t0] += s1.t0 - s0.t1
+        idx = np.flatnonzero(keep)
         if len(idx) < 3:
             raise SegmentationError(
                 recording.name, f"segment {name!r} ({a:.2f}–{b:.2f} s) holds < 3 samples"
             )
+        ti = t[idx] - shift[idx]
         out[name] = Demonstration(
-            t[idx] - t[idx[0]],
+            ti - ti[0],
             T[idx, :3, 3],
             _quat_wxyz(T[idx, :3, :3]),
             name=f"{recording.name}:{name}",
@@ -153,6 +173,7 @@ def teach(
     marks: Mapping[str, object] | None = None,
     plots: bool = True,
     read_options: Mapping[str, Any] | None = None,
+    cut_pauses: float | None = 0.1,
 ) -> TeachResult:
     """Segment teaching recordings into demonstrations, and write them to ``out_dir``.
 
@@ -165,6 +186,8 @@ def teach(
             for those recordings (see :func:`gdil.learn.segmentation.segment`).
         plots: write one PNG per recording.
         read_options: keyword arguments of :func:`read_recording` (topics, joint names).
+        cut_pauses: hesitations inside a segment longer than this (s) are cut out of
+            its demonstration (see :func:`demonstrations_from`); None keeps them.
 
     Returns:
         :class:`TeachResult`. Unreadable or unsegmentable recordings are in
@@ -207,7 +230,7 @@ def teach(
         else:
             try:
                 seg = segment(rec, cfg, robot=robot, marks=marks.get(name))
-                demos = demonstrations_from(rec, seg, robot)
+                demos = demonstrations_from(rec, seg, robot, cut_pauses=cut_pauses)
             except SegmentationError as exc:
                 res.refused[name] = exc.reason
                 seg = None
