@@ -333,3 +333,41 @@ def test_main_job_runs_on_taught_demonstrations(taught, tmp_path, monkeypatch):
     assert [o.reason for o in result.objects] == [""] and result.success
     with pytest.raises(InvalidInputError, match="no folder for segment"):
         make_gdil("gdil", GDILConfig(demos=str(tmp_path)))
+
+
+def test_hesitations_inside_a_segment_are_cut(recorded, robot):
+    from gdil.learn.teaching import demonstrations_from
+
+    path, tk = recorded[3]  # hesitates 0.4 s half way through the approach
+    rec = read_recording(path)
+    seg = segment(rec, robot=robot)
+    cut = demonstrations_from(rec, seg, robot)["approach"]
+    kept = demonstrations_from(rec, seg, robot, cut_pauses=None)["approach"]
+    a, b = tk.truth["approach"]
+    assert abs(kept.duration - (b - a)) < 0.1
+    assert abs(cut.duration - (b - a - 0.4)) < 0.1
+    np.testing.assert_allclose(cut.positions[[0, -1]], kept.positions[[0, -1]])
+    assert np.all(np.diff(cut.times) > 0) and np.diff(cut.times).max() < 0.011
+    # the other segments have no inner pause: nothing is cut
+    for s in SEGMENTS[1:]:
+        assert len(demonstrations_from(rec, seg, robot)[s]) == len(
+            demonstrations_from(rec, seg, robot, cut_pauses=None)[s]
+        )
+
+
+@pytest.mark.slow
+def test_main_job_from_five_recordings_matches_the_synthetic_demonstrations(
+    taught, tmp_path, monkeypatch
+):
+    """SR over 20 seeded trials within 5 points of the synthetic demonstrations'."""
+    from gdil.experiments.trials import bench, load_results
+
+    monkeypatch.setenv("GDIL_CACHE_DIR", str(tmp_path / "cache"))
+    sr = {}
+    for label, demos in (("taught", taught), ("synthetic", None)):
+        out = tmp_path / label
+        bench(20, variants=["gdil"], processes=2, out_dir=out, progress=False, demos=demos)
+        rows = load_results(out / "results.jsonl")
+        assert len(rows) == 20 and not [r.error for r in rows if r.error]
+        sr[label] = 100 * np.mean([o.success for r in rows for o in r.objects])
+    assert abs(sr["taught"] - sr["synthetic"]) <= 5, sr
