@@ -49,7 +49,11 @@ def plot_recording(
         m = (t >= a) & (t <= b)
         ax3.plot(P[m, 0], P[m, 1], P[m, 2], color=_COLORS.get(name, "k"), lw=2.2, label=name)
     ax3.scatter(*P[0], color="k", s=20)
-    ax3.set_box_aspect(np.maximum(np.ptp(P, axis=0), 0.02))  # metres look like metres
+    ax3.set_box_aspect(np.maximum(np.ptp(P, axis=0), 0.05))  # metres look like metres
+    from matplotlib.ticker import MaxNLocator
+
+    for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
+        axis.set_major_locator(MaxNLocator(4))
     ax3.set_xlabel("x (m)")
     ax3.set_ylabel("y (m)")
     ax3.set_zlabel("z (m)")
