@@ -10,6 +10,7 @@ lint:
 	cargo clippy --workspace --all-targets --locked -- -D warnings
 	$(PY) -m ruff check python tests benches
 	$(PY) -m ruff format --check python tests benches
+	$(PY) -m mypy.stubtest gdil._core  # the hand-written stubs match the built extension
 
 test-rs:
 	cargo test --locked

@@ -1,62 +1,84 @@
 # Hand-written stubs of the Rust extension gdil._core (crates/gdil-py).
 # Arrays are float64, C order; shapes are given in each docstring.
 
+from typing import final
+
 import numpy as np
 import numpy.typing as npt
 
+__all__ = [
+    "__version__",
+    "gmm_fit",
+    "gmm_weighted_log_prob",
+    "gmm_score_samples",
+    "gmm_predict_proba",
+    "gmm_precisions_cholesky",
+    "gmr_predict",
+    "dtw",
+    "dtw_distance",
+    "align",
+    "DmpModel",
+    "dmp_imitate",
+    "Chain",
+    "pso_minimize",
+    "pose_solve_path",
+    "pose_errors",
+]
+
 __version__: str
 
-Array = npt.NDArray[np.float64]
+_Array = npt.NDArray[np.float64]
 
 # --- DMP (crates/gdil-py/src/dmp.rs; spec §4.3–4.7) ---------------------------
 
+@final
 class DmpModel:
     """A fitted DMP: weights (d, n_basis), τ, demonstrated start/goal."""
 
     @property
-    def weights(self) -> Array: ...
+    def weights(self) -> _Array: ...
     @property
-    def centers(self) -> Array: ...
+    def centers(self) -> _Array: ...
     @property
-    def widths(self) -> Array: ...
+    def widths(self) -> _Array: ...
     @property
     def tau(self) -> float: ...
     @property
     def dim(self) -> int: ...
     @property
-    def start(self) -> Array: ...
+    def start(self) -> _Array: ...
     @property
-    def goal(self) -> Array: ...
+    def goal(self) -> _Array: ...
     @property
     def degenerate(self) -> list[bool]: ...
     @property
-    def amplitude_ratio(self) -> Array: ...
+    def amplitude_ratio(self) -> _Array: ...
     @property
     def gmm_n_iter(self) -> list[int]: ...
     @property
-    def times(self) -> Array: ...
+    def times(self) -> _Array: ...
     @property
-    def phase(self) -> Array: ...
+    def phase(self) -> _Array: ...
     @property
-    def forcing_target(self) -> Array: ...
+    def forcing_target(self) -> _Array: ...
     @property
-    def mean_demo(self) -> Array: ...
+    def mean_demo(self) -> _Array: ...
     def rollout(
         self,
-        start: Array,
-        goal: Array,
+        start: _Array,
+        goal: _Array,
         tau: float | None = None,
         dt: float = 0.002,
         integrator: str = "euler",
         duration: float | None = None,
         settle: float = 0.5,
-    ) -> tuple[Array, Array, Array, Array]:
+    ) -> tuple[_Array, _Array, _Array, _Array]:
         """(t (n,), Y (n, d), Yd (n, d), Ydd (n, d))."""
-    def forcing(self, s: float, start: Array, goal: Array) -> Array: ...
+    def forcing(self, s: float, start: _Array, goal: _Array) -> _Array: ...
 
 def dmp_imitate(
-    t: Array,
-    y: Array,
+    t: _Array,
+    y: _Array,
     *,
     n_basis: int = 30,
     alpha_z: float = 25.0,
@@ -81,112 +103,126 @@ def dmp_imitate(
 
 # --- DTW (crates/gdil-py/src/dtw.rs; spec §4.2) ---
 def dtw(
-    a: Array, b: Array, window: int | None = None, metric: str = "euclidean"
+    a: _Array, b: _Array, window: int | None = None, metric: str = "euclidean"
 ) -> tuple[float, npt.NDArray[np.int64]]:
     """a (n, d), b (m, d) -> (distance, path (k, 2) int64)."""
 
-def dtw_distance(a: Array, b: Array, window: int | None = None, metric: str = "euclidean") -> float:
+def dtw_distance(
+    a: _Array, b: _Array, window: int | None = None, metric: str = "euclidean"
+) -> float:
     """a (n, d), b (m, d) -> distance (O(min(n, m)) memory)."""
 
 def align(
-    demos: list[Array],
+    demos: list[_Array],
     reference: int | None = None,
     window: int | None = None,
     metric: str = "euclidean",
-) -> Array:
+) -> _Array:
     """demos: list of (n_i, d) -> (n_demos, T, d) on the reference's grid."""
 
 # --- robot (crates/gdil-py/src/robot.rs) -----------------------------------
+@final
 class Chain:
     """Serial revolute chain: q (dof,) or (n, dof) → stacked results."""
 
-    def __init__(
-        rotations: Array,  # (n, 3, 3) joint placement rotations (parent joint frame)
-        translations: Array,  # (n, 3)
-        axes: Array,  # (n, 3) unit axes in the joint frame
-        lower: Array,  # (n,)
-        upper: Array,  # (n,)
-        velocity_limits: Array,  # (n,)
-        effort_limits: Array,  # (n,)
-        masses: Array,  # (n,)
-        coms: Array,  # (n, 3) in the joint frame
-        inertias: Array,  # (n, 3, 3) about the com
-        ee_rotation: Array,  # (3, 3) in the last joint frame
-        ee_translation: Array,  # (3,)
-    ) -> None: ...
+    def __new__(
+        cls,
+        rotations: _Array,  # (n, 3, 3) joint placement rotations (parent joint frame)
+        translations: _Array,  # (n, 3)
+        axes: _Array,  # (n, 3) unit axes in the joint frame
+        lower: _Array,  # (n,)
+        upper: _Array,  # (n,)
+        velocity_limits: _Array,  # (n,)
+        effort_limits: _Array,  # (n,)
+        masses: _Array,  # (n,)
+        coms: _Array,  # (n, 3) in the joint frame
+        inertias: _Array,  # (n, 3, 3) about the com
+        ee_rotation: _Array,  # (3, 3) in the last joint frame
+        ee_translation: _Array,  # (3,)
+    ) -> Chain: ...
+    @property
     def dof(self) -> int: ...
-    def lower(self) -> Array: ...
-    def upper(self) -> Array: ...
-    def velocity_limits(self) -> Array: ...
-    def effort_limits(self) -> Array: ...
-    def fk(self, q: Array) -> Array:
+    @property
+    def lower(self) -> _Array: ...
+    @property
+    def upper(self) -> _Array: ...
+    @property
+    def velocity_limits(self) -> _Array: ...
+    @property
+    def effort_limits(self) -> _Array: ...
+    def fk(self, q: _Array) -> _Array:
         """(4, 4) or (n, 4, 4)."""
-    def jacobian(self, q: Array) -> Array:
+    def jacobian(self, q: _Array) -> _Array:
         """(6, dof) or (n, 6, dof), linear rows first, LOCAL_WORLD_ALIGNED."""
-    def mass_matrix(self, q: Array) -> Array:
+    def mass_matrix(self, q: _Array) -> _Array:
         """(dof, dof) or (n, dof, dof)."""
     def manipulability(
         self,
-        q: Array,
-        direction: Array | None = None,
+        q: _Array,
+        direction: _Array | None = None,
         kind: str = "dynamic",
         rcond: float = 1e-6,
         torque_scaled: bool = False,
-    ) -> float | Array: ...
+    ) -> float | _Array: ...
     def evaluate(
-        self, q: Array, direction: Array | None = None, kind: str | None = None, rcond: float = 1e-6
-    ) -> tuple[Array, Array, Array, float | Array | None]: ...
+        self,
+        q: _Array,
+        direction: _Array | None = None,
+        kind: str | None = None,
+        rcond: float = 1e-6,
+    ) -> tuple[_Array, _Array, _Array, float | _Array | None]: ...
     def ik(
-        target: Array,
-        q0: Array,
+        self,
+        target: _Array,
+        q0: _Array,
         damping: float = 0.05,
         max_iter: int = 300,
         pos_tol: float = 1e-4,
         rot_tol: float = 1e-3,
         max_step: float = 0.2,
         rotation_weight: float = 1.0,
-        rest: Array | None = None,
+        rest: _Array | None = None,
         null_gain: float = 0.0,
-    ) -> tuple[Array, bool | Array, float | Array, float | Array, int | Array]: ...
+    ) -> tuple[_Array, bool | _Array, float | _Array, float | _Array, int | _Array]: ...
 
 # --- gmm (crates/gdil-py/src/gmm.rs) -------------------------------------------------
 def gmm_fit(
-    x: Array,
+    x: _Array,
     n_components: int,
     tol: float,
     max_iter: int,
     reg_covar: float,
     n_init: int,
     init_params: str,
-    weights_init: Array | None,
-    means_init: Array | None,
-    precisions_init: Array | None,
+    weights_init: _Array | None,
+    means_init: _Array | None,
+    precisions_init: _Array | None,
     seed: int,
-) -> tuple[Array, Array, Array, Array, bool, int, float]:
+) -> tuple[_Array, _Array, _Array, _Array, bool, int, float]:
     """EM fit: (weights (K,), means (K,d), covariances (K,d,d), precisions_cholesky (K,d,d),
     converged, n_iter, lower_bound)."""
 
-def gmm_weighted_log_prob(weights: Array, means: Array, covariances: Array, x: Array) -> Array:
+def gmm_weighted_log_prob(weights: _Array, means: _Array, covariances: _Array, x: _Array) -> _Array:
     """ln w_k + ln N(x | mu_k, Sigma_k), shape (n, K)."""
 
-def gmm_score_samples(weights: Array, means: Array, covariances: Array, x: Array) -> Array:
+def gmm_score_samples(weights: _Array, means: _Array, covariances: _Array, x: _Array) -> _Array:
     """ln p(x) of every row, shape (n,)."""
 
-def gmm_predict_proba(weights: Array, means: Array, covariances: Array, x: Array) -> Array:
+def gmm_predict_proba(weights: _Array, means: _Array, covariances: _Array, x: _Array) -> _Array:
     """Responsibilities, shape (n, K)."""
 
-def gmm_precisions_cholesky(weights: Array, means: Array, covariances: Array) -> Array:
+def gmm_precisions_cholesky(weights: _Array, means: _Array, covariances: _Array) -> _Array:
     """Upper-triangular U_k with inv(Sigma_k) = U_k U_k^T, shape (K, d, d)."""
 
 # --- gmr (crates/gdil-py/src/gmr.rs) -------------------------------------------------
 def gmr_predict(
-    weights: Array,
-    means: Array,
-    covariances: Array,
-    x_in: Array,
+    weights: _Array,
+    means: _Array,
+    covariances: _Array,
+    x_in: _Array,
     in_dims: list[int],
     covariance: str | None = None,
-) -> tuple[Array, Array | None]:
+) -> tuple[_Array, _Array | None]:
     """Conditional means (n, d_out) and, if covariance is "total"/"paper", covariances
     (n, d_out, d_out)."""
 
@@ -194,11 +230,11 @@ def gmr_predict(
 
 def pso_minimize(
     func: object,
-    lower: Array,
-    upper: Array,
-    x0: Array | None,
+    lower: _Array,
+    upper: _Array,
+    x0: _Array | None,
     config: dict[str, object],
-) -> tuple[Array, float, int, int, bool]:
+) -> tuple[_Array, float, int, int, bool]:
     """Box-constrained A-PSO of a Python batch objective.
 
     func(X (n_particles, d)) -> costs (n_particles,); lower, upper (d,);
@@ -208,16 +244,16 @@ def pso_minimize(
 
 def pose_solve_path(
     chain: Chain,
-    targets: Array,
-    directions: Array,
-    q0: Array,
+    targets: _Array,
+    directions: _Array,
+    q0: _Array,
     config: dict[str, object],
 ) -> tuple[
-    Array,
-    Array,
-    Array,
-    Array,
-    Array,
+    _Array,
+    _Array,
+    _Array,
+    _Array,
+    _Array,
     npt.NDArray[np.int64],
     npt.NDArray[np.int64],
     npt.NDArray[np.bool_],
@@ -230,3 +266,9 @@ def pose_solve_path(
     manipulability, pose_error, position_error, orientation_error,
     iterations, evaluations, stalled, converged), each (n,) after q.
     """
+
+def pose_errors(
+    chain: Chain, q: npt.ArrayLike, targets: npt.ArrayLike, rotation_weight: float = 1.0
+) -> tuple[_Array, _Array, _Array]:
+    """(F2 of Eq. 52c, position error (m), orientation error (rad)), each (n,),
+    of configurations q (n, dof) against rigid targets (n, 4, 4)."""

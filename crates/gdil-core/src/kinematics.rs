@@ -26,16 +26,13 @@
 //! not depend on the thread count.
 
 use nalgebra::{
-    DMatrix, Dim, Dyn, Isometry3, Matrix, Matrix3, MatrixView, MatrixViewMut, Rotation3, SMatrix,
-    StorageMut, Translation3, U3, U6, UnitQuaternion, Vector3,
+    DMatrix, Dim, Dyn, Isometry3, Matrix, Matrix3, MatrixViewMut, Rotation3, SMatrix, StorageMut,
+    Translation3, U6, UnitQuaternion, Vector3,
 };
 use rayon::prelude::*;
 
 use crate::check;
 use crate::error::{GdilError, Result};
-use crate::manipulability::{self, Kind};
-
-pub use crate::ik::{IkOptions, IkResult, ik_dls};
 
 /// Largest number of joints a [`Chain`] accepts (stack scratch size).
 pub const MAX_DOF: usize = 32;
@@ -93,7 +90,7 @@ pub struct Chain {
     lower: Vec<f64>,
     upper: Vec<f64>,
     velocity: Vec<f64>,
-    effort: Vec<f64>,
+    pub(crate) effort: Vec<f64>,
 }
 
 /// Pose, Jacobian and mass matrix at one configuration (heap matrices).
@@ -136,19 +133,6 @@ impl<const N: usize> FixedState<N> {
     pub fn pose(&self) -> Isometry3<f64> {
         isometry(&self.rotation, &self.translation)
     }
-}
-
-/// Stacked results of [`Chain::evaluate_batch`], row-major (numpy order).
-#[derive(Debug, Clone, PartialEq)]
-pub struct BatchState {
-    /// n × 4 × 4 homogeneous end-effector poses.
-    pub poses: Vec<f64>,
-    /// n × 6 × dof Jacobians.
-    pub jacobians: Vec<f64>,
-    /// n × dof × dof mass matrices.
-    pub masses: Vec<f64>,
-    /// n manipulability values (empty when no kind was requested).
-    pub manipulability: Vec<f64>,
 }
 
 /// Rotation matrix + translation → isometry (closed-form quaternion).
@@ -586,7 +570,7 @@ impl Chain {
         (r, p)
     }
 
-    fn eval_rows_any(
+    pub(crate) fn eval_rows_any(
         &self,
         q: &[f64],
         jac: Option<&mut [f64]>,
@@ -597,34 +581,6 @@ impl Chain {
         } else {
             self.eval_rows::<MAX_DOF>(q, jac, mass)
         }
-    }
-
-    /// Manipulability of one row from row-major J (6×n) and M (n×n) slices.
-    fn row_manip(
-        &self,
-        jac: &[f64],
-        mass: &[f64],
-        p: Option<&Vector3<f64>>,
-        kind: Kind,
-        rcond: f64,
-        tau: Option<&[f64]>,
-    ) -> Result<f64> {
-        let n = self.dof();
-        let jv = MatrixView::<f64, U3, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
-            &jac[..3 * n],
-            U3,
-            Dyn(n),
-            Dyn(n),
-            Dyn(1),
-        );
-        let m = MatrixView::<f64, Dyn, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
-            mass,
-            Dyn(n),
-            Dyn(n),
-            Dyn(n),
-            Dyn(1),
-        );
-        manipulability::of_rows_unchecked(&jv, &m, p, kind, rcond, tau)
     }
 
     /// End-effector rotation and position (no allocation).
@@ -678,7 +634,7 @@ impl Chain {
     }
 
     /// Row-major (n × dof) batch → validated count.
-    fn check_batch(&self, qs: &[f64]) -> Result<usize> {
+    pub(crate) fn check_batch(&self, qs: &[f64]) -> Result<usize> {
         let d = self.dof();
         if !qs.len().is_multiple_of(d) {
             return Err(GdilError::Shape {
@@ -692,7 +648,7 @@ impl Chain {
     }
 
     /// Apply `f(q_row, out_row)` to every row, in parallel above [`PAR_THRESHOLD`].
-    fn map_rows<F>(&self, qs: &[f64], width: usize, f: F) -> Result<Vec<f64>>
+    pub(crate) fn map_rows<F>(&self, qs: &[f64], width: usize, f: F) -> Result<Vec<f64>>
     where
         F: Fn(usize, &[f64], &mut [f64]) -> Result<()> + Sync,
     {
@@ -740,169 +696,6 @@ impl Chain {
             Ok(())
         })
     }
-
-    /// Batched manipulability of `kind` (see [`manipulability::of_state`]).
-    /// `directions` is n × 3 (one per configuration) or 3 values (shared);
-    /// it may be `None` only for [`Kind::Yoshikawa`].
-    pub fn manipulability_batch(
-        &self,
-        qs: &[f64],
-        directions: Option<&[f64]>,
-        kind: Kind,
-        rcond: f64,
-    ) -> Result<Vec<f64>> {
-        self.manipulability_batch_scaled(qs, directions, kind, rcond, false)
-    }
-
-    /// [`Chain::manipulability_batch`], optionally torque-scaled by the
-    /// chain's effort limits (`M → diag(τ_max)⁻¹ M`, spec §3.5, off by default).
-    pub fn manipulability_batch_scaled(
-        &self,
-        qs: &[f64],
-        directions: Option<&[f64]>,
-        kind: Kind,
-        rcond: f64,
-        torque_scaled: bool,
-    ) -> Result<Vec<f64>> {
-        let tau = if torque_scaled {
-            Some(self.effort.as_slice())
-        } else {
-            None
-        };
-        let n = self.check_batch(qs)?;
-        let dirs = check_directions(directions, n, kind)?;
-        let d = self.dof();
-        self.map_rows(qs, 1, |i, q, o| {
-            let mut jbuf = [0.0; 6 * 8];
-            let mut mbuf = [0.0; 8 * 8];
-            let mut heap = Vec::new();
-            let (jb, mb): (&mut [f64], &mut [f64]) = if d <= 8 {
-                (&mut jbuf[..6 * d], &mut mbuf[..d * d])
-            } else {
-                heap.resize(6 * d + d * d, 0.0);
-                heap.split_at_mut(6 * d)
-            };
-            self.eval_rows_any(q, Some(&mut *jb), Some(&mut *mb));
-            o[0] = self
-                .row_manip(jb, mb, dir_at(dirs, i).as_ref(), kind, rcond, tau)
-                .map_err(|e| index_err(e, i))?;
-            Ok(())
-        })
-    }
-
-    /// Poses, Jacobians, mass matrices (and optionally manipulability) of a
-    /// batch in one call; all outputs row-major.
-    pub fn evaluate_batch(
-        &self,
-        qs: &[f64],
-        directions: Option<&[f64]>,
-        kind: Option<Kind>,
-        rcond: f64,
-    ) -> Result<BatchState> {
-        let n = self.check_batch(qs)?;
-        let d = self.dof();
-        let dirs = match kind {
-            Some(k) => check_directions(directions, n, k)?,
-            None => None,
-        };
-        let mut out = BatchState {
-            poses: vec![0.0; 16 * n],
-            jacobians: vec![0.0; 6 * d * n],
-            masses: vec![0.0; d * d * n],
-            manipulability: vec![0.0; n],
-        };
-        let row = |i: usize, ((pose, jo), (mo, man)): RowOut<'_>| -> Result<()> {
-            let q = &qs[i * d..(i + 1) * d];
-            let (r, p) = self.eval_rows_any(q, Some(&mut *jo), Some(&mut *mo));
-            write_pose(&r, &p, pose);
-            if let Some(k) = kind {
-                man[0] = self
-                    .row_manip(jo, mo, dir_at(dirs, i).as_ref(), k, rcond, None)
-                    .map_err(|e| index_err(e, i))?;
-            }
-            Ok(())
-        };
-        if n >= PAR_THRESHOLD {
-            out.poses
-                .par_chunks_mut(16)
-                .zip(out.jacobians.par_chunks_mut(6 * d))
-                .zip(
-                    out.masses
-                        .par_chunks_mut(d * d)
-                        .zip(out.manipulability.par_chunks_mut(1)),
-                )
-                .enumerate()
-                .try_for_each(|(i, x)| row(i, x))?;
-        } else {
-            for (i, x) in out
-                .poses
-                .chunks_mut(16)
-                .zip(out.jacobians.chunks_mut(6 * d))
-                .zip(
-                    out.masses
-                        .chunks_mut(d * d)
-                        .zip(out.manipulability.chunks_mut(1)),
-                )
-                .enumerate()
-            {
-                row(i, x)?;
-            }
-        }
-        if kind.is_none() {
-            out.manipulability.clear();
-        }
-        Ok(out)
-    }
-}
-
-/// One row of [`Chain::evaluate_batch`]: ((pose, jacobian), (mass, manipulability)).
-type RowOut<'a> = (
-    (&'a mut [f64], &'a mut [f64]),
-    (&'a mut [f64], &'a mut [f64]),
-);
-
-fn index_err(e: GdilError, i: usize) -> GdilError {
-    match e {
-        GdilError::InvalidInput { arg, msg } => GdilError::InvalidInput {
-            arg,
-            msg: format!("row {i}: {msg}"),
-        },
-        other => other,
-    }
-}
-
-/// Validate `directions` (n × 3 or 3 values, finite, non-zero rows).
-fn check_directions(directions: Option<&[f64]>, n: usize, kind: Kind) -> Result<Option<&[f64]>> {
-    match directions {
-        None => {
-            if kind == Kind::Yoshikawa {
-                Ok(None)
-            } else {
-                Err(GdilError::invalid(
-                    "direction",
-                    format!("{kind:?} manipulability needs a direction (3,) or (n, 3)"),
-                ))
-            }
-        }
-        Some(d) => {
-            if d.len() != 3 && d.len() != 3 * n {
-                return Err(GdilError::Shape {
-                    arg: "direction",
-                    expected: format!("(3,) or ({n}, 3)"),
-                    got: format!("{} values", d.len()),
-                });
-            }
-            check::finite("direction", d)?;
-            Ok(Some(d))
-        }
-    }
-}
-
-fn dir_at(dirs: Option<&[f64]>, i: usize) -> Option<Vector3<f64>> {
-    dirs.map(|d| {
-        let k = if d.len() == 3 { 0 } else { 3 * i };
-        Vector3::new(d[k], d[k + 1], d[k + 2])
-    })
 }
 
 /// Homogeneous 4×4 row-major.
@@ -1124,9 +917,6 @@ mod tests {
         let poses = ch.fk_batch(&qs).unwrap();
         let jacs = ch.jacobian_batch(&qs).unwrap();
         let ms = ch.mass_matrix_batch(&qs).unwrap();
-        let ev = ch
-            .evaluate_batch(&qs, Some(&[0.0, 0.0, 1.0]), Some(Kind::Dynamic), 1e-6)
-            .unwrap();
         for i in [0, 17, 99] {
             let q = &qs[i * 5..(i + 1) * 5];
             let st = ch.evaluate(q).unwrap();
@@ -1146,13 +936,6 @@ mod tests {
                     assert_eq!(ms[i * 25 + r * 5 + c], st.mass[(r, c)]);
                 }
             }
-            assert_eq!(
-                &ev.poses[i * 16..(i + 1) * 16],
-                &poses[i * 16..(i + 1) * 16]
-            );
-            let d = manipulability::dynamic(&st.jacobian.rows(0, 3), &st.mass, &Vector3::z(), 1e-6)
-                .unwrap();
-            assert_eq!(ev.manipulability[i], d);
         }
     }
 

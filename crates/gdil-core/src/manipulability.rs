@@ -27,10 +27,14 @@
 
 use std::str::FromStr;
 
-use nalgebra::{DMatrix, Dim, Matrix, Matrix3, Storage, SymmetricEigen, Vector3};
+use nalgebra::{
+    DMatrix, Dim, Dyn, Matrix, Matrix3, MatrixView, Storage, SymmetricEigen, U3, Vector3,
+};
+use rayon::prelude::*;
 
+use crate::check;
 use crate::error::{GdilError, Result};
-use crate::kinematics::{FixedState, MAX_DOF};
+use crate::kinematics::{Chain, FixedState, MAX_DOF, PAR_THRESHOLD, write_pose};
 
 /// Default relative singular-value cutoff (spec §10).
 pub const DEFAULT_RCOND: f64 = 1e-6;
@@ -68,11 +72,12 @@ impl FromStr for Kind {
     }
 }
 
-/// Unit direction from `p`; zero / non-finite → `InvalidInput`.
-pub fn unit_direction(p: &Vector3<f64>) -> Result<Vector3<f64>> {
+/// Unit direction from `p`; zero / non-finite → an error naming `arg`.
+/// (The one copy: the pose optimiser's p_ee of Eq. 23 uses it too.)
+pub fn unit_direction(arg: &'static str, p: &Vector3<f64>) -> Result<Vector3<f64>> {
     if !p.iter().all(|v| v.is_finite()) {
         return Err(GdilError::NonFinite {
-            arg: "direction",
+            arg,
             index: p.iter().position(|v| !v.is_finite()).unwrap_or(0),
         });
     }
@@ -82,7 +87,7 @@ pub fn unit_direction(p: &Vector3<f64>) -> Result<Vector3<f64>> {
     let n = u.norm() * s;
     if n <= MIN_DIRECTION_NORM {
         return Err(GdilError::invalid(
-            "direction",
+            arg,
             format!("must be a non-zero vector (norm {n:.3e} ≤ {MIN_DIRECTION_NORM:e})"),
         ));
     }
@@ -353,7 +358,7 @@ where
     let n = check_shapes(jv, mass)?;
     check_rcond(rcond)?;
     check_tau(torque_limits, n)?;
-    let p = unit_direction(p)?;
+    let p = unit_direction("direction", p)?;
     dynamic_core(jv, mass, &p, rcond, Some(torque_limits))
 }
 
@@ -372,7 +377,7 @@ where
     let n = check_shapes(jv, mass)?;
     check_rcond(rcond)?;
     check_tau(torque_limits, n)?;
-    let p = unit_direction(p)?;
+    let p = unit_direction("direction", p)?;
     chiacchio_core(jv, mass, &p, rcond, Some(torque_limits))
 }
 
@@ -393,7 +398,7 @@ where
 {
     check_shapes(jv, mass)?;
     check_rcond(rcond)?;
-    let p = unit_direction(p)?;
+    let p = unit_direction("direction", p)?;
     dynamic_unchecked(jv, mass, &p, rcond)
 }
 
@@ -405,7 +410,7 @@ pub fn dynamic_state<const N: usize>(
     rcond: f64,
 ) -> Result<f64> {
     check_rcond(rcond)?;
-    let p = unit_direction(p)?;
+    let p = unit_direction("direction", p)?;
     dynamic_unchecked(&state.jacobian.fixed_rows::<3>(0), &state.mass, &p, rcond)
 }
 
@@ -448,7 +453,7 @@ where
 {
     check_shapes(jv, mass)?;
     check_rcond(rcond)?;
-    let p = unit_direction(p)?;
+    let p = unit_direction("direction", p)?;
     chiacchio_unchecked(jv, mass, &p, rcond)
 }
 
@@ -649,10 +654,20 @@ where
         )
     };
     match kind {
-        Kind::Dynamic => dynamic_core(jv, mass, &unit_direction(p.ok_or_else(need)?)?, rcond, tau),
-        Kind::Chiacchio => {
-            chiacchio_core(jv, mass, &unit_direction(p.ok_or_else(need)?)?, rcond, tau)
-        }
+        Kind::Dynamic => dynamic_core(
+            jv,
+            mass,
+            &unit_direction("direction", p.ok_or_else(need)?)?,
+            rcond,
+            tau,
+        ),
+        Kind::Chiacchio => chiacchio_core(
+            jv,
+            mass,
+            &unit_direction("direction", p.ok_or_else(need)?)?,
+            rcond,
+            tau,
+        ),
         Kind::Yoshikawa => Ok(yoshikawa_unchecked(jv, rcond)),
     }
 }
@@ -690,6 +705,218 @@ where
         Kind::Chiacchio => chiacchio(&jv, mass, p.ok_or_else(need)?, rcond),
         Kind::Yoshikawa => yoshikawa(&jv, rcond),
     }
+}
+
+// ------------------------------------------------------------ batched D
+//
+// Batched evaluation lives here, not in `kinematics`: it is the chain plus
+// Eq. 26, and keeping it here lets the dependency run one way
+// (manipulability → kinematics).
+
+/// Stacked results of [`Chain::evaluate_batch`], row-major (numpy order).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BatchState {
+    /// n × 4 × 4 homogeneous end-effector poses.
+    pub poses: Vec<f64>,
+    /// n × 6 × dof Jacobians.
+    pub jacobians: Vec<f64>,
+    /// n × dof × dof mass matrices.
+    pub masses: Vec<f64>,
+    /// n manipulability values (empty when no kind was requested).
+    pub manipulability: Vec<f64>,
+}
+
+impl Chain {
+    /// Batched manipulability of `kind` (see [`of_state`]).
+    /// `directions` is n × 3 (one per configuration) or 3 values (shared);
+    /// it may be `None` only for [`Kind::Yoshikawa`].
+    pub fn manipulability_batch(
+        &self,
+        qs: &[f64],
+        directions: Option<&[f64]>,
+        kind: Kind,
+        rcond: f64,
+    ) -> Result<Vec<f64>> {
+        self.manipulability_batch_scaled(qs, directions, kind, rcond, false)
+    }
+
+    /// [`Chain::manipulability_batch`], optionally torque-scaled by the
+    /// chain's effort limits (`M → diag(τ_max)⁻¹ M`, spec §3.5, off by default).
+    pub fn manipulability_batch_scaled(
+        &self,
+        qs: &[f64],
+        directions: Option<&[f64]>,
+        kind: Kind,
+        rcond: f64,
+        torque_scaled: bool,
+    ) -> Result<Vec<f64>> {
+        let tau = if torque_scaled {
+            Some(self.effort.as_slice())
+        } else {
+            None
+        };
+        let n = self.check_batch(qs)?;
+        let dirs = check_directions(directions, n, kind)?;
+        let d = self.dof();
+        self.map_rows(qs, 1, |i, q, o| {
+            let mut jbuf = [0.0; 6 * 8];
+            let mut mbuf = [0.0; 8 * 8];
+            let mut heap = Vec::new();
+            let (jb, mb): (&mut [f64], &mut [f64]) = if d <= 8 {
+                (&mut jbuf[..6 * d], &mut mbuf[..d * d])
+            } else {
+                heap.resize(6 * d + d * d, 0.0);
+                heap.split_at_mut(6 * d)
+            };
+            self.eval_rows_any(q, Some(&mut *jb), Some(&mut *mb));
+            o[0] = self
+                .row_manip(jb, mb, dir_at(dirs, i).as_ref(), kind, rcond, tau)
+                .map_err(|e| index_err(e, i))?;
+            Ok(())
+        })
+    }
+
+    /// Poses, Jacobians, mass matrices (and optionally manipulability) of a
+    /// batch in one call; all outputs row-major.
+    pub fn evaluate_batch(
+        &self,
+        qs: &[f64],
+        directions: Option<&[f64]>,
+        kind: Option<Kind>,
+        rcond: f64,
+    ) -> Result<BatchState> {
+        let n = self.check_batch(qs)?;
+        let d = self.dof();
+        let dirs = match kind {
+            Some(k) => check_directions(directions, n, k)?,
+            None => None,
+        };
+        let mut out = BatchState {
+            poses: vec![0.0; 16 * n],
+            jacobians: vec![0.0; 6 * d * n],
+            masses: vec![0.0; d * d * n],
+            manipulability: vec![0.0; n],
+        };
+        let row = |i: usize, ((pose, jo), (mo, man)): RowOut<'_>| -> Result<()> {
+            let q = &qs[i * d..(i + 1) * d];
+            let (r, p) = self.eval_rows_any(q, Some(&mut *jo), Some(&mut *mo));
+            write_pose(&r, &p, pose);
+            if let Some(k) = kind {
+                man[0] = self
+                    .row_manip(jo, mo, dir_at(dirs, i).as_ref(), k, rcond, None)
+                    .map_err(|e| index_err(e, i))?;
+            }
+            Ok(())
+        };
+        if n >= PAR_THRESHOLD {
+            out.poses
+                .par_chunks_mut(16)
+                .zip(out.jacobians.par_chunks_mut(6 * d))
+                .zip(
+                    out.masses
+                        .par_chunks_mut(d * d)
+                        .zip(out.manipulability.par_chunks_mut(1)),
+                )
+                .enumerate()
+                .try_for_each(|(i, x)| row(i, x))?;
+        } else {
+            for (i, x) in out
+                .poses
+                .chunks_mut(16)
+                .zip(out.jacobians.chunks_mut(6 * d))
+                .zip(
+                    out.masses
+                        .chunks_mut(d * d)
+                        .zip(out.manipulability.chunks_mut(1)),
+                )
+                .enumerate()
+            {
+                row(i, x)?;
+            }
+        }
+        if kind.is_none() {
+            out.manipulability.clear();
+        }
+        Ok(out)
+    }
+
+    /// Manipulability of one row from row-major J (6×n) and M (n×n) slices.
+    fn row_manip(
+        &self,
+        jac: &[f64],
+        mass: &[f64],
+        p: Option<&Vector3<f64>>,
+        kind: Kind,
+        rcond: f64,
+        tau: Option<&[f64]>,
+    ) -> Result<f64> {
+        let n = self.dof();
+        let jv = MatrixView::<f64, U3, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
+            &jac[..3 * n],
+            U3,
+            Dyn(n),
+            Dyn(n),
+            Dyn(1),
+        );
+        let m = MatrixView::<f64, Dyn, Dyn, Dyn, Dyn>::from_slice_with_strides_generic(
+            mass,
+            Dyn(n),
+            Dyn(n),
+            Dyn(n),
+            Dyn(1),
+        );
+        of_rows_unchecked(&jv, &m, p, kind, rcond, tau)
+    }
+}
+
+/// One row of [`Chain::evaluate_batch`]: ((pose, jacobian), (mass, manipulability)).
+type RowOut<'a> = (
+    (&'a mut [f64], &'a mut [f64]),
+    (&'a mut [f64], &'a mut [f64]),
+);
+
+fn index_err(e: GdilError, i: usize) -> GdilError {
+    match e {
+        GdilError::InvalidInput { arg, msg } => GdilError::InvalidInput {
+            arg,
+            msg: format!("row {i}: {msg}"),
+        },
+        other => other,
+    }
+}
+
+/// Validate `directions` (n × 3 or 3 values, finite, non-zero rows).
+fn check_directions(directions: Option<&[f64]>, n: usize, kind: Kind) -> Result<Option<&[f64]>> {
+    match directions {
+        None => {
+            if kind == Kind::Yoshikawa {
+                Ok(None)
+            } else {
+                Err(GdilError::invalid(
+                    "direction",
+                    format!("{kind:?} manipulability needs a direction (3,) or (n, 3)"),
+                ))
+            }
+        }
+        Some(d) => {
+            if d.len() != 3 && d.len() != 3 * n {
+                return Err(GdilError::Shape {
+                    arg: "direction",
+                    expected: format!("(3,) or ({n}, 3)"),
+                    got: format!("{} values", d.len()),
+                });
+            }
+            check::finite("direction", d)?;
+            Ok(Some(d))
+        }
+    }
+}
+
+fn dir_at(dirs: Option<&[f64]>, i: usize) -> Option<Vector3<f64>> {
+    dirs.map(|d| {
+        let k = if d.len() == 3 { 0 } else { 3 * i };
+        Vector3::new(d[k], d[k + 1], d[k + 2])
+    })
 }
 
 #[cfg(test)]
@@ -848,5 +1075,31 @@ mod tests {
         ));
         assert!("foo".parse::<Kind>().is_err());
         assert_eq!("chiacchio".parse::<Kind>().unwrap(), Kind::Chiacchio);
+    }
+
+    #[test]
+    fn evaluate_batch_matches_single_evaluations() {
+        let ch = crate::panda::chain().unwrap();
+        let n = 100; // above PAR_THRESHOLD: the parallel path
+        let qs: Vec<f64> = (0..n * 7)
+            .map(|i| ((i * 37 % 101) as f64 / 101.0 - 0.5) * 1.5)
+            .collect();
+        let poses = ch.fk_batch(&qs).unwrap();
+        let ev = ch
+            .evaluate_batch(&qs, Some(&[0.0, 0.0, 1.0]), Some(Kind::Dynamic), 1e-6)
+            .unwrap();
+        let batch = ch
+            .manipulability_batch(&qs, Some(&[0.0, 0.0, 1.0]), Kind::Dynamic, 1e-6)
+            .unwrap();
+        for i in [0, 17, 99] {
+            let st = ch.evaluate(&qs[i * 7..(i + 1) * 7]).unwrap();
+            assert_eq!(
+                &ev.poses[i * 16..(i + 1) * 16],
+                &poses[i * 16..(i + 1) * 16]
+            );
+            let d = dynamic(&st.jacobian.rows(0, 3), &st.mass, &Vector3::z(), 1e-6).unwrap();
+            assert_eq!(ev.manipulability[i], d);
+            assert_eq!(batch[i], d);
+        }
     }
 }

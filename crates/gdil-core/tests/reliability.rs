@@ -96,7 +96,7 @@ fn huge_direction_components_normalise_without_overflow() {
     use gdil_core::manipulability::unit_direction;
     use gdil_core::pso::pose;
     use nalgebra::Vector3;
-    let u = unit_direction(&Vector3::new(1e200, 1e200, 0.0)).unwrap();
+    let u = unit_direction("direction", &Vector3::new(1e200, 1e200, 0.0)).unwrap();
     assert!((u.norm() - 1.0).abs() < 1e-12 && u.x > 0.7);
     let v = pose::unit_direction("direction", &[0.0, -1e300, 1e300]).unwrap();
     assert!((v.norm() - 1.0).abs() < 1e-12);

@@ -205,6 +205,7 @@ fn pso_minimize<'py>(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pso_minimize, m)?)?;
     m.add_function(wrap_pyfunction!(pose_solve_path, m)?)?;
+    m.add_function(wrap_pyfunction!(pose_errors, m)?)?;
     Ok(())
 }
 
@@ -374,7 +375,18 @@ fn pose_solve_path<'py>(
     let poses = t
         .data
         .chunks_exact(16)
-        .map(|m| to_py(pose::pose_from_matrix("target_poses", m, RIGID_TOL)))
+        .enumerate()
+        .map(|(k, m)| {
+            to_py(
+                pose::pose_from_matrix("target_poses", m, RIGID_TOL).map_err(|e| match e {
+                    GdilError::InvalidInput { arg, msg } if n > 1 => GdilError::InvalidInput {
+                        arg,
+                        msg: format!("waypoint {k}: {msg}"),
+                    },
+                    other => other,
+                }),
+            )
+        })
         .collect::<PyResult<Vec<_>>>()?;
     let arm: &Chain = chain.get().chain();
     let dof = arm.dof();
@@ -397,6 +409,63 @@ fn pose_solve_path<'py>(
         i(|s| s.evaluations),
         b(|s| s.stalled),
         b(|s| s.converged),
+    ))
+}
+
+/// F₂ (Eq. 52c), position and orientation errors of configurations `q`
+/// (n, dof) against rigid `targets` (n, 4, 4): the pose optimiser's own
+/// measures, for paths solved by other means (the DLS ablation).
+#[pyfunction]
+#[pyo3(signature = (chain, q, targets, rotation_weight=1.0))]
+fn pose_errors<'py>(
+    py: Python<'py>,
+    chain: &Bound<'py, PyChain>,
+    q: &Bound<'py, PyAny>,
+    targets: &Bound<'py, PyAny>,
+    rotation_weight: f64,
+) -> PyResult<(
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+)> {
+    if !rotation_weight.is_finite() || rotation_weight < 0.0 {
+        return Err(invalid(
+            "rotation_weight",
+            &format!("must be finite and ≥ 0, got {rotation_weight}"),
+        ));
+    }
+    let arm: &Chain = chain.get().chain();
+    let dof = arm.dof();
+    let t = extract("targets", targets)?;
+    let n = match t.shape.as_slice() {
+        [n, 4, 4] => *n,
+        _ => return Err(shape_err("targets", "(n, 4, 4)", &t.shape)),
+    };
+    let q = extract("q", q)?;
+    if q.shape != [n, dof] {
+        return Err(shape_err("q", &format!("({n}, {dof})"), &q.shape));
+    }
+    let mut out = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
+    for (m, qi) in t.data.chunks_exact(16).zip(q.data.chunks_exact(dof)) {
+        let target = to_py(pose::pose_from_matrix("targets", m, RIGID_TOL))?;
+        let (r, p) = to_py(arm.fk_parts(qi))?;
+        let at = pose::Pose {
+            rotation: r,
+            translation: p,
+        };
+        let (f2, pe, oe) = pose::pose_errors(&at, &target, rotation_weight);
+        out.0.push(f2);
+        out.1.push(pe);
+        out.2.push(oe);
+    }
+    Ok((
+        PyArray1::from_vec(py, out.0),
+        PyArray1::from_vec(py, out.1),
+        PyArray1::from_vec(py, out.2),
     ))
 }
 

@@ -37,6 +37,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .. import _core
 from .._validation import as_float_array
 from ..errors import InvalidInputError, NotFittedError, ShapeError
 from ..geometry import _orthonormalize, slerp_rotations, top_down_rotation
@@ -477,11 +478,7 @@ class TSRIL:
             )
         Q, (pe, oe, conv) = self._ik_path(poses, q0)
         D = np.asarray(robot.manipulability(Q, dirs), dtype=float)
-        fk = np.asarray(robot.fk(Q))
-        f2 = np.sqrt(
-            np.sum((fk[:, :3, 3] - poses[:, :3, 3]) ** 2, axis=1)
-            + np.sum((fk[:, :3, :3] - poses[:, :3, :3]) ** 2, axis=(1, 2))
-        )
+        f2 = _core.pose_errors(robot.chain, Q, poses)[0]  # F2 (Eq. 52c), as the A-PSO scores it
         return Q, D, pe, oe, f2, conv
 
     def plan(

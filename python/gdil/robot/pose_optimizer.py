@@ -102,8 +102,6 @@ DEFAULT_POSTURE_WEIGHT = 1.0
 POSITION_TOL = 1e-3
 ORIENTATION_TOL = 1e-2
 
-#: Tolerance of the rigid-transform check on target poses.
-RIGID_TOL = 1e-6
 
 
 # --------------------------------------------------------------------------
@@ -452,24 +450,6 @@ def _chain_of(robot: object):
     )
 
 
-def _check_rigid(name: str, T: np.ndarray) -> None:
-    """Raise InvalidInputError unless every (4, 4) block is a proper rigid transform."""
-    R = T[..., :3, :3]
-    bottom = T[..., 3, :]
-    if np.any(np.abs(bottom - np.array([0.0, 0.0, 0.0, 1.0])) > RIGID_TOL):
-        raise InvalidInputError(f"{name}: is not a rigid transform (last row must be [0, 0, 0, 1])")
-    eye = np.eye(3)
-    ortho = np.abs(np.swapaxes(R, -1, -2) @ R - eye).max(axis=(-2, -1))
-    det = np.linalg.det(R)
-    bad = np.flatnonzero((np.atleast_1d(ortho) > RIGID_TOL) | (np.atleast_1d(det) <= 0.0))
-    if bad.size:
-        where = "" if T.ndim == 2 else f" (waypoint {int(bad[0])})"
-        raise InvalidInputError(
-            f"{name}: is not a rigid transform{where}: the rotation block must be orthonormal "
-            "with determinant +1"
-        )
-
-
 class PoseOptimizer:
     """Stage-2 A-PSO pose optimiser of spec §4.8 on a :class:`gdil.Robot`.
 
@@ -529,7 +509,6 @@ class PoseOptimizer:
                 centre of the search box; clipped into the joint limits).
         """
         T = as_float_array("target_pose", target_pose, shape=(4, 4))
-        _check_rigid("target_pose", T)
         p = as_float_array("direction", direction, shape=(3,))
         self._directions("direction", p)
         q = self._q("q_prev", q_prev)
@@ -547,7 +526,6 @@ class PoseOptimizer:
         T = as_float_array("target_poses", target_poses, ndim=3)
         if T.shape[1:] != (4, 4):
             raise ShapeError(f"target_poses must have shape (n, 4, 4), got {T.shape}")
-        _check_rigid("target_poses", T)
         n = T.shape[0]
         p = as_float_array("directions", directions, ndim=(1, 2))
         if p.ndim == 1:

@@ -513,21 +513,10 @@ pub fn pose_from_matrix(arg: &'static str, m: &[f64], tol: f64) -> Result<Pose> 
 /// Largest accepted |translation component| of a target pose (m).
 pub const MAX_TRANSLATION: f64 = 1e6;
 
-/// Unit direction from a 3-vector (rejects NaN and zero length).
+/// Unit direction p_ee (Eq. 23) from a 3-slice: [`manipulability::unit_direction`].
 pub fn unit_direction(arg: &'static str, p: &[f64]) -> Result<Vector3<f64>> {
     crate::check::finite_matrix(arg, p, 1, 3)?;
-    let v = Vector3::new(p[0], p[1], p[2]);
-    // Scale first so that huge components (1e200) do not overflow the norm.
-    let s = v.amax();
-    let v = if s > 0.0 { v / s } else { v };
-    let n = v.norm() * s;
-    if n < 1e-12 {
-        return Err(GdilError::invalid(
-            arg,
-            "must be a non-zero vector (the acceleration direction p_ee of Eq. 23)",
-        ));
-    }
-    Ok(v / v.norm())
+    manipulability::unit_direction(arg, &Vector3::new(p[0], p[1], p[2]))
 }
 
 /// Running (or fixed) min–max state of Eqs. 53–54.
