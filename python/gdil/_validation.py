@@ -6,6 +6,8 @@ C-contiguous float64 array; everything else raises a named error.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .errors import InvalidInputError, NonFiniteError, ShapeError
@@ -153,3 +155,24 @@ def check_vector(cfg: object, name: str, length: int) -> None:
         and all(_is_real(x) and np.isfinite(x) for x in v)
     ):
         raise _config_error(cfg, name, f"{length} finite numbers")
+
+
+class KeywordConfig:
+    """Base of the configs whose fields are keyword arguments of a callable.
+
+    A field left at ``None`` keeps the callable's own default, so the config
+    holds only what it changes; :meth:`kwargs` gives the arguments to pass.
+    Subclasses are frozen dataclasses declared with ``repr=False``.
+    """
+
+    def kwargs(self) -> dict[str, object]:
+        """The fields that are set, as keyword arguments."""
+        return {
+            f.name: getattr(self, f.name)
+            for f in dataclasses.fields(self)  # type: ignore[arg-type]
+            if getattr(self, f.name) is not None
+        }
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.kwargs().items())
+        return f"{type(self).__name__}({args})"

@@ -1,37 +1,34 @@
 """Dotted config overrides: the one way to change a setting of the method (issues 8, 12).
 
-A setting key is ``NAMESPACE.FIELD`` on the real configuration objects:
+A setting key is ``NAMESPACE.FIELD`` on the real, frozen configuration objects:
 
 - ``gdil.*``  :class:`gdil.GDILConfig` (the task loop)
 - ``grasp.*`` :class:`gdil.GraspConfig` (f_s, k_max, l_max, …)
 - ``tsril.*`` :class:`gdil.TSRILConfig` (n_wp, use_dtw, forcing, …)
-- ``dmp.*``   :class:`gdil.DMP` keyword arguments (n_basis, alpha_z, …; ``TSRILConfig.dmp``)
-- ``pso.*``   :class:`gdil.PoseOptimizerConfig` (n_particles, omega_max, w_manipulability,
-  w_pose, …; ``TSRILConfig.optimizer``)
-- ``ik.*``    :meth:`gdil.Robot.ik` keyword arguments of the DLS ablation (``TSRILConfig.ik``)
+- ``dmp.*``   :class:`gdil.learn.DMPConfig`, ``TSRILConfig.dmp`` (n_basis, alpha_z, …)
+- ``pso.*``   :class:`gdil.PoseOptimizerConfig`, ``TSRILConfig.optimizer`` (n_particles,
+  omega_max, w_manipulability, w_pose, …)
+- ``ik.*``    :class:`gdil.robot.IkConfig`, ``TSRILConfig.ik`` (the DLS ablation's IK)
 
-:func:`apply_settings` turns a variant (:mod:`gdil.experiments.variants`) and
-overrides into the :class:`Configs` the factory assembles; unknown keys and
-invalid values raise :class:`SettingsError` naming the valid fields.
+:func:`apply_settings` turns a variant (:mod:`gdil.experiments.variants`, itself
+a set of such overrides) and a setting's overrides into the :class:`Configs`
+the factory assembles. Unknown keys raise :class:`SweepConfigError` naming the
+valid fields; bad values raise it with the config's own message.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import inspect
 from collections.abc import Mapping
 from functools import cache
 from typing import Any, NamedTuple
 
 from ..grasp import GraspConfig
-from ..learn.dmp import DMP
 from ..plan.loop import GDILConfig
 from ..plan.tsril import TSRILConfig
-from ..robot.model import Robot
-from ..robot.pose_optimizer import PoseOptimizerConfig
 from .variants import variant as _variant
 
-__all__ = ["Configs", "SweepConfigError", "apply_settings", "valid_keys"]
+__all__ = ["NAMESPACES", "Configs", "SweepConfigError", "apply_settings", "valid_keys"]
 
 
 class SweepConfigError(ValueError):
@@ -46,27 +43,39 @@ class Configs(NamedTuple):
     tsril: TSRILConfig
 
 
+#: Where each namespace lives in :class:`Configs`: (config, nested field or None).
+NAMESPACES: dict[str, tuple[str, str | None]] = {
+    "gdil": ("gdil", None),
+    "grasp": ("grasp", None),
+    "tsril": ("tsril", None),
+    "dmp": ("tsril", "dmp"),
+    "pso": ("tsril", "optimizer"),
+    "ik": ("tsril", "ik"),
+}
+_NESTED = {field for _, field in NAMESPACES.values() if field is not None}
+
+
+def _defaults() -> Configs:
+    return Configs(GDILConfig(), GraspConfig(), TSRILConfig())
+
+
+def _config(configs: Configs, ns: str):
+    root, nested = NAMESPACES[ns]
+    cfg = getattr(configs, root)
+    return cfg if nested is None else getattr(cfg, nested)
+
+
 @cache
 def valid_keys() -> dict[str, tuple[str, ...]]:
     """The valid fields of every setting namespace (``{"grasp": ("f_s", …), …}``)."""
-
-    def fields(cls, skip=()):
-        return tuple(f.name for f in dataclasses.fields(cls) if f.name not in skip)
-
-    def params(fn, skip=()):
-        ps = inspect.signature(fn).parameters.values()
-        return tuple(
-            p.name for p in ps if p.name not in ("self", *skip) and p.kind is not p.VAR_KEYWORD
-        )
-
-    ik = inspect.signature(Robot.ik).parameters.values()
+    base = _defaults()
     return {
-        "gdil": fields(GDILConfig),
-        "grasp": fields(GraspConfig),
-        "tsril": fields(TSRILConfig, ("dmp", "optimizer", "ik")),
-        "dmp": params(DMP.__init__, ("n_dims",)),
-        "pso": fields(PoseOptimizerConfig),
-        "ik": tuple(p.name for p in ik if p.kind is p.KEYWORD_ONLY),
+        ns: tuple(
+            f.name
+            for f in dataclasses.fields(_config(base, ns))
+            if not (ns == "tsril" and f.name in _NESTED)
+        )
+        for ns in NAMESPACES
     }
 
 
@@ -90,43 +99,40 @@ def _split(settings: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _coerce(cls: type, changes: dict[str, Any]) -> dict[str, Any]:
-    """YAML lists become tuples where the dataclass field defaults to a tuple."""
-    defaults = {f.name: f.default for f in dataclasses.fields(cls)}
-    return {
-        k: tuple(v) if isinstance(v, list) and isinstance(defaults.get(k), tuple) else v
+def _replace(cfg, changes: dict[str, Any]):
+    """``dataclasses.replace`` with YAML lists as tuples where the field holds a tuple."""
+    if not changes:
+        return cfg
+    changes = {
+        k: tuple(v) if isinstance(v, list) and isinstance(getattr(cfg, k), tuple) else v
         for k, v in changes.items()
     }
+    return dataclasses.replace(cfg, **changes)
 
 
 def apply_settings(variant: str, settings: Mapping[str, Any] | None = None) -> Configs:
     """The :class:`Configs` of ``variant`` with the dotted ``settings`` applied on top.
 
-    Validates what can be validated without the robot; raises
-    :class:`SweepConfigError` on an unknown variant, key or value.
+    Every config validates itself on construction; an unknown variant, key
+    or a bad value raises :class:`SweepConfigError`.
     """
+    settings = dict(settings or {})
     try:
-        base = _variant(variant)
+        overrides = _variant(variant).overrides
     except ValueError as exc:
         raise SweepConfigError(str(exc)) from None
-    settings = dict(settings or {})
-    groups = _split({**base.overrides, **settings})
+    groups = _split({**overrides, **settings})
     try:
-        gcfg = dataclasses.replace(GDILConfig(), **_coerce(GDILConfig, groups["gdil"]))
-        gc = dataclasses.replace(GraspConfig(), **_coerce(GraspConfig, groups["grasp"]))
-        tc = TSRILConfig()
-        changes = _coerce(TSRILConfig, groups["tsril"])
-        if groups["dmp"]:
-            changes["dmp"] = {**tc.dmp, **groups["dmp"]}
-        if groups["ik"]:
-            changes["ik"] = {**tc.ik, **groups["ik"]}
-        if groups["pso"]:
-            opt = tc.optimizer if tc.optimizer is not None else PoseOptimizerConfig()
-            changes["optimizer"] = dataclasses.replace(
-                opt, **_coerce(PoseOptimizerConfig, groups["pso"])
-            )
-        tc = dataclasses.replace(tc, **changes)
-        tc.validate()
+        base = _defaults()
+        tsril = base.tsril
+        nested = {
+            NAMESPACES[ns][1]: _replace(_config(base, ns), groups[ns])
+            for ns in ("dmp", "pso", "ik")
+            if groups[ns]
+        }
+        tsril = _replace(tsril, {**groups["tsril"], **nested})
+        return Configs(
+            _replace(base.gdil, groups["gdil"]), _replace(base.grasp, groups["grasp"]), tsril
+        )
     except (ValueError, TypeError) as exc:
         raise SweepConfigError(f"settings {settings}: {exc}") from exc
-    return Configs(gcfg, gc, tc)

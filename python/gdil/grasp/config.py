@@ -13,7 +13,7 @@ NanPolicy = Literal["drop", "reject"]
 DmeForm = Literal["yoshikawa", "chiacchio"]
 
 
-@dataclass
+@dataclass(frozen=True)
 class GraspConfig:
     """Every parameter of grasp detection; defaults are spec §10.
 

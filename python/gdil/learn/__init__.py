@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from . import demos
-from .dmp import DMP
+from .dmp import DMP, DMPConfig
 from .dtw import align, dtw, dtw_distance
 from .gmm import GaussianMixture
 from .gmr import GMR
 
-__all__ = ["DMP", "GMR", "GaussianMixture", "align", "demos", "dtw", "dtw_distance"]
+__all__ = ["DMP", "DMPConfig", "GMR", "GaussianMixture", "align", "demos", "dtw", "dtw_distance"]

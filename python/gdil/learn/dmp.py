@@ -46,14 +46,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from .. import _core
-from .._validation import as_float_array
+from .._validation import KeywordConfig, as_float_array
 from ..errors import InvalidInputError, NotFittedError, ShapeError
 
-__all__ = ["DMP", "as_demonstrations"]
+__all__ = ["DMP", "DMPConfig", "as_demonstrations"]
 
 _FORCING = ("gmr", "lwr")
 _INTEGRATORS = ("euler", "rk4")
@@ -440,3 +441,43 @@ class DMP:
             f"DMP(n_dims={self.n_dims}, n_basis={self.n_basis}, forcing={self.forcing!r}, "
             f"alpha_z={self.alpha_z}, integrator={self.integrator!r})"
         )
+
+
+@dataclass(frozen=True, repr=False)
+class DMPConfig(KeywordConfig):
+    """:class:`DMP` keyword arguments as a config (e.g. ``TSRILConfig.dmp``).
+
+    Every field is a keyword argument of :class:`DMP` (see its docstring for
+    the meaning); ``None`` leaves it at the DMP's own default, so a config
+    holds only what it changes. :meth:`kwargs` gives the arguments to pass.
+    Checked on construction with the DMP's own rules.
+    """
+
+    n_basis: int | None = None
+    alpha_z: float | None = None
+    beta_z: float | None = None
+    alpha_s: float | None = None
+    forcing: str | None = None
+    n_gmm_components: int | None = None
+    dt: float | None = None
+    integrator: str | None = None
+    normalize_amplitude: bool | None = None
+    smoothing: str | tuple[int, int] | None = None
+    weight_fit: str | None = None
+    eps_amp: float | None = None
+    spatial_scaling: bool | None = None
+    gmm_reg_covar: float | None = None
+    gmm_tol: float | None = None
+    gmm_max_iter: int | None = None
+    lstsq_ridge: float | None = None
+    gmm_init: str | None = None
+    gmm_max_samples: int | None = None
+    amp_ratio_min: float | None = None
+    settle: float | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.smoothing, list):  # from YAML / JSON
+            object.__setattr__(self, "smoothing", tuple(self.smoothing))
+        dmp = DMP(**self.kwargs())
+        dmp._check_params()
+        dmp._smoothing()

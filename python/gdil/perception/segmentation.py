@@ -33,12 +33,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_float_array
+from .._validation import as_float_array, check_config
 from ..errors import InvalidInputError, NumericalError
 from .camera import Intrinsics, _rays, to_base
 
 
-@dataclass
+@dataclass(frozen=True)
 class PerceptionConfig:
     """Parameters of the object-extraction pipeline (spec §2.2 defaults).
 
@@ -81,13 +81,13 @@ class PerceptionConfig:
     max_depth: float = 3.0
 
     def __post_init__(self) -> None:
-        if self.plane not in ("known", "ransac"):
-            raise InvalidInputError(f"plane must be 'known' or 'ransac', got {self.plane!r}")
-        for name in ("plane_threshold", "cluster_tolerance"):
-            if not getattr(self, name) > 0:
-                raise InvalidInputError(f"{name} must be positive")
-        if self.voxel_size < 0 or self.max_points < 1 or self.min_cluster_points < 1:
-            raise InvalidInputError("voxel_size >= 0, max_points >= 1, min_cluster_points >= 1")
+        check_config(
+            self,
+            choices={"plane": ("known", "ransac")},
+            positive=("plane_threshold", "cluster_tolerance"),
+            nonneg=("voxel_size",),
+            ints={"max_points": 1, "min_cluster_points": 1},
+        )
 
 
 @dataclass

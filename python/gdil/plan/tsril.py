@@ -37,11 +37,12 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._validation import as_float_array
+from .._validation import as_float_array, check_config
 from ..errors import InvalidInputError, NotFittedError, ShapeError
 from ..geometry import _orthonormalize, slerp_rotations, top_down_rotation
-from ..learn.dmp import DMP
+from ..learn.dmp import DMP, DMPConfig
 from ..learn.dtw import align
+from ..robot.model import IkConfig
 from ..robot.pose_optimizer import PoseOptimizer, PoseOptimizerConfig
 from .trajectory import GripperEvent, JointTrajectory
 
@@ -123,7 +124,7 @@ class GraspTarget:
     opening: float | None = None
 
 
-@dataclass
+@dataclass(frozen=True)
 class TSRILConfig:
     """Settings of both stages (spec §4, §10 defaults).
 
@@ -137,8 +138,9 @@ class TSRILConfig:
             before differentiation (spec §4.2 item 6; "savgol" = window 11,
             order 3; None = off). On by default: human demonstrations are
             noisy and Eq. 36 differentiates them twice.
-        dmp: further :class:`gdil.DMP` keyword arguments (n_basis, alpha_z,
-            integrator, smoothing, normalize_amplitude, ...).
+        dmp: further :class:`gdil.DMP` arguments, a
+            :class:`~gdil.learn.dmp.DMPConfig` (n_basis, alpha_z, integrator,
+            normalize_amplitude, ...; a mapping of them is converted).
         tau_scale: temporal scaling of every segment relative to its
             demonstrated duration (1 = demonstrated speed).
         settle: every rollout runs for ``(1 + settle)·τ`` so that the segment
@@ -146,7 +148,8 @@ class TSRILConfig:
             forcing term fades out over 0.1·τ; 0 = stop at τ as in spec §4.7).
         min_demos: demonstrations required per segment (2).
         use_optimizer: A-PSO pose optimiser (True) or DLS IK (ablation).
-        optimizer: a ``gdil.PoseOptimizerConfig`` (None = defaults).
+        optimizer: the :class:`~gdil.robot.pose_optimizer.PoseOptimizerConfig`
+            of stage 2 (None is taken as the defaults).
         posture_retry: posture weights (``PoseOptimizerConfig.posture_weight``)
             to re-solve the whole path with, in order, while A-PSO leaves a
             waypoint unconverged (each attempt but the last stops at its
@@ -157,7 +160,8 @@ class TSRILConfig:
             task reachable at some cost in D. (Re-solving only the tail from
             the segment before the first failure did not help: the drift
             starts in the approach.) ``()`` = no retry.
-        ik: keyword arguments of :meth:`gdil.Robot.ik` for the ablation.
+        ik: the :meth:`gdil.Robot.ik` settings of the ablation, an
+            :class:`~gdil.robot.model.IkConfig` (a mapping of them is converted).
         pregrasp_height, lift_height, above_place_height, retreat_height: the
             goal offsets along +z_B (m; spec §4.1: 0.10 m pre-grasp).
         velocity_margin: fraction of the joint velocity limits the trajectory
@@ -173,14 +177,14 @@ class TSRILConfig:
     dtw_window: int | None = None
     forcing: Literal["gmr", "lwr"] = "gmr"
     smoothing: str | tuple[int, int] | None = "savgol"
-    dmp: dict[str, Any] = field(default_factory=dict)
+    dmp: DMPConfig = field(default_factory=DMPConfig)
     tau_scale: float = 1.0
     settle: float = 0.5
     min_demos: int = 2
     use_optimizer: bool = True
-    optimizer: Any = None
+    optimizer: PoseOptimizerConfig = field(default_factory=PoseOptimizerConfig)
     posture_retry: tuple[float, ...] = (3.0, 10.0)
-    ik: dict[str, Any] = field(default_factory=dict)
+    ik: IkConfig = field(default_factory=IkConfig)
     pregrasp_height: float = 0.10
     lift_height: float = 0.10
     above_place_height: float = 0.15
@@ -188,27 +192,47 @@ class TSRILConfig:
     velocity_margin: float = 0.9
     direction_eps: float = 1e-6
 
+    def __post_init__(self) -> None:
+        # The nested settings may be given as mappings (or None: the defaults).
+        for name, cls in (("dmp", DMPConfig), ("ik", IkConfig)):
+            v = getattr(self, name)
+            if isinstance(v, Mapping):
+                object.__setattr__(self, name, cls(**v))
+        if self.optimizer is None:
+            object.__setattr__(self, "optimizer", PoseOptimizerConfig())
+        if isinstance(self.posture_retry, list):
+            object.__setattr__(self, "posture_retry", tuple(self.posture_retry))
+        self.validate()
+
     def validate(self) -> None:
-        if not isinstance(self.n_wp, (int, np.integer)) or self.n_wp < 2:
-            raise InvalidInputError(f"n_wp: must be an int ≥ 2, got {self.n_wp!r}")
-        if not (np.isfinite(self.dt) and self.dt > 0):
-            raise InvalidInputError(f"dt: must be a finite positive step, got {self.dt!r}")
-        if self.forcing not in ("gmr", "lwr"):
-            raise InvalidInputError(f"forcing: must be 'gmr' or 'lwr', got {self.forcing!r}")
-        if not (np.isfinite(self.settle) and self.settle >= 0):
-            raise InvalidInputError(f"settle: must be finite and ≥ 0, got {self.settle!r}")
-        if not (np.isfinite(self.tau_scale) and self.tau_scale > 0):
-            raise InvalidInputError(f"tau_scale: must be positive, got {self.tau_scale!r}")
+        """Raise :class:`~gdil.errors.InvalidInputError` on a bad field (run on construction)."""
+        check_config(
+            self,
+            choices={"forcing": ("gmr", "lwr")},
+            positive=("dt", "tau_scale"),
+            nonneg=("settle", "direction_eps"),
+            finite=("pregrasp_height", "lift_height", "above_place_height", "retreat_height"),
+            ints={"n_wp": 2, "min_demos": 1, "dtw_window": 0},
+            optional=("dtw_window",),
+        )
         if not (0 < self.velocity_margin <= 1):
             raise InvalidInputError(
-                f"velocity_margin: must be in (0, 1], got {self.velocity_margin!r}"
+                f"TSRILConfig.velocity_margin: must be in (0, 1], got {self.velocity_margin!r}"
             )
-        if not isinstance(self.min_demos, (int, np.integer)) or self.min_demos < 1:
-            raise InvalidInputError(f"min_demos: must be an int ≥ 1, got {self.min_demos!r}")
-        for k in ("pregrasp_height", "lift_height", "above_place_height", "retreat_height"):
-            v = getattr(self, k)
-            if not np.isfinite(v):
-                raise InvalidInputError(f"{k}: must be finite, got {v!r}")
+        for name, cls in (
+            ("dmp", DMPConfig),
+            ("optimizer", PoseOptimizerConfig),
+            ("ik", IkConfig),
+        ):
+            if not isinstance(getattr(self, name), cls):
+                raise InvalidInputError(
+                    f"TSRILConfig.{name}: must be a {cls.__name__}, "
+                    f"got {type(getattr(self, name)).__name__}"
+                )
+        if not all(np.isfinite(w) and w >= 0 for w in self.posture_retry):
+            raise InvalidInputError(
+                f"TSRILConfig.posture_retry: must hold weights ≥ 0, got {self.posture_retry!r}"
+            )
 
 
 # ------------------------------------------------------------------ inputs
@@ -340,7 +364,6 @@ class TSRIL:
         self.config = TSRILConfig() if config is None else config
         if not isinstance(self.config, TSRILConfig):
             raise InvalidInputError("config: must be a TSRILConfig")
-        self.config.validate()
         by_name = {s.name: s for s in DEFAULT_SEGMENTS}
         segs: list[Segment] = []
         for s in DEFAULT_SEGMENTS if segments is None else segments:
@@ -407,7 +430,8 @@ class TSRIL:
                     "record more, or learn a single one with gdil.DMP"
                 )
             t, Y = self._align(arrays)
-            kw = {"forcing": cfg.forcing, "dt": cfg.dt, "smoothing": cfg.smoothing, **cfg.dmp}
+            kw = {"forcing": cfg.forcing, "dt": cfg.dt, "smoothing": cfg.smoothing}
+            kw.update(cfg.dmp.kwargs())
             dmps[seg.name] = DMP(n_dims=3, **kw).imitate(t, Y)
             aligned[seg.name] = (t, Y)
         unknown = set(demos_by_segment) - {s.name for s in self.segments}
@@ -438,7 +462,7 @@ class TSRIL:
         each ``posture_retry`` weight while a waypoint stays unconverged.
         Every attempt but the last stops at its first unconverged waypoint;
         the last one is solved in full."""
-        base = self.config.optimizer or PoseOptimizerConfig()
+        base = self.config.optimizer
         weights = [base.posture_weight, *map(float, self.config.posture_retry)]
         for i, w in enumerate(weights):
             last = i == len(weights) - 1
@@ -454,7 +478,7 @@ class TSRIL:
         qs, pe, oe, conv = [], [], [], []
         q = q0
         for T in poses:
-            r = self.robot.ik(T, q, **self.config.ik)
+            r = self.robot.ik(T, q, **self.config.ik.kwargs())
             q = np.asarray(r.q)
             qs.append(q)
             pe.append(float(r.position_error))

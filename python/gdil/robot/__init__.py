@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from .franka import PANDA_GRIPPER_MAX_OPENING, PANDA_Q_HOME, panda
-from .model import IkSolution, Robot, RobotModelError, RobotState
+from .model import IkConfig, IkSolution, Robot, RobotModelError, RobotState
 from .pose_optimizer import PathSolution, PoseOptimizer, PoseOptimizerConfig, Solution
 
 __all__ = [
     "PANDA_GRIPPER_MAX_OPENING",
     "PANDA_Q_HOME",
+    "IkConfig",
     "IkSolution",
     "PathSolution",
     "PoseOptimizer",

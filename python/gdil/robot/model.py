@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _core
-from .._validation import as_float_array
+from .._validation import KeywordConfig, as_float_array, check_config
 from ..errors import InvalidInputError
 
 KINDS = ("dynamic", "yoshikawa", "chiacchio")
@@ -52,6 +52,36 @@ class IkSolution:
     position_error: float | np.ndarray
     orientation_error: float | np.ndarray
     iterations: int | np.ndarray
+
+
+@dataclass(frozen=True, repr=False)
+class IkConfig(KeywordConfig):
+    """:meth:`Robot.ik` keyword arguments as a config (e.g. ``TSRILConfig.ik``).
+
+    Every field is a keyword argument of :meth:`Robot.ik`; ``None`` leaves it
+    at the method's default. :meth:`kwargs` gives the arguments to pass.
+    """
+
+    damping: float | None = None
+    max_iter: int | None = None
+    pos_tol: float | None = None
+    rot_tol: float | None = None
+    max_step: float | None = None
+    rotation_weight: float | None = None
+    rest: tuple[float, ...] | None = None
+    null_gain: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.rest is not None:
+            object.__setattr__(self, "rest", tuple(float(v) for v in self.rest))
+        names = ("damping", "pos_tol", "rot_tol", "max_step", "rotation_weight", "null_gain")
+        check_config(
+            self,
+            positive=("pos_tol", "rot_tol", "max_step"),
+            nonneg=("damping", "rotation_weight", "null_gain"),
+            ints={"max_iter": 0},
+            optional=(*names, "max_iter"),
+        )
 
 
 @dataclass(frozen=True)

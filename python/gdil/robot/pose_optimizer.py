@@ -78,7 +78,7 @@ from typing import Literal
 import numpy as np
 
 from .. import _core
-from .._validation import as_float_array
+from .._validation import as_float_array, check_config
 from ..errors import InvalidInputError, ShapeError
 
 __all__ = [
@@ -256,7 +256,7 @@ def minimize(
 # --------------------------------------------------------------------------
 
 
-@dataclass
+@dataclass(frozen=True)
 class PoseOptimizerConfig:
     """Configuration of :class:`PoseOptimizer` (spec §4.8 and §10).
 
@@ -363,6 +363,60 @@ class PoseOptimizerConfig:
         }
         base.update(overrides)
         return cls(**base)  # type: ignore[arg-type]
+
+    def __post_init__(self) -> None:
+        # The same rules as the core's (pso.rs, pso/pose.rs), so that a bad
+        # config fails where it is made rather than at the first solve.
+        check_config(
+            self,
+            choices={
+                "normalisation": ("running", "fixed"),
+                "inertia": ("linear", "adaptive", "fitness_adaptive"),
+                "coefficients": ("constant", "time_varying"),
+                "manipulability": ("dynamic", "chiacchio", "yoshikawa"),
+                "pose_guard_mode": ("constraint", "fallback"),
+            },
+            positive=("v_max_frac", "search_halfwidth"),
+            nonneg=(
+                "omega_max",
+                "omega_min",
+                "c1",
+                "c2",
+                "c1_final",
+                "c2_final",
+                "v_init_frac",
+                "delta",
+                "w_manipulability",
+                "w_pose",
+                "rotation_weight",
+                "rcond",
+                "refine_damping",
+                "null_space_step",
+                "posture_weight",
+                "hold_position",
+                "hold_orientation",
+                "refine_position_tol",
+                "refine_orientation_tol",
+                "position_tol",
+                "orientation_tol",
+                "pose_guard",
+            ),
+            ints={
+                "n_particles": 1,
+                "n_stall": 0,
+                "max_iter": 0,
+                "fixed_samples": 1,
+                "refine_steps": 0,
+                "null_space_steps": 0,
+                "parallel_threshold": 0,
+            },
+            optional=("pose_guard",),
+        )
+        if self.omega_min > self.omega_max:
+            raise InvalidInputError(
+                f"PoseOptimizerConfig.omega_min: must not exceed omega_max "
+                f"({self.omega_min} > {self.omega_max})"
+            )
 
     def _as_dict(self) -> dict:
         d = dataclasses.asdict(self)
