@@ -28,7 +28,7 @@ def _robot():
 
         return robots.panda(), "gdil.Robot"
     except (ImportError, AttributeError):
-        sys.path.insert(0, str(HERE.parent / "tests"))
+        sys.path.insert(0, str(HERE.parent / "tests" / "grasp"))
         from _pin_robot import PinPanda
 
         return PinPanda(), "pinocchio stand-in"
@@ -69,7 +69,7 @@ def run(quick: bool = False) -> list[Row]:
     try:
         from gdil.learn.gmm import GaussianMixture  # noqa: F401
     except ImportError:
-        sys.path.insert(0, str(HERE.parent / "tests"))
+        sys.path.insert(0, str(HERE.parent / "tests" / "grasp"))
         from _grasp_shapes import em_shim
 
         fitter = em_shim()

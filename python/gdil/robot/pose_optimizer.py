@@ -55,7 +55,7 @@ therefore adds, as named options:
   is ``"home"`` (the robot's ``q_home``, default), ``"mid"`` (middle of the
   joint range) or an array of shape (dof,).
 
-Measured on the Panda (``tests/test_pso.py``): 100 % of 200 random reachable
+Measured on the Panda (``tests/robot/test_pose_optimizer.py``): 100 % of 200 random reachable
 targets within 1 mm / 0.01 rad (also 1,200+ targets over further seeds); mean
 D about 8–9 % above DLS IK per waypoint (2 % without the null-space steps);
 along a 50-waypoint approach path mean D ≈ 0.53 against ≈ 0.25 for

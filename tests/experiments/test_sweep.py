@@ -39,7 +39,7 @@ from gdil.experiments.trials import (
     run_trials,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 # The smallest real sweep: one object per scene, two PSO swarm sizes, three seeds.
 TINY = {

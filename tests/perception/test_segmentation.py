@@ -128,7 +128,7 @@ def test_segmentation_success_rate_200_scenes():
     import sys
     from pathlib import Path
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benches"))
     from perception_eval import evaluate
 
     res = evaluate(200)
