@@ -25,7 +25,7 @@ from .environment import MujocoEnvironment
 from .execution import Executor, TrackLog
 from .ik import IkResult, SiteIK, cartesian_segment, top_down
 from .judge import MATCH_RADIUS, SceneJudge
-from .look import LOOK_HEIGHT, coverage, look_pose
+from .look import LOOK_HEIGHT, coverage, look_pose, look_target
 from .objects import (
     GRASPABLE_WIDTH,
     KINDS,
@@ -78,6 +78,7 @@ __all__ = [
     "footprint_distance",
     "l_shape",
     "look_pose",
+    "look_target",
     "make_object",
     "min_jerk",
     "random_objects",

@@ -101,7 +101,7 @@ class MujocoEnvironment:
     def look_configuration(self) -> np.ndarray:
         """:func:`~gdil.sim.look.look_pose` from the configuration at the first call, cached."""
         if self._look_q is None:
-            self._look_q = look_pose(self.scene, q0=self.arm_q())
+            self._look_q = look_pose(self.scene, q0=self.arm_q(), robot=self.robot)
         return self._look_q.copy()
 
     def observe(self) -> Observation:

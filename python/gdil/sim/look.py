@@ -13,11 +13,43 @@ import mujoco
 import numpy as np
 
 from ..errors import NumericalError
+from ..robot.franka import panda
+from ..robot.model import Robot
 from .camera import camera_pose, intrinsics
-from .ik import SiteIK
+from .ik import site_pose
 
 #: Default camera height above the table for :func:`look_pose` (m).
 LOOK_HEIGHT = 0.68
+
+
+def look_target(
+    scene,
+    *,
+    center: tuple[float, float] | None = None,
+    height: float = LOOK_HEIGHT,
+) -> np.ndarray:
+    """The TCP pose (4, 4) at which the wrist camera looks straight down at ``center``.
+
+    The camera's optical axis is vertical, ``height`` above the table top, over
+    ``center`` (default: the table centre), with the image x axis along world +x
+    (the table's 0.9 m side). The camera-to-TCP transform (both are rigid on
+    the hand) is read from the scene's model.
+    """
+    if scene.camera is None:
+        raise NumericalError("the scene has no wrist camera")
+    m = scene.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = scene.data.qpos
+    d.qpos[scene.arm_qpos_adr] = scene.home
+    mujoco.mj_kinematics(m, d)
+    T_w_cam = camera_pose(m, d, scene.camera, base=None)
+    T_cam_tcp = np.linalg.inv(T_w_cam) @ site_pose(m, d, scene.tcp_site)
+    cx, cy = scene.table.center if center is None else center
+    # Desired optical frame: z down, x = world +x, y = world -y.
+    T_des = np.eye(4)
+    T_des[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    T_des[:3, 3] = (cx, cy, scene.table.height + height)
+    return T_des @ T_cam_tcp
 
 
 def look_pose(
@@ -26,38 +58,24 @@ def look_pose(
     center: tuple[float, float] | None = None,
     height: float = LOOK_HEIGHT,
     q0: np.ndarray | None = None,
+    robot: Robot | None = None,
 ) -> np.ndarray:
-    """A Panda configuration (7,) whose wrist camera looks straight down at ``center``.
+    """A configuration (7,) at :func:`look_target`, solved by the robot model's IK.
 
-    The camera's optical axis is vertical, ``height`` above the table top, over
-    ``center`` (default: the table centre), with the image x axis along world +x
-    (the table's 0.9 m side). Solved by DLS IK on the TCP site.
+    ``robot``: the arm model whose damped-least-squares IK (:meth:`gdil.Robot.ik`)
+    solves it (default: the Panda, the model the planners use); ``q0``: its
+    start (default: the scene's home configuration).
     """
-    m = scene.model
-    if scene.camera is None:
-        raise NumericalError("the scene has no wrist camera")
-    cx, cy = scene.table.center if center is None else center
-    ik = SiteIK(m, scene.tcp_site, scene.arm_joints, q_rest=scene.home)
-    # Camera-to-TCP transform (rigid, both on the hand), from any configuration.
-    d = ik.data
-    d.qpos[:] = scene.data.qpos
-    d.qpos[ik.qadr] = scene.home
-    mujoco.mj_kinematics(m, d)
-    T_w_cam = camera_pose(m, d, scene.camera, base=None)
-    T_w_tcp = ik.fk(scene.home)
-    T_cam_tcp = np.linalg.inv(T_w_cam) @ T_w_tcp
-    # Desired optical frame: z down, x = world +x, y = world -y.
-    T_des = np.eye(4)
-    T_des[:3, :3] = np.diag([1.0, -1.0, -1.0])
-    T_des[:3, 3] = (cx, cy, scene.table.height + height)
-    target = T_des @ T_cam_tcp
+    robot = panda() if robot is None else robot
+    target = look_target(scene, center=center, height=height)
     start = scene.home if q0 is None else np.asarray(q0, dtype=float)
-    res = ik.solve(target, start, iterations=500, qpos=scene.data.qpos)
-    if not res.success:
+    sol = robot.ik(target, start)
+    if not sol.converged:
         raise NumericalError(
-            f"look_pose: no IK solution (error {res.pos_err * 1000:.1f} mm, {res.rot_err:.3f} rad)"
+            f"look_pose: no IK solution (error {float(sol.position_error) * 1000:.1f} mm, "
+            f"{float(sol.orientation_error):.3f} rad)"
         )
-    return res.q
+    return np.asarray(sol.q, dtype=float)
 
 
 def coverage(scene, q: np.ndarray, *, step: float = 0.01, margin_px: int = 0) -> float:
