@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 from gdil.experiments.factory import make_gdil
+from gdil.experiments.plots import write_trial_plots
 from gdil.experiments.trial import run_on_scene
 from gdil.grasp import GraspConfig, GraspDetector
 from gdil.robot.franka import panda
@@ -24,7 +25,7 @@ def _scene():
     return build_scene([box("b0").at(0.5, 0.12, 0.3), bar("bar0").at(0.62, -0.1, -0.4)])
 
 
-def test_small_trial_places_everything_and_reports_metrics(gdil_loop):
+def test_small_trial_places_everything_and_reports_metrics(gdil_loop, tmp_path):
     result, log = run_on_scene(gdil_loop, _scene())
     assert result.n_objects == 2
     assert [o.reason for o in result.objects if not o.success] == []
@@ -37,6 +38,17 @@ def test_small_trial_places_everything_and_reports_metrics(gdil_loop):
     first = log.detections[0]
     ds = [first.objects[i].d_max for i in first.order]
     assert ds == sorted(ds, reverse=True)
+    # The metrics use the reached waypoints (a guarded place stops early) ...
+    for p in log.picks:
+        assert len(p.executed_d) == len(p.planned_tcp) == p.execution.reached.sum()
+    # ... and so do the plots: a pick whose last five waypoints were never reached
+    p0 = log.picks[0]
+    due = p0.execution.due.copy()
+    due[-5:] = np.nan
+    stopped = dataclasses.replace(p0.execution, due=due)
+    log.picks[0] = dataclasses.replace(p0, execution=stopped, executed_d=p0.executed_d[:-5])
+    paths = write_trial_plots(log, tmp_path, gdil_loop.robot)
+    assert {p.name for p in paths} >= {"joints.png", "end_effector.png", "manipulability.png"}
 
 
 def test_same_seed_same_trial(gdil_loop):

@@ -77,7 +77,9 @@ def write_trial_plots(log, out_dir: Path, robot=None) -> list[Path]:
         fig, ax = plt.subplots(figsize=(8, 4))
         ax.plot(tr.times, tr.manipulability, "o-", ms=3, label="A-PSO pose optimiser (planned)")
         if len(p0.executed_d):
-            ax.plot(tr.times, p0.executed_d, "-", lw=1, label="executed")
+            # a guarded place stops early: D only at the waypoints reached
+            t_reached = tr.times[p0.execution.reached]
+            ax.plot(t_reached, p0.executed_d, "-", lw=1, label="executed")
         if robot is not None:
             q_prev, q_dls = tr.q[0], []
             for T in tr.target_poses:  # warm-started waypoint after waypoint, like a path
