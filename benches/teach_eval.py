@@ -1,6 +1,6 @@
 """Learning from teaching recordings (issue 17): generalisation and the main job.
 
-A stand-in for a person (``tests/_teaching.py``) teaches five pick-and-place takes at
+A stand-in for a person (``tests/learn/_teaching.py``) teaches five pick-and-place takes at
 one place on the table (pauses, a hesitation, overshoots, sensor noise), written as
 ROS 1 / ROS 2 bags and CSV; ``gdil teach`` segments them into demonstrations.
 
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "learn"))
 
 from _teaching import five_scripts, perform, write_csv, write_ros1, write_ros2  # noqa: E402
 from gdil.experiments.trials import bench, load_results  # noqa: E402
