@@ -5,6 +5,6 @@
 
 from __future__ import annotations
 
-from .bag import Bag, BagError, Message, Topic, open_bag
+from .bag import Bag, BagError, BagWriter, Message, Topic, open_bag
 
-__all__ = ["Bag", "BagError", "Message", "Topic", "open_bag"]
+__all__ = ["Bag", "BagError", "BagWriter", "Message", "Topic", "open_bag"]

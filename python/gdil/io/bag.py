@@ -30,8 +30,10 @@ from typing import Any
 from ..errors import InvalidInputError
 
 __all__ = [
+    "STORAGES",
     "Bag",
     "BagError",
+    "BagWriter",
     "Message",
     "Topic",
     "open_bag",
@@ -290,3 +292,137 @@ def open_bag(path: str | Path) -> Bag:
             "(rosbag reindex / ros2 bag reindex repair an interrupted recording)"
         ) from None
     return Bag(p, reader)
+
+
+# ------------------------------------------------------------------- writing
+#: ROS 2 storage formats :class:`BagWriter` writes.
+STORAGES = ("mcap", "sqlite3")
+
+
+class BagWriter:
+    """Write a ROS 1 ``.bag`` or a ROS 2 bag (MCAP or sqlite3) atomically.
+
+    Messages are built from the standard message types of the chosen ROS
+    version (:attr:`types`; ROS 1 Noetic or the latest ROS 2) and serialised
+    by rosbags. Everything is written to a temporary path beside ``path`` and
+    renamed into place on a clean exit, so a failure never leaves half a bag.
+
+    >>> with BagWriter("out.bag", ros=1) as w:                 # doctest: +SKIP
+    ...     JS = w.types["sensor_msgs/msg/JointState"]
+    ...     w.write("/joint_states", t_ns, JS(header=w.header(t_ns), name=[...], ...))
+
+    Args:
+        path: a ``.bag`` file (ROS 1) or a ROS 2 bag directory.
+        ros: 1 or 2.
+        storage: ROS 2 storage, ``"mcap"`` (default) or ``"sqlite3"``.
+        overwrite: replace an existing bag at ``path``.
+    """
+
+    def __init__(
+        self, path: str | Path, *, ros: int = 2, storage: str = "mcap", overwrite: bool = False
+    ) -> None:
+        from rosbags.typesys import Stores, get_typestore
+
+        if ros not in (1, 2):
+            raise InvalidInputError(f"ros: must be 1 or 2, got {ros!r}")
+        if storage not in STORAGES:
+            raise InvalidInputError(f"storage: must be one of {STORAGES}, got {storage!r}")
+        self.path = Path(path)
+        if ros == 1 and self.path.suffix != ".bag":
+            raise InvalidInputError(f"path: a ROS 1 bag must end in .bag, got {self.path.name!r}")
+        if self.path.exists() and not overwrite:
+            raise InvalidInputError(f"path: {self.path} exists; remove it or pass overwrite=True")
+        self.ros = ros
+        self.storage = storage
+        self.overwrite = overwrite
+        self.typestore = get_typestore(Stores.ROS1_NOETIC if ros == 1 else Stores.LATEST)
+        if ros == 1 and "tf2_msgs/msg/TFMessage" not in self.typestore.types:
+            from rosbags.typesys import get_types_from_msg
+
+            # rosbags' Noetic store lacks tf2_msgs; its one message is this.
+            self.typestore.register(
+                get_types_from_msg(
+                    "geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage"
+                )
+            )
+        self.types = self.typestore.types
+        self._tmp = self.path.with_name(f".{self.path.name}.partial")
+        self._writer: Any = None
+        self._conns: dict[str, Any] = {}
+
+    def time(self, t_ns: int) -> Any:
+        """A ``builtin_interfaces/Time`` of ``t_ns`` nanoseconds."""
+        sec, nsec = divmod(int(t_ns), 1_000_000_000)
+        return self.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
+
+    def duration(self, t_ns: int) -> Any:
+        """A ``builtin_interfaces/Duration`` of ``t_ns`` nanoseconds."""
+        sec, nsec = divmod(int(t_ns), 1_000_000_000)
+        return self.types["builtin_interfaces/msg/Duration"](sec=sec, nanosec=nsec)
+
+    def header(self, t_ns: int, frame_id: str = "") -> Any:
+        """A ``std_msgs/Header`` (ROS 1's carries ``seq`` = 0)."""
+        H = self.types["std_msgs/msg/Header"]
+        if self.ros == 1:
+            return H(seq=0, stamp=self.time(t_ns), frame_id=frame_id)
+        return H(stamp=self.time(t_ns), frame_id=frame_id)
+
+    def __enter__(self) -> BagWriter:
+        import shutil
+
+        from rosbags.rosbag1 import Writer as Writer1
+        from rosbags.rosbag2 import StoragePlugin
+        from rosbags.rosbag2 import Writer as Writer2
+
+        if self._tmp.is_dir():
+            shutil.rmtree(self._tmp)
+        elif self._tmp.exists():
+            self._tmp.unlink()
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.ros == 1:
+            self._writer = Writer1(self._tmp)
+        else:
+            plugin = StoragePlugin.MCAP if self.storage == "mcap" else StoragePlugin.SQLITE3
+            self._writer = Writer2(self._tmp, version=9, storage_plugin=plugin)
+        self._writer.open()
+        return self
+
+    def write(self, topic: str, t_ns: int, msg: Any) -> None:
+        """Append ``msg`` (a message of :attr:`types`) on ``topic`` at log time ``t_ns``."""
+        msgtype = msg.__msgtype__
+        conn = self._conns.get(topic)
+        if conn is None:
+            conn = self._writer.add_connection(topic, msgtype, typestore=self.typestore)
+            self._conns[topic] = conn
+        if self.ros == 1:
+            raw = self.typestore.serialize_ros1(msg, msgtype)
+        else:
+            raw = self.typestore.serialize_cdr(msg, msgtype)
+        self._writer.write(conn, int(t_ns), raw)
+
+    def __exit__(self, exc_type: object, *rest: object) -> None:
+        import shutil
+
+        try:
+            self._writer.close()
+        finally:
+            if exc_type is not None:
+                if self._tmp.is_dir():
+                    shutil.rmtree(self._tmp, ignore_errors=True)
+                elif self._tmp.exists():
+                    self._tmp.unlink()
+        if exc_type is not None:
+            return
+        if self.ros == 2:
+            # rosbags names the storage file after the bag directory: rename it too.
+            for f in self._tmp.iterdir():
+                if f.stem == self._tmp.name:
+                    f.rename(self._tmp / f"{self.path.name}{f.suffix}")
+            meta = self._tmp / "metadata.yaml"
+            meta.write_text(meta.read_text().replace(self._tmp.name, self.path.name))
+        if self.path.exists() and self.overwrite:
+            if self.path.is_dir():
+                shutil.rmtree(self.path)
+            else:
+                self.path.unlink()
+        self._tmp.rename(self.path)
