@@ -1,10 +1,38 @@
 """Recorded robot data in, trajectories out: ROS 1 / ROS 2 bags, JSON, libfranka CSV.
 
-* :mod:`gdil.io.bag`: open a bag of either ROS version, list topics, iterate messages.
+* :mod:`gdil.io.bag`: open a bag of either ROS version, list topics, iterate
+  stamped messages; :class:`BagWriter` writes ROS 1 / ROS 2 bags atomically.
+* :mod:`gdil.io.frames`: :func:`read_frames` — depth, CameraInfo, joint states
+  and the camera pose (tf or hand–eye) of recorded frames, chosen by time stamp.
+* :mod:`gdil.io.recorded`: detection and TS-RIL planning on a recorded frame
+  (no simulator).
+* :mod:`gdil.io.trajectory`: :func:`write_trajectory` — JointTrajectory bags
+  (ROS 2 MCAP / ROS 1), JSON, 1 kHz CSV for libfranka.
 """
 
 from __future__ import annotations
 
 from .bag import Bag, BagError, BagWriter, Message, Topic, open_bag
+from .frames import Frame, load_hand_eye, read_frame, read_frames
+from .recorded import RecordedEnvironment, detect_frame, grasps_json, plan_frame
+from .trajectory import read_trajectory, sample_trajectory, write_trajectory
 
-__all__ = ["Bag", "BagError", "BagWriter", "Message", "Topic", "open_bag"]
+__all__ = [
+    "Bag",
+    "BagError",
+    "BagWriter",
+    "Frame",
+    "Message",
+    "RecordedEnvironment",
+    "Topic",
+    "detect_frame",
+    "grasps_json",
+    "load_hand_eye",
+    "open_bag",
+    "plan_frame",
+    "read_frame",
+    "read_frames",
+    "read_trajectory",
+    "sample_trajectory",
+    "write_trajectory",
+]
