@@ -10,15 +10,16 @@ What is logged (entity paths; all data in the robot base frame ``panda_link0``):
   the executed (or planned) configurations on the ``time`` timeline;
 * ``scene/points``: the recorded depth frame as a point cloud, and the camera;
 * ``detection/object_<i>/points``: each object's segmented points (spec §2.2);
-* ``detection/object_<i>/gmm``: the fitted GMM components (§3.2) as flat
-  ellipsoids of ±2 σ in the table plane, spanning the object's height;
+* ``detection/object_<i>/gmm``: the accepted K's GMM components (§3.2) as flat
+  ellipsoids, the f_s-scaled 1-σ ellipses of Eq. (13) (as in ``detection.png``)
+  in the table plane, spanning the object's height;
 * ``detection/object_<i>/kloop/K<k>``: every box of every K tried (§3.3–3.4),
-  green when it passes Criterion 1 (fits the gripper) and the fit passes
-  Criterion 2 (no overlap), red when it fails Criterion 1, magenta when only
-  Criterion 2 fails;
-* ``detection/object_<i>/candidates``: the scored grasp candidates with their D
-  (Eq. 26): green with IK and fingers clear, orange with a finger on the
-  object, grey where IK failed;
+  coloured like ``detection.png``: green when it passes Criterion 1 (W fits
+  the gripper) and the fit passes Criterion 2 (no overlap), orange when it
+  fails Criterion 1, red when only Criterion 2 fails;
+* ``detection/object_<i>/candidates``: the scored grasp candidates labelled
+  with their D (Eq. 26): green with IK and the fingers clear, purple with a
+  finger over the object, grey where IK failed;
 * ``detection/object_<i>/grasp``: the chosen grasp g_opt (gold) with D_max;
 * ``plan/<k>/tcp``: the planned TCP path Γ_Gen; ``executed/<k>/tcp`` the executed one;
 * ``plots/D/planned``, ``plots/D/executed``, ``plots/joints/<name>``: D and the
@@ -54,9 +55,9 @@ __all__ = [
 BASE_FRAME = "panda_link0"
 #: Colours (RGB) of the criterion outcomes.
 PASS = (40, 180, 60)
-FAIL_C1 = (220, 40, 40)
-FAIL_C2 = (200, 40, 200)
-FINGER = (240, 150, 30)
+FAIL_C1 = (240, 150, 30)
+FAIL_C2 = (220, 40, 40)
+FINGER = (170, 60, 200)
 NO_IK = (140, 140, 140)
 GRASP = (250, 200, 20)
 PLANNED = (60, 120, 250)
@@ -209,7 +210,14 @@ def _box_rows(boxes, bottom: float, top: float) -> dict[str, Any]:
     )
 
 
-def log_detection(rec: Any, detection: Any, prefix: str = "detection", t: float | None = None):
+def log_detection(
+    rec: Any,
+    detection: Any,
+    prefix: str = "detection",
+    t: float | None = None,
+    *,
+    f_s: float = 1.25,
+) -> None:
     """Log every object's points, GMM, K-loop boxes, candidates and chosen grasp.
 
     Args:
@@ -217,6 +225,7 @@ def log_detection(rec: Any, detection: Any, prefix: str = "detection", t: float 
         detection: a :class:`gdil.grasp.DetectionResult`.
         prefix: entity path prefix.
         t: time on the ``time`` timeline (s); None: the current time.
+        f_s: the ellipse scale of Eq. (13) (``GraspConfig.f_s``).
     """
     rr = _rr()
     _set_time(rec, t)
@@ -251,7 +260,7 @@ def log_detection(rec: Any, detection: Any, prefix: str = "detection", t: float 
             step = kl.step
             if step is not None and len(step.means):
                 ev, evec = np.linalg.eigh(np.asarray(step.covariances, float))
-                half = 2.0 * np.sqrt(np.maximum(ev[:, ::-1], 0.0))  # major first
+                half = f_s * np.sqrt(np.maximum(ev[:, ::-1], 0.0))  # major first
                 angles = np.arctan2(evec[:, 1, 1], evec[:, 0, 1])  # major-axis direction
                 zc = (bottom + top) / 2
                 rec.log(

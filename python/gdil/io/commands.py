@@ -1,0 +1,274 @@
+"""``gdil detect`` and ``gdil plan``: grasp detection and TS-RIL planning on a recorded bag.
+
+``gdil detect --bag REC --out DIR`` reads one depth frame (with its CameraInfo,
+the arm's joint states and the camera pose from tf or ``--hand-eye``), runs
+perception and manipulability–GMM detection, and writes ``DIR/grasps.json``
+(base frame: centre, yaw, width, height, K, D per object, in pick order) and
+``DIR/detection.png``. ``gdil plan`` does the same, then plans the best-ranked
+object (or ``--object N``) with TS-RIL and writes the joint trajectory as a
+ROS 2 bag (MCAP, ``DIR/trajectory/``), a ROS 1 bag (``DIR/trajectory.bag``),
+JSON (``DIR/trajectory.json``) and a 1 kHz CSV for libfranka
+(``DIR/trajectory_1khz.csv``). ``--rerun FILE.rrd`` records the 3-D view.
+
+Every output is computed before anything is written, and each file is written
+to a temporary name and renamed: a failure leaves ``DIR`` as it was.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InvalidInputError
+
+__all__ = ["add_parsers", "run_detect", "run_plan"]
+
+
+def _floats3(text: str) -> tuple[float, float, float]:
+    try:
+        vals = tuple(float(v) for v in text.replace(",", " ").split())
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z in metres, got {text!r}") from exc
+    if len(vals) != 3 or not all(np.isfinite(vals)):
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z in metres, got {text!r}")
+    return vals  # type: ignore[return-value]
+
+
+def _add_recording_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--bag",
+        required=True,
+        help="the recording: a ROS 1 .bag (RealSense Viewer's too), a ROS 2 bag directory, "
+        "or a .db3 / .mcap file",
+    )
+    p.add_argument(
+        "--depth-topic",
+        default=None,
+        help="depth image topic (sensor_msgs/Image 16UC1/mono16 mm or 32FC1 m, or a "
+        "compressedDepth png); default: the bag's one depth image topic",
+    )
+    p.add_argument(
+        "--camera-info-topic",
+        default=None,
+        help="its sensor_msgs/CameraInfo; default: the camera_info beside the depth topic",
+    )
+    p.add_argument(
+        "--joint-states-topic",
+        default=None,
+        help="the arm's sensor_msgs/JointState; default /joint_states",
+    )
+    p.add_argument(
+        "--hand-eye",
+        default=None,
+        metavar="FILE",
+        help="camera pose in the end-effector frame (panda_hand_tcp), for bags whose tf does "
+        'not reach the camera: JSON {"translation": [x,y,z], "rotation": [qx,qy,qz,qw]} or '
+        '{"matrix": 4x4}, or a text file of a 4x4 matrix',
+    )
+    p.add_argument(
+        "--base-frame",
+        default="panda_link0",
+        help="tf frame of the robot base; grasps are given in it (default panda_link0)",
+    )
+    p.add_argument(
+        "--at",
+        type=float,
+        default=0.0,
+        metavar="SECONDS",
+        help="use the depth frame nearest this many seconds into the bag (default 0: the first)",
+    )
+    p.add_argument(
+        "--table-height",
+        type=float,
+        default=0.0,
+        help="z of the table top in the base frame, m (default 0)",
+    )
+    p.add_argument(
+        "--depth-scale",
+        type=float,
+        default=None,
+        help="metres per unit of 16-bit depth (default 0.001; RealSense bags: recorded)",
+    )
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--rerun", default=None, metavar="FILE.rrd", help="also record the 3-D view")
+
+
+def add_parsers(sub: Any) -> None:
+    """Add the ``detect`` and ``plan`` sub-commands to an argparse sub-parser set."""
+    det = sub.add_parser(
+        "detect",
+        help="detect grasps on one frame of a recorded ROS bag, write grasps.json + PNG",
+        description="Read one depth frame of a ROS 1 / ROS 2 bag (depth, CameraInfo, joint "
+        "states, tf or a hand-eye transform), segment the objects on the table and run "
+        "manipulability-GMM grasp detection. Writes OUT/grasps.json (base frame: centre, yaw, "
+        "width, height, K, D per object in pick order) and OUT/detection.png.",
+    )
+    _add_recording_args(det)
+    plan = sub.add_parser(
+        "plan",
+        help="detect on a recorded frame, plan the best object with TS-RIL, write trajectories",
+        description="gdil detect, then plan the pick-and-place of the best-ranked object "
+        "(or --object N) with TS-RIL from the recorded arm configuration. Writes the "
+        "trajectory as trajectory_msgs/JointTrajectory in a ROS 2 bag (OUT/trajectory, MCAP) "
+        "and a ROS 1 bag (OUT/trajectory.bag), as JSON and as a 1 kHz joint-position CSV "
+        "for libfranka (OUT/trajectory_1khz.csv), with the detection outputs.",
+    )
+    _add_recording_args(plan)
+    plan.add_argument("--object", type=int, default=None, help="object index (default: best)")
+    plan.add_argument(
+        "--place",
+        type=_floats3,
+        default=(0.45, -0.46, 0.06),
+        metavar="X,Y,Z",
+        help="where to put the object down, base frame m (default 0.45,-0.46,0.06)",
+    )
+    plan.add_argument(
+        "--topic",
+        default="/joint_trajectory",
+        help="topic of the JointTrajectory in the bags (default /joint_trajectory)",
+    )
+
+
+def _detect(args: argparse.Namespace):
+    from ..perception import PerceptionConfig
+    from .frames import read_frame
+    from .recorded import RecordedEnvironment, detect_frame
+
+    hand_eye = args.hand_eye
+    if hand_eye is not None and not Path(hand_eye).is_file():
+        raise InvalidInputError(f"--hand-eye: {hand_eye} does not exist")
+    frame = read_frame(
+        args.bag,
+        at=args.at,
+        depth_topic=args.depth_topic,
+        camera_info_topic=args.camera_info_topic,
+        joint_states_topic=args.joint_states_topic,
+        hand_eye=hand_eye,
+        base_frame=args.base_frame,
+        depth_scale=args.depth_scale,
+    )
+    cfg = PerceptionConfig(table_height=args.table_height)
+    det = detect_frame(RecordedEnvironment(frame, cfg))
+    return frame, det
+
+
+def _stage(out: Path) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(prefix=".gdil-", dir=out))
+
+
+def _commit(stage: Path, out: Path) -> list[Path]:
+    """Move every staged output into ``out`` (each a rename), then drop the stage."""
+    written = []
+    for f in sorted(stage.iterdir()):
+        dst = out / f.name
+        if dst.is_dir():
+            shutil.rmtree(dst)
+        os.replace(f, dst)
+        written.append(dst)
+    shutil.rmtree(stage, ignore_errors=True)
+    return written
+
+
+def _write_detection(stage: Path, frame: Any, det: Any) -> None:
+    from ..grasp.plot import plot_detection
+    from .recorded import grasps_json
+
+    (stage / "grasps.json").write_text(json.dumps(grasps_json(det, frame), indent=1) + "\n")
+    title = f"{frame.topics.get('depth', '')} at {frame.time:.3f} s: {len(det.order)} graspable"
+    plot_detection(det, stage / "detection.png", title=title)
+
+
+def _summary(frame: Any, det: Any) -> list[str]:
+    offs = ", ".join(f"{k} {1e3 * v:.1f} ms" for k, v in frame.offsets.items())
+    lines = [
+        f"frame: {frame.topics['depth']} at {frame.time:.3f} s into the bag "
+        f"(stamp {frame.stamp:.6f}); camera pose from {frame.pose_source}; offsets: {offs}",
+        f"{len(det.objects)} objects, {len(det.order)} graspable (pick order by D_max):",
+    ]
+    for r, i in enumerate(det.order):
+        o = det.objects[i]
+        g = o.grasp
+        lines.append(
+            f"  #{r + 1} object {i}: centre ({g.x:.3f}, {g.y:.3f}, {g.z:.3f}) m, yaw "
+            f"{np.degrees(g.yaw):.1f} deg, W {1e3 * g.W:.1f} mm, H {1e3 * g.H:.1f} mm, "
+            f"K {g.K}, D_max {o.d_max:.4f}"
+        )
+    for i, o in enumerate(det.objects):
+        if not o.graspable:
+            lines.append(f"  object {i}: {o.reason}")
+    return lines
+
+
+def _record(path: str, frame: Any, det: Any, plan: Any = None) -> None:
+    from .. import viz
+
+    with viz.recording(path) as rec:
+        viz.log_frame(rec, frame, t=0.0)
+        viz.log_detection(rec, det, t=0.0)
+        robot = viz.RobotModel(rec, joint_names=list(frame.joint_names))
+        rec.set_time("time", duration=0.0)
+        robot.pose(frame.q)
+        if plan is not None:
+            viz.log_plan(rec, plan.trajectory, plan.object_index, robot=robot)
+
+
+def run_detect(args: argparse.Namespace) -> str:
+    """``gdil detect``; returns the printed report."""
+    frame, det = _detect(args)
+    out = Path(args.out)
+    stage = _stage(out)
+    try:
+        _write_detection(stage, frame, det)
+        if args.rerun:
+            _record(args.rerun, frame, det)
+        written = _commit(stage, out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    lines = _summary(frame, det) + ["wrote:"] + [f"  {p}" for p in written]
+    if args.rerun:
+        lines.append(f"  {args.rerun} (open with: rerun {args.rerun})")
+    return "\n".join(lines)
+
+
+def run_plan(args: argparse.Namespace) -> str:
+    """``gdil plan``; returns the printed report."""
+    from .recorded import plan_frame
+    from .trajectory import write_trajectory
+
+    frame, det = _detect(args)
+    plan = plan_frame(det, object=args.object, place=args.place)
+    traj = plan.trajectory
+    names = list(frame.joint_names)
+    out = Path(args.out)
+    stage = _stage(out)
+    try:
+        _write_detection(stage, frame, det)
+        kw = dict(joint_names=names, topic=args.topic, frame_id=frame.base_frame)
+        write_trajectory(stage / "trajectory", traj, "ros2", **kw)
+        write_trajectory(stage / "trajectory.bag", traj, "ros1", **kw)
+        write_trajectory(stage / "trajectory.json", traj, "json", **kw)
+        write_trajectory(stage / "trajectory_1khz.csv", traj, "csv", **kw)
+        if args.rerun:
+            _record(args.rerun, frame, det, plan)
+        written = _commit(stage, out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    ok = int(np.count_nonzero(traj.converged))
+    lines = _summary(frame, det) + [
+        f"planned object {plan.object_index}: {len(traj)} waypoints, {traj.duration:.2f} s, "
+        f"mean D {traj.mean_manipulability:.4f}, RMSE {1e3 * traj.rmse:.3f} mm, "
+        f"{ok}/{len(traj)} waypoints converged",
+        "wrote:",
+        *[f"  {p}" for p in written],
+    ]
+    if args.rerun:
+        lines.append(f"  {args.rerun} (open with: rerun {args.rerun})")
+    return "\n".join(lines)
