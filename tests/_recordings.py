@@ -52,9 +52,19 @@ def _quat_xyzw(R: np.ndarray) -> np.ndarray:
     return np.array([x, y, z, w])
 
 
+def millimetres(depth: np.ndarray) -> np.ndarray:
+    """Depth (m) as a driver's 16UC1 image: whole millimetres, 0 = missing."""
+    return np.round(np.nan_to_num(depth, nan=0.0).astype(np.float64) * 1000.0).astype("<u2")
+
+
+def quantise_mm(depth: np.ndarray) -> np.ndarray:
+    """What reading a 16UC1 image of ``depth`` gives back (float32 metres)."""
+    return millimetres(depth).astype(np.float32) * np.float32(0.001)
+
+
 def image_msg(w: BagWriter, t: int, depth: np.ndarray, encoding: str, frame: str = CAMERA_FRAME):
     if encoding in ("16UC1", "mono16"):
-        arr = np.round(np.nan_to_num(depth, nan=0.0) * 1000.0).astype("<u2")
+        arr = millimetres(depth)
     elif encoding == "32FC1":
         arr = depth.astype("<f4")
     else:  # a colour image, for the wrong-encoding tests
@@ -141,22 +151,20 @@ def write_recording(
     T_tcp = np.asarray(robot.fk(look.q))
     T_tcp_cam = np.linalg.inv(T_tcp) @ look.T_base_cam
     d = look.depth if depth is None else depth
-    times = stamps or [T0 + int(i * period * 1e9) for i in range(n_frames)]
+    logs = [T0 + int(i * period * 1e9) for i in range(len(stamps) if stamps else n_frames)]
+    heads = stamps or logs  # header stamps; the recorder's log times always increase
     with BagWriter(path, ros=ros, storage=storage) as w:
         if tf == "chain":
             w.write("/tf_static", T0, tf_msg(w, T0, "panda_hand_tcp", CAMERA_FRAME, T_tcp_cam))
-        for t in times:
-            w.write("/camera/depth/camera_info", t, camera_info_msg(w, t, look.intrinsics))
-            w.write("/camera/depth/image_rect_raw", t, image_msg(w, t, d, encoding))
+        for lt, t in zip(logs, heads, strict=True):
+            w.write("/camera/depth/camera_info", lt, camera_info_msg(w, t, look.intrinsics))
+            w.write("/camera/depth/image_rect_raw", lt, image_msg(w, t, d, encoding))
             if joints:
                 for dt in (-int(period * 5e8), int(period * 1e8)):
-                    w.write(
-                        "/joint_states",
-                        t + dt,
-                        joint_state_msg(w, t + dt, look.joint_names, look.q),
-                    )
+                    msg = joint_state_msg(w, lt + dt, look.joint_names, look.q)
+                    w.write("/joint_states", lt + dt, msg)
             if tf == "chain":
-                w.write("/tf", t, tf_msg(w, t, "panda_link0", "panda_hand_tcp", T_tcp))
+                w.write("/tf", lt, tf_msg(w, lt, "panda_link0", "panda_hand_tcp", T_tcp))
             elif tf == "direct":
-                w.write("/tf", t, tf_msg(w, t, "panda_link0", CAMERA_FRAME, look.T_base_cam))
+                w.write("/tf", lt, tf_msg(w, lt, "panda_link0", CAMERA_FRAME, look.T_base_cam))
     return path

@@ -241,7 +241,7 @@ def run_detect(args: argparse.Namespace) -> str:
 def run_plan(args: argparse.Namespace) -> str:
     """``gdil plan``; returns the printed report."""
     from .recorded import plan_frame
-    from .trajectory import write_trajectory
+    from .trajectory import limit_time_scale, write_trajectory
 
     frame, det = _detect(args)
     plan = plan_frame(det, object=args.object, place=args.place)
@@ -255,7 +255,8 @@ def run_plan(args: argparse.Namespace) -> str:
         write_trajectory(stage / "trajectory", traj, "ros2", **kw)
         write_trajectory(stage / "trajectory.bag", traj, "ros1", **kw)
         write_trajectory(stage / "trajectory.json", traj, "json", **kw)
-        write_trajectory(stage / "trajectory_1khz.csv", traj, "csv", **kw)
+        scale = limit_time_scale(traj)
+        write_trajectory(stage / "trajectory_1khz.csv", traj, "csv", time_scale=scale, **kw)
         if args.rerun:
             _record(args.rerun, frame, det, plan)
         written = _commit(stage, out)
@@ -266,6 +267,10 @@ def run_plan(args: argparse.Namespace) -> str:
         f"planned object {plan.object_index}: {len(traj)} waypoints, {traj.duration:.2f} s, "
         f"mean D {traj.mean_manipulability:.4f}, RMSE {1e3 * traj.rmse:.3f} mm, "
         f"{ok}/{len(traj)} waypoints converged",
+        f"the 1 kHz CSV plays it {scale:.2f} x slower ({scale * traj.duration:.1f} s) to stay "
+        "within the Panda's joint velocity/acceleration/jerk limits"
+        if scale > 1
+        else "the 1 kHz CSV keeps the plan's timing (within the Panda's joint limits)",
         "wrote:",
         *[f"  {p}" for p in written],
     ]

@@ -453,11 +453,14 @@ def _read(
 
     joints: list[Message] = []
     if joint_states_topic:
-        joints = [m for m in bag.messages(joint_states_topic) if set(names) <= set(m.msg.name)]
+        every = list(bag.messages(joint_states_topic))
+        joints = [m for m in every if set(names) <= set(m.msg.name)]
         if not joints:
+            seen = sorted({str(n) for m in every for n in m.msg.name})
             raise BagError(
                 f"joint_states_topic: no message on {joint_states_topic!r} names all of "
-                f"{names}; pass joint_names= as the bag names them, or the arm's topic"
+                f"{names} (it names {seen}); pass joint_names= as the bag names them, or "
+                "choose the arm's topic"
             )
         _check_monotonic([m.stamp for m in joints], f"joint_states_topic {joint_states_topic!r}")
     joint_stamps = np.array([m.stamp for m in joints])

@@ -12,7 +12,10 @@ TS-RIL plan: waypoint times, positions, velocities, gripper events) as
   segments and the gripper events (time, open/close, width);
 * ``"csv"``: joint positions sampled at 1 kHz (libfranka's control rate) by the
   cubic Hermite interpolation of the waypoints the simulator tracks: columns
-  ``t`` then one per joint, one header line of names.
+  ``t`` then one per joint, one header line of names. The samples respect the
+  Panda's joint velocity, acceleration and jerk limits that libfranka enforces:
+  where the plan's own timing exceeds them the CSV plays it uniformly slower
+  (:func:`limit_time_scale`; the bags and the JSON keep the plan's timing).
 
 The JointTrajectory message's ``joint_names`` are the robot model's; each
 point carries positions, velocities and ``time_from_start`` (ns). Header
@@ -39,6 +42,7 @@ __all__ = [
     "FORMATS",
     "TrajectoryFile",
     "read_trajectory",
+    "limit_time_scale",
     "sample_trajectory",
     "write_trajectory",
 ]
@@ -104,24 +108,75 @@ def _arrays(traj: Any, joint_names: Sequence[str] | None) -> tuple[np.ndarray, .
     return t, q, qd
 
 
-def sample_trajectory(traj: Any, rate: float = FRANKA_RATE) -> tuple[np.ndarray, np.ndarray]:
+#: The Panda's joint-space limits that libfranka enforces on commanded positions
+#: (Franka's robot and interface specifications; libfranka ``rate_limiting.h``):
+#: velocity (rad/s), acceleration (rad/s²), jerk (rad/s³).
+PANDA_LIMITS = (
+    np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]),
+    np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]),
+    np.array([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0]),
+)
+
+
+def sample_trajectory(
+    traj: Any, rate: float = FRANKA_RATE, time_scale: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Positions at ``rate`` Hz from 0 to the end: times (m,) and q (m, dof).
 
     The cubic Hermite interpolation of the waypoints (q, qd) that the MuJoCo
     executor tracks (:mod:`gdil.scene.execution`), so a controller that
     streams these positions follows the trajectory that was simulated.
+    ``time_scale`` ≥ 1 plays it that many times slower (times × s, qd / s).
     """
     from ..scene.execution import _hermite
 
-    t = np.asarray(traj.times, dtype=float)
     if not (np.isfinite(rate) and rate > 0):
         raise InvalidInputError(f"rate: must be positive Hz, got {rate!r}")
-    n = int(np.floor((t[-1] - t[0]) * rate + 1e-9)) + 1
-    ts = t[0] + np.arange(n) / rate
+    if not (np.isfinite(time_scale) and time_scale > 0):
+        raise InvalidInputError(f"time_scale: must be positive, got {time_scale!r}")
+    t = (np.asarray(traj.times, dtype=float) - float(traj.times[0])) * time_scale
+    n = int(np.floor(t[-1] * rate + 1e-9)) + 1
+    ts = np.arange(n) / rate
+    Q = np.asarray(traj.q, float)
     if len(t) < 2:
-        return ts, np.repeat(np.asarray(traj.q, float)[:1], n, axis=0)
-    q, _, _, _ = _hermite(t, np.asarray(traj.q, float), np.asarray(traj.qd, float), ts)
-    return ts - t[0], q
+        return ts, np.repeat(Q[:1], n, axis=0)
+    q, _, _, _ = _hermite(t, Q, np.asarray(traj.qd, float) / time_scale, ts)
+    return ts, q
+
+
+def _derivative_ratios(q: np.ndarray, rate: float, limits) -> np.ndarray:
+    """max |v|, |a|, |j| of 1/rate finite differences (from and to rest) over the limits."""
+    dt = 1.0 / rate
+    qq = np.concatenate([q[:1], q[:1], q, q[-1:], q[-1:]])  # at rest before and after
+    v = np.diff(qq, axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    j = np.diff(a, axis=0) / dt
+    return np.array(
+        [float(np.max(np.abs(x) / lim)) for x, lim in zip((v, a, j), limits, strict=True)]
+    )
+
+
+def limit_time_scale(
+    traj: Any, rate: float = FRANKA_RATE, limits: Any = PANDA_LIMITS, margin: float = 0.9
+) -> float:
+    """The smallest uniform slow-down s ≥ 1 whose ``rate`` Hz samples respect ``limits``.
+
+    The positions streamed to libfranka are differentiated at 1 kHz by the
+    robot; velocity, acceleration and jerk above the published limits stop it
+    with a reflex. Slowing down by s divides velocities by s, accelerations by
+    s² and jerks by s³ (by s² at the Hermite knots, where the acceleration
+    jumps), so s is grown until every ratio is within ``margin``.
+    """
+    lims = [np.asarray(x, float) for x in limits]
+    s = 1.0
+    for _ in range(60):
+        _, q = sample_trajectory(traj, rate, s)
+        r = _derivative_ratios(q, rate, lims) / margin
+        if np.all(r <= 1.0):
+            return s
+        # v ~ 1/s, a ~ 1/s^2, jumps in a give j ~ 1/s^2: grow by the worst need
+        s *= max(1.01, r[0], np.sqrt(r[1]), np.sqrt(r[2]))
+    raise InvalidInputError("traj: no uniform slow-down brings it within the joint limits")
 
 
 def _atomic_text(path: Path, text: str) -> None:
@@ -140,6 +195,8 @@ def write_trajectory(
     topic: str = DEFAULT_TOPIC,
     storage: str = "mcap",
     rate: float = FRANKA_RATE,
+    limits: Any = PANDA_LIMITS,
+    time_scale: float | None = None,
     frame_id: str = "panda_link0",
     overwrite: bool = True,
 ) -> Path:
@@ -154,6 +211,11 @@ def write_trajectory(
         topic: the bag topic of the JointTrajectory message.
         storage: ROS 2 storage, ``"mcap"`` or ``"sqlite3"``.
         rate: CSV sample rate (Hz), 1000 for libfranka.
+        limits: CSV only: (velocity, acceleration, jerk) limits per joint the
+            samples must respect (default the Panda's, as libfranka enforces
+            them): the trajectory is slowed down uniformly by
+            :func:`limit_time_scale` when needed. None: write the plan's timing.
+        time_scale: CSV only: this slow-down instead of the one ``limits`` need.
         frame_id: header frame of the message (the base frame of the plan).
         overwrite: replace an existing file.
 
@@ -199,7 +261,10 @@ def write_trajectory(
         }
         _atomic_text(p, json.dumps(doc, indent=1) + "\n")
     else:
-        ts, qs = sample_trajectory(traj, rate)
+        scale = time_scale
+        if scale is None:
+            scale = 1.0 if limits is None else limit_time_scale(traj, rate, limits)
+        ts, qs = sample_trajectory(traj, rate, scale)
         lines = ["t," + ",".join(names)]
         rows = np.column_stack([ts, qs])
         lines += [",".join(repr(float(x)) for x in row) for row in rows]
