@@ -12,10 +12,11 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from gdil.camera import Intrinsics, camera_pose, make_renderer, render_depth
 from gdil.io import BagWriter
-from gdil.scene import random_scene
-from gdil.scene.look import look_pose
+from gdil.perception.camera import Intrinsics
+from gdil.sim import random_scene
+from gdil.sim.camera import camera_pose, intrinsics, make_renderer, render_depth
+from gdil.sim.look import look_pose
 
 T0 = 1_700_000_000 * 1_000_000_000  # a wall-clock epoch, as real bags have
 CAMERA_FRAME = "camera_depth_optical_frame"
@@ -36,7 +37,7 @@ def render_look(n_objects: int = 3, seed: int = 3) -> Look:
     q = look_pose(scene)
     scene.data.qpos[scene.arm_qpos_adr] = q
     mujoco.mj_forward(scene.model, scene.data)
-    K = Intrinsics.from_mujoco(scene.model, scene.camera)
+    K = intrinsics(scene.model, scene.camera)
     r = make_renderer(scene.model, K)
     depth = render_depth(scene.model, scene.data, scene.camera, r)
     r.close()
@@ -145,7 +146,7 @@ def write_recording(
     ``tf``: ``"chain"`` (dynamic panda_link0 -> panda_hand_tcp plus a static hand ->
     optical frame), ``"direct"`` (one dynamic edge base -> optical frame) or ``"none"``.
     """
-    from gdil.robots import panda
+    from gdil.robot import panda
 
     robot = panda()
     T_tcp = np.asarray(robot.fk(look.q))

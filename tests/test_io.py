@@ -39,7 +39,7 @@ def look():
 @pytest.fixture(scope="module")
 def detector():
     from gdil.grasp import GraspConfig, GraspDetector
-    from gdil.robots import panda
+    from gdil.robot import panda
 
     return GraspDetector(panda(), GraspConfig())
 
@@ -47,9 +47,11 @@ def detector():
 @pytest.fixture(scope="module")
 def reference(look, detector):
     """Detection straight from the MuJoCo camera, float depth and 1 mm-quantised depth."""
+    from gdil.sim.camera import detect_from_camera
+
     s = look.scene
-    exact = detector.detect_from_camera(s.model, s.data, s.camera)
-    mm = detector.detect_from_camera(s.model, s.data, s.camera, noise=R.quantise_mm)
+    exact = detect_from_camera(detector, s.model, s.data, s.camera)
+    mm = detect_from_camera(detector, s.model, s.data, s.camera, noise=R.quantise_mm)
     return {"32FC1": exact, "16UC1": mm}
 
 
@@ -130,7 +132,7 @@ def test_hand_eye_when_tf_does_not_reach_the_camera(tmp_path, look, detector, re
     path = R.write_recording(tmp_path / "he.bag", look, ros=1, encoding="32FC1", tf="none")
     with pytest.raises(BagError, match="--hand-eye"):
         read_frame(path)
-    from gdil.robots import panda
+    from gdil.robot import panda
 
     he = np.linalg.inv(np.asarray(panda().fk(look.q))) @ look.T_base_cam
     f = tmp_path / "hand_eye.json"
@@ -172,7 +174,7 @@ def test_realsense_viewer_layout(tmp_path, look, detector, reference):
         img = R.image_msg(w, t, arr.astype(np.float32) / 1000.0, "mono16")  # raw units
         w.write("/device_0/sensor_0/Depth_0/image/data", t, img)
         w.write("/joint_states", t, R.joint_state_msg(w, t, look.joint_names, look.q))
-    from gdil.robots import panda
+    from gdil.robot import panda
 
     he = np.linalg.inv(np.asarray(panda().fk(look.q))) @ look.T_base_cam
     frame = read_frame(path, hand_eye=he)
@@ -327,7 +329,7 @@ def plan(bags, detector):
 
 @pytest.mark.parametrize("fmt,name", [("ros2", "traj"), ("ros1", "traj.bag"), ("json", "t.json")])
 def test_trajectory_round_trip(tmp_path, plan, fmt, name):
-    from gdil.robots import panda
+    from gdil.robot import panda
 
     traj = plan[1].trajectory
     out = write_trajectory(tmp_path / name, traj, fmt)

@@ -1,4 +1,4 @@
-"""The ``gdil`` command line: ``gdil demo``, ``gdil bench``, ``gdil sweep``, ``gdil summary``."""
+"""The ``gdil`` command line: demo, detect, plan, bench, sweep and summary."""
 
 from __future__ import annotations
 
@@ -70,6 +70,16 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="gdil-out", help="output folder (default gdil-out)")
     demo.add_argument("--video", action="store_true", help="also write an MP4 (needs gdil[video])")
     demo.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    demo.add_argument(
+        "--rerun",
+        default=None,
+        metavar="FILE.rrd",
+        help="also record the trial's 3-D view (needs gdil[viz]; open with: rerun FILE.rrd)",
+    )
+
+    from .io.commands import add_parsers
+
+    add_parsers(sub)  # gdil detect, gdil plan: recorded bags in, trajectories out
 
     bench = sub.add_parser(
         "bench",
@@ -128,10 +138,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _run(args)
     except Exception as exc:
+        from .errors import GdilError
         from .experiments.sweep import SweepConfigError
         from .experiments.trials import BackendUnavailableError
 
-        if isinstance(exc, (BackendUnavailableError, SweepConfigError)):
+        if isinstance(exc, (BackendUnavailableError, SweepConfigError)) or (
+            args.command in ("detect", "plan") and isinstance(exc, GdilError)
+        ):
             print(f"gdil {args.command}: error: {exc}", file=sys.stderr)
             return 2
         raise
@@ -147,8 +160,14 @@ def _run(args: argparse.Namespace) -> int:
             out_dir=Path(args.out),
             plots=not args.no_plots,
             video=args.video,
+            rerun=args.rerun,
         )
         print(text)
+        return 0
+    if args.command in ("detect", "plan"):
+        from .io.commands import run_detect, run_plan
+
+        print((run_detect if args.command == "detect" else run_plan)(args))
         return 0
     if args.command == "bench":
         from .experiments.trials import bench

@@ -151,7 +151,7 @@ class RobotModel:
         finger_joints: Sequence[str] = ("panda_finger_joint1", "panda_finger_joint2"),
     ) -> None:
         rr = _rr()
-        from .assets import example_robot_data_dir, panda_urdf_path
+        from .robot.assets import example_robot_data_dir, panda_urdf_path
 
         if urdf is None:
             urdf = panda_urdf_path()
@@ -306,7 +306,7 @@ def log_detection(
 def log_frame(rec: Any, frame: Any, stride: int = 4, t: float | None = None) -> None:
     """Log a recorded :class:`gdil.io.Frame`: its depth as base-frame points and the camera."""
     rr = _rr()
-    from .camera import backproject, to_base
+    from .perception.camera import backproject, to_base
 
     _set_time(rec, t)
     K = frame.intrinsics

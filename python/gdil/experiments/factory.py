@@ -80,8 +80,12 @@ def demo(
     *,
     plots: bool = True,
     video: bool = False,
+    rerun: str | Path | None = None,
 ) -> str:
-    """``gdil demo``: one trial of the default scene; returns the printed report."""
+    """``gdil demo``: one trial of the default scene; returns the printed report.
+
+    ``rerun``: also record the trial's 3-D view there (:func:`gdil.viz.log_trial`).
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -107,6 +111,11 @@ def demo(
         lines += ["", "plots:"] + [f"  {p}" for p in paths]
     if video_path is not None:
         lines.append(f"video: {video_path}")
+    if rerun is not None:
+        from ..viz import log_trial
+
+        log_trial(rerun, log)
+        lines.append(f"3-D view: {rerun} (open with: rerun {rerun})")
     text = "\n".join(lines)
     (out_dir / "report.md").write_text(text + "\n")
     return text

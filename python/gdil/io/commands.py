@@ -137,7 +137,7 @@ def add_parsers(sub: Any) -> None:
 
 
 def _detect(args: argparse.Namespace):
-    from ..perception import PerceptionConfig
+    from ..perception.segmentation import PerceptionConfig
     from .frames import read_frame
     from .recorded import RecordedEnvironment, detect_frame
 

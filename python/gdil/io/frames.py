@@ -31,7 +31,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..camera import Intrinsics
+from ..perception.camera import Intrinsics
 from .bag import Bag, BagError, Message, open_bag
 from .messages import (
     CameraModel,
@@ -413,7 +413,7 @@ def _read(
             joint_states_topic, JOINT_STATE, option="joint_states_topic (--joint-states-topic)"
         )
     if robot is None and (joint_states_topic or hand_eye is not None):
-        from ..robots import panda
+        from ..robot.franka import panda
 
         robot = panda()
     names = (

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..camera import Intrinsics
+from ..perception.camera import Intrinsics
 from .bag import BagError
 
 __all__ = [

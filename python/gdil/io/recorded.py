@@ -20,8 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from ..camera import _rays
-from ..perception import Observation, PerceptionConfig, segment_depth
+from ..perception.camera import _rays
+from ..perception.segmentation import PerceptionConfig, segment_depth
+from ..sim.camera import Observation
 from .bag import BagError
 from .frames import Frame
 
@@ -122,7 +123,7 @@ def detect_frame(
     )
     if detector is None:
         from ..grasp import GraspConfig, GraspDetector
-        from ..robots import panda
+        from ..robot.franka import panda
 
         detector = GraspDetector(panda(), GraspConfig())
     obs = env.observe()
@@ -171,7 +172,7 @@ def plan_frame(
     Raises:
         BagError: no graspable object, or ``object`` is out of range or ungraspable.
     """
-    from ..pipeline import make_gdil
+    from ..experiments.factory import make_gdil
 
     objs = detection.objects
     if object is None:

@@ -128,7 +128,7 @@ def sample_trajectory(
     streams these positions follows the trajectory that was simulated.
     ``time_scale`` ≥ 1 plays it that many times slower (times × s, qd / s).
     """
-    from ..scene.execution import _hermite
+    from ..sim.execution import _hermite
 
     if not (np.isfinite(rate) and rate > 0):
         raise InvalidInputError(f"rate: must be positive Hz, got {rate!r}")
@@ -227,7 +227,7 @@ def write_trajectory(
     if joint_names is None:
         joint_names = getattr(traj, "joint_names", None)
     if joint_names is None:
-        from ..robots import panda
+        from ..robot.franka import panda
 
         joint_names = panda().joint_names
     names = [str(n) for n in joint_names]
