@@ -173,11 +173,12 @@ def test_realsense_viewer_layout(tmp_path, look, detector, reference):
         arr = np.round(depth / units).astype("<u2")
         img = R.image_msg(w, t, arr.astype(np.float32) / 1000.0, "mono16")  # raw units
         w.write("/device_0/sensor_0/Depth_0/image/data", t, img)
-        w.write("/joint_states", t, R.joint_state_msg(w, t, look.joint_names, look.q))
     from gdil.robot import panda
 
     he = np.linalg.inv(np.asarray(panda().fk(look.q))) @ look.T_base_cam
-    frame = read_frame(path, hand_eye=he)
+    with pytest.raises(BagError, match="joint states"):
+        detect_frame(read_frame(path, hand_eye=he))
+    frame = read_frame(path, hand_eye=he, q=look.q)  # the arm's pose at capture
     assert frame.topics["depth"] == "/device_0/sensor_0/Depth_0/image/data"
     assert frame.topics["camera_info"] == "/device_0/sensor_0/Depth_0/info/camera_info"
     np.testing.assert_allclose(frame.depth, arr * np.float32(units), rtol=1e-6)

@@ -31,11 +31,16 @@ from ..errors import InvalidInputError
 __all__ = ["add_parsers", "run_detect", "run_plan"]
 
 
-def _floats3(text: str) -> tuple[float, float, float]:
+def _floats(text: str) -> tuple[float, ...]:
     try:
         vals = tuple(float(v) for v in text.replace(",", " ").split())
     except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected X,Y,Z in metres, got {text!r}") from exc
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
+    return vals
+
+
+def _floats3(text: str) -> tuple[float, float, float]:
+    vals = _floats(text)
     if len(vals) != 3 or not all(np.isfinite(vals)):
         raise argparse.ArgumentTypeError(f"expected X,Y,Z in metres, got {text!r}")
     return vals  # type: ignore[return-value]
@@ -63,6 +68,14 @@ def _add_recording_args(p: argparse.ArgumentParser) -> None:
         "--joint-states-topic",
         default=None,
         help="the arm's sensor_msgs/JointState; default /joint_states",
+    )
+    p.add_argument(
+        "--q",
+        type=_floats,
+        default=None,
+        metavar="Q1,...,Q7",
+        help="the arm's joint positions (rad) when the bag has no joint states (e.g. a "
+        "RealSense Viewer recording made with the arm at rest)",
     )
     p.add_argument(
         "--hand-eye",
@@ -151,6 +164,7 @@ def _detect(args: argparse.Namespace):
         camera_info_topic=args.camera_info_topic,
         joint_states_topic=args.joint_states_topic,
         hand_eye=hand_eye,
+        q=args.q,
         base_frame=args.base_frame,
         depth_scale=args.depth_scale,
     )

@@ -330,6 +330,7 @@ def read_frames(
     camera_frame: str | None = None,
     hand_eye: str | Path | np.ndarray | None = None,
     T_base_cam: np.ndarray | None = None,
+    q: Sequence[float] | None = None,
     at: float | Sequence[float] | None = None,
     max_offset: float = 0.1,
     depth_scale: float | None = None,
@@ -352,6 +353,9 @@ def read_frames(
             does not connect ``base_frame`` to the camera.
         T_base_cam: a fixed camera pose (4, 4), e.g. a calibrated static camera;
             overrides tf and ``hand_eye``.
+        q: the arm's joint positions (robot model order) for bags without joint
+            states, e.g. a RealSense Viewer recording made with the arm at rest;
+            used instead of ``joint_states_topic``.
         at: time(s) in seconds since the bag's first message: the frame nearest
             each; None: every depth frame.
         max_offset: largest allowed time offset (s) between the depth image and
@@ -393,6 +397,7 @@ def _read(
     camera_frame,
     hand_eye,
     T_base_cam,
+    q,
     at,
     max_offset,
     depth_scale,
@@ -406,13 +411,15 @@ def _read(
     bag.require(depth_topic, IMAGE_TYPES, option="depth_topic (--depth-topic)")
     camera_info_topic = camera_info_topic or _default_info_topic(bag, depth_topic)
     bag.require(camera_info_topic, CAMERA_INFO, option="camera_info_topic (--camera-info-topic)")
-    if joint_states_topic is None:
+    if q is not None:
+        joint_states_topic = ""
+    elif joint_states_topic is None:
         joint_states_topic = _default_joint_topic(bag)
     elif joint_states_topic:
         bag.require(
             joint_states_topic, JOINT_STATE, option="joint_states_topic (--joint-states-topic)"
         )
-    if robot is None and (joint_states_topic or hand_eye is not None):
+    if robot is None and (joint_states_topic or hand_eye is not None or q is not None):
         from ..robot.franka import panda
 
         robot = panda()
@@ -421,6 +428,14 @@ def _read(
         if joint_names is not None
         else (list(robot.joint_names) if robot is not None else [])
     )
+    q_given = None
+    if q is not None:
+        q_given = np.asarray(q, dtype=float).reshape(-1)
+        if q_given.shape != (len(names),) or not np.all(np.isfinite(q_given)):
+            raise BagError(
+                f"q: need {len(names)} finite joint positions ({', '.join(names)}), got "
+                f"{list(np.atleast_1d(q))}"
+            )
     scale = _depth_scale(bag, depth_topic, depth_scale)
     t0 = bag.start_time
 
@@ -500,7 +515,7 @@ def _read(
                 f"depth on {100 * valid:.2f} % of its pixels (all 0 / NaN); choose another "
                 "frame (--at) or check the camera's range"
             )
-        q = None
+        q = q_given
         if joints:
             j = _nearest(joint_stamps, t)
             offsets["joint_states"] = _offset(joints[j].stamp, t, "joint_states_topic", max_offset)
@@ -518,7 +533,7 @@ def _read(
                 if q is None:
                     raise BagError(
                         "hand_eye: placing the camera by hand-eye needs the arm's joint states; "
-                        "give joint_states_topic (--joint-states-topic)"
+                        "give joint_states_topic (--joint-states-topic) or the positions (--q)"
                     )
                 T, source = np.asarray(robot.fk(q)) @ he, "hand_eye"
             else:

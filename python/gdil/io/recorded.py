@@ -73,7 +73,7 @@ class RecordedEnvironment:
         if frame.q is None:
             raise BagError(
                 "joint_states_topic: detection needs the arm's joint positions; record "
-                "/joint_states with the depth stream (--joint-states-topic)"
+                "/joint_states with the depth stream (--joint-states-topic) or give them (--q)"
             )
         self.frame = frame
         self.perception = perception or PerceptionConfig()
