@@ -441,3 +441,25 @@ def test_cli_bad_input_writes_nothing(tmp_path, bags):
         _cli(["plan", "--bag", str(src), "--out", str(out), "--object", "9"])
     assert not out.exists() or list(out.iterdir()) == []
     shutil.rmtree(out, ignore_errors=True)
+
+
+def test_cli_main_one_line_error(tmp_path, bags, capsys):
+    from gdil.cli import main
+
+    out = tmp_path / "out"
+    rc = main(
+        [
+            "detect",
+            "--bag",
+            str(bags[(2, "mcap", "16UC1")]),
+            "--depth-topic",
+            "/nope",
+            "--out",
+            str(out),
+        ]
+    )
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert err.startswith("gdil detect: error: depth_topic (--depth-topic)")
+    assert "/camera/depth/image_rect_raw" in err  # the bag's depth topics are listed
+    assert not out.exists() or list(out.iterdir()) == []
