@@ -446,7 +446,7 @@ def _read(
     if at is None:
         chosen = list(range(len(depth_msgs)))
     else:
-        wanted = [at] if np.isscalar(at) else list(at)  # type: ignore[arg-type]
+        wanted: list[Any] = [at] if np.isscalar(at) else list(at)
         chosen = []
         for a in wanted:
             a = float(a)

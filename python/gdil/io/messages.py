@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import io
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -64,14 +65,14 @@ class CameraModel:
         return any(c != 0.0 for c in self.coefficients)
 
 
-def _field(msg: object, *names: str) -> object:
+def _field(msg: Any, *names: str) -> Any:
     for n in names:
         if hasattr(msg, n):
             return getattr(msg, n)
     raise BagError(f"a {type(msg).__name__} message has none of the fields {names}")
 
 
-def camera_model(msg: object, topic: str = "camera info") -> CameraModel:
+def camera_model(msg: Any, topic: str = "camera info") -> CameraModel:
     """Intrinsics and distortion of a ``sensor_msgs/CameraInfo`` message.
 
     Raises:
@@ -136,7 +137,7 @@ def undistort_depth(depth: np.ndarray, camera: CameraModel) -> np.ndarray:
     return out
 
 
-def _raw_image(msg: object, topic: str) -> tuple[np.ndarray, str]:
+def _raw_image(msg: Any, topic: str) -> tuple[np.ndarray, str]:
     enc = str(msg.encoding).strip()
     dt = DEPTH_ENCODINGS.get(enc.lower())
     if dt is None:
@@ -174,7 +175,7 @@ def _png(data: bytes, topic: str) -> np.ndarray:
     return arr
 
 
-def _compressed(msg: object, topic: str) -> tuple[np.ndarray, str]:
+def _compressed(msg: Any, topic: str) -> tuple[np.ndarray, str]:
     fmt = str(msg.format).lower()
     data = bytes(np.asarray(msg.data, dtype=np.uint8))
     if "compresseddepth" in fmt:
@@ -204,7 +205,7 @@ def _compressed(msg: object, topic: str) -> tuple[np.ndarray, str]:
 
 
 def depth_image(
-    msg: object,
+    msg: Any,
     topic: str = "depth",
     *,
     depth_scale: float = 0.001,
@@ -255,7 +256,7 @@ def quaternion_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
     )
 
 
-def transform_matrix(tf: object) -> np.ndarray:
+def transform_matrix(tf: Any) -> np.ndarray:
     """Homogeneous matrix (4, 4) of a ``geometry_msgs/Transform``."""
     t, r = tf.translation, tf.rotation
     T = np.eye(4)
@@ -264,7 +265,7 @@ def transform_matrix(tf: object) -> np.ndarray:
     return T
 
 
-def joint_positions(msg: object, names: list[str], topic: str = "joint states") -> np.ndarray:
+def joint_positions(msg: Any, names: list[str], topic: str = "joint states") -> np.ndarray:
     """Positions (n,) of the joints ``names`` (in that order) from a ``sensor_msgs/JointState``.
 
     Raises:
