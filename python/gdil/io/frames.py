@@ -439,12 +439,16 @@ def _read(
     scale = _depth_scale(bag, depth_topic, depth_scale)
     t0 = bag.start_time
 
-    # Depth messages: stamps first (cheap to keep: decode only the chosen ones).
-    depth_msgs = list(bag.messages(depth_topic))
-    stamps = [m.stamp for m in depth_msgs]
+    # Depth messages: a first pass keeps only the stamps (a long recording holds
+    # gigabytes of images); the chosen frames are decoded in a second pass.
+    stamps, logs_ = [], []
+    for m in bag.messages(depth_topic):
+        stamps.append(m.stamp)
+        logs_.append(m.log_time)
+    logs = np.array(logs_)
     _check_monotonic(stamps, f"depth_topic {depth_topic!r}")
     if at is None:
-        chosen = list(range(len(depth_msgs)))
+        chosen = list(range(len(stamps)))
     else:
         wanted: list[Any] = [at] if np.isscalar(at) else list(at)
         chosen = []
@@ -452,13 +456,12 @@ def _read(
             a = float(a)
             if not np.isfinite(a) or a < 0:
                 raise BagError(f"at: must be seconds >= 0 into the bag, got {a!r}")
-            end = (depth_msgs[-1].log_time - t0) / NS
+            end = (logs[-1] - t0) / NS
             if a > end + max_offset:
                 raise BagError(
                     f"at: {a:.3f} s is past the last depth frame ({end:.3f} s into the bag)"
                 )
             # choose by log time (the bag's own clock) so that `at` means "seconds in"
-            logs = np.array([m.log_time for m in depth_msgs])
             chosen.append(_nearest(logs, t0 + int(round(a * NS))))
         chosen = sorted(set(chosen))
 
@@ -496,8 +499,9 @@ def _read(
     fixed = None if T_base_cam is None else _rigid("T_base_cam", T_base_cam)
 
     frames = []
-    for i in chosen:
-        dm = depth_msgs[i]
+    wanted_set = set(chosen)
+    picked = (m for i, m in enumerate(bag.messages(depth_topic)) if i in wanted_set)
+    for dm in picked:
         t = dm.stamp
         offsets: dict[str, float] = {}
         ci = _nearest(info_stamps, t)
