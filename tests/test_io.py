@@ -37,21 +37,21 @@ def look():
 
 
 @pytest.fixture(scope="module")
-def detector():
-    from gdil.grasp import GraspConfig, GraspDetector
-    from gdil.robot import panda
+def loop():
+    """The full method's loop on the Panda (its detector and TS-RIL)."""
+    from gdil.experiments.factory import build_gdil
 
-    return GraspDetector(panda(), GraspConfig())
+    return build_gdil()
 
 
 @pytest.fixture(scope="module")
-def reference(look, detector):
+def reference(look, loop):
     """Detection straight from the MuJoCo camera, float depth and 1 mm-quantised depth."""
     from gdil.sim.camera import detect_from_camera
 
     s = look.scene
-    exact = detect_from_camera(detector, s.model, s.data, s.camera)
-    mm = detect_from_camera(detector, s.model, s.data, s.camera, noise=R.quantise_mm)
+    exact = detect_from_camera(loop.detector, s.model, s.data, s.camera)
+    mm = detect_from_camera(loop.detector, s.model, s.data, s.camera, noise=R.quantise_mm)
     return {"32FC1": exact, "16UC1": mm}
 
 
@@ -113,7 +113,7 @@ def test_open_bag_lists_topics_both_versions(bags):
     ],
     ids=lambda k: f"ros{k[0]}-{k[1]}-{k[2]}",
 )
-def test_detection_from_bag_equals_camera(bags, look, detector, reference, key):
+def test_detection_from_bag_equals_camera(bags, look, loop, reference, key):
     frame = read_frame(bags[key])
     assert frame.pose_source == "tf"
     assert frame.offsets["joint_states"] == pytest.approx(1 / 300, abs=1e-6)
@@ -124,11 +124,11 @@ def test_detection_from_bag_equals_camera(bags, look, detector, reference, key):
         np.testing.assert_array_equal(frame.depth, look.depth)
     else:
         np.testing.assert_array_equal(frame.depth, R.quantise_mm(look.depth))
-    res = detect_frame(frame, detector)
+    res = detect_frame(frame, loop)
     _same_detection(res, reference[enc])
 
 
-def test_hand_eye_when_tf_does_not_reach_the_camera(tmp_path, look, detector, reference):
+def test_hand_eye_when_tf_does_not_reach_the_camera(tmp_path, look, loop, reference):
     path = R.write_recording(tmp_path / "he.bag", look, ros=1, encoding="32FC1", tf="none")
     with pytest.raises(BagError, match="--hand-eye"):
         read_frame(path)
@@ -141,7 +141,7 @@ def test_hand_eye_when_tf_does_not_reach_the_camera(tmp_path, look, detector, re
     frame = read_frame(path, hand_eye=f)
     assert frame.pose_source == "hand_eye"
     np.testing.assert_allclose(frame.T_base_cam, look.T_base_cam, atol=1e-7)
-    _same_detection(detect_frame(frame, detector), reference["32FC1"])
+    _same_detection(detect_frame(frame, loop), reference["32FC1"])
 
 
 def test_frames_by_time_stamp(bags):
@@ -157,7 +157,7 @@ def test_frames_by_time_stamp(bags):
         read_frame(path, at=5.0)
 
 
-def test_realsense_viewer_layout(tmp_path, look, detector, reference):
+def test_realsense_viewer_layout(tmp_path, look, loop, reference):
     """RealSense Viewer's bags: mono16 Z16 on /device_0/sensor_0/Depth_0/image/data, its
     CameraInfo under .../Depth_0/info/camera_info ("Brown Conrady", zero coefficients),
     the depth unit as an option topic; no tf and no joint states in the bag itself."""
@@ -182,7 +182,7 @@ def test_realsense_viewer_layout(tmp_path, look, detector, reference):
     assert frame.topics["depth"] == "/device_0/sensor_0/Depth_0/image/data"
     assert frame.topics["camera_info"] == "/device_0/sensor_0/Depth_0/info/camera_info"
     np.testing.assert_allclose(frame.depth, arr * np.float32(units), rtol=1e-6)
-    res = detect_frame(frame, detector)
+    res = detect_frame(frame, loop)
     assert res.order == reference["32FC1"].order
     for a, b in zip(res.grasps, reference["32FC1"].grasps, strict=True):
         np.testing.assert_allclose(a.g[:3], b.g[:3], atol=2e-3)
@@ -277,23 +277,23 @@ def test_nan_or_zero_depth(tmp_path, look, enc, fill):
         read_frame(path)
 
 
-def test_partial_nan_depth_is_missing_pixels(tmp_path, look, detector):
+def test_partial_nan_depth_is_missing_pixels(tmp_path, look, loop):
     d = look.depth.copy()
     d[::7, :] = np.nan
     path = R.write_recording(tmp_path / "holes.bag", look, encoding="32FC1", n_frames=1, depth=d)
     frame = read_frame(path)
     assert np.all(frame.depth[::7] == 0) and 0.8 < frame.valid_fraction < 0.9
-    assert len(detect_frame(frame, detector).order) == 3
+    assert len(detect_frame(frame, loop).order) == 3
 
 
-def test_camera_that_sees_no_table(tmp_path, look, detector):
+def test_camera_that_sees_no_table(tmp_path, look, loop):
     path = R.write_recording(tmp_path / "ok.bag", look, n_frames=1, tf="none")
     up = np.eye(4)
     up[:3, :3] = np.diag([1.0, -1.0, -1.0])  # optical axis up: sees no table
     up[:3, 3] = (0.5, 0.0, 0.6)
     frame = read_frame(path, T_base_cam=up)
     with pytest.raises(BagError, match="sees no table"):
-        detect_frame(frame, detector)
+        detect_frame(frame, loop)
 
 
 def test_non_monotonic_stamps(tmp_path, look):
@@ -323,9 +323,9 @@ def test_hand_eye_file_errors(tmp_path):
 
 # --------------------------------------------------------------- trajectories
 @pytest.fixture(scope="module")
-def plan(bags, detector):
+def plan(bags, loop):
     frame = read_frame(bags[(2, "mcap", "32FC1")])
-    return frame, plan_frame(detect_frame(frame, detector))
+    return frame, plan_frame(frame, detect_frame(frame, loop), gdil=loop)
 
 
 @pytest.mark.parametrize("fmt,name", [("ros2", "traj"), ("ros1", "traj.bag"), ("json", "t.json")])

@@ -60,7 +60,7 @@ def planned(tmp_path_factory):
     path = R.write_recording(tmp_path_factory.mktemp("b") / "r.bag", look, encoding="32FC1")
     frame = read_frame(path)
     det = detect_frame(frame)
-    return frame, det, plan_frame(det)
+    return frame, det, plan_frame(frame, det)
 
 
 def test_recorded_frame_view(tmp_path, planned):
@@ -97,40 +97,41 @@ def test_recorded_frame_view(tmp_path, planned):
     assert data["/plan/0/tcp"]["LineStrips3D:strips"][1] == 1
     assert data["/plots/D/planned"]["Scalars:scalars"][0] == len(traj)
     assert data["/plots/joints/panda_joint4"]["Scalars:scalars"][0] == len(traj)
-    # one pose at the recorded configuration + the plan at 25 Hz (and its last sample)
-    n_anim = int(np.floor(traj.duration * 25 + 1e-9)) + 1
+    # one pose at the recorded configuration + one at each waypoint (they are < 25 Hz apart)
+    assert np.all(np.diff(traj.times) >= 1 / 25)
     rows = data["/robot/joints/panda_joint1"]["Transform3D:quaternion"][0]
-    assert rows in (1 + n_anim, 2 + n_anim)
+    assert rows == 1 + len(traj)
     assert data["/scene/points"]["Points3D:positions"][1] > 10_000
 
 
 def test_log_trial_from_a_trial_log(tmp_path, planned):
     """A TrialLog as the loop records it (dense execution log), here from the plan itself."""
     from gdil.io import sample_trajectory
-    from gdil.plan.loop import PickLog, TrialLog
+    from gdil.plan.environment import ExecutionLog
+    from gdil.plan.loop import PickLog, TaskLog
 
     frame, det, plan = planned
     traj = plan.trajectory
     ts, qs = sample_trajectory(traj, 500.0)
     tcp = np.interp(ts, traj.times - traj.times[0], traj.ee_actual[:, 0])
     dense_tcp = np.c_[tcp, np.zeros((len(ts), 2))]
+    due = traj.times - traj.times[0] + 2.0
+    due[-5:] = np.nan  # a guarded stop: the last five waypoints were not reached
+    execution = ExecutionLog(ts + 2.0, qs, np.zeros_like(qs), dense_tcp, due)
     pick = PickLog(
         object="obj0",
         trajectory=traj,
-        executed_q=traj.q,
-        executed_tcp=traj.ee_actual,
-        executed_d=traj.manipulability,
-        dense_t=ts + 2.0,
-        dense_q=qs,
-        dense_qd=np.zeros_like(qs),
-        dense_tcp=dense_tcp,
+        execution=execution,
+        executed_q=traj.q[:-5],
+        executed_tcp=traj.ee_actual[:-5],
+        executed_d=traj.manipulability[:-5],
         outcome="basket",
         plan_s=0.1,
     )
-    out = viz.log_trial(tmp_path / "trial.rrd", TrialLog(detections=[det], picks=[pick]))
+    out = viz.log_trial(tmp_path / "trial.rrd", TaskLog(detections=[det], picks=[pick]))
     data, static = contents(out)
     assert data["/executed/0/tcp"]["LineStrips3D:strips"][1] == 1
-    assert data["/plots/D/executed"]["Scalars:scalars"][0] == len(traj)
+    assert data["/plots/D/executed"]["Scalars:scalars"][0] == len(traj) - 5
     assert data["/plots/joints_executed/panda_joint7"]["Scalars:scalars"][0] == len(ts)
     assert data["/detection/0/object_0/points"]["Points3D:positions"][1] == len(
         det.objects[0].points

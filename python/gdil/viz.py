@@ -42,6 +42,8 @@ from typing import Any
 import numpy as np
 
 from .errors import InvalidInputError
+from .perception.camera import backproject, to_base
+from .robot.assets import example_robot_data_dir, panda_urdf_path
 
 __all__ = [
     "RobotModel",
@@ -151,8 +153,6 @@ class RobotModel:
         finger_joints: Sequence[str] = ("panda_finger_joint1", "panda_finger_joint2"),
     ) -> None:
         rr = _rr()
-        from .robot.assets import example_robot_data_dir, panda_urdf_path
-
         if urdf is None:
             urdf = panda_urdf_path()
             # package://example-robot-data/... resolves against ROS_PACKAGE_PATH.
@@ -306,8 +306,6 @@ def log_detection(
 def log_frame(rec: Any, frame: Any, stride: int = 4, t: float | None = None) -> None:
     """Log a recorded :class:`gdil.io.Frame`: its depth as base-frame points and the camera."""
     rr = _rr()
-    from .perception.camera import backproject, to_base
-
     _set_time(rec, t)
     K = frame.intrinsics
     sub = np.zeros_like(frame.depth)
@@ -353,11 +351,10 @@ def log_plan(
 ) -> None:
     """Log a planned :class:`gdil.tsril.JointTrajectory`: TCP path, D and joints over time.
 
-    With ``robot``, the robot is animated along the plan (Hermite-interpolated
-    at ``rate`` Hz) starting at ``t0`` on the ``time`` timeline.
+    With ``robot``, the robot is posed at every waypoint configuration of the
+    plan, starting at ``t0`` on the ``time`` timeline (at most ``rate`` Hz).
     """
     rr = _rr()
-    from .io.trajectory import sample_trajectory
 
     _set_time(rec, t0)
     _in_base(rec, f"plan/{key}/tcp")
@@ -369,8 +366,7 @@ def log_plan(
     for j, n in enumerate(names):
         _scalars(rec, f"plots/joints/{n}", t0 + traj.times, traj.q[:, j])
     if robot is not None:
-        ts, qs = sample_trajectory(traj, rate)
-        robot.animate(t0 + ts, qs, rate)
+        robot.animate(t0 + traj.times - traj.times[0], traj.q, rate)
 
 
 def log_trial(
@@ -381,7 +377,7 @@ def log_trial(
     robot: bool = True,
     joint_names: Sequence[str] | None = None,
 ) -> Any:
-    """Record a whole simulated trial (a :class:`gdil.pipeline.TrialLog`) on the ``time`` timeline.
+    """Record a whole simulated trial (a :class:`gdil.plan.TaskLog`) on the ``time`` timeline.
 
     Every detection is logged when it was made (at the start of the pick it
     led to), every pick's planned and executed TCP paths, D along the plan and
@@ -390,7 +386,7 @@ def log_trial(
 
     Args:
         target: a ``.rrd`` path (written atomically) or an open recording stream.
-        log: the trial log (``GDIL.run(..., record=True)``).
+        log: the task log (``GDIL.run(env, judge, record=True)``).
         rate: robot-pose rate on the timeline (Hz).
         robot: log the robot meshes.
 
@@ -428,7 +424,8 @@ def _log_trial(rec: Any, log: Any, rate: float, robot: bool, joint_names) -> Non
                 f"executed/{k}/tcp", rr.LineStrips3D([p.dense_tcp], colors=EXECUTED, radii=0.002)
             )
         if len(p.executed_d):
-            te = (t0 + traj.times)[: len(p.executed_d)]
+            ex = getattr(p, "execution", None)  # D at the reached waypoints, when due
+            te = ex.due[ex.reached] if ex is not None else (t0 + traj.times)[: len(p.executed_d)]
             ok = np.isfinite(p.executed_d)
             _scalars(rec, "plots/D/executed", te[ok], np.asarray(p.executed_d)[ok])
         for j, n in enumerate(names):

@@ -4,8 +4,9 @@
   stamped messages; :class:`BagWriter` writes ROS 1 / ROS 2 bags atomically.
 * :mod:`gdil.io.frames`: :func:`read_frames` — depth, CameraInfo, joint states
   and the camera pose (tf or hand–eye) of recorded frames, chosen by time stamp.
-* :mod:`gdil.io.recorded`: detection and TS-RIL planning on a recorded frame
-  (no simulator).
+* :mod:`gdil.io.recorded`: :class:`RecordedEnvironment`, a recorded frame behind
+  the loop's :class:`gdil.plan.Environment` protocol; detection and TS-RIL
+  planning on it (no simulator).
 * :mod:`gdil.io.trajectory`: :func:`write_trajectory` — JointTrajectory bags
   (ROS 2 MCAP / ROS 1), JSON, 1 kHz CSV for libfranka.
 """
@@ -13,7 +14,7 @@
 from __future__ import annotations
 
 from .bag import Bag, BagError, BagWriter, Message, Topic, open_bag
-from .frames import Frame, load_hand_eye, read_frame, read_frames
+from .frames import RecordedFrame, load_hand_eye, read_frame, read_frames
 from .recorded import RecordedEnvironment, detect_frame, grasps_json, plan_frame
 from .trajectory import read_trajectory, sample_trajectory, write_trajectory
 
@@ -21,9 +22,9 @@ __all__ = [
     "Bag",
     "BagError",
     "BagWriter",
-    "Frame",
     "Message",
     "RecordedEnvironment",
+    "RecordedFrame",
     "Topic",
     "detect_frame",
     "grasps_json",

@@ -20,6 +20,7 @@ recorder logged it (:attr:`Message.log_time`).
 
 from __future__ import annotations
 
+import shutil
 import sqlite3
 import struct
 from collections.abc import Iterable, Iterator, Sequence
@@ -368,8 +369,6 @@ class BagWriter:
         return H(stamp=self.time(t_ns), frame_id=frame_id)
 
     def __enter__(self) -> BagWriter:
-        import shutil
-
         from rosbags.rosbag1 import Writer as Writer1
         from rosbags.rosbag2 import StoragePlugin
         from rosbags.rosbag2 import Writer as Writer2
@@ -401,8 +400,6 @@ class BagWriter:
         self._writer.write(conn, int(t_ns), raw)
 
     def __exit__(self, exc_type: object, *rest: object) -> None:
-        import shutil
-
         try:
             self._writer.close()
         finally:

@@ -26,7 +26,15 @@ from typing import Any
 
 import numpy as np
 
+from .. import viz
 from ..errors import InvalidInputError
+from ..experiments.factory import build_gdil
+from ..grasp.plot import plot_detection
+from ..perception.segmentation import PerceptionConfig
+from ..plan.loop import GDIL
+from .frames import read_frame
+from .recorded import DEFAULT_PLACE, RecordedEnvironment, detect_frame, grasps_json, plan_frame
+from .trajectory import limit_time_scale, write_trajectory
 
 __all__ = ["add_parsers", "run_detect", "run_plan"]
 
@@ -138,9 +146,11 @@ def add_parsers(sub: Any) -> None:
     plan.add_argument(
         "--place",
         type=_floats3,
-        default=(0.45, -0.46, 0.06),
+        default=DEFAULT_PLACE,
         metavar="X,Y,Z",
-        help="where to put the object down, base frame m (default 0.45,-0.46,0.06)",
+        help="the surface to put the object down on, base frame m (default 0.45,-0.46,0: "
+        "the basket floor of gdil's scene); the release is the grasp's height above the "
+        "table plus a clearance above it",
     )
     plan.add_argument(
         "--topic",
@@ -149,10 +159,7 @@ def add_parsers(sub: Any) -> None:
     )
 
 
-def _detect(args: argparse.Namespace):
-    from ..perception.segmentation import PerceptionConfig
-    from .frames import read_frame
-    from .recorded import RecordedEnvironment, detect_frame
+def _detect(args: argparse.Namespace, gdil: GDIL | None = None):
 
     hand_eye = args.hand_eye
     if hand_eye is not None and not Path(hand_eye).is_file():
@@ -169,8 +176,8 @@ def _detect(args: argparse.Namespace):
         depth_scale=args.depth_scale,
     )
     cfg = PerceptionConfig(table_height=args.table_height)
-    det = detect_frame(RecordedEnvironment(frame, cfg))
-    return frame, det
+    env = RecordedEnvironment(frame, cfg, place=getattr(args, "place", DEFAULT_PLACE))
+    return frame, env, detect_frame(env, gdil)
 
 
 def _stage(out: Path) -> Path:
@@ -192,8 +199,6 @@ def _commit(stage: Path, out: Path) -> list[Path]:
 
 
 def _write_detection(stage: Path, frame: Any, det: Any) -> None:
-    from ..grasp.plot import plot_detection
-    from .recorded import grasps_json
 
     (stage / "grasps.json").write_text(json.dumps(grasps_json(det, frame), indent=1) + "\n")
     title = f"{frame.topics.get('depth', '')} at {frame.time:.3f} s: {len(det.order)} graspable"
@@ -222,7 +227,6 @@ def _summary(frame: Any, det: Any) -> list[str]:
 
 
 def _record(path: str, frame: Any, det: Any, plan: Any = None) -> None:
-    from .. import viz
 
     with viz.recording(path) as rec:
         viz.log_frame(rec, frame, t=0.0)
@@ -236,7 +240,7 @@ def _record(path: str, frame: Any, det: Any, plan: Any = None) -> None:
 
 def run_detect(args: argparse.Namespace) -> str:
     """``gdil detect``; returns the printed report."""
-    frame, det = _detect(args)
+    frame, _, det = _detect(args)
     out = Path(args.out)
     stage = _stage(out)
     try:
@@ -254,11 +258,10 @@ def run_detect(args: argparse.Namespace) -> str:
 
 def run_plan(args: argparse.Namespace) -> str:
     """``gdil plan``; returns the printed report."""
-    from .recorded import plan_frame
-    from .trajectory import limit_time_scale, write_trajectory
 
-    frame, det = _detect(args)
-    plan = plan_frame(det, object=args.object, place=args.place)
+    g = build_gdil()
+    frame, env, det = _detect(args, g)
+    plan = plan_frame(env, det, object=args.object, gdil=g)
     traj = plan.trajectory
     names = list(frame.joint_names)
     out = Path(args.out)

@@ -1,7 +1,7 @@
 """Recorded frames: a depth image with its camera model, camera pose and arm configuration.
 
 :func:`read_frames` turns a bag (ROS 1 ``.bag``, RealSense Viewer recordings
-included, or a ROS 2 sqlite3 / MCAP bag) into :class:`Frame` objects, the
+included, or a ROS 2 sqlite3 / MCAP bag) into :class:`RecordedFrame` objects, the
 input of gdil's perception (``segment_depth``, spec §2.1–2.2) and grasp
 detection on a real robot:
 
@@ -16,7 +16,7 @@ detection on a real robot:
 
 Frames are picked by the depth image's time stamp (``header.stamp``); every
 other input is the message nearest in time (static tf excepted), and
-:attr:`Frame.offsets` reports each offset in seconds. An offset beyond
+:attr:`RecordedFrame.offsets` reports each offset in seconds. An offset beyond
 ``max_offset`` is an error: the inputs would not describe one instant.
 """
 
@@ -32,6 +32,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ..perception.camera import Intrinsics
+from ..robot.franka import panda
 from .bag import Bag, BagError, Message, open_bag
 from .messages import (
     CameraModel,
@@ -44,7 +45,7 @@ from .messages import (
 
 __all__ = [
     "DEFAULT_BASE_FRAME",
-    "Frame",
+    "RecordedFrame",
     "read_frame",
     "read_frames",
     "load_hand_eye",
@@ -65,7 +66,7 @@ NS = 1_000_000_000
 
 
 @dataclass(frozen=True)
-class Frame:
+class RecordedFrame:
     """One recorded look at the scene.
 
     Attributes:
@@ -335,7 +336,7 @@ def read_frames(
     max_offset: float = 0.1,
     depth_scale: float | None = None,
     min_valid: float = 0.01,
-) -> list[Frame]:
+) -> list[RecordedFrame]:
     """Read depth frames with their camera model, pose and arm configuration from a bag.
 
     Args:
@@ -365,7 +366,7 @@ def read_frames(
         min_valid: smallest fraction of pixels with depth for a usable frame.
 
     Returns:
-        list of :class:`Frame`, in time order.
+        list of :class:`RecordedFrame`, in time order.
 
     Raises:
         BagError: a missing topic (the message lists the bag's topics of the
@@ -380,7 +381,7 @@ def read_frames(
         return _read(b, **opts)
 
 
-def read_frame(bag: str | Path | Bag, *, at: float | None = None, **kwargs: Any) -> Frame:
+def read_frame(bag: str | Path | Bag, *, at: float | None = None, **kwargs: Any) -> RecordedFrame:
     """The frame nearest ``at`` s into the bag (default: the first); see :func:`read_frames`."""
     return read_frames(bag, at=0.0 if at is None else float(at), **kwargs)[0]
 
@@ -402,7 +403,7 @@ def _read(
     max_offset,
     depth_scale,
     min_valid,
-) -> list[Frame]:
+) -> list[RecordedFrame]:
     if bag.message_count == 0:
         raise BagError(f"bag: {bag.path} holds no messages (an empty recording)")
     if not (np.isfinite(max_offset) and max_offset > 0):
@@ -420,8 +421,6 @@ def _read(
             joint_states_topic, JOINT_STATE, option="joint_states_topic (--joint-states-topic)"
         )
     if robot is None and (joint_states_topic or hand_eye is not None or q is not None):
-        from ..robot.franka import panda
-
         robot = panda()
     names = (
         list(joint_names)
@@ -548,7 +547,7 @@ def _read(
                     "hand-eye transform (--hand-eye FILE) or the base frame (--base-frame)"
                 )
         frames.append(
-            Frame(
+            RecordedFrame(
                 depth=depth,
                 intrinsics=cam.intrinsics,
                 T_base_cam=T,

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from PIL import Image
 
 from ..perception.camera import Intrinsics
 from .bag import BagError
@@ -159,8 +160,6 @@ def _raw_image(msg: Any, topic: str) -> tuple[np.ndarray, str]:
 
 
 def _png(data: bytes, topic: str) -> np.ndarray:
-    from PIL import Image
-
     try:
         with Image.open(io.BytesIO(data)) as im:
             if im.format != "PNG":

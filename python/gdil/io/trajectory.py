@@ -36,6 +36,8 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import InvalidInputError
+from ..robot.franka import panda
+from ..sim.execution import _hermite
 from .bag import BagError, BagWriter, open_bag
 
 __all__ = [
@@ -128,8 +130,6 @@ def sample_trajectory(
     streams these positions follows the trajectory that was simulated.
     ``time_scale`` ≥ 1 plays it that many times slower (times × s, qd / s).
     """
-    from ..sim.execution import _hermite
-
     if not (np.isfinite(rate) and rate > 0):
         raise InvalidInputError(f"rate: must be positive Hz, got {rate!r}")
     if not (np.isfinite(time_scale) and time_scale > 0):
@@ -227,8 +227,6 @@ def write_trajectory(
     if joint_names is None:
         joint_names = getattr(traj, "joint_names", None)
     if joint_names is None:
-        from ..robot.franka import panda
-
         joint_names = panda().joint_names
     names = [str(n) for n in joint_names]
     t, q, qd = _arrays(traj, names)
