@@ -463,3 +463,25 @@ def test_cli_main_one_line_error(tmp_path, bags, capsys):
     assert err.startswith("gdil detect: error: depth_topic (--depth-topic)")
     assert "/camera/depth/image_rect_raw" in err  # the bag's depth topics are listed
     assert not out.exists() or list(out.iterdir()) == []
+
+
+def test_recorded_environment_is_a_read_only_environment(bags):
+    from gdil.io import RecordedEnvironment
+    from gdil.io.recorded import ReadOnlyEnvironmentError
+    from gdil.plan.environment import Environment, Frame
+
+    frame = read_frame(bags[(2, "mcap", "32FC1")])
+    env = RecordedEnvironment(frame, place=(0.4, -0.4, 0.01))
+    assert isinstance(env, Environment)
+    obs = env.observe()
+    assert isinstance(obs, Frame) and len(obs.objects) == 3
+    np.testing.assert_array_equal(env.look_configuration(), frame.q)
+    np.testing.assert_allclose(env.place_point(3), [0.4, -0.4, 0.01])
+    for call in (
+        lambda: env.move_to(frame.q, 1.0),
+        lambda: env.open_gripper(),
+        lambda: env.close_gripper(0.02),
+        lambda: env.wait(0.5),
+    ):
+        with pytest.raises(ReadOnlyEnvironmentError, match="recorded frame cannot"):
+            call()
