@@ -485,3 +485,16 @@ def test_recorded_environment_is_a_read_only_environment(bags):
     ):
         with pytest.raises(ReadOnlyEnvironmentError, match="recorded frame cannot"):
             call()
+
+
+def test_quaternion_matrix_matches_pytransform3d():
+    pr = pytest.importorskip("pytransform3d.rotations")
+    from gdil.io.messages import quaternion_matrix
+
+    rng = np.random.default_rng(0)
+    for q in rng.normal(size=(20, 4)):
+        x, y, z, w = q  # ROS order (x, y, z, w); pytransform3d's is (w, x, y, z)
+        ref = pr.matrix_from_quaternion(np.array([w, x, y, z]) / np.linalg.norm(q))
+        np.testing.assert_allclose(quaternion_matrix(x, y, z, w), ref, atol=1e-12)
+    with pytest.raises(BagError, match="quaternion"):
+        quaternion_matrix(0, 0, 0, 0)
