@@ -313,9 +313,15 @@ def log_frame(rec: Any, frame: Any, stride: int = 4, t: float | None = None) -> 
     pts = to_base(backproject(sub, K, min_depth=0.1, max_depth=3.0), frame.T_base_cam)
     _in_base(rec, "scene/points")
     rec.log("scene/points", rr.Points3D(pts, colors=(170, 170, 170), radii=0.001))
+    # Named frames, as the URDF's links: base -> the camera's optical frame -> its image.
     T = frame.T_base_cam
-    _in_base(rec, "scene/camera")
-    rec.log("scene/camera", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
+    cam = frame.camera_frame or "camera_optical_frame"
+    rec.log(
+        "scene/camera",
+        rr.Transform3D(
+            translation=T[:3, 3], mat3x3=T[:3, :3], parent_frame=BASE_FRAME, child_frame=cam
+        ),
+    )
     rec.log(
         "scene/camera/image",
         rr.Pinhole(
@@ -324,9 +330,12 @@ def log_frame(rec: Any, frame: Any, stride: int = 4, t: float | None = None) -> 
             height=K.height,
             camera_xyz=rr.ViewCoordinates.RDF,
             image_plane_distance=0.1,
+            parent_frame=cam,
+            child_frame=f"{cam}/image",
         ),
+        rr.CoordinateFrame(f"{cam}/image"),
     )
-    rec.log("scene/camera/image/depth", rr.DepthImage(frame.depth, meter=1.0))
+    rec.log("scene/camera/image", rr.DepthImage(frame.depth, meter=1.0))
 
 
 def _scalars(rec: Any, entity: str, t: np.ndarray, values: np.ndarray) -> None:
