@@ -498,3 +498,29 @@ def test_quaternion_matrix_matches_pytransform3d():
         np.testing.assert_allclose(quaternion_matrix(x, y, z, w), ref, atol=1e-12)
     with pytest.raises(BagError, match="quaternion"):
         quaternion_matrix(0, 0, 0, 0)
+
+
+def test_compressed_depth_topic(tmp_path, look, loop, reference):
+    """image_transport's compressedDepth (PNG of 16UC1) instead of the raw topic."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(R.millimetres(look.depth)).save(buf, format="PNG")
+    payload = np.array([0], "<i4").tobytes() + np.zeros(2, "<f4").tobytes() + buf.getvalue()
+    path = tmp_path / "compressed"
+    t = R.T0
+    with BagWriter(path, ros=2) as w:
+        w.write("/camera/depth/camera_info", t, R.camera_info_msg(w, t, look.intrinsics))
+        msg = w.types["sensor_msgs/msg/CompressedImage"](
+            header=w.header(t, R.CAMERA_FRAME),
+            format="16UC1; compressedDepth png",
+            data=np.frombuffer(payload, dtype=np.uint8),
+        )
+        w.write("/camera/depth/image_rect_raw/compressedDepth", t, msg)
+        w.write("/joint_states", t, R.joint_state_msg(w, t, look.joint_names, look.q))
+    frame = read_frame(path, T_base_cam=look.T_base_cam)
+    assert frame.topics["depth"].endswith("compressedDepth")
+    np.testing.assert_array_equal(frame.depth, R.quantise_mm(look.depth))
+    _same_detection(detect_frame(frame, loop), reference["16UC1"])
