@@ -392,10 +392,11 @@ def test_trajectory_writer_leaves_nothing_half(tmp_path, plan):
 def _cli(args):
     import argparse
 
-    from gdil.io.commands import add_parsers, run_detect, run_plan
+    from gdil.cli import _add_recording_parsers
+    from gdil.io.commands import run_detect, run_plan
 
     ap = argparse.ArgumentParser()
-    add_parsers(ap.add_subparsers(dest="command"))
+    _add_recording_parsers(ap.add_subparsers(dest="command"))
     ns = ap.parse_args(args)
     return (run_detect if ns.command == "detect" else run_plan)(ns)
 

@@ -1,5 +1,7 @@
 """``gdil detect`` and ``gdil plan``: grasp detection and TS-RIL planning on a recorded bag.
 
+The options are defined in :mod:`gdil.cli` (so that ``gdil --help`` loads nothing heavy).
+
 ``gdil detect --bag REC --out DIR`` reads one depth frame (with its CameraInfo,
 the arm's joint states and the camera pose from tf or ``--hand-eye``), runs
 perception and manipulability–GMM detection, and writes ``DIR/grasps.json``
@@ -36,127 +38,7 @@ from .frames import read_frame
 from .recorded import DEFAULT_PLACE, RecordedEnvironment, detect_frame, grasps_json, plan_frame
 from .trajectory import limit_time_scale, write_trajectory
 
-__all__ = ["add_parsers", "run_detect", "run_plan"]
-
-
-def _floats(text: str) -> tuple[float, ...]:
-    try:
-        vals = tuple(float(v) for v in text.replace(",", " ").split())
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
-    return vals
-
-
-def _floats3(text: str) -> tuple[float, float, float]:
-    vals = _floats(text)
-    if len(vals) != 3 or not all(np.isfinite(vals)):
-        raise argparse.ArgumentTypeError(f"expected X,Y,Z in metres, got {text!r}")
-    return vals  # type: ignore[return-value]
-
-
-def _add_recording_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--bag",
-        required=True,
-        help="the recording: a ROS 1 .bag (RealSense Viewer's too), a ROS 2 bag directory, "
-        "or a .db3 / .mcap file",
-    )
-    p.add_argument(
-        "--depth-topic",
-        default=None,
-        help="depth image topic (sensor_msgs/Image 16UC1/mono16 mm or 32FC1 m, or a "
-        "compressedDepth png); default: the bag's one depth image topic",
-    )
-    p.add_argument(
-        "--camera-info-topic",
-        default=None,
-        help="its sensor_msgs/CameraInfo; default: the camera_info beside the depth topic",
-    )
-    p.add_argument(
-        "--joint-states-topic",
-        default=None,
-        help="the arm's sensor_msgs/JointState; default /joint_states",
-    )
-    p.add_argument(
-        "--q",
-        type=_floats,
-        default=None,
-        metavar="Q1,...,Q7",
-        help="the arm's joint positions (rad) when the bag has no joint states (e.g. a "
-        "RealSense Viewer recording made with the arm at rest)",
-    )
-    p.add_argument(
-        "--hand-eye",
-        default=None,
-        metavar="FILE",
-        help="camera pose in the end-effector frame (panda_hand_tcp), for bags whose tf does "
-        'not reach the camera: JSON {"translation": [x,y,z], "rotation": [qx,qy,qz,qw]} or '
-        '{"matrix": 4x4}, or a text file of a 4x4 matrix',
-    )
-    p.add_argument(
-        "--base-frame",
-        default="panda_link0",
-        help="tf frame of the robot base; grasps are given in it (default panda_link0)",
-    )
-    p.add_argument(
-        "--at",
-        type=float,
-        default=0.0,
-        metavar="SECONDS",
-        help="use the depth frame nearest this many seconds into the bag (default 0: the first)",
-    )
-    p.add_argument(
-        "--table-height",
-        type=float,
-        default=0.0,
-        help="z of the table top in the base frame, m (default 0)",
-    )
-    p.add_argument(
-        "--depth-scale",
-        type=float,
-        default=None,
-        help="metres per unit of 16-bit depth (default 0.001; RealSense bags: recorded)",
-    )
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--rerun", default=None, metavar="FILE.rrd", help="also record the 3-D view")
-
-
-def add_parsers(sub: Any) -> None:
-    """Add the ``detect`` and ``plan`` sub-commands to an argparse sub-parser set."""
-    det = sub.add_parser(
-        "detect",
-        help="detect grasps on one frame of a recorded ROS bag, write grasps.json + PNG",
-        description="Read one depth frame of a ROS 1 / ROS 2 bag (depth, CameraInfo, joint "
-        "states, tf or a hand-eye transform), segment the objects on the table and run "
-        "manipulability-GMM grasp detection. Writes OUT/grasps.json (base frame: centre, yaw, "
-        "width, height, K, D per object in pick order) and OUT/detection.png.",
-    )
-    _add_recording_args(det)
-    plan = sub.add_parser(
-        "plan",
-        help="detect on a recorded frame, plan the best object with TS-RIL, write trajectories",
-        description="gdil detect, then plan the pick-and-place of the best-ranked object "
-        "(or --object N) with TS-RIL from the recorded arm configuration. Writes the "
-        "trajectory as trajectory_msgs/JointTrajectory in a ROS 2 bag (OUT/trajectory, MCAP) "
-        "and a ROS 1 bag (OUT/trajectory.bag), as JSON and as a 1 kHz joint-position CSV "
-        "for libfranka (OUT/trajectory_1khz.csv), with the detection outputs.",
-    )
-    _add_recording_args(plan)
-    plan.add_argument("--object", type=int, default=None, help="object index (default: best)")
-    plan.add_argument(
-        "--place",
-        type=_floats3,
-        default=DEFAULT_PLACE,
-        metavar="X,Y,Z",
-        help="the surface to put the object down on, base frame m (default 0.45,-0.46,0: "
-        "the basket floor of gdil's scene); the release is the grasp's height above the "
-        "table plus a clearance above it",
-    )
-    plan.add_argument(
-        "--topic",
-        default="/joint_trajectory",
-        help="topic of the JointTrajectory in the bags (default /joint_trajectory)",
-    )
+__all__ = ["run_detect", "run_plan"]
 
 
 def _detect(args: argparse.Namespace, gdil: GDIL | None = None):
@@ -176,7 +58,8 @@ def _detect(args: argparse.Namespace, gdil: GDIL | None = None):
         depth_scale=args.depth_scale,
     )
     cfg = PerceptionConfig(table_height=args.table_height)
-    env = RecordedEnvironment(frame, cfg, place=getattr(args, "place", DEFAULT_PLACE))
+    place = getattr(args, "place", None)
+    env = RecordedEnvironment(frame, cfg, place=DEFAULT_PLACE if place is None else place)
     return frame, env, detect_frame(env, gdil)
 
 
