@@ -12,6 +12,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from gdil.geometry import _quat_from_matrix
 from gdil.io import BagWriter
 from gdil.perception.camera import Intrinsics
 from gdil.sim import random_scene
@@ -46,10 +47,7 @@ def render_look(n_objects: int = 3, seed: int = 3) -> Look:
 
 
 def _quat_xyzw(R: np.ndarray) -> np.ndarray:
-    w = np.sqrt(max(0.0, 1 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
-    x = np.copysign(np.sqrt(max(0.0, 1 + R[0, 0] - R[1, 1] - R[2, 2])) / 2, R[2, 1] - R[1, 2])
-    y = np.copysign(np.sqrt(max(0.0, 1 - R[0, 0] + R[1, 1] - R[2, 2])) / 2, R[0, 2] - R[2, 0])
-    z = np.copysign(np.sqrt(max(0.0, 1 - R[0, 0] - R[1, 1] + R[2, 2])) / 2, R[1, 0] - R[0, 1])
+    w, x, y, z = _quat_from_matrix(R)
     return np.array([x, y, z, w])
 
 

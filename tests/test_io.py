@@ -412,7 +412,12 @@ def test_cli_detect_and_plan(tmp_path, bags, reference):
     first = doc["objects"][0]
     np.testing.assert_allclose(first["center"], [g.x, g.y, g.z], atol=1e-6)
     assert first["K"] == g.K and first["width"] == pytest.approx(g.W, abs=1e-6)
-    assert set(first) >= {"center", "yaw", "width", "height", "K", "D", "object"}
+    assert set(first) >= {"center", "yaw", "width", "height", "K", "D", "object", "pose"}
+    from gdil.io.messages import quaternion_matrix
+
+    R_json = quaternion_matrix(*first["pose"]["orientation_xyzw"])
+    np.testing.assert_allclose(R_json, g.pose[:3, :3], atol=1e-9)
+    np.testing.assert_allclose(first["pose"]["position"], g.pose[:3, 3], atol=1e-6)
     assert doc["frame"]["pose_source"] == "tf"
     assert (out / "detection.png").stat().st_size > 10_000
     out2 = tmp_path / "plan"

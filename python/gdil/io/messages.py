@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
+from ..geometry import _matrix_from_quat
 from ..perception.camera import Intrinsics
 from .bag import BagError
 
@@ -240,19 +241,12 @@ def depth_image(
 
 
 def quaternion_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
-    """Rotation (3, 3) of the unit quaternion (x, y, z, w) (normalised first)."""
+    """Rotation (3, 3) of the quaternion (x, y, z, w) (ROS order; normalised first)."""
     q = np.array([w, x, y, z], dtype=float)
     n = float(np.linalg.norm(q))
     if not np.isfinite(n) or n < 1e-9:
         raise BagError(f"a transform has an invalid rotation quaternion {[x, y, z, w]}")
-    w, x, y, z = q / n
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return _matrix_from_quat(q / n)
 
 
 def transform_matrix(tf: Any) -> np.ndarray:

@@ -11,7 +11,7 @@ best-ranked or a chosen object. Nothing here starts MuJoCo.
 
 :func:`grasps_json` is the machine-readable result ``gdil detect`` writes: per
 object in pick order, the grasp in the base frame (centre, yaw, width W,
-height H, opening, K, D).
+height H, opening, K, D, and the TCP pose as position + quaternion).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..experiments.factory import build_gdil
+from ..geometry import _quat_from_matrix
 from ..grasp.detector import DetectionResult
 from ..perception.camera import _rays
 from ..perception.segmentation import Observation, PerceptionConfig
@@ -270,6 +271,13 @@ def plan_frame(
     return PlanResult(traj, index, detection, g.place_point(env, objs[index]))
 
 
+def _quat_xyzw(R: np.ndarray) -> list[float]:
+    """ROS-order unit quaternion (x, y, z, w), w >= 0, of a rotation matrix."""
+    w, x, y, z = _quat_from_matrix(np.asarray(R, dtype=float))
+    v = np.array([x, y, z, w])
+    return [float(c) for c in (v if w >= 0 else -v)]
+
+
 def grasps_json(detection: DetectionResult, frame: RecordedFrame | None = None) -> dict[str, Any]:
     """The detection as a JSON-ready dict: objects in pick order, then the ungraspable ones."""
 
@@ -291,6 +299,11 @@ def grasps_json(detection: DetectionResult, frame: RecordedFrame | None = None) 
             D=float(g.d),
             D_max=float(o.d_max),
             q=[float(x) for x in g.q],
+            # the TCP grasp pose as a geometry_msgs/Pose would hold it
+            pose={
+                "position": [float(x) for x in g.pose[:3, 3]],
+                "orientation_xyzw": _quat_xyzw(g.pose[:3, :3]),
+            },
         )
         return out
 
