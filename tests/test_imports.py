@@ -30,6 +30,8 @@ STAGE = {
     "plan": 4,
     "sim": 5,
     "experiments": 6,
+    "viz": 6,
+    "io": 7,
     "cli": 7,
     "__main__": 8,
     "__init__": 8,
@@ -39,7 +41,7 @@ STAGE = {
 #: what may be imported inside a function: the optional extras, matplotlib
 #: (figures only), pinocchio (it reads URDFs, 0.5 s to import) and MuJoCo's
 #: rendering back ends (chosen at run time)
-LAZY_OK = {"ray", "yaml", "imageio", "matplotlib", "mpl_toolkits", "pinocchio"}
+LAZY_OK = {"ray", "yaml", "imageio", "matplotlib", "mpl_toolkits", "pinocchio", "rosbags", "rerun"}
 LAZY_OK_MODULES = {"mujoco.egl", "mujoco.rendering.classic"}
 #: the command line imports a subcommand's stack when it runs, so that
 #: ``gdil --help`` answers at once
