@@ -4,7 +4,12 @@ Each topic lives in ``benches/compare_<topic>.py`` and exposes
 ``run(quick: bool) -> list[Row]``; this script collects them, prints a
 Markdown table of medians and ratios, and writes it to ``--out``.
 
-Usage: ``python benches/compare.py [--quick] [--only gmm,dtw] [--out bench-out/compare.md]``
+Usage: ``python benches/compare.py [--quick] [--cpu-time] [--only gmm,dtw]
+[--out bench-out/compare.md]``
+
+``--cpu-time`` (or ``GDIL_BENCH_CPU_TIME=1``) makes :func:`median_time` measure
+process CPU time instead of wall time: steadier on a shared machine (run with
+``RAYON_NUM_THREADS=1`` so a parallel kernel's CPU time is its one-thread cost).
 """
 
 from __future__ import annotations
@@ -19,6 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+# Read when the topics import this module (after main() has parsed --cpu-time).
+_clock = time.process_time if os.environ.get("GDIL_BENCH_CPU_TIME") else time.perf_counter
 
 
 @dataclass
@@ -37,15 +44,18 @@ class Row:
 
 
 def median_time(fn, *, repeat: int = 7, min_time: float = 0.05) -> float:
-    """Median wall time of ``fn()`` over ``repeat`` rounds (each looped to ``min_time``)."""
+    """Median time of ``fn()`` over ``repeat`` rounds (each looped to ``min_time``).
+
+    Wall time, or process CPU time under ``--cpu-time``.
+    """
     fn()  # warm-up
     times = []
     for _ in range(repeat):
-        n, t0 = 0, time.perf_counter()
+        n, t0 = 0, _clock()
         while True:
             fn()
             n += 1
-            dt = time.perf_counter() - t0
+            dt = _clock() - t0
             if dt >= min_time:
                 break
         times.append(dt / n)
@@ -74,14 +84,21 @@ def _fmt(t: float | None) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller problems, fewer rounds")
+    ap.add_argument(
+        "--cpu-time", action="store_true", help="time by process CPU time, not wall time"
+    )
     ap.add_argument("--only", default="", help="comma-separated topics (e.g. gmm,dtw)")
     ap.add_argument("--out", default="bench-out/compare.md", help="where to write the table")
     args = ap.parse_args(argv)
+    if args.cpu_time:
+        os.environ["GDIL_BENCH_CPU_TIME"] = "1"
+    cpu_time = bool(os.environ.get("GDIL_BENCH_CPU_TIME"))
     sys.path.insert(0, str(HERE))
     only = {t for t in args.only.split(",") if t} or None
     lines = [
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-        f"Python {platform.python_version()}",
+        f"Python {platform.python_version()}, "
+        f"{'CPU' if cpu_time else 'wall'} time, load average {os.getloadavg()[0]:.1f}",
         "",
         "| case | gdil | peer | peer time | ratio (peer/gdil) | note |",
         "|---|---:|---|---:|---:|---|",
