@@ -1,11 +1,34 @@
-"""The ``gdil`` command line: ``gdil demo``, ``gdil bench``, ``gdil sweep``, ``gdil summary``."""
+"""The ``gdil`` command line: ``gdil demo``, ``gdil bench``, ``gdil sweep``, ``gdil summary``.
+
+Bad input never ends in a traceback: a bad argument, input file or output
+folder is one line on stderr naming it, and exit status 2 (checks in
+:mod:`gdil.inputs`; ``--debug`` shows the traceback). Ctrl-C stops cleanly
+with exit status 130; ``gdil bench`` and ``gdil sweep`` keep every finished
+trial and say how to resume.
+"""
 
 from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
+import traceback
 from pathlib import Path
+
+from . import inputs
+from .errors import InputFileError, InvalidInputError
+
+#: Exit statuses: bad input (as argparse) and interrupted (128 + SIGINT).
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line (no usage block), exit status 2."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _objects(text: str) -> tuple[int, int]:
@@ -35,10 +58,12 @@ def _add_backend_args(p: argparse.ArgumentParser) -> None:
         help="Ray cluster to join (e.g. ray://head:10001, host:6379 or auto); default: start "
         "a local Ray instance with this machine's cores",
     )
-    p.add_argument("--processes", type=int, default=os.cpu_count() or 1, help="worker processes")
+    p.add_argument(
+        "--processes", type=inputs.count, default=os.cpu_count() or 1, help="worker processes"
+    )
     p.add_argument(
         "--max-retries",
-        type=int,
+        type=inputs.non_negative,
         default=DEFAULT_MAX_RETRIES,
         help=f"retries of a trial whose worker died (default {DEFAULT_MAX_RETRIES})",
     )
@@ -48,12 +73,23 @@ def _add_backend_args(p: argparse.ArgumentParser) -> None:
 def _parser() -> argparse.ArgumentParser:
     from .experiments.trials import VARIANTS
 
-    ap = argparse.ArgumentParser(
+    ap = _Parser(
         prog="gdil",
         description="GD-IL: manipulability-GMM grasp detection + TS-RIL imitation learning "
         "on a Franka Panda in MuJoCo (headless).",
     )
+    debug_help = "show the traceback of an error instead of its one-line message"
+    ap.add_argument("--debug", action="store_true", help=debug_help)
+    # Also accepted after the subcommand; SUPPRESS keeps a top-level --debug.
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=debug_help)
     sub = ap.add_subparsers(dest="command", required=True)
+    add_parser = sub.add_parser
+
+    def add_command(name: str, **kw) -> argparse.ArgumentParser:
+        return add_parser(name, parents=[common], **kw)
+
+    sub.add_parser = add_command  # every subcommand, also those added later, takes --debug
 
     demo = sub.add_parser(
         "demo",
@@ -63,7 +99,9 @@ def _parser() -> argparse.ArgumentParser:
         "the metrics table. Plots (joint profiles, end-effector path and velocity, D along "
         "the path with and without the pose optimiser, detected boxes) go to --out.",
     )
-    demo.add_argument("--seed", type=int, default=0, help="scene and planner seed (default 0)")
+    demo.add_argument(
+        "--seed", type=inputs.seed, default=0, help="scene and planner seed (default 0)"
+    )
     demo.add_argument(
         "--objects", type=_objects, default=(4, 4), help="object count N or LO-HI (default 4)"
     )
@@ -79,14 +117,17 @@ def _parser() -> argparse.ArgumentParser:
         "Table-1-style Markdown report. Each trial's row is appended to results.jsonl as it "
         "finishes; a rerun resumes.",
     )
-    bench.add_argument("--trials", type=int, default=20, help="trials per variant (default 20)")
-    bench.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
+    bench.add_argument(
+        "--trials", type=inputs.count, default=20, help="trials per variant (default 20)"
+    )
+    bench.add_argument("--first-seed", type=inputs.seed, default=0, help="first seed (default 0)")
     bench.add_argument(
         "--objects", type=_objects, default=(3, 5), help="objects per scene, N or LO-HI (3-5)"
     )
     bench.add_argument(
         "--variants",
-        default=",".join(VARIANTS),
+        type=inputs.names(VARIANTS, "variant"),
+        default=list(VARIANTS),
         help=f"comma-separated subset of {','.join(VARIANTS)} (default: all)",
     )
     bench.add_argument("--out", default="bench-out", help="output folder (default bench-out)")
@@ -123,28 +164,51 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``gdil`` console script."""
+    """Entry point of the ``gdil`` console script; returns the exit status."""
+    from .experiments.trials import BackendUnavailableError
+
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
+    args.argv = argv
     try:
         return _run(args)
-    except Exception as exc:
-        from .experiments.sweep import SweepConfigError
-        from .experiments.trials import BackendUnavailableError
+    except KeyboardInterrupt:
+        if args.debug:
+            traceback.print_exc()
+        print(_interrupted(args), file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (InvalidInputError, BackendUnavailableError) as exc:
+        if args.debug:
+            traceback.print_exc()
+        message = " ".join(str(exc).split())  # one line, whatever the exception holds
+        print(f"gdil {args.command}: error: {message}", file=sys.stderr)
+        return EXIT_USAGE
 
-        if isinstance(exc, (BackendUnavailableError, SweepConfigError)):
-            print(f"gdil {args.command}: error: {exc}", file=sys.stderr)
-            return 2
-        raise
+
+def _interrupted(args: argparse.Namespace) -> str:
+    """The message of Ctrl-C: what was kept and, for bench/sweep, how to resume."""
+    results = getattr(args, "results_path", None)
+    if results is None:
+        return f"gdil {args.command}: interrupted"
+    from .experiments.trials import load_results
+
+    n = len(load_results(results)) if results.exists() else 0
+    again = shlex.join(["gdil", *args.argv])
+    return (
+        f"gdil {args.command}: interrupted; {n} finished trials are kept in {results}; "
+        f"to resume, run the same command again: {again}"
+    )
 
 
 def _run(args: argparse.Namespace) -> int:
     if args.command == "demo":
         from .experiments.factory import demo
 
+        out = inputs.output_dir(args.out)
         text = demo(
             seed=args.seed,
             n_objects=args.objects,
-            out_dir=Path(args.out),
+            out_dir=out,
             plots=not args.no_plots,
             video=args.video,
         )
@@ -153,32 +217,36 @@ def _run(args: argparse.Namespace) -> int:
     if args.command == "bench":
         from .experiments.trials import bench
 
+        inputs.check_seed_range(args.first_seed, args.trials, "--first-seed/--trials")
+        out = inputs.output_dir(args.out)
+        args.results_path = out / "results.jsonl"
         text = bench(
             args.trials,
-            variants=[v for v in args.variants.split(",") if v],
+            variants=args.variants,
             first_seed=args.first_seed,
             min_objects=args.objects[0],
             max_objects=args.objects[1],
-            processes=max(1, args.processes),
-            out_dir=args.out,
+            processes=args.processes,
+            out_dir=out,
             progress=not args.no_progress,
             backend=args.backend,
             address=args.address,
             max_retries=args.max_retries,
         )
         print(text)
-        print(f"\nreport: {Path(args.out) / 'report.md'}", file=sys.stderr)
+        print(f"\nreport: {out / 'report.md'}", file=sys.stderr)
         return 0
     if args.command == "sweep":
         from .experiments.sweep import load_sweep, run_sweep
 
         cfg = load_sweep(args.config)
-        out = Path(args.out) if args.out else Path("sweep-out") / cfg.name
+        out = inputs.output_dir(args.out or Path("sweep-out") / cfg.name)
+        args.results_path = out / "results.jsonl"
         text = run_sweep(
             cfg,
             out,
             backend=args.backend,
-            processes=max(1, args.processes),
+            processes=args.processes,
             address=args.address,
             max_retries=args.max_retries,
             progress=not args.no_progress,
@@ -190,16 +258,18 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     if args.command == "summary":
         from .experiments.sweep import write_summary
+        from .experiments.trials import load_results, skipped_note
 
         path = Path(args.results)
-        if not path.is_file():
-            print(f"gdil summary: error: no such results file: {path}", file=sys.stderr)
-            return 2
-        out = Path(args.out) if args.out else path.parent
+        inputs.read_text(path)  # missing, unreadable or empty: one line, exit 2
+        skipped: list[tuple[int, str]] = []
+        if not load_results(path, skipped=skipped):
+            raise InputFileError(path, f"no valid result rows; {skipped_note(skipped)}")
+        out = inputs.output_dir(args.out or path.parent)
         print(write_summary(path, out))
         print(f"\nsummary: {out / 'summary.md'}", file=sys.stderr)
         return 0
-    return 2
+    return EXIT_USAGE
 
 
 if __name__ == "__main__":

@@ -31,8 +31,36 @@ class NotFittedError(GdilError, AttributeError):
     """A model was used before ``fit``/``imitate``."""
 
 
+class CommandLineError(InvalidInputError):
+    """A bad command-line argument, input file or output folder.
+
+    The ``gdil`` command prints it as one line (no traceback unless
+    ``--debug``) and exits with status 2.
+    """
+
+
+class InputFileError(CommandLineError):
+    """An input file that is missing, unreadable, empty or garbled.
+
+    The message starts with ``PATH:`` or ``PATH:LINE:`` (1-based), as compilers
+    print it, then says what is wrong.
+    """
+
+    def __init__(self, path: object, problem: str, line: int | None = None) -> None:
+        self.path = str(path)
+        self.line = line
+        self.problem = problem
+        where = self.path if line is None else f"{self.path}:{line}"
+        super().__init__(f"{where}: {problem}")
+
+    def __reduce__(self):  # picklable across worker processes
+        return (type(self), (self.path, self.problem, self.line))
+
+
 __all__ = [
+    "CommandLineError",
     "GdilError",
+    "InputFileError",
     "InvalidInputError",
     "NonFiniteError",
     "NotFittedError",

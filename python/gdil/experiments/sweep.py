@@ -48,7 +48,9 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from ..errors import InvalidInputError
 from ..grasp import GraspConfig
+from ..inputs import SEED_MAX, load_document
 from ..learn.dmp import DMP
 from ..plan.loop import GDILConfig
 from ..plan.tsril import TSRILConfig
@@ -57,7 +59,16 @@ from ..robot.pose_optimizer import PoseOptimizerConfig
 from .factory import _variant_configs, make_gdil
 from .metrics import TrialResult, summarize
 from .plots import _plt
-from .trials import VARIANTS, TrialSpec, group_labels, load_results, report, result_key, run_trials
+from .trials import (
+    VARIANTS,
+    TrialSpec,
+    group_labels,
+    load_results,
+    report,
+    result_key,
+    run_trials,
+    skipped_note,
+)
 
 __all__ = [
     "Setting",
@@ -74,7 +85,7 @@ __all__ = [
 TOP_LEVEL_KEYS = ("name", "seeds", "objects", "variant", "variants", "grid", "settings")
 
 
-class SweepConfigError(ValueError):
+class SweepConfigError(InvalidInputError):
     """A sweep config that cannot be run (unknown key, bad value, duplicate id…)."""
 
 
@@ -223,12 +234,17 @@ def _seeds(v: Any) -> tuple[int, ...]:
             raise SweepConfigError(f"seeds: first and count must be integers, got {dict(v)}")
         if count < 1:
             raise SweepConfigError(f"seeds: count must be ≥ 1, got {count}")
+        if not 0 <= first <= first + count - 1 <= SEED_MAX:
+            raise SweepConfigError(f"seeds: {first}..{first + count - 1} leave [0, {SEED_MAX}]")
         return tuple(range(first, first + count))
     if isinstance(v, list) and v:
         if not all(isinstance(x, int) and not isinstance(x, bool) for x in v):
             raise SweepConfigError(f"seeds: a list of seeds must hold integers, got {v}")
         if len(set(v)) != len(v):
             raise SweepConfigError(f"seeds: duplicated seeds in {v}")
+        bad = [x for x in v if not 0 <= x <= SEED_MAX]
+        if bad:
+            raise SweepConfigError(f"seeds: {bad} outside [0, {SEED_MAX}]")
         return tuple(v)
     raise SweepConfigError(f"seeds: expected a count, a list or {{first, count}}, got {v!r}")
 
@@ -335,24 +351,18 @@ def parse_sweep(doc: Any, *, name: str = "sweep") -> SweepConfig:
 
 
 def load_sweep(path: str | Path) -> SweepConfig:
-    """Read and validate a sweep config (``.yaml``/``.yml`` needs PyYAML; ``.json`` does not)."""
+    """Read and validate a sweep config (``.yaml``/``.yml`` needs PyYAML; ``.json`` does not).
+
+    Raises :class:`gdil.errors.InputFileError` for a missing, unreadable, empty
+    or garbled file (with the line), :class:`SweepConfigError` (prefixed with
+    the file's name) for content that cannot be run.
+    """
     path = Path(path)
-    text = path.read_text()
-    if path.suffix.lower() == ".json":
-        doc = json.loads(text)
-    else:
-        try:
-            import yaml
-        except ImportError as exc:
-            raise SweepConfigError(
-                "reading a YAML sweep config needs PyYAML: pip install 'gdil[ray]' "
-                "(or pyyaml), or write the config as JSON"
-            ) from exc
-        try:
-            doc = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise SweepConfigError(f"{path}: not valid YAML: {exc}") from exc
-    return parse_sweep(doc, name=path.stem)
+    doc = load_document(path)
+    try:
+        return parse_sweep(doc, name=path.stem)
+    except SweepConfigError as exc:
+        raise SweepConfigError(f"{path}: {exc}") from exc
 
 
 def run_sweep(
@@ -422,8 +432,9 @@ def write_summary(results: Sequence[TrialResult] | str | Path, out_dir: str | Pa
     (``sr.png``), CT per task (``ct.png``), mean manipulability
     (``manipulability.png``) and RMSE (``rmse.png``), the last three with ±1 std.
     """
+    skipped: list[tuple[int, str]] = []
     if isinstance(results, (str, Path)):
-        results = load_results(Path(results))
+        results = load_results(Path(results), skipped=skipped)
     results = list(results)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -433,6 +444,8 @@ def write_summary(results: Sequence[TrialResult] | str | Path, out_dir: str | Pa
     groups = {lab: [r for r, lr in zip(results, labs, strict=True) if lr == lab] for lab in labels}
     summaries = [summarize(lab, groups[lab]) for lab in labels]
     lines = [f"# Sweep summary ({len(results)} trials, {len(labels)} settings)", ""]
+    if skipped:
+        lines += [f"Read {len(results)} rows, {skipped_note(skipped)}.", ""]
     lines.append(report(results, by_setting=by_setting))
     if by_setting:
         lines += ["", "| Report row | Setting | Variant | Overrides |", "|---|---|---|---|"]

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..errors import InvalidInputError
 from .factory import VARIANTS, run_trial
 from .metrics import TrialResult, summarize, table_markdown
 
@@ -137,20 +138,70 @@ _run_one = run_spec
 Runner = Callable[[TrialSpec], dict]
 
 
-def _rows(path: Path) -> Iterator[tuple[str, TrialResult]]:
-    """(line, parsed row) of a results file; torn or foreign lines are skipped."""
+# What TrialResult.to_dict writes: the fields and the derived success columns.
+_ROW_FIELDS = frozenset(TrialResult(0, "", 0).to_dict())
+
+
+def _parse_row(line: str) -> TrialResult:
+    """One results line as a :class:`TrialResult`; ``ValueError`` says why it is not one."""
+    try:
+        d = json.loads(line)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"not valid JSON ({exc.msg})") from None
+    if not isinstance(d, dict):
+        raise ValueError(f"not a JSON object ({type(d).__name__})")
+    unknown = sorted(set(d) - _ROW_FIELDS)
+    if unknown:
+        raise ValueError(f"unknown fields {', '.join(unknown)}")
+    missing = [k for k in ("seed", "variant", "n_objects") if k not in d]
+    if missing:
+        raise ValueError(f"missing fields {', '.join(missing)}")
+    try:
+        return TrialResult.from_dict(d)
+    except (TypeError, KeyError, AttributeError) as exc:
+        raise ValueError(f"malformed objects ({exc})") from None
+
+
+def _rows(
+    path: Path, skipped: list[tuple[int, str]] | None = None
+) -> Iterator[tuple[str, TrialResult]]:
+    """(line, parsed row) of a results file; torn, garbled or foreign lines are skipped.
+
+    ``skipped`` collects ``(line number, reason)`` of every skipped line.
+    """
     if not path.exists():
         return
-    for line in path.read_text().splitlines():
-        try:
-            yield line, TrialResult.from_dict(json.loads(line))
-        except (json.JSONDecodeError, TypeError, KeyError, AttributeError):
+    text = path.read_bytes().decode("utf-8", errors="replace")
+    for i, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
             continue
+        try:
+            row = _parse_row(line)
+        except ValueError as exc:
+            if skipped is not None:
+                skipped.append((i, str(exc)))
+            continue
+        yield line, row
 
 
-def load_results(path: Path) -> list[TrialResult]:
-    """Read a results file (one JSON object per line; torn last lines are skipped)."""
-    return [r for _, r in _rows(Path(path))]
+def load_results(path: Path, *, skipped: list[tuple[int, str]] | None = None) -> list[TrialResult]:
+    """Read a results file (one JSON object per line); bad lines are skipped.
+
+    ``skipped`` collects ``(line number, reason)`` of every skipped line (see
+    :func:`skipped_note`).
+    """
+    return [r for _, r in _rows(Path(path), skipped)]
+
+
+def skipped_note(skipped: Sequence[tuple[int, str]], shown: int = 3) -> str:
+    """``"skipped 2 bad rows: line 3 not valid JSON (…); line 7 unknown fields foo"``."""
+    if not skipped:
+        return ""
+    parts = [f"line {i} {why}" for i, why in skipped[:shown]]
+    if len(skipped) > shown:
+        parts.append(f"{len(skipped) - shown} more")
+    rows = "row" if len(skipped) == 1 else "rows"
+    return f"skipped {len(skipped)} bad {rows}: " + "; ".join(parts)
 
 
 def _progress(done: int, total: int, t0: float, stream=sys.stderr) -> None:
@@ -434,7 +485,10 @@ def run_trials(
     wanted = {s.key for s in specs}
     if retry_failed:
         _drop_rows(results_path, lambda r: bool(r.error) and result_key(r) in wanted)
-    done_keys = {result_key(r) for r in load_results(results_path)}
+    skipped: list[tuple[int, str]] = []
+    done_keys = {result_key(r) for r in load_results(results_path, skipped=skipped)}
+    if skipped:
+        print(f"{results_path}: {skipped_note(skipped)} (their trials run again)", file=sys.stderr)
     todo, seen = [], set(done_keys)
     for s in specs:
         if s.key not in seen:  # also drops duplicated specs
@@ -532,7 +586,9 @@ def bench(
     """
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
-        raise ValueError(f"variants: unknown {unknown}; choose from {list(VARIANTS)}")
+        raise InvalidInputError(f"variants: unknown {unknown}; choose from {list(VARIANTS)}")
+    if n_trials < 1:
+        raise InvalidInputError(f"n_trials: must be ≥ 1, got {n_trials}")
     out = Path(out_dir)
     specs = [
         TrialSpec(seed, v, min_objects, max_objects)
