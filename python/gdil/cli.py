@@ -193,9 +193,11 @@ def _interrupted(args: argparse.Namespace) -> str:
     from .experiments.trials import load_results
 
     n = len(load_results(results)) if results.exists() else 0
+    kept = "1 finished trial is" if n == 1 else f"{n} finished trials are"
     again = shlex.join(["gdil", *args.argv])
+    end_bar = "" if args.no_progress else "\n"  # the progress bar has no newline yet
     return (
-        f"gdil {args.command}: interrupted; {n} finished trials are kept in {results}; "
+        f"{end_bar}gdil {args.command}: interrupted; {kept} kept in {results}; "
         f"to resume, run the same command again: {again}"
     )
 
