@@ -4,8 +4,8 @@ Every bad-input case runs twice: in process through ``gdil.cli.main([...])``
 and as a user runs it, ``python -m gdil ...`` in a subprocess (this checkout's
 package first on ``PYTHONPATH``). Either way: exit status 2, one line on
 stderr naming the argument or the file (and line), no traceback. Trials are
-faked (``run_trial`` patched, or a ``sitecustomize`` in the subprocess and its
-spawn workers), so nothing here runs the simulator.
+faked (``run_trial`` and ``build_gdil`` patched, or a ``sitecustomize`` in the
+subprocess and its spawn workers), so nothing here runs the simulator.
 """
 
 from __future__ import annotations
@@ -209,6 +209,7 @@ def _fake_trials(monkeypatch, interrupt_at: int | None = None) -> list[int]:
         return TrialResult.from_dict(_row(seed, variant))
 
     monkeypatch.setattr(trials, "run_trial", fake)
+    monkeypatch.setattr(trials, "build_gdil", lambda *a, **k: None)
     return calls
 
 
@@ -255,6 +256,7 @@ if os.environ.get("GDIL_TEST_FAKE_TRIAL"):
         return TrialResult(seed, variant, 1, [ObjectOutcome("o0", "box", True, "")])
 
     _t.run_trial = _fake
+    _t.build_gdil = lambda *a, **k: None
 """
 
 

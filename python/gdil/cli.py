@@ -71,7 +71,7 @@ def _add_backend_args(p: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .experiments.trials import VARIANTS
+    from .experiments.variants import VARIANTS
 
     ap = _Parser(
         prog="gdil",
@@ -204,7 +204,7 @@ def _interrupted(args: argparse.Namespace) -> str:
 
 def _run(args: argparse.Namespace) -> int:
     if args.command == "demo":
-        from .experiments.factory import demo
+        from .experiments.demo import demo
 
         out = inputs.output_dir(args.out)
         text = demo(

@@ -36,8 +36,10 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InvalidInputError
-from .factory import VARIANTS, run_trial
+from .factory import build_gdil
 from .metrics import TrialResult, summarize, table_markdown
+from .trial import run_trial
+from .variants import VARIANTS
 
 #: The schedulers of :func:`run_trials`.
 BACKENDS = ("processes", "serial", "ray")
@@ -108,11 +110,7 @@ def run_spec(spec: TrialSpec) -> dict:
     """
     t0 = time.perf_counter()
     try:
-        gdil = None
-        if spec.settings:
-            from .sweep import build_gdil
-
-            gdil = build_gdil(spec.variant, spec.settings)
+        gdil = build_gdil(spec.variant, spec.settings)
         result = run_trial(
             spec.seed,
             variant=spec.variant,
