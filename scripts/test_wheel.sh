@@ -5,7 +5,8 @@
 # parity smoke test (scripts/wheel_smoke.py) and `gdil demo`, timing each step.
 #
 # usage: scripts/test_wheel.sh [WHEEL]   (default: the newest dist/gdil-*.whl)
-#   GDIL_WHEEL_PYTHONS="3.10 3.12 3.13"  versions to test (pyenv's, else pythonX.Y on PATH)
+#   GDIL_WHEEL_PYTHONS="3.10 3.12 3.13"  versions to test (pyenv's, else pythonX.Y on PATH;
+#                                        a version not found is reported as SKIP, none found fails)
 #   GDIL_WHEEL_KEEP=1                    keep the venvs and demo output (printed path)
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
@@ -33,13 +34,17 @@ find_python() {
     for p in /root/.pyenv/versions/"$v".*/bin/python"$v" "${PYENV_ROOT:-$HOME/.pyenv}"/versions/"$v".*/bin/python"$v"; do
         [ -x "$p" ] && { echo "$p"; return; }
     done
-    command -v "python$v" || { echo "test_wheel: no Python $v found" >&2; return 1; }
+    command -v "python$v"
 }
 
 echo "test_wheel: $(basename "$wheel")"
-status=0
+status=0 tested=0
 for v in ${GDIL_WHEEL_PYTHONS:-3.10 3.12 3.13}; do
-    py=$(find_python "$v")
+    if ! py=$(find_python "$v"); then
+        printf '  %-6s SKIP: no Python %s here (pyenv install %s)\n' "$v" "$v" "$v"
+        continue
+    fi
+    tested=$((tested + 1))
     venv=$work/venv-$v
     (
         set -euo pipefail
@@ -68,5 +73,6 @@ for v in ${GDIL_WHEEL_PYTHONS:-3.10 3.12 3.13}; do
         test -s "$work/demo-$v/joints.png" || { echo "  $v: gdil demo wrote no plots" >&2; exit 1; }
     ) || status=1
 done
-[ $status -eq 0 ] && echo "test_wheel: ok" || echo "test_wheel: FAILED" >&2
+[ $tested -gt 0 ] || { echo "test_wheel: no Python to test with" >&2; status=1; }
+[ $status -eq 0 ] && echo "test_wheel: ok ($tested Python versions)" || echo "test_wheel: FAILED" >&2
 exit $status

@@ -27,7 +27,7 @@ def _dtw_reference(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def main() -> int:
-    robot = gdil.robots.panda()
+    robot = gdil.robot.panda()
     model = robot.model
     data = model.createData()
     fid = model.getFrameId(robot.ee_frame)

@@ -151,7 +151,7 @@ def test_debug_shows_the_traceback(bad_inputs, capsys):
 
 def test_console_script_entry_point(bad_inputs):
     """The installed ``gdil`` script is ``gdil.cli:main`` and refuses bad input the same way."""
-    pyproject = (PACKAGE_ROOT.parent / "pyproject.toml").read_text()
+    pyproject = (Path(__file__).resolve().parents[1] / "pyproject.toml").read_text()
     assert '[project.scripts]\ngdil = "gdil.cli:main"\n' in pyproject
     (ep,) = entry_points(group="console_scripts", name="gdil")
     assert ep.value == "gdil.cli:main" and ep.load() is cli.main
