@@ -141,6 +141,9 @@ def load_document(path: str | Path) -> Any:
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        context, opened = getattr(exc, "context", None), getattr(exc, "context_mark", None)
+        if context and opened is not None and opened is not mark and opened.line != mark.line:
+            problem += f" ({context} started on line {opened.line + 1})"  # e.g. an unclosed [
         line = mark.line + 1 if mark is not None else None
         raise InputFileError(p, f"not valid YAML: {problem}", line) from None
 
