@@ -1,7 +1,7 @@
 """The package's imports flow one way, from the top, without circles (issue 12).
 
 Stages, lowest first: the foundation (``geometry``, ``errors``, ``_validation``,
-``_core``), then ``learn``, ``robot`` and ``perception``, then ``grasp``, then
+``inputs``, ``_core``), then ``learn``, ``robot`` and ``perception``, then ``grasp``, then
 ``plan``, then ``sim`` (it implements the plan's environment protocol), then
 ``experiments``, then the command line and the package itself. A module may
 import its own stage or a lower one, never a higher one; inside a function it
@@ -22,6 +22,7 @@ STAGE = {
     "_core": 0,
     "errors": 0,
     "_validation": 0,
+    "inputs": 0,
     "geometry": 0,
     "learn": 1,
     "robot": 2,
