@@ -23,6 +23,7 @@ from collections.abc import Mapping
 from functools import cache
 from typing import Any, NamedTuple
 
+from ..errors import InvalidInputError
 from ..grasp import GraspConfig
 from ..plan.loop import GDILConfig
 from ..plan.tsril import TSRILConfig
@@ -31,7 +32,7 @@ from .variants import variant as _variant
 __all__ = ["NAMESPACES", "Configs", "SweepConfigError", "apply_settings", "valid_keys"]
 
 
-class SweepConfigError(ValueError):
+class SweepConfigError(InvalidInputError):
     """A sweep config or setting that cannot be run (unknown key, bad value, duplicate id…)."""
 
 
