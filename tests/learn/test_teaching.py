@@ -263,7 +263,7 @@ def test_cli_teach(recorded, tmp_path, capsys):
     bad = tmp_path / "bad.json"
     bad.write_text("[1, 2")
     assert main(["teach", paths[0], "--out", str(tmp_path / "f"), "--marks", str(bad)]) == 2
-    assert "--marks: cannot read" in capsys.readouterr().err
+    assert "not valid JSON" in capsys.readouterr().err
 
 
 # -------------------------------------------------------- fitting, cache

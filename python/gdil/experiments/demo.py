@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from ..viz import log_trial
 from .factory import build_gdil
 from .metrics import summarize, table_markdown
 from .plots import write_trial_plots
@@ -20,12 +21,15 @@ def demo(
     *,
     plots: bool = True,
     video: bool = False,
+    rerun: str | Path | None = None,
     demos: str | Path | None = None,
 ) -> str:
     """Run one trial of the full method; returns the printed report (also ``out_dir/report.md``).
 
+    ``rerun``: also record the trial's 3-D view there (:func:`gdil.viz.log_trial`).
     ``demos``: a directory of taught demonstrations (``gdil teach --out``) to learn
-    from instead of the synthetic ones."""
+    from instead of the synthetic ones.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -54,6 +58,9 @@ def demo(
         lines += ["", "plots:"] + [f"  {p}" for p in paths]
     if video_path is not None:
         lines.append(f"video: {video_path}")
+    if rerun is not None:
+        log_trial(rerun, log)
+        lines.append(f"3-D view: {rerun} (open with: rerun {rerun})")
     text = "\n".join(lines)
     (out_dir / "report.md").write_text(text + "\n")
     return text

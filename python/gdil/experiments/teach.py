@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
-from pathlib import Path
 from typing import Any
 
+from .. import inputs
 from ..errors import InvalidInputError
 from ..learn.teaching import teach
 from ..robot.franka import panda
@@ -25,7 +23,8 @@ def add_parser(sub: Any) -> None:
         "transport, place and retreat in each (gripper events, pauses and vertical strokes), "
         "and write DIR/<segment>/<recording>.npz, a plot per recording (DIR/plots) and "
         "DIR/teach.json. A recording that cannot be segmented is refused with the reason; "
-        "the others are still written. Learn from them with gdil demo --demos DIR or gdil "
+        "the others are still written; an unreadable file is refused the same way. Learn with "
+        "gdil demo --demos DIR or gdil "
         "bench --demos DIR. Exit status 0 when at least two recordings were accepted (TS-RIL "
         "needs two per segment), 1 otherwise, 2 on bad arguments.",
     )
@@ -57,13 +56,9 @@ def add_parser(sub: Any) -> None:
 def _marks(path: str | None) -> dict[str, Any] | None:
     if path is None:
         return None
-    p = Path(path)
-    try:
-        data = json.loads(p.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InvalidInputError(f"--marks: cannot read {p} as JSON ({exc})") from exc
+    data = inputs.load_document(path)  # missing, empty or garbled: one line naming it
     if not isinstance(data, dict):
-        raise InvalidInputError(f"--marks: {p} must hold an object {{recording stem: marks}}")
+        raise InvalidInputError(f"--marks {path}: must hold a mapping {{recording stem: marks}}")
     return data
 
 
@@ -75,20 +70,17 @@ def run(args: argparse.Namespace) -> int:
         "tool_frame": None if args.no_tf else args.tool_frame,
         "base_frame": args.base_frame,
     }
-    try:
-        res = teach(
-            args.recordings,
-            args.out,
-            robot=panda(),
-            marks=_marks(args.marks),
-            plots=not args.no_plots,
-            read_options=read,
-        )
-    except (InvalidInputError, FileNotFoundError) as exc:
-        print(f"gdil teach: error: {exc}", file=sys.stderr)
-        return 2
+    marks = _marks(args.marks)
+    out = inputs.output_dir(args.out)
+    res = teach(
+        args.recordings,
+        out,
+        robot=panda(),
+        marks=marks,
+        plots=not args.no_plots,
+        read_options=read,
+    )
     print(res.report())
-    out = Path(args.out)
     print(f"\ndemonstrations: {out}/<segment>/<recording>.npz ({len(res.written)} files)")
     if res.plots:
         print(f"plots: {out / 'plots'}")
