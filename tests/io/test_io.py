@@ -1,7 +1,7 @@
 """gdil.io: recorded bags in (ROS 1 / ROS 2, both depth encodings), trajectories out.
 
 The bags are written here with rosbags from frames rendered in gdil's MuJoCo
-scene (tests/_recordings.py); nothing is downloaded.
+scene (tests/io/_recordings.py); nothing is downloaded.
 """
 
 from __future__ import annotations
