@@ -530,3 +530,28 @@ def test_compressed_depth_topic(tmp_path, look, loop, reference):
     assert frame.topics["depth"].endswith("compressedDepth")
     np.testing.assert_array_equal(frame.depth, R.quantise_mm(look.depth))
     _same_detection(detect_frame(frame, loop), reference["16UC1"])
+
+
+def test_cli_bad_hand_eye_and_out(tmp_path, bags, capsys):
+    from gdil.cli import main
+
+    bag = str(bags[(1, "mcap", "16UC1")])
+    assert (
+        main(
+            [
+                "detect",
+                "--bag",
+                bag,
+                "--hand-eye",
+                str(tmp_path / "no.json"),
+                "--out",
+                str(tmp_path / "o"),
+            ]
+        )
+        == 2
+    )
+    assert "no.json: no such file" in capsys.readouterr().err
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["detect", "--bag", bag, "--out", str(blocker)]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err

@@ -28,8 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import viz
-from ..errors import InvalidInputError
+from .. import inputs, viz
 from ..experiments.factory import build_gdil
 from ..grasp.plot import plot_detection
 from ..perception.segmentation import PerceptionConfig
@@ -44,8 +43,8 @@ __all__ = ["run_detect", "run_plan"]
 def _detect(args: argparse.Namespace, gdil: GDIL | None = None):
 
     hand_eye = args.hand_eye
-    if hand_eye is not None and not Path(hand_eye).is_file():
-        raise InvalidInputError(f"--hand-eye: {hand_eye} does not exist")
+    if hand_eye is not None:
+        inputs.read_text(hand_eye)  # a missing, unreadable or empty file: one line naming it
     frame = read_frame(
         args.bag,
         at=args.at,
@@ -64,8 +63,7 @@ def _detect(args: argparse.Namespace, gdil: GDIL | None = None):
 
 
 def _stage(out: Path) -> Path:
-    out.mkdir(parents=True, exist_ok=True)
-    return Path(tempfile.mkdtemp(prefix=".gdil-", dir=out))
+    return Path(tempfile.mkdtemp(prefix=".gdil-", dir=inputs.output_dir(out)))
 
 
 def _commit(stage: Path, out: Path) -> list[Path]:
@@ -123,8 +121,8 @@ def _record(path: str, frame: Any, det: Any, plan: Any = None) -> None:
 
 def run_detect(args: argparse.Namespace) -> str:
     """``gdil detect``; returns the printed report."""
+    out = inputs.output_dir(args.out)  # a bad --out fails before the work
     frame, _, det = _detect(args)
-    out = Path(args.out)
     stage = _stage(out)
     try:
         _write_detection(stage, frame, det)
@@ -141,13 +139,12 @@ def run_detect(args: argparse.Namespace) -> str:
 
 def run_plan(args: argparse.Namespace) -> str:
     """``gdil plan``; returns the printed report."""
-
+    out = inputs.output_dir(args.out)
     g = build_gdil()
     frame, env, det = _detect(args, g)
     plan = plan_frame(env, det, object=args.object, gdil=g)
     traj = plan.trajectory
     names = list(frame.joint_names)
-    out = Path(args.out)
     stage = _stage(out)
     try:
         _write_detection(stage, frame, det)
