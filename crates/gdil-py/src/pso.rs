@@ -412,6 +412,13 @@ fn pose_solve_path<'py>(
     ))
 }
 
+/// (F₂, position error, orientation error), one value per configuration.
+type PoseErrors<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+);
+
 /// F₂ (Eq. 52c), position and orientation errors of configurations `q`
 /// (n, dof) against rigid `targets` (n, 4, 4): the pose optimiser's own
 /// measures, for paths solved by other means (the DLS ablation).
@@ -423,15 +430,11 @@ fn pose_errors<'py>(
     q: &Bound<'py, PyAny>,
     targets: &Bound<'py, PyAny>,
     rotation_weight: f64,
-) -> PyResult<(
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<f64>>,
-)> {
+) -> PyResult<PoseErrors<'py>> {
     if !rotation_weight.is_finite() || rotation_weight < 0.0 {
         return Err(invalid(
             "rotation_weight",
-            &format!("must be finite and ≥ 0, got {rotation_weight}"),
+            format!("must be finite and ≥ 0, got {rotation_weight}"),
         ));
     }
     let arm: &Chain = chain.get().chain();
