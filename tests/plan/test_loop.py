@@ -17,7 +17,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from gdil.errors import NumericalError
+from gdil.errors import InvalidInputError, NumericalError
 from gdil.plan import (
     GDIL,
     Environment,
@@ -290,3 +290,17 @@ def test_a_planning_exception_is_an_outcome_and_the_task_goes_on():
 def test_the_plan_package_does_not_import_mujoco():
     code = "import sys, gdil.plan, gdil.plan.loop; sys.exit('mujoco' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_one_step_at_a_time_detect_and_plan_a_pick():
+    world = FakeWorld({"a": Item(0.5, 0.1, d=0.4), "b": Item(0.6, -0.1, d=0.6)})
+    planner = FakePlanner()
+    loop = GDIL(ROBOT, FakeDetector(world), planner)
+    det, ct = loop.detect(world)
+    assert ct >= 0 and world.looks == 1 and len(det.order) == 2
+    best = det.objects[det.order[0]]
+    traj = loop.plan_pick(world, best, placed=1)
+    assert len(traj.times) == 10 and planner.places[0][:2] == pytest.approx([0.50, -0.46])
+    wide = SimpleNamespace(grasp=None, key=3, reason="ungraspable: too wide")
+    with pytest.raises(InvalidInputError, match="not graspable"):
+        loop.plan_pick(world, wide)

@@ -8,7 +8,7 @@ from pathlib import Path
 from .factory import build_gdil
 from .metrics import summarize, table_markdown
 from .plots import write_trial_plots
-from .trial import run_trial
+from .trial import run_on_scene, trial_scene
 
 __all__ = ["demo"]
 
@@ -27,7 +27,8 @@ def demo(
     t0 = time.perf_counter()
     g = build_gdil("gdil")
     video_path = out_dir / "trial.mp4" if video else None
-    result, log = run_trial(seed, n_objects=n_objects, record=True, gdil=g, video=video_path)
+    scene = trial_scene(seed, n_objects)
+    result, log = run_on_scene(g, scene, seed=seed, variant="gdil", video=video_path)
     wall = time.perf_counter() - t0
     lines = [
         f"GD-IL demo: seed {seed}, {result.n_objects} objects, {wall:.1f} s wall time",

@@ -28,7 +28,15 @@ from ..plan.loop import GDILConfig
 from ..plan.tsril import TSRILConfig
 from .variants import variant as _variant
 
-__all__ = ["NAMESPACES", "Configs", "SweepConfigError", "apply_settings", "valid_keys"]
+__all__ = [
+    "NAMESPACES",
+    "NESTED",
+    "ROOTS",
+    "Configs",
+    "SweepConfigError",
+    "apply_settings",
+    "valid_keys",
+]
 
 
 class SweepConfigError(ValueError):
@@ -43,26 +51,22 @@ class Configs(NamedTuple):
     tsril: TSRILConfig
 
 
-#: Where each namespace lives in :class:`Configs`: (config, nested field or None).
-NAMESPACES: dict[str, tuple[str, str | None]] = {
-    "gdil": ("gdil", None),
-    "grasp": ("grasp", None),
-    "tsril": ("tsril", None),
-    "dmp": ("tsril", "dmp"),
-    "pso": ("tsril", "optimizer"),
-    "ik": ("tsril", "ik"),
-}
-_NESTED = {field for _, field in NAMESPACES.values() if field is not None}
+#: The namespaces of the configs of :class:`Configs` themselves ...
+ROOTS = ("gdil", "grasp", "tsril")
+#: ... and those of the typed settings nested in ``TSRILConfig`` (namespace: field).
+NESTED = {"dmp": "dmp", "pso": "optimizer", "ik": "ik"}
+#: Every namespace of a setting key.
+NAMESPACES = (*ROOTS, *NESTED)
 
 
 def _defaults() -> Configs:
     return Configs(GDILConfig(), GraspConfig(), TSRILConfig())
 
 
-def _config(configs: Configs, ns: str):
-    root, nested = NAMESPACES[ns]
-    cfg = getattr(configs, root)
-    return cfg if nested is None else getattr(cfg, nested)
+def _config(configs: Configs, ns: str) -> Any:
+    if ns in NESTED:
+        return getattr(configs.tsril, NESTED[ns])
+    return getattr(configs, ns)
 
 
 @cache
@@ -73,7 +77,7 @@ def valid_keys() -> dict[str, tuple[str, ...]]:
         ns: tuple(
             f.name
             for f in dataclasses.fields(_config(base, ns))
-            if not (ns == "tsril" and f.name in _NESTED)
+            if not (ns == "tsril" and f.name in NESTED.values())
         )
         for ns in NAMESPACES
     }
@@ -124,13 +128,12 @@ def apply_settings(variant: str, settings: Mapping[str, Any] | None = None) -> C
     groups = _split({**overrides, **settings})
     try:
         base = _defaults()
-        tsril = base.tsril
         nested = {
-            NAMESPACES[ns][1]: _replace(_config(base, ns), groups[ns])
-            for ns in ("dmp", "pso", "ik")
+            field: _replace(_config(base, ns), groups[ns])
+            for ns, field in NESTED.items()
             if groups[ns]
         }
-        tsril = _replace(tsril, {**groups["tsril"], **nested})
+        tsril = _replace(base.tsril, {**groups["tsril"], **nested})
         return Configs(
             _replace(base.gdil, groups["gdil"]), _replace(base.grasp, groups["grasp"]), tsril
         )

@@ -32,7 +32,7 @@ import numpy as np
 from .._validation import check_config, check_vector
 from ..errors import InvalidInputError
 from ..grasp import GraspDetector
-from ..grasp.detector import DetectionResult, ObjectDetection
+from ..grasp.detector import DetectionResult, Grasp, ObjectDetection
 from ..learn.demos import Demonstration, pick_and_place_demos
 from ..robot.model import Robot
 from .environment import Environment, ExecutionLog, Judge, PlaceGuard
@@ -208,6 +208,23 @@ def _fitted(tsril: TSRIL) -> bool:
     return getattr(tsril, "dmps_", None) is not None
 
 
+def _grasp_of(obj: ObjectDetection) -> Grasp:
+    if obj.grasp is None:
+        raise InvalidInputError(f"obj: object {obj.key!r} is not graspable ({obj.reason})")
+    return obj.grasp
+
+
+def _next_pick(
+    det: DetectionResult, owners: list[str | None], attempts: dict[str, int], max_attempts: int
+) -> tuple[ObjectDetection, Grasp, str] | None:
+    """The best-ranked detection that is an object of the task with attempts left."""
+    for i in det.order:
+        name, grasp = owners[i], det.objects[i].grasp
+        if name is not None and grasp is not None and attempts[name] < max_attempts:
+            return det.objects[i], grasp, name
+    return None
+
+
 class GDIL:
     """The integrated GD-IL loop (spec §5) on any :class:`Environment`.
 
@@ -292,7 +309,7 @@ class GDIL:
         """
         cfg = self.config
         p = np.asarray(env.place_point(placed), dtype=float).copy()
-        above_table = max(0.0, float(obj.grasp.z) - env.table_height)
+        above_table = max(0.0, float(_grasp_of(obj).z) - env.table_height)
         clearance = max(cfg.place_clearance, pile + cfg.pile_margin if pile > 0 else 0.0)
         p[2] = p[2] + above_table + clearance
         return p
@@ -304,7 +321,7 @@ class GDIL:
         at :meth:`place_point` (raises what the planners raise)."""
         self._ensure_fitted(env.arm_q())
         place_at = self.place_point(env, obj, placed, pile)
-        return self.tsril.plan(env.tcp_pose(), obj.grasp, place_at, env.arm_q())
+        return self.tsril.plan(env.tcp_pose(), _grasp_of(obj), place_at, env.arm_q())
 
     def _executed(self, traj: JointTrajectory, log: ExecutionLog):
         """(q, tcp, D) at the reached waypoints (empty when none was reached)."""
@@ -344,27 +361,18 @@ class GDIL:
             log.ct_s += ct_det
             if record:
                 log.detections.append(det)
-            pick = next(
-                (
-                    (det.objects[i], owners[i])
-                    for i in det.order
-                    if owners[i] is not None and attempts[owners[i]] < cfg.max_attempts
-                ),
-                None,
-            )
+            pick = _next_pick(det, owners, attempts, cfg.max_attempts)
             if pick is None:
-                for i, o in enumerate(det.objects):
-                    n = owners[i]
-                    if n in remaining and not o.graspable:
+                for n, o in zip(owners, det.objects, strict=True):
+                    if n is not None and n in remaining and not o.graspable:
                         outcomes[n] = ObjectOutcome(n, kinds[n], False, "ungraspable")
                 for n in remaining:
                     if n not in outcomes:
                         reason = "not detected" if attempts[n] == 0 else "slipped"
                         outcomes[n] = ObjectOutcome(n, kinds[n], False, reason)
                 break
-            obj, name = pick
+            obj, grasp, name = pick
             attempts[name] += 1
-            grasp = obj.grasp
             ct_obj = ct_det / max(1, len(det.objects))
             t0 = time.perf_counter()
             try:

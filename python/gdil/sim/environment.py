@@ -78,7 +78,7 @@ class MujocoEnvironment:
         self.executor = Executor(scene, **executor)
         self._look_q: np.ndarray | None = None
         self._video = None if video is None else Path(video)
-        self._recorder = None
+        self._recorder: Recorder | None = None
         if self._video is not None:
             self._recorder = Recorder(scene.model, scene.view_camera)
             self.executor.frame_hook = self._recorder
@@ -179,7 +179,7 @@ class MujocoEnvironment:
     def close(self) -> None:
         """Release the renderers and write the video (if one was asked for)."""
         self.executor.close()
-        if self._recorder is not None:
+        if self._recorder is not None and self._video is not None:
             self._recorder.write(self._video)
             self._recorder = None
 
