@@ -60,6 +60,7 @@ def run(quick: bool = False) -> list[Row]:
     import mujoco
     from gdil.grasp import GraspConfig, GraspDetector
     from gdil.perception.segmentation import segment_depth
+    from gdil.robot.franka import PANDA_Q_HOME
     from gdil.sim import random_scene
     from gdil.sim.camera import camera_pose, intrinsics, make_renderer, render_depth
     from gdil.sim.look import look_pose
@@ -75,7 +76,7 @@ def run(quick: bool = False) -> list[Row]:
         fitter = em_shim()
         rname += ", NumPy EM shim"
     det = GraspDetector(robot, GraspConfig(), fitter=fitter)
-    q = np.array([0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398])
+    q = PANDA_Q_HOME.copy()
     rng = np.random.default_rng(0)
     rows = []
     repeat = 3 if quick else 7

@@ -7,6 +7,7 @@ the hand and both fingers rigidly attached, locked fully open.
 
 from __future__ import annotations
 
+import math
 from functools import cache
 
 import numpy as np
@@ -14,8 +15,10 @@ import numpy as np
 from .assets import panda_urdf_path
 from .model import Robot
 
-#: Panda "ready" pose (inside the joint limits).
-PANDA_Q_HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+#: Panda "ready" pose (inside the joint limits): [0, -π/4, 0, -3π/4, 0, π/2, π/4], the
+#: hand pointing down. The one copy: the robot model's ``q_home`` (the posture
+#: factor's reference) and the MuJoCo scene's initial configuration.
+PANDA_Q_HOME = np.array([0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4])
 
 #: Maximum jaw opening of the Franka Hand (m): two fingers of 0.04 m each.
 PANDA_GRIPPER_MAX_OPENING = 0.08

@@ -19,9 +19,9 @@ from __future__ import annotations
 import re
 
 import mujoco
-import numpy as np
 
 from ..robot.assets import panda_mesh_dir, panda_urdf_path
+from ..robot.franka import PANDA_Q_HOME
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 ARM_ACTUATORS = tuple(f"panda_act{i}" for i in range(1, 8))
@@ -47,8 +47,8 @@ GRIP_FORCE = 20.0
 GRIP_MAX = 0.08
 FINGER_ARMATURE = 0.1
 
-#: A ready configuration (the usual Panda "ready" pose, hand pointing down).
-HOME = np.array([0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398])
+#: The initial arm configuration: the Panda "ready" pose of the robot model.
+HOME = PANDA_Q_HOME
 
 #: FINAL contact parameters for finger and object geoms (notes, section 2).
 CONTACT = {
