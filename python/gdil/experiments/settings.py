@@ -23,6 +23,7 @@ from collections.abc import Mapping
 from functools import cache
 from typing import Any, NamedTuple
 
+from ..errors import InvalidInputError
 from ..grasp import GraspConfig
 from ..plan.loop import GDILConfig
 from ..plan.tsril import TSRILConfig
@@ -39,7 +40,7 @@ __all__ = [
 ]
 
 
-class SweepConfigError(ValueError):
+class SweepConfigError(InvalidInputError):
     """A sweep config or setting that cannot be run (unknown key, bad value, duplicate id…)."""
 
 
