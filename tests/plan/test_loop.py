@@ -304,3 +304,9 @@ def test_one_step_at_a_time_detect_and_plan_a_pick():
     wide = SimpleNamespace(grasp=None, key=3, reason="ungraspable: too wide")
     with pytest.raises(InvalidInputError, match="not graspable"):
         loop.plan_pick(world, wide)
+
+
+def test_run_names_what_it_needs():
+    loop = GDIL(ROBOT, FakeDetector(FakeWorld({})), FakePlanner())
+    with pytest.raises(InvalidInputError, match="run_on_scene"):
+        loop.run(object(), object())  # e.g. a Scene, as before the seam

@@ -341,6 +341,13 @@ class GDIL:
         ``record``: keep every look's detection result in the log (the
         picks are always kept: the metrics need them).
         """
+        if not isinstance(env, Environment) or not isinstance(judge, Judge):
+            raise InvalidInputError(
+                f"run(env, judge): needs a gdil.plan.Environment and a gdil.plan.Judge, got "
+                f"{type(env).__name__} and {type(judge).__name__}; a MuJoCo scene runs with "
+                "gdil.experiments.run_on_scene(loop, scene) (or gdil.sim.MujocoEnvironment "
+                "and gdil.sim.SceneJudge)"
+            )
         cfg = self.config
         log = TaskLog()
         kinds = dict(judge.objects())
