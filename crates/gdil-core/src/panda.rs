@@ -8,11 +8,22 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+
 use crate::error::Result;
 use crate::kinematics::{Chain, JointSpec};
 
-/// Panda "ready" pose.
-pub const Q_HOME: [f64; 7] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
+/// Panda "ready" pose: [0, -π/4, 0, -3π/4, 0, π/2, π/4], the same values as
+/// `gdil.robot.franka.PANDA_Q_HOME` and the MuJoCo scene's home.
+pub const Q_HOME: [f64; 7] = [
+    0.0,
+    -FRAC_PI_4,
+    0.0,
+    -3.0 * FRAC_PI_4,
+    0.0,
+    FRAC_PI_2,
+    FRAC_PI_4,
+];
 
 // (rotation 9, translation 3, lower, upper, velocity, effort, mass, com 3, inertia 9)
 #[rustfmt::skip]
@@ -62,7 +73,7 @@ mod tests {
         assert_eq!(c.dof(), 7);
         let st = c.evaluate_fixed(&Q_HOME).unwrap();
         // pinocchio: oMf[panda_hand_tcp].translation at q_home.
-        assert!((st.translation - Vector3::new(0.307_019_57, 0.0, 0.486_869_56)).norm() < 1e-7);
+        assert!((st.translation - Vector3::new(0.306_890_567, 0.0, 0.486_882_052)).norm() < 1e-7);
         assert!(st.mass.cholesky().is_some());
     }
 }
