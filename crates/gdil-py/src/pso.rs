@@ -8,7 +8,7 @@ use gdil_core::GdilError;
 use gdil_core::interrupt::Never;
 use gdil_core::kinematics::Chain;
 use gdil_core::manipulability::Kind;
-use gdil_core::pso::pose::{self, Normalisation, PoseConfig, PoseGuard, PoseSolution};
+use gdil_core::pso::pose::{self, Normalisation, PoseConfig, PoseGuard, PoseSolution, SearchBox};
 use gdil_core::pso::{self, Coefficients, Inertia, Problem, PsoConfig};
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -328,6 +328,38 @@ pub(crate) fn pose_config(cfg: &Bound<'_, PyDict>) -> PyResult<PoseConfig> {
     if let Some(v) = get::<bool>(cfg, "stop_at_unconverged")? {
         c.stop_at_unconverged = v;
     }
+    if let Some(v) = get::<String>(cfg, "search_box")? {
+        c.search_box = match v.as_str() {
+            "fixed" => SearchBox::Fixed,
+            "dynamic" => SearchBox::Dynamic {
+                margin: get::<f64>(cfg, "search_box_margin")?.unwrap_or(SearchBox::DEFAULT_MARGIN),
+                min_halfwidth: get::<f64>(cfg, "search_box_min_halfwidth")?
+                    .unwrap_or(SearchBox::DEFAULT_MIN_HALFWIDTH),
+            },
+            other => {
+                return Err(invalid(
+                    "search_box",
+                    format!("must be 'fixed' or 'dynamic', got {other:?}"),
+                ));
+            }
+        };
+    }
+    if let Some(v) = get::<f64>(cfg, "continuity_weight")? {
+        c.continuity_weight = v;
+    }
+    for (key, slot) in [
+        ("velocity_limits", &mut c.velocity_limits),
+        ("acceleration_limits", &mut c.acceleration_limits),
+    ] {
+        if let Some(v) = cfg.get_item(key)?
+            && !v.is_none()
+        {
+            *slot = Some(
+                v.extract::<Vec<f64>>()
+                    .map_err(|_| invalid(key, "must be None or a sequence of floats"))?,
+            );
+        }
+    }
     to_py(c.validate())?;
     Ok(c)
 }
@@ -345,13 +377,14 @@ type PathArrays<'py> = (
     Bound<'py, PyArray1<bool>>,
 );
 
-/// `pose_solve_path(chain, targets (n, 4, 4), directions (n, 3), q0 (dof,), config)
-/// -> (q (n, dof), manipulability, pose_error, position_error, orientation_error,
-/// iterations, evaluations, stalled, converged)`: spec §4.8 waypoint after
-/// waypoint, each warm-started from the previous, with the GIL released (a
-/// shorter result with `stop_at_unconverged`).
+/// `pose_solve_path(chain, targets (n, 4, 4), directions (n, 3), q0 (dof,), config,
+/// times=None (n,)) -> (q (n, dof), manipulability, pose_error, position_error,
+/// orientation_error, iterations, evaluations, stalled, converged)`: spec §4.8
+/// waypoint after waypoint, each warm-started from the previous, with the GIL
+/// released (a shorter result with `stop_at_unconverged`). `times` sizes the
+/// dynamic search box and the continuity term.
 #[pyfunction]
-#[pyo3(signature = (chain, targets, directions, q0, config))]
+#[pyo3(signature = (chain, targets, directions, q0, config, times=None))]
 fn pose_solve_path<'py>(
     py: Python<'py>,
     chain: &Bound<'py, PyChain>,
@@ -359,6 +392,7 @@ fn pose_solve_path<'py>(
     directions: &Bound<'py, PyAny>,
     q0: &Bound<'py, PyAny>,
     config: &Bound<'py, PyDict>,
+    times: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<PathArrays<'py>> {
     let t = extract("target_poses", targets)?;
     let n = match t.shape.as_slice() {
@@ -370,6 +404,12 @@ fn pose_solve_path<'py>(
         return Err(shape_err("directions", &format!("({n}, 3)"), &dirs.shape));
     }
     let q0 = extract("q0", q0)?;
+    let times = times.map(|t| extract("times", t)).transpose()?;
+    if let Some(t) = &times
+        && t.shape != [n]
+    {
+        return Err(shape_err("times", &format!("({n},)"), &t.shape));
+    }
     let cfg = pose_config(config)?;
     let poses = t
         .data
@@ -379,7 +419,8 @@ fn pose_solve_path<'py>(
     let arm: &Chain = chain.get().chain();
     let dof = arm.dof();
     let sols = run_detached(py, |hook| {
-        pose::solve_path(arm, &poses, &dirs.data, &q0.data, &cfg, hook)
+        let t = times.as_ref().map(|t| t.data.as_slice());
+        pose::solve_path_timed(arm, &poses, t, &dirs.data, &q0.data, &cfg, hook)
     })?;
     let f = |g: fn(&PoseSolution) -> f64| PyArray1::from_iter(py, sols.iter().map(g));
     let i =

@@ -295,6 +295,56 @@ pub struct PoseConfig {
     /// A path stops after its first unconverged waypoint (the result is then
     /// shorter than the path): for callers that retry with other settings.
     pub stop_at_unconverged: bool,
+    /// How each waypoint's search box is sized ([`SearchBox`]; default the
+    /// paper's fixed ±`search_halfwidth` box).
+    pub search_box: SearchBox,
+    /// w₃ of the continuity term F̄₃ (0 = the paper's F): F₃ = ‖(θ − θ_pred) ⊘ h‖
+    /// is the distance from the constant-velocity extrapolation θ_pred of the
+    /// two previous waypoints, per joint in units of the box half-width h,
+    /// min–max normalised like F₁ and F₂ (running bounds, Eqs. 53–54).
+    pub continuity_weight: f64,
+    /// Joint velocity limits (n, rad/s) for [`SearchBox::Dynamic`].
+    pub velocity_limits: Option<Vec<f64>>,
+    /// Joint acceleration limits (n, rad/s²) for [`SearchBox::Dynamic`].
+    pub acceleration_limits: Option<Vec<f64>>,
+}
+
+/// How the per-waypoint search box of the swarm is sized.
+///
+/// The paper's box `θ_prev ± Δ` (Δ = 0.3 rad) lets every waypoint's swarm
+/// pick a point of the self-motion manifold on its own: at 0.1–0.2 s
+/// between waypoints that is up to 3 rad/s of joint zigzag. The dynamic box
+/// bounds the change of joint velocity instead.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum SearchBox {
+    /// `[θ_min, θ_max] ∩ [θ_prev − Δ, θ_prev + Δ]` (the paper's per-waypoint form).
+    #[default]
+    Fixed,
+    /// Centred on θ_pred = θ_{k−1} + (θ_{k−1} − θ_{k−2})·Δt_k/Δt_{k−1} (the
+    /// constant-velocity extrapolation; the arm starts at rest), half-width
+    /// `h_j = clamp(margin·a_max,j·Δt_k², min_halfwidth, Δ)`, intersected
+    /// with `θ_prev ± v_max,j·Δt_k` and the joint limits; the refinement,
+    /// the held waypoints and the null-space ascent stay in it. The second
+    /// difference of the path is then at most about `margin·a_max·Δt²`, i.e.
+    /// the joint acceleration at most ~`margin·a_max` at the planned timing.
+    /// A waypoint left unconverged in it is re-solved in the fixed box.
+    /// Needs the waypoint times and [`PoseConfig::acceleration_limits`]
+    /// (velocity limits optional); without times the fixed box is used.
+    Dynamic { margin: f64, min_halfwidth: f64 },
+}
+
+impl SearchBox {
+    /// Default margin on a_max·Δt² of the dynamic box.
+    pub const DEFAULT_MARGIN: f64 = 0.5;
+    /// Default smallest half-width of the dynamic box (rad).
+    pub const DEFAULT_MIN_HALFWIDTH: f64 = 0.01;
+    /// The dynamic box with the default margin and floor.
+    pub fn dynamic() -> Self {
+        SearchBox::Dynamic {
+            margin: Self::DEFAULT_MARGIN,
+            min_halfwidth: Self::DEFAULT_MIN_HALFWIDTH,
+        }
+    }
 }
 
 impl Default for PoseConfig {
@@ -327,6 +377,10 @@ impl Default for PoseConfig {
             stop_at_unconverged: false,
             hold_position: 1e-2,
             hold_orientation: 0.1,
+            search_box: SearchBox::Fixed,
+            continuity_weight: 0.0,
+            velocity_limits: None,
+            acceleration_limits: None,
         }
     }
 }
@@ -373,6 +427,38 @@ impl PoseConfig {
         nonneg("posture_weight", self.posture_weight)?;
         nonneg("hold_position", self.hold_position)?;
         nonneg("hold_orientation", self.hold_orientation)?;
+        nonneg("continuity_weight", self.continuity_weight)?;
+        if let SearchBox::Dynamic {
+            margin,
+            min_halfwidth,
+        } = self.search_box
+        {
+            if !(margin.is_finite() && margin > 0.0) {
+                return Err(GdilError::invalid(
+                    "search_box_margin",
+                    format!("must be finite and > 0, got {margin}"),
+                ));
+            }
+            if !(min_halfwidth.is_finite() && min_halfwidth > 0.0) {
+                return Err(GdilError::invalid(
+                    "search_box_min_halfwidth",
+                    format!("must be finite and > 0, got {min_halfwidth}"),
+                ));
+            }
+        }
+        for (arg, lim) in [
+            ("velocity_limits", &self.velocity_limits),
+            ("acceleration_limits", &self.acceleration_limits),
+        ] {
+            if let Some(l) = lim
+                && l.iter().any(|v| !(v.is_finite() && *v > 0.0))
+            {
+                return Err(GdilError::invalid(
+                    arg,
+                    "every entry must be finite and > 0",
+                ));
+            }
+        }
         if let Some(p) = &self.posture {
             crate::check::finite("posture", p)?;
         }
@@ -434,6 +520,8 @@ pub struct PoseRaw {
     pub f1: f64,
     /// F₂.
     pub f2: f64,
+    /// F₃ (continuity; 0 when its weight is 0).
+    pub f3: f64,
 }
 
 /// F₂ of Eq. 52c: `√(‖p − p*‖² + w_rot·‖R − R*‖_F²)`.
@@ -535,6 +623,7 @@ pub fn unit_direction(arg: &'static str, p: &[f64]) -> Result<Vector3<f64>> {
 struct Bounds {
     f1: (f64, f64),
     f2: (f64, f64),
+    f3: (f64, f64),
 }
 
 impl Bounds {
@@ -542,6 +631,7 @@ impl Bounds {
         Bounds {
             f1: (f64::INFINITY, f64::NEG_INFINITY),
             f2: (f64::INFINITY, f64::NEG_INFINITY),
+            f3: (f64::INFINITY, f64::NEG_INFINITY),
         }
     }
     fn update(&mut self, r: &PoseRaw) {
@@ -551,6 +641,9 @@ impl Bounds {
         }
         if r.f2.is_finite() {
             self.f2 = (self.f2.0.min(r.f2), self.f2.1.max(r.f2));
+        }
+        if r.f3.is_finite() {
+            self.f3 = (self.f3.0.min(r.f3), self.f3.1.max(r.f3));
         }
     }
 }
@@ -628,6 +721,7 @@ struct WaypointProblem<'a, A: ArmModel> {
     dir: Vector3<f64>,
     cfg: &'a PoseConfig,
     posture: &'a Posture,
+    region: &'a Region,
     bounds: Bounds,
     fixed: bool,
     /// Lowest-F₂ configuration seen (for the fallback guard).
@@ -644,13 +738,23 @@ impl<A: ArmModel> WaypointProblem<'_, A> {
                 return PoseRaw {
                     f1: f64::NAN,
                     f2: f64::NAN,
+                    f3: f64::NAN,
                 };
             };
             let f2 = pose_error(&pose, &self.target, self.cfg.rotation_weight);
             if f2.is_nan() || f2 > eps {
-                return PoseRaw { f1: f64::NAN, f2 };
+                return PoseRaw {
+                    f1: f64::NAN,
+                    f2,
+                    f3: f64::NAN,
+                };
             }
         }
+        let f3 = if self.cfg.continuity_weight > 0.0 {
+            self.region.continuity(q)
+        } else {
+            0.0
+        };
         match self.arm.pose_and_manipulability(
             q,
             &self.dir,
@@ -660,15 +764,17 @@ impl<A: ArmModel> WaypointProblem<'_, A> {
             Ok((pose, d)) => PoseRaw {
                 f1: self.posture.score(q, d),
                 f2: pose_error(&pose, &self.target, self.cfg.rotation_weight),
+                f3,
             },
             Err(_) => PoseRaw {
                 f1: f64::NAN,
                 f2: f64::NAN,
+                f3: f64::NAN,
             },
         }
     }
 
-    /// F = w₁F̄₁ + w₂F̄₂ under the current bounds (without the guard).
+    /// F = w₁F̄₁ + w₂F̄₂ (+ w₃F̄₃) under the current bounds (without the guard).
     fn objective(&self, r: &PoseRaw) -> f64 {
         let b = &self.bounds;
         let f1n = norm_term(b.f1.1 - r.f1, b.f1.0, b.f1.1);
@@ -677,7 +783,11 @@ impl<A: ArmModel> WaypointProblem<'_, A> {
         } else {
             norm_term(r.f2 - b.f2.0, b.f2.0, b.f2.1)
         };
-        self.cfg.w_manipulability * f1n + self.cfg.w_pose * f2n
+        let mut f = self.cfg.w_manipulability * f1n + self.cfg.w_pose * f2n;
+        if self.cfg.continuity_weight > 0.0 {
+            f += self.cfg.continuity_weight * norm_term(r.f3 - b.f3.0, b.f3.0, b.f3.1);
+        }
+        f
     }
 }
 
@@ -721,7 +831,7 @@ impl<A: ArmModel> Problem for WaypointProblem<'_, A> {
         {
             // Infeasible: after every feasible particle (F ≤ w₁ + w₂),
             // ordered by pose error alone.
-            let top = self.cfg.w_manipulability + self.cfg.w_pose;
+            let top = self.cfg.w_manipulability + self.cfg.w_pose + self.cfg.continuity_weight;
             return top + 1.0 + r.f2;
         }
         if !r.f1.is_finite() {
@@ -759,6 +869,103 @@ pub fn search_box(
         .map(|(&q, &u)| (q + halfwidth).min(u))
         .collect();
     (lo, hi, qc)
+}
+
+/// One waypoint's search region: the box, the start particle and the
+/// continuity reference (see [`SearchBox`]).
+#[derive(Debug, Clone, PartialEq)]
+struct Region {
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    /// Particle 0, the refinement start of held waypoints (inside the box).
+    start: Vec<f64>,
+    /// θ_pred clipped into the box (reference of F₃).
+    centre: Vec<f64>,
+    /// 1/h per joint (F₃'s scale).
+    inv_h: Vec<f64>,
+}
+
+impl Region {
+    /// The paper's box around `q_prev`; F₃'s reference is `pred` (or `q_prev`).
+    fn fixed(
+        lower: &[f64],
+        upper: &[f64],
+        q_prev: &[f64],
+        pred: Option<&[f64]>,
+        cfg: &PoseConfig,
+    ) -> Self {
+        let (lo, hi, qc) = search_box(lower, upper, q_prev, cfg.search_halfwidth);
+        let centre = match pred {
+            Some(p) => clamp_into(p, &lo, &hi),
+            None => qc.clone(),
+        };
+        let inv_h = vec![1.0 / cfg.search_halfwidth; lo.len()];
+        Region {
+            lo,
+            hi,
+            start: qc,
+            centre,
+            inv_h,
+        }
+    }
+
+    /// The dynamic box of [`SearchBox::Dynamic`] for a waypoint `dt` after `q_prev`.
+    #[allow(clippy::too_many_arguments)]
+    fn dynamic(
+        lower: &[f64],
+        upper: &[f64],
+        q_prev: &[f64],
+        pred: &[f64],
+        dt: f64,
+        accel: &[f64],
+        vel: Option<&[f64]>,
+        margin: f64,
+        min_halfwidth: f64,
+        cfg: &PoseConfig,
+    ) -> Self {
+        let n = lower.len();
+        let (mut vlo, mut vhi) = (lower.to_vec(), upper.to_vec());
+        if let Some(v) = vel {
+            for j in 0..n {
+                let qp = q_prev[j].clamp(lower[j], upper[j]);
+                vlo[j] = (qp - v[j] * dt).max(lower[j]);
+                vhi[j] = (qp + v[j] * dt).min(upper[j]);
+            }
+        }
+        let centre = clamp_into(pred, &vlo, &vhi);
+        let cap = cfg.search_halfwidth.max(min_halfwidth);
+        let h: Vec<f64> = accel
+            .iter()
+            .map(|a| (margin * a * dt * dt).clamp(min_halfwidth, cap))
+            .collect();
+        let lo = (0..n).map(|j| (centre[j] - h[j]).max(vlo[j])).collect();
+        let hi = (0..n).map(|j| (centre[j] + h[j]).min(vhi[j])).collect();
+        Region {
+            lo,
+            hi,
+            start: centre.clone(),
+            centre,
+            inv_h: h.iter().map(|h| 1.0 / h).collect(),
+        }
+    }
+
+    /// F₃ = ‖(θ − θ_pred) ⊘ h‖.
+    #[inline]
+    fn continuity(&self, q: &[f64]) -> f64 {
+        q.iter()
+            .zip(&self.centre)
+            .zip(&self.inv_h)
+            .map(|((x, c), w)| ((x - c) * w).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    }
+}
+
+fn clamp_into(q: &[f64], lo: &[f64], hi: &[f64]) -> Vec<f64> {
+    q.iter()
+        .zip(lo.iter().zip(hi))
+        .map(|(&q, (&l, &h))| q.clamp(l, h))
+        .collect()
 }
 
 /// 6-D task error `[p* − p; log(R* Rᵀ)]` (world frame).
@@ -965,7 +1172,17 @@ pub fn solve<A: ArmModel>(
     let dir = unit_direction("direction", direction)?;
     check_q(arm, "q_prev", q_prev)?;
     let posture = Posture::new(arm, cfg)?;
-    solve_unchecked(arm, target, &dir, q_prev, cfg, cfg.pso.seed, &posture, intr)
+    let region = Region::fixed(arm.lower(), arm.upper(), q_prev, None, cfg);
+    solve_unchecked(
+        arm,
+        target,
+        &dir,
+        &region,
+        cfg,
+        cfg.pso.seed,
+        &posture,
+        intr,
+    )
 }
 
 fn check_q<A: ArmModel>(arm: &A, arg: &'static str, q: &[f64]) -> Result<()> {
@@ -984,19 +1201,20 @@ fn solve_unchecked<A: ArmModel>(
     arm: &A,
     target: &Pose,
     dir: &Vector3<f64>,
-    q_prev: &[f64],
+    region: &Region,
     cfg: &PoseConfig,
     seed: u64,
     posture: &Posture,
     intr: &dyn Interrupt,
 ) -> Result<PoseSolution> {
-    let (lo, hi, qc) = search_box(arm.lower(), arm.upper(), q_prev, cfg.search_halfwidth);
+    let (lo, hi, qc) = (&region.lo, &region.hi, &region.start);
     let mut prob = WaypointProblem {
         arm,
         target: *target,
         dir: *dir,
         cfg,
         posture,
+        region,
         bounds: Bounds::empty(),
         fixed: false,
         best_f2: (f64::INFINITY, qc.clone()),
@@ -1023,17 +1241,18 @@ fn solve_unchecked<A: ArmModel>(
         prob.bounds = Bounds {
             f1: (0.0, b.f1.1),
             f2: (0.0, b.f2.1),
+            f3: (0.0, b.f3.1),
         };
         prob.fixed = true;
         extra_evals += samples;
     }
     let mut warm = qc.clone();
     if cfg.project_warm_start && cfg.refine_steps > 0 {
-        let (qp, ev) = refine(arm, target, &qc, &lo, &hi, cfg);
+        let (qp, ev) = refine(arm, target, qc, lo, hi, cfg);
         extra_evals += ev;
         warm.extend_from_slice(&qp);
     }
-    let out = optimize(&mut prob, &lo, &hi, &warm, &pso_cfg, intr)?;
+    let out = optimize(&mut prob, lo, hi, &warm, &pso_cfg, intr)?;
     let mut q = out.x;
     if let PoseGuard::Fallback { eps } = cfg.guard
         && out.raw.f2 > eps
@@ -1064,7 +1283,7 @@ fn solve_unchecked<A: ArmModel>(
             if best.as_ref().is_some_and(|b| b.1.0) {
                 break;
             }
-            let (qr, ev) = refine(arm, target, start, &lo, &hi, cfg);
+            let (qr, ev) = refine(arm, target, start, lo, hi, cfg);
             extra_evals += ev + 1;
             if let Some(a) = accurate(&qr) {
                 let better = match &best {
@@ -1079,7 +1298,7 @@ fn solve_unchecked<A: ArmModel>(
         if let Some((qb, (ok, _, _))) = best {
             q = qb;
             if ok && cfg.null_space_steps > 0 {
-                let (qa, ev) = ascend(arm, target, dir, &q, &lo, &hi, cfg, posture);
+                let (qa, ev) = ascend(arm, target, dir, &q, lo, hi, cfg, posture);
                 extra_evals += ev;
                 q = qa;
             }
@@ -1125,18 +1344,18 @@ fn hold<A: ArmModel>(
     arm: &A,
     target: &Pose,
     dir: &Vector3<f64>,
-    q_prev: &[f64],
+    region: &Region,
     cfg: &PoseConfig,
     posture: &Posture,
 ) -> Result<Option<PoseSolution>> {
-    let (lo, hi, qc) = search_box(arm.lower(), arm.upper(), q_prev, cfg.search_halfwidth);
-    let (mut q, mut ev) = refine(arm, target, &qc, &lo, &hi, cfg);
+    let (lo, hi) = (&region.lo, &region.hi);
+    let (mut q, mut ev) = refine(arm, target, &region.start, lo, hi, cfg);
     let (_, pe, oe) = pose_errors(&arm.pose(&q)?, target, cfg.rotation_weight);
     if !(pe < cfg.position_tol && oe < cfg.orientation_tol) {
         return Ok(None);
     }
     if cfg.null_space_steps > 0 {
-        let (qa, ea) = ascend(arm, target, dir, &q, &lo, &hi, cfg, posture);
+        let (qa, ea) = ascend(arm, target, dir, &q, lo, hi, cfg, posture);
         q = qa;
         ev += ea;
     }
@@ -1148,7 +1367,8 @@ fn hold<A: ArmModel>(
 /// Solve a discretised trajectory waypoint after waypoint, each warm-started
 /// from the previous solution (`q0` for the first). `directions` holds one
 /// 3-vector per target (row-major). `intr` is polled every waypoint and
-/// every A-PSO iteration.
+/// every A-PSO iteration. Without waypoint times the box is always the
+/// fixed one (see [`solve_path_timed`]).
 pub fn solve_path<A: ArmModel>(
     arm: &A,
     targets: &[Pose],
@@ -1157,16 +1377,71 @@ pub fn solve_path<A: ArmModel>(
     cfg: &PoseConfig,
     intr: &dyn Interrupt,
 ) -> Result<Vec<PoseSolution>> {
+    solve_path_timed(arm, targets, None, directions, q0, cfg, intr)
+}
+
+/// [`solve_path`] with the waypoint times (n, strictly increasing, s): they
+/// size [`SearchBox::Dynamic`] and give the extrapolation θ_pred of the
+/// continuity term (the arm is at rest at `q0`, before the first waypoint).
+pub fn solve_path_timed<A: ArmModel>(
+    arm: &A,
+    targets: &[Pose],
+    times: Option<&[f64]>,
+    directions: &[f64],
+    q0: &[f64],
+    cfg: &PoseConfig,
+    intr: &dyn Interrupt,
+) -> Result<Vec<PoseSolution>> {
     cfg.validate()?;
     check_q(arm, "q0", q0)?;
     crate::check::matrix("directions", directions, targets.len(), 3)?;
+    if let Some(t) = times {
+        crate::check::matrix("times", t, targets.len(), 1)?;
+        if t.windows(2).any(|w| w[1] <= w[0]) {
+            return Err(GdilError::invalid("times", "must be strictly increasing"));
+        }
+    }
+    let n = arm.dof();
+    for (arg, lim) in [
+        ("velocity_limits", &cfg.velocity_limits),
+        ("acceleration_limits", &cfg.acceleration_limits),
+    ] {
+        if let Some(l) = lim
+            && l.len() != n
+        {
+            return Err(GdilError::Shape {
+                arg,
+                expected: format!("({n},)"),
+                got: format!("({},)", l.len()),
+            });
+        }
+    }
+    let dynamic = match (cfg.search_box, times, &cfg.acceleration_limits) {
+        (
+            SearchBox::Dynamic {
+                margin,
+                min_halfwidth,
+            },
+            Some(t),
+            Some(a),
+        ) => Some((margin, min_halfwidth, t, a.as_slice())),
+        (SearchBox::Dynamic { .. }, Some(_), None) => {
+            return Err(GdilError::invalid(
+                "acceleration_limits",
+                "the dynamic search box needs the joint acceleration limits",
+            ));
+        }
+        _ => None,
+    };
     let dirs = directions
         .chunks_exact(3)
         .map(|p| unit_direction("directions", p))
         .collect::<Result<Vec<_>>>()?;
     let posture = Posture::new(arm, cfg)?;
-    let mut out = Vec::with_capacity(targets.len());
+    let (lower, upper) = (arm.lower(), arm.upper());
+    let mut out: Vec<PoseSolution> = Vec::with_capacity(targets.len());
     let mut q_prev = q0.to_vec();
+    let mut pred = q0.to_vec();
     for (k, (target, dir)) in targets.iter().zip(&dirs).enumerate() {
         intr.check()?;
         let seed = if cfg.seed_per_waypoint {
@@ -1174,20 +1449,60 @@ pub fn solve_path<A: ArmModel>(
         } else {
             cfg.pso.seed
         };
+        // θ_pred: constant velocity from the two previous waypoints (at rest before the second).
+        if let (Some(t), true) = (times, k >= 2) {
+            let r = (t[k] - t[k - 1]) / (t[k - 1] - t[k - 2]);
+            let (a, b) = (&out[k - 1].q, &out[k - 2].q);
+            pred.iter_mut()
+                .zip(a.iter().zip(b))
+                .for_each(|(p, (a, b))| *p = a + (a - b) * r);
+        } else {
+            pred.clone_from(&q_prev);
+        }
+        let fixed = Region::fixed(lower, upper, &q_prev, times.map(|_| pred.as_slice()), cfg);
+        let region = match (dynamic, times) {
+            (Some((margin, min_h, _, accel)), Some(t)) => {
+                let dt = if k > 0 {
+                    t[k] - t[k - 1]
+                } else {
+                    t.get(1).map_or(0.1, |t1| t1 - t[0])
+                };
+                Region::dynamic(
+                    lower,
+                    upper,
+                    &q_prev,
+                    &pred,
+                    dt,
+                    accel,
+                    cfg.velocity_limits.as_deref(),
+                    margin,
+                    min_h,
+                    cfg,
+                )
+            }
+            _ => fixed.clone(),
+        };
         let still = k > 0
             && out.last().is_some_and(|s: &PoseSolution| s.converged)
             && (target.translation - targets[k - 1].translation).norm() < cfg.hold_position
             && rotation_angle(&(targets[k - 1].rotation.transpose() * target.rotation))
                 < cfg.hold_orientation;
         let held = if still {
-            hold(arm, target, dir, &q_prev, cfg, &posture)?
+            hold(arm, target, dir, &region, cfg, &posture)?
         } else {
             None
         };
-        let sol = match held {
+        let mut sol = match held {
             Some(sol) => sol,
-            None => solve_unchecked(arm, target, dir, &q_prev, cfg, seed, &posture, intr)?,
+            None => solve_unchecked(arm, target, dir, &region, cfg, seed, &posture, intr)?,
         };
+        if !sol.converged && region != fixed {
+            // Out of reach of the dynamic box: the paper's box instead.
+            let again = solve_unchecked(arm, target, dir, &fixed, cfg, seed, &posture, intr)?;
+            let evals = sol.evaluations;
+            sol = again;
+            sol.evaluations += evals;
+        }
         q_prev.clone_from(&sol.q);
         let stop = cfg.stop_at_unconverged && !sol.converged;
         out.push(sol);
