@@ -133,7 +133,10 @@ def test_velocity_limits_slow_a_segment_down(robot, task):
     traj = ts.plan(T0, GRASP, PLACE, robot.q_home)
     assert max(traj.time_scale.values()) > 1.0
     _check_trajectory(robot, traj)
-    assert np.max(np.abs(traj.qd) / robot.velocity_limits) <= ts.config.velocity_margin + 1e-9
+    report = traj.check(robot.limits)
+    assert report.ok, report
+    margin = ts.config.timing.margin
+    assert max(report.peak_velocity, report.peak_acceleration, report.peak_jerk) <= margin + 1e-6
 
 
 @pytest.mark.parametrize("forcing", _forcings())

@@ -8,6 +8,7 @@ use gdil_core::GdilError;
 use gdil_core::interrupt::Never;
 use gdil_core::kinematics::Chain;
 use gdil_core::manipulability::Kind;
+use gdil_core::pso::pose::BoxCentre;
 use gdil_core::pso::pose::{self, Normalisation, PoseConfig, PoseGuard, PoseSolution, SearchBox};
 use gdil_core::pso::{self, Coefficients, Inertia, Problem, PsoConfig};
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
@@ -335,6 +336,16 @@ pub(crate) fn pose_config(cfg: &Bound<'_, PyDict>) -> PyResult<PoseConfig> {
                 margin: get::<f64>(cfg, "search_box_margin")?.unwrap_or(SearchBox::DEFAULT_MARGIN),
                 min_halfwidth: get::<f64>(cfg, "search_box_min_halfwidth")?
                     .unwrap_or(SearchBox::DEFAULT_MIN_HALFWIDTH),
+                centre: match get::<String>(cfg, "search_box_centre")?.as_deref() {
+                    None | Some("extrapolation") => BoxCentre::Extrapolation,
+                    Some("projection") => BoxCentre::Projection,
+                    Some(other) => {
+                        return Err(invalid(
+                            "search_box_centre",
+                            format!("must be 'projection' or 'extrapolation', got {other:?}"),
+                        ));
+                    }
+                },
             },
             other => {
                 return Err(invalid(

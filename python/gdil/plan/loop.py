@@ -65,6 +65,11 @@ class GDILConfig:
         max_attempts: picks tried per object before it is given up.
         release_settle: time after opening for the object to come to rest (s).
         observation_noise: optional depth noise model (``gdil.camera.DepthNoise``).
+        reference: what the arm tracks between gripper actions: ``"curve"``
+            (the plan's time-parameterised joint curve,
+            :meth:`JointTrajectory.reference`; what ``to_csv`` exports) or
+            ``"hermite"`` (a cubic Hermite through the waypoints and their
+            velocities, as before).
     """
 
     n_demos: int = 6
@@ -81,6 +86,7 @@ class GDILConfig:
     max_attempts: int = 2
     release_settle: float = 0.8
     observation_noise: Any = None
+    reference: Literal["curve", "hermite"] = "curve"
 
 
 @dataclass
@@ -242,11 +248,17 @@ class GDIL:
                     and start < place.start <= stop
                 ):
                     guard = (held, float(traj.times[place.start] - traj.times[start]))
-                q_sl, qd_sl = traj.q[sl].copy(), traj.qd[sl].copy()
-                if resume is not None:
-                    q_sl[0], qd_sl[0], resume = resume, 0.0, None
                 t0 = ex.time
-                lg = ex.track(t_sl, q_sl, qd_sl, place_guard=guard)
+                if self.config.reference == "curve":
+                    # The planned joint curve (what to_csv exports), at the physics rate.
+                    ref = traj.reference(start, stop, 1.0 / ex.dt, q_start=resume)
+                    resume = None
+                    lg = ex.track(ref[0], ref[1], ref[2], qdd=ref[3], place_guard=guard)
+                else:
+                    q_sl, qd_sl = traj.q[sl].copy(), traj.qd[sl].copy()
+                    if resume is not None:
+                        q_sl[0], qd_sl[0], resume = resume, 0.0, None
+                    lg = ex.track(t_sl, q_sl, qd_sl, place_guard=guard)
                 logs.append(lg)
                 due[sl] = t0 + t_sl
                 if lg.touched:

@@ -1,11 +1,101 @@
-"""Timed joint trajectories: what TS-RIL plans and what an executor runs (spec §4.7–4.8)."""
+"""Timed joint trajectories: what TS-RIL plans and what an executor runs (spec §4.7–4.8).
+
+A :class:`JointTrajectory` holds the planned waypoints and their times; its
+joint curve (:class:`gdil.plan.timing.JointCurve`, quintic rest to rest by
+default) is the reference the MuJoCo executor tracks and the stream
+:meth:`JointTrajectory.to_csv` exports, so simulation and export agree.
+:meth:`JointTrajectory.check` measures it against a :class:`gdil.RobotLimits`
+at 1 kHz; :func:`path_length` and :func:`reversals_per_100` measure how
+smooth the waypoint path is.
+"""
 
 from __future__ import annotations
 
+import os
+import tempfile
 from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
+
+from ..errors import InvalidInputError
+from ..robot.limits import RobotLimits
+from .timing import JointCurve, peak_ratios
+
+#: Joint steps below this (rad) are "standing still" for :func:`reversals_per_100`.
+REVERSAL_DEADBAND = 1e-3
+
+
+def path_length(q: np.ndarray) -> float:
+    """Σ‖Δq‖ over consecutive waypoints (rad) of ``q`` (n, dof)."""
+    q = np.asarray(q, dtype=float)
+    return float(np.linalg.norm(np.diff(q, axis=0), axis=1).sum()) if len(q) > 1 else 0.0
+
+
+def reversals_per_100(q: np.ndarray, deadband: float = REVERSAL_DEADBAND) -> float:
+    """Joint direction reversals per 100 waypoint steps of ``q`` (n, dof).
+
+    A reversal is a sign change of one joint's step Δq between two steps
+    larger than ``deadband`` (rad), summed over the joints.
+    """
+    dq = np.diff(np.asarray(q, dtype=float), axis=0)
+    if len(dq) == 0:
+        return 0.0
+    n = 0
+    for j in range(dq.shape[1]):
+        s = np.sign(dq[np.abs(dq[:, j]) > deadband, j])
+        n += int(np.count_nonzero(s[1:] != s[:-1]))
+    return 100.0 * n / len(dq)
+
+
+@dataclass(frozen=True)
+class LimitReport:
+    """How a trajectory's 1 kHz samples compare with a :class:`gdil.RobotLimits`.
+
+    Attributes:
+        velocity, acceleration, jerk: arrays, shape (dof,): peak |q̇|, |q̈|,
+            |q⃛| over the samples divided by the limit (≤ 1 = within).
+        position_margin: array, shape (dof,): smallest distance of q to its
+            position limits (rad; negative = outside).
+        limits: the name of the limit profile.
+        rate_hz: sampling rate of the check.
+    """
+
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    jerk: np.ndarray
+    position_margin: np.ndarray
+    limits: str
+    rate_hz: float
+
+    @property
+    def peak_velocity(self) -> float:
+        return float(self.velocity.max())
+
+    @property
+    def peak_acceleration(self) -> float:
+        return float(self.acceleration.max())
+
+    @property
+    def peak_jerk(self) -> float:
+        return float(self.jerk.max())
+
+    @property
+    def ok(self) -> bool:
+        """Within every velocity, acceleration, jerk and position limit."""
+        return bool(
+            max(self.peak_velocity, self.peak_acceleration, self.peak_jerk) <= 1.0
+            and self.position_margin.min() >= 0.0
+        )
+
+    def __str__(self) -> str:
+        return (
+            f"LimitReport({self.limits!r} at {self.rate_hz:g} Hz: peak v {self.peak_velocity:.2f}, "
+            f"a {self.peak_acceleration:.2f}, j {self.peak_jerk:.2f} of the limits, "
+            f"position margin {self.position_margin.min():.3f} rad, ok={self.ok})"
+        )
 
 
 @dataclass(frozen=True)
@@ -42,6 +132,10 @@ class JointTrajectory:
         time_scale: ``{segment: factor}`` applied to respect velocity limits (≥ 1).
         rollouts: ``{segment: (t, Y, Yd, Ydd)}`` dense DMP rollouts (segment-local time).
         max_joint_step: largest |Δq| between consecutive waypoints (rad).
+        rests: waypoint indices where the arm stops (start, gripper actions,
+            end); the joint curve is at rest there.
+        curve: the joint curve through the waypoints, ``"quintic"`` or
+            ``"cubic"`` (:mod:`gdil.plan.timing`).
     """
 
     times: np.ndarray
@@ -62,6 +156,8 @@ class JointTrajectory:
     time_scale: dict[str, float]
     rollouts: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
     max_joint_step: float
+    rests: tuple[int, ...] = ()
+    curve: Literal["quintic", "cubic"] = "quintic"
 
     def __len__(self) -> int:
         return int(self.times.shape[0])
@@ -79,6 +175,126 @@ class JointTrajectory:
     @property
     def mean_manipulability(self) -> float:
         return float(np.mean(self.manipulability))
+
+    @property
+    def path_length(self) -> float:
+        """Joint path length Σ‖Δq‖ over the waypoints (rad)."""
+        return path_length(self.q)
+
+    @property
+    def reversals_per_100(self) -> float:
+        """Joint direction reversals per 100 waypoints (:func:`reversals_per_100`)."""
+        return reversals_per_100(self.q)
+
+    @cached_property
+    def joint_curve(self) -> JointCurve:
+        """The joint curve through every waypoint, at rest at :attr:`rests`
+        (built once; make a new trajectory rather than editing ``q``)."""
+        return JointCurve(self.times, self.q, self.rests, self.curve)
+
+    def sample(
+        self, rate_hz: float = 1000.0
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The reference the executor tracks, sampled every 1/``rate_hz`` s.
+
+        Returns:
+            (t (m,), q (m, dof), qd (m, dof), qdd (m, dof)): from
+            ``times[0]`` to ``times[-1]`` inclusive; q passes through every
+            waypoint (the spline interpolates them).
+        """
+        t = self._grid(rate_hz)
+        q, qd, qdd = self.joint_curve.evaluate(t, order=2)
+        return t, q, qd, qdd
+
+    def _grid(self, rate_hz: float) -> np.ndarray:
+        r = float(rate_hz)
+        if not (np.isfinite(r) and r > 0):
+            raise InvalidInputError(f"rate_hz: must be finite and > 0, got {rate_hz!r}")
+        t0, t1 = float(self.times[0]), float(self.times[-1])
+        t = t0 + np.arange(int(np.floor((t1 - t0) * r + 1e-9)) + 1) / r
+        return np.append(t, t1) if t[-1] < t1 - 1e-12 else t
+
+    def check(self, limits: RobotLimits, rate_hz: float = 1000.0) -> LimitReport:
+        """Compare the joint curve with ``limits`` at ``rate_hz``.
+
+        Velocity, acceleration and jerk are the curve's derivatives at the
+        samples (the jerk includes any acceleration step at a rest, seen by a
+        ``rate_hz`` stream as ``|Δq̈|·rate_hz``); the position margin is the
+        smallest distance to the position limits.
+        """
+        if not isinstance(limits, RobotLimits):
+            raise InvalidInputError(
+                f"limits: must be a gdil.RobotLimits (e.g. robot.limits), got {type(limits).__name__}"
+            )
+        if limits.dof != self.q.shape[1]:
+            raise InvalidInputError(
+                f"limits: has {limits.dof} joints, the trajectory {self.q.shape[1]}"
+            )
+        t = self._grid(rate_hz)
+        q, qd, qdd, qddd = self.joint_curve.evaluate(t, order=3)
+        # Steps of q̈ at the rests (0 on either side of a quintic piece).
+        jumps = [np.abs(qdd[0]), np.abs(qdd[-1])]
+        for i in self.joint_curve.rests[1:-1]:
+            k = int(np.searchsorted(t, self.times[i]))
+            lo, hi = max(k - 1, 0), min(k + 1, len(t) - 1)
+            jumps.append(np.abs(qdd[hi] - qdd[lo]))
+        qddd = np.vstack([qddd, np.stack(jumps) * float(rate_hz)])
+        rv, ra, rj = peak_ratios(qd, qdd, qddd, limits)
+        margin = np.minimum(q.min(axis=0) - limits.lower, limits.upper - q.max(axis=0))
+        return LimitReport(rv, ra, rj, margin, limits.name, float(rate_hz))
+
+    def to_csv(self, path: str | os.PathLike, rate_hz: float = 1000.0) -> Path:
+        """Write the joint curve as a joint-position stream (libfranka's
+        ``JointPositions`` at ``rate_hz``): a header ``t,q1..qN``, one row per
+        sample, t from 0. Written to a temporary file and renamed, so a
+        failure never leaves a partial file. Returns the path.
+
+        Raises:
+            InvalidInputError: the directory does not exist or ``path`` is a directory.
+        """
+        path = Path(path)
+        if path.is_dir():
+            raise InvalidInputError(f"path: {path} is a directory; give a file name")
+        if not path.parent.is_dir():
+            raise InvalidInputError(f"path: directory {path.parent} does not exist")
+        t, q, _, _ = self.sample(rate_hz)
+        data = np.column_stack([t - t[0], q])
+        header = ",".join(["t", *(f"q{j + 1}" for j in range(q.shape[1]))])
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w") as f:
+                np.savetxt(f, data, delimiter=",", header=header, comments="", fmt="%.9g")
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+    def reference(
+        self, start: int, stop: int, rate_hz: float, q_start: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The joint curve from waypoint ``start`` to ``stop`` (both rests),
+        sampled at ``rate_hz`` with t from 0: what an executor tracks between
+        two gripper actions. ``q_start`` replaces waypoint ``start`` (the arm
+        stopped elsewhere, e.g. by a guarded place); the piece is then rebuilt
+        through the moved waypoint with the same times.
+        """
+        t_w = self.times[start : stop + 1] - self.times[start]
+        curve = self.joint_curve
+        if q_start is not None:
+            q = self.q[start : stop + 1].copy()
+            q[0] = q_start
+            rests = [i - start for i in curve.rests if start < i < stop]
+            curve = JointCurve(t_w, q, rests, self.curve)
+            offset = 0.0
+        else:
+            offset = float(self.times[start])
+        n = int(np.floor(t_w[-1] * rate_hz + 1e-9))
+        t = np.arange(n + 1) / float(rate_hz)
+        if t[-1] < t_w[-1] - 1e-12:
+            t = np.append(t, t_w[-1])
+        q, qd, qdd = curve.evaluate(t + offset, order=2)
+        return t, q, qd, qdd
 
     def plot(self, axes=None):
         """Plot the end-effector path (3-D), D and the position error over time."""
@@ -108,4 +324,11 @@ class JointTrajectory:
         return axes
 
 
-__all__ = ["GripperEvent", "JointTrajectory"]
+__all__ = [
+    "REVERSAL_DEADBAND",
+    "GripperEvent",
+    "JointTrajectory",
+    "LimitReport",
+    "path_length",
+    "reversals_per_100",
+]

@@ -18,7 +18,8 @@ previous direction, +z). :meth:`gdil.PoseOptimizer.solve_path` turns the
 waypoints into joint configurations (``use_optimizer=False``: damped
 least-squares IK, :meth:`gdil.Robot.ik`, as an ablation). The result is a
 timed :class:`JointTrajectory` that stays inside the joint position limits,
-respects the joint velocity limits (a segment is slowed down uniformly when a
+whose joint curve respects the velocity, acceleration and jerk limits at
+1 kHz (:mod:`gdil.plan.timing`: a segment is slowed down uniformly when a
 limit would be exceeded) and carries the end-effector path, D along it, the
 per-waypoint pose errors and the gripper events.
 
@@ -43,6 +44,8 @@ from ..geometry import _orthonormalize, slerp_rotations, top_down_rotation
 from ..learn.dmp import DMP
 from ..learn.dtw import align
 from ..robot.pose_optimizer import PoseOptimizer, PoseOptimizerConfig
+from ..robot.limits import RobotLimits
+from .timing import JointCurve, TimingConfig, time_scale
 from .trajectory import GripperEvent, JointTrajectory
 
 __all__ = [
@@ -160,9 +163,12 @@ class TSRILConfig:
         ik: keyword arguments of :meth:`gdil.Robot.ik` for the ablation.
         pregrasp_height, lift_height, above_place_height, retreat_height: the
             goal offsets along +z_B (m; spec §4.1: 0.10 m pre-grasp).
-        velocity_margin: fraction of the joint velocity limits the trajectory
-            may use; a segment whose waypoint-to-waypoint joint speed would
-            exceed it is slowed down uniformly.
+        timing: :class:`gdil.plan.timing.TimingConfig`: the joint curve
+            through the waypoints (quintic rest to rest) and the margin on
+            the limits; a segment whose curve exceeds ``margin × limits`` at
+            1 kHz is slowed down uniformly.
+        limits: the :class:`gdil.RobotLimits` the plan respects (None = the
+            robot's, ``robot.limits``).
         direction_eps: below this norm an acceleration/velocity is "zero"
             for the p_ee fallbacks.
     """
@@ -185,7 +191,8 @@ class TSRILConfig:
     lift_height: float = 0.10
     above_place_height: float = 0.15
     retreat_height: float = 0.10
-    velocity_margin: float = 0.9
+    timing: TimingConfig = field(default_factory=TimingConfig)
+    limits: RobotLimits | None = None
     direction_eps: float = 1e-6
 
     def validate(self) -> None:
@@ -199,10 +206,10 @@ class TSRILConfig:
             raise InvalidInputError(f"settle: must be finite and ≥ 0, got {self.settle!r}")
         if not (np.isfinite(self.tau_scale) and self.tau_scale > 0):
             raise InvalidInputError(f"tau_scale: must be positive, got {self.tau_scale!r}")
-        if not (0 < self.velocity_margin <= 1):
-            raise InvalidInputError(
-                f"velocity_margin: must be in (0, 1], got {self.velocity_margin!r}"
-            )
+        if not isinstance(self.timing, TimingConfig):
+            raise InvalidInputError("timing: must be a gdil.plan.timing.TimingConfig")
+        if self.limits is not None and not isinstance(self.limits, RobotLimits):
+            raise InvalidInputError("limits: must be None or a gdil.RobotLimits")
         if not isinstance(self.min_demos, (int, np.integer)) or self.min_demos < 1:
             raise InvalidInputError(f"min_demos: must be an int ≥ 1, got {self.min_demos!r}")
         for k in ("pregrasp_height", "lift_height", "above_place_height", "retreat_height"):
@@ -433,7 +440,7 @@ class TSRIL:
             "retreat": p_place + c.retreat_height * up,
         }
 
-    def _optimise(self, poses: np.ndarray, dirs: np.ndarray, q0: np.ndarray):
+    def _optimise(self, poses: np.ndarray, dirs: np.ndarray, q0: np.ndarray, times: np.ndarray):
         """A-PSO over the path with the optimiser's posture weight, then with
         each ``posture_retry`` weight while a waypoint stays unconverged.
         Every attempt but the last stops at its first unconverged waypoint;
@@ -443,7 +450,7 @@ class TSRIL:
         for i, w in enumerate(weights):
             last = i == len(weights) - 1
             cfg = dataclasses.replace(base, posture_weight=w, stop_at_unconverged=not last)
-            sol = PoseOptimizer(self.robot, cfg).solve_path(poses, dirs, q0)
+            sol = PoseOptimizer(self.robot, cfg).solve_path(poses, dirs, q0, times=times)
             if len(sol) == len(poses) and (last or sol.all_converged):
                 return sol
         return sol
@@ -462,11 +469,11 @@ class TSRIL:
             conv.append(bool(r.converged))
         return np.stack(qs), (np.asarray(pe), np.asarray(oe), np.asarray(conv))
 
-    def _solve(self, poses: np.ndarray, dirs: np.ndarray, q0: np.ndarray):
+    def _solve(self, poses: np.ndarray, dirs: np.ndarray, q0: np.ndarray, times: np.ndarray):
         """(q, D, position error, orientation error, pose error, converged)."""
         robot = self.robot
         if self.config.use_optimizer:
-            sol = self._optimise(poses, dirs, q0)
+            sol = self._optimise(poses, dirs, q0, times)
             return (
                 np.asarray(sol.q),
                 np.asarray(sol.manipulability),
@@ -576,7 +583,7 @@ class TSRIL:
         poses[:, 3, 3] = 1.0
 
         # Stage 2: joint configurations.
-        Q, D, pe, oe, f2, conv = self._solve(poses, dirs, q0)
+        Q, D, pe, oe, f2, conv = self._solve(poses, dirs, q0, times)
         Q = np.clip(Q, robot.lower, robot.upper)
 
         # Segment slices.
@@ -586,32 +593,8 @@ class TSRIL:
             slices[seg.name] = slice(start, start + len(ts))
             start += len(ts)
 
-        # Velocity limits: slow a segment down uniformly when needed.
-        vlim = cfg.velocity_margin * np.asarray(robot.velocity_limits, dtype=float)
-        dq = np.abs(np.diff(Q, axis=0))
-        dt_int = np.diff(times)
-        scale = {}
-        new_dt = dt_int.copy()
-        for seg in self.segments:
-            sl = slices[seg.name]
-            # Intervals ending at this segment's waypoints.
-            lo, hi = max(sl.start - 1, 0), sl.stop - 1
-            if hi <= lo:
-                scale[seg.name] = 1.0
-                continue
-            ratio = np.max(dq[lo:hi] / (dt_int[lo:hi, None] * vlim[None]))
-            f = max(1.0, float(ratio))
-            scale[seg.name] = f
-            new_dt[lo:hi] *= f
-        times = np.concatenate([[0.0], np.cumsum(new_dt)])
-        qd = np.zeros_like(Q)
-        if n > 2:
-            qd = np.gradient(Q, times, axis=0)
-        qd[0] = 0.0
-        qd[-1] = 0.0
-
-        # Gripper events at the end of a segment.
-        events: list[GripperEvent] = []
+        # Gripper events at the end of a segment: the arm is at rest there.
+        pending: list[tuple[str, float | None, str, int]] = []
         for seg in self.segments:
             if seg.gripper is None:
                 continue
@@ -619,15 +602,20 @@ class TSRIL:
             width = opening if seg.gripper == "close" else approach_opening
             if width is None and seg.gripper == "open":
                 width = getattr(robot, "gripper_max_opening", None)
-            events.append(
-                GripperEvent(
-                    float(times[last]),
-                    seg.gripper,
-                    None if width is None else float(width),
-                    seg.name,
-                    int(last),
-                )
-            )
+            pending.append((seg.gripper, None if width is None else float(width), seg.name, last))
+        rests = tuple(sorted({e[3] for e in pending}))
+
+        # Time parameterisation: stretch a segment uniformly until the joint
+        # curve fits margin × limits at 1 kHz (gdil.plan.timing).
+        limits = cfg.limits if cfg.limits is not None else robot.limits
+        times, scale = time_scale(times, Q, slices, limits, rests, cfg.timing)
+        curve = JointCurve(times, Q, rests, cfg.timing.curve)
+        qd = curve.evaluate(times, order=1)[1]
+        dq = np.abs(np.diff(Q, axis=0))
+        events = [
+            GripperEvent(float(times[last]), action, width, name, int(last))  # type: ignore[arg-type]
+            for action, width, name, last in pending
+        ]
 
         fk = np.asarray(robot.fk(Q))
         return JointTrajectory(
@@ -649,6 +637,8 @@ class TSRIL:
             time_scale=scale,
             rollouts=rollouts,
             max_joint_step=float(dq.max()) if len(dq) else 0.0,
+            rests=rests,
+            curve=cfg.timing.curve,
         )
 
     def __repr__(self) -> str:

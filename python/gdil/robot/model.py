@@ -26,6 +26,7 @@ import numpy as np
 from .. import _core
 from .._validation import as_float_array
 from ..errors import InvalidInputError
+from .limits import RobotLimits
 
 KINDS = ("dynamic", "yoshikawa", "chiacchio")
 
@@ -116,6 +117,7 @@ class Robot:
         gripper_max_opening: float,
         gripper_opening: float,
         q_home: np.ndarray,
+        limits: RobotLimits | None = None,
     ) -> None:
         self._chain = chain
         self.model = model
@@ -127,6 +129,15 @@ class Robot:
         if np.any(q_home < self.lower) or np.any(q_home > self.upper):
             raise InvalidInputError("q_home: must lie within the joint limits")
         self.q_home = q_home
+        if limits is None:
+            # The URDF has position and velocity limits only.
+            inf = np.full(chain.dof, np.inf)
+            limits = RobotLimits(
+                chain.lower, chain.upper, chain.velocity_limits, inf, inf, name="urdf"
+            )
+        elif not isinstance(limits, RobotLimits) or limits.dof != chain.dof:
+            raise InvalidInputError(f"limits: must be a RobotLimits with {chain.dof} joints")
+        self._limits = limits
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -139,6 +150,7 @@ class Robot:
         *,
         gripper_max_opening: float | None = None,
         q_home: Sequence[float] | None = None,
+        limits: RobotLimits | None = None,
     ) -> Robot:
         """Read a URDF with pinocchio and extract the chain to ``ee_frame``.
 
@@ -154,6 +166,8 @@ class Robot:
             gripper_max_opening: the gripper's maximum opening (m); default the
                 sum of the locked prismatic joints' upper limits.
             q_home: ready configuration; default the middle of the limits.
+            limits: :class:`RobotLimits`; default the URDF's position and
+                velocity limits with unlimited acceleration and jerk.
 
         Raises:
             FileNotFoundError: ``path`` does not exist.
@@ -275,6 +289,7 @@ class Robot:
             gripper_max_opening=gripper_max_opening,
             gripper_opening=opened,
             q_home=np.asarray(q_home, dtype=float),
+            limits=limits,
         )
 
     # ------------------------------------------------------------- properties
@@ -299,9 +314,14 @@ class Robot:
         return self._chain.upper
 
     @property
+    def limits(self) -> RobotLimits:
+        """Position, velocity, acceleration and jerk limits per joint."""
+        return self._limits
+
+    @property
     def velocity_limits(self) -> np.ndarray:
-        """Joint velocity limits (rad/s), shape (dof,)."""
-        return self._chain.velocity_limits
+        """Joint velocity limits (rad/s), shape (dof,) (``limits.velocity``)."""
+        return self._limits.velocity
 
     @property
     def effort_limits(self) -> np.ndarray:

@@ -345,6 +345,11 @@ class PoseOptimizerConfig:
     stop_at_unconverged: bool = False
     hold_position: float = 1e-2
     hold_orientation: float = 0.1
+    search_box: Literal["fixed", "dynamic"] = "dynamic"
+    search_box_margin: float = 0.5
+    search_box_min_halfwidth: float = 0.01
+    search_box_centre: Literal["extrapolation", "projection"] = "extrapolation"
+    continuity_weight: float = 1.0
     parallel_threshold: int = 16
 
     @classmethod
@@ -360,6 +365,8 @@ class PoseOptimizerConfig:
             "posture_weight": 0.0,
             "hold_position": 0.0,
             "hold_orientation": 0.0,
+            "search_box": "fixed",
+            "continuity_weight": 0.0,
         }
         base.update(overrides)
         return cls(**base)  # type: ignore[arg-type]
@@ -495,6 +502,15 @@ class PoseOptimizer:
         # The core validates every field on each call (named InvalidInputError).
         self._cfg = self.config._as_dict()
         self._cfg["posture"] = self._posture(self.config.posture)
+        limits = getattr(robot, "limits", None)
+        if limits is not None and np.isfinite(limits.acceleration).all():
+            self._cfg["velocity_limits"] = [float(v) for v in limits.velocity]
+            self._cfg["acceleration_limits"] = [float(v) for v in limits.acceleration]
+        elif self.config.search_box == "dynamic":
+            raise InvalidInputError(
+                "search_box: 'dynamic' needs a robot with finite acceleration limits "
+                "(robot.limits, e.g. gdil.robot.panda())"
+            )
 
     def _posture(self, p: object) -> list[float] | None:
         if isinstance(p, str):
@@ -535,14 +551,26 @@ class PoseOptimizer:
         q = self._q("q_prev", q_prev)
         return self._run(T[None], p[None], q)[0]
 
-    def solve_path(self, target_poses: object, directions: object, q0: object) -> PathSolution:
+    def solve_path(
+        self,
+        target_poses: object,
+        directions: object,
+        q0: object,
+        times: object | None = None,
+    ) -> PathSolution:
         """Solve a discretised trajectory in one Rust call, waypoint after
         waypoint, each warm-started from the previous solution.
 
         Args:
             target_poses: array, shape (n, 4, 4).
             directions: array, shape (n, 3) (or (3,) for one direction everywhere).
-            q0: array, shape (dof,): configuration before the first waypoint.
+            q0: array, shape (dof,): configuration before the first waypoint
+                (the arm is at rest there).
+            times: array, shape (n,), strictly increasing (s): the waypoint
+                times. They size ``search_box="dynamic"`` and give the
+                extrapolation of ``continuity_weight``; without them every
+                waypoint uses the fixed box and F3 is measured from the
+                previous waypoint.
         """
         T = as_float_array("target_poses", target_poses, ndim=3)
         if T.shape[1:] != (4, 4):
@@ -558,10 +586,17 @@ class PoseOptimizer:
             raise ShapeError(f"directions must have shape ({n}, 3), got {p.shape}")
         self._directions("directions", p)
         q = self._q("q0", q0)
-        return self._run(T, p, q)
+        t = None
+        if times is not None:
+            t = as_float_array("times", times, shape=(n,))
+            if n > 1 and np.any(np.diff(t) <= 0):
+                raise InvalidInputError("times: must be strictly increasing")
+        return self._run(T, p, q, t)
 
-    def _run(self, T: np.ndarray, p: np.ndarray, q: np.ndarray) -> PathSolution:
-        out = _core.pose_solve_path(self._chain, T, p, q, self._cfg)
+    def _run(
+        self, T: np.ndarray, p: np.ndarray, q: np.ndarray, times: np.ndarray | None = None
+    ) -> PathSolution:
+        out = _core.pose_solve_path(self._chain, T, p, q, self._cfg, times)
         qs, d, f2, pe, oe, it, ev, stalled, conv = out
         return PathSolution(
             q=qs,

@@ -317,6 +317,7 @@ class Executor:
         q,
         qd=None,
         *,
+        qdd=None,
         hold: float = 0.0,
         stop_on_collision: bool = False,
         place_guard: tuple[str, float] | None = None,
@@ -332,6 +333,11 @@ class Executor:
             times: array, shape (n,), increasing (s).
             q: array, shape (n, 7), joint positions (rad).
             qd: array, shape (n, 7), joint velocities; default ``np.gradient``.
+            qdd: array, shape (n, 7), joint accelerations of a dense reference
+                (e.g. :meth:`gdil.JointTrajectory.reference` at the physics
+                rate): then (t, q, qd) are interpolated by the Hermite cubic
+                between the samples and ``qdd`` linearly, and the inertia of
+                the feed-forward is taken every 50 ms of reference.
             hold: extra time at the final point (s).
             stop_on_collision: stop at the first robot-environment contact.
             place_guard: ``(object, t_from)``: from ``t_from`` seconds into the
@@ -353,7 +359,14 @@ class Executor:
         t = t - t[0]
         n_steps = max(1, round((t[-1] + hold) / self.dt))
         ts = (np.arange(n_steps) + 1) * self.dt  # reference at the end of each step
-        if self.interpolation == "hermite" and len(t) > 1:
+        M_at = Q
+        if qdd is not None and len(t) > 1:
+            QDD = as_float_array("qdd", qdd, shape=(len(t), 7))
+            qref, qdref, _, knot = _hermite(t, Q, QD, ts)
+            qddref = np.column_stack([np.interp(ts, t, QDD[:, j]) for j in range(7)])
+            stride = max(1, round(0.05 / float(np.median(np.diff(t)))))
+            M_at, knot = Q[::stride], np.minimum((knot + stride // 2) // stride, (len(t) - 1) // stride)
+        elif self.interpolation == "hermite" and len(t) > 1:
             qref, qdref, qddref, knot = _hermite(t, Q, QD, ts)
         else:
             qref = np.column_stack([np.interp(ts, t, Q[:, j]) for j in range(7)])
@@ -365,7 +378,7 @@ class Executor:
             tau = qdref * self.joint_damping
             if qddref is not None:
                 qddref[ts > t[-1]] = 0.0
-                M = self._arm_inertia(Q)
+                M = self._arm_inertia(M_at)
                 tau += np.einsum("kij,kj->ki", M[knot], qddref)
             ctrl += tau / self.kp
         lo = self.model.actuator_ctrlrange[self.act, 0]

@@ -330,7 +330,28 @@ pub enum SearchBox {
     /// A waypoint left unconverged in it is re-solved in the fixed box.
     /// Needs the waypoint times and [`PoseConfig::acceleration_limits`]
     /// (velocity limits optional); without times the fixed box is used.
-    Dynamic { margin: f64, min_halfwidth: f64 },
+    Dynamic {
+        margin: f64,
+        min_halfwidth: f64,
+        centre: BoxCentre,
+    },
+}
+
+/// Where the dynamic box is centred.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BoxCentre {
+    /// The constant-velocity extrapolation θ_pred (the box bounds the change
+    /// of joint velocity; self-motion keeps its momentum; default).
+    #[default]
+    Extrapolation,
+    /// The damped-least-squares continuation θ_dls: the refinement of
+    /// θ_prev onto the target (the box bounds the self-motion per waypoint
+    /// to h, so the path is the DLS path plus a bounded drift along the
+    /// self-motion manifold). F₃'s reference is θ_dls plus the previous
+    /// waypoint's self-motion (θ_{k−1} − θ_dls,k−1), scaled by Δt_k/Δt_{k−1}:
+    /// a steady drift. Smoother, but on recorded task plans it kept only
+    /// ~5 % of the D gain.
+    Projection,
 }
 
 impl SearchBox {
@@ -343,6 +364,7 @@ impl SearchBox {
         SearchBox::Dynamic {
             margin: Self::DEFAULT_MARGIN,
             min_halfwidth: Self::DEFAULT_MIN_HALFWIDTH,
+            centre: BoxCentre::default(),
         }
     }
 }
@@ -431,6 +453,7 @@ impl PoseConfig {
         if let SearchBox::Dynamic {
             margin,
             min_halfwidth,
+            ..
         } = self.search_box
         {
             if !(margin.is_finite() && margin > 0.0) {
@@ -916,6 +939,7 @@ impl Region {
         upper: &[f64],
         q_prev: &[f64],
         pred: &[f64],
+        reference: &[f64],
         dt: f64,
         accel: &[f64],
         vel: Option<&[f64]>,
@@ -938,13 +962,13 @@ impl Region {
             .iter()
             .map(|a| (margin * a * dt * dt).clamp(min_halfwidth, cap))
             .collect();
-        let lo = (0..n).map(|j| (centre[j] - h[j]).max(vlo[j])).collect();
-        let hi = (0..n).map(|j| (centre[j] + h[j]).min(vhi[j])).collect();
+        let lo: Vec<f64> = (0..n).map(|j| (centre[j] - h[j]).max(vlo[j])).collect();
+        let hi: Vec<f64> = (0..n).map(|j| (centre[j] + h[j]).min(vhi[j])).collect();
         Region {
+            centre: clamp_into(reference, &lo, &hi),
             lo,
             hi,
-            start: centre.clone(),
-            centre,
+            start: centre,
             inv_h: h.iter().map(|h| 1.0 / h).collect(),
         }
     }
@@ -1421,10 +1445,11 @@ pub fn solve_path_timed<A: ArmModel>(
             SearchBox::Dynamic {
                 margin,
                 min_halfwidth,
+                centre,
             },
-            Some(t),
+            Some(_),
             Some(a),
-        ) => Some((margin, min_halfwidth, t, a.as_slice())),
+        ) => Some((margin, min_halfwidth, centre, a.as_slice())),
         (SearchBox::Dynamic { .. }, Some(_), None) => {
             return Err(GdilError::invalid(
                 "acceleration_limits",
@@ -1442,6 +1467,8 @@ pub fn solve_path_timed<A: ArmModel>(
     let mut out: Vec<PoseSolution> = Vec::with_capacity(targets.len());
     let mut q_prev = q0.to_vec();
     let mut pred = q0.to_vec();
+    // θ_dls of the previous waypoint and its Δt (BoxCentre::Projection).
+    let mut prev_dls: Option<(Vec<f64>, f64)> = None;
     for (k, (target, dir)) in targets.iter().zip(&dirs).enumerate() {
         intr.check()?;
         let seed = if cfg.seed_per_waypoint {
@@ -1461,17 +1488,34 @@ pub fn solve_path_timed<A: ArmModel>(
         }
         let fixed = Region::fixed(lower, upper, &q_prev, times.map(|_| pred.as_slice()), cfg);
         let region = match (dynamic, times) {
-            (Some((margin, min_h, _, accel)), Some(t)) => {
+            (Some((margin, min_h, centre, accel)), Some(t)) => {
                 let dt = if k > 0 {
                     t[k] - t[k - 1]
                 } else {
                     t.get(1).map_or(0.1, |t1| t1 - t[0])
                 };
+                let (box_centre, reference) = match centre {
+                    BoxCentre::Extrapolation => (pred.clone(), pred.clone()),
+                    BoxCentre::Projection => {
+                        let (q_dls, _) =
+                            refine(arm, target, &fixed.start, &fixed.lo, &fixed.hi, cfg);
+                        let mut reference = q_dls.clone();
+                        if let (Some((d, dt_prev)), Some(last)) = (&prev_dls, out.last()) {
+                            let r = dt / dt_prev;
+                            for j in 0..n {
+                                reference[j] += r * (last.q[j] - d[j]);
+                            }
+                        }
+                        prev_dls = Some((q_dls.clone(), dt));
+                        (q_dls, reference)
+                    }
+                };
                 Region::dynamic(
                     lower,
                     upper,
                     &q_prev,
-                    &pred,
+                    &box_centre,
+                    &reference,
                     dt,
                     accel,
                     cfg.velocity_limits.as_deref(),

@@ -1,0 +1,226 @@
+"""Time parameterisation: a smooth joint curve through the waypoints, slowed until it fits the limits.
+
+The planned waypoints are joined, rest to rest (the start, every gripper
+action, the end), by one interpolating spline per joint:
+
+- ``"quintic"`` (default): a degree-5 B-spline through every waypoint with
+  zero velocity and acceleration at both rests (scipy's
+  ``make_interp_spline(k=5)``). It is C⁴ inside a piece and C² across rests,
+  so the jerk is finite everywhere: what libfranka's joint-position
+  interface needs (it differentiates the 1 kHz stream three times).
+- ``"cubic"``: a clamped cubic spline (``CubicSpline(bc_type="clamped")``):
+  C², zero velocity at rests, but its acceleration jumps from 0 at a rest,
+  so the 1 kHz stream sees a jerk of ``|q̈|·rate`` there.
+
+:func:`time_scale` then stretches the waypoint times uniformly per TS-RIL
+segment, so each segment keeps its demonstrated velocity profile (as the
+DMP's τ does): a segment whose curve exceeds ``margin × limits`` is slowed
+by ``s = max(r_v, √r_a, ∛r_j)`` (a uniform stretch by s scales v, a and j
+by 1/s, 1/s², 1/s³), the curve is rebuilt and the check repeated on the
+1 kHz samples until every segment fits (neighbouring segments share the
+spline, hence the repeat). If that has not settled after ``max_rounds``,
+each rest-to-rest piece is stretched as a whole, which is exact.
+
+Why scipy's splines and not a time-optimal parameterisation (toppra) or an
+online jerk-limited generator (ruckig): the issue asks for a uniform stretch
+per segment that keeps the demonstrated timing, which is closed-form on an
+interpolating spline; toppra would re-time every waypoint (time-optimal, the
+demonstrated profile lost), and ruckig's community edition plans between two
+states only (intermediate waypoints are in its Pro edition). The spline
+evaluation is vectorised numpy (a few ms per task at 1 kHz): no Rust needed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from scipy.interpolate import CubicSpline, make_interp_spline
+
+from ..errors import InvalidInputError
+from ..robot.limits import RobotLimits
+
+__all__ = ["JointCurve", "TimingConfig", "peak_ratios", "time_scale"]
+
+Curve = Literal["quintic", "cubic"]
+
+
+@dataclass(frozen=True)
+class TimingConfig:
+    """How a planned path is turned into a timed joint curve.
+
+    Attributes:
+        curve: ``"quintic"`` (C⁴ pieces, zero velocity and acceleration at
+            rests; default) or ``"cubic"`` (clamped cubic).
+        margin: fraction of the limits the curve may use (0.9).
+        rate_hz: rate at which the limits are verified (1 kHz, libfranka's).
+        max_rounds: per-segment scaling rounds before the exact per-piece
+            fallback.
+    """
+
+    curve: Curve = "quintic"
+    margin: float = 0.9
+    rate_hz: float = 1000.0
+    max_rounds: int = 12
+
+    def __post_init__(self) -> None:
+        if self.curve not in ("quintic", "cubic"):
+            raise InvalidInputError(f"curve: must be 'quintic' or 'cubic', got {self.curve!r}")
+        if not (0 < self.margin <= 1):
+            raise InvalidInputError(f"margin: must be in (0, 1], got {self.margin!r}")
+        if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
+            raise InvalidInputError(f"rate_hz: must be finite and > 0, got {self.rate_hz!r}")
+        if not isinstance(self.max_rounds, int) or self.max_rounds < 0:
+            raise InvalidInputError(f"max_rounds: must be an int ≥ 0, got {self.max_rounds!r}")
+
+
+def _piece(t: np.ndarray, q: np.ndarray, curve: Curve):
+    """One rest-to-rest spline through (t, q), shape (m,), (m, dof)."""
+    zero = np.zeros(q.shape[1])
+    if curve == "cubic" or len(t) < 2:
+        if len(t) < 2:
+            raise InvalidInputError("a curve piece needs at least two waypoints")
+        return CubicSpline(t, q, bc_type="clamped", axis=0)
+    return make_interp_spline(t, q, k=5, bc_type=([(1, zero), (2, zero)], [(1, zero), (2, zero)]))
+
+
+class JointCurve:
+    """Piecewise spline through timed waypoints, at rest at ``rests``.
+
+    Args:
+        times: array, shape (n,), strictly increasing (s).
+        q: array, shape (n, dof).
+        rests: waypoint indices where the arm stops (0 and n − 1 are added).
+        curve: ``"quintic"`` or ``"cubic"`` (see the module docstring).
+    """
+
+    def __init__(
+        self, times: np.ndarray, q: np.ndarray, rests: Sequence[int] = (), curve: Curve = "quintic"
+    ) -> None:
+        t = np.asarray(times, dtype=float)
+        Q = np.asarray(q, dtype=float)
+        n = len(t)
+        if n < 2 or Q.shape[0] != n or np.any(np.diff(t) <= 0):
+            raise InvalidInputError(
+                "times, q: need at least two waypoints with strictly increasing times"
+            )
+        cuts = sorted({0, n - 1, *(int(i) for i in rests if 0 < int(i) < n - 1)})
+        self.times, self.q, self.curve = t, Q, curve
+        self.rests = tuple(cuts)
+        self.pieces = [
+            (t[a], t[b], _piece(t[a : b + 1], Q[a : b + 1], curve))
+            for a, b in zip(cuts[:-1], cuts[1:], strict=True)
+        ]
+
+    @property
+    def dof(self) -> int:
+        return int(self.q.shape[1])
+
+    def evaluate(self, ts: np.ndarray, order: int = 2) -> list[np.ndarray]:
+        """Derivatives 0..``order`` at ``ts`` (each (m, dof)); before the start
+        and after the end the arm is at rest at the first / last waypoint."""
+        ts = np.asarray(ts, dtype=float)
+        out = [np.zeros((len(ts), self.dof)) for _ in range(order + 1)]
+        out[0][:] = self.q[0]
+        out[0][ts >= self.times[-1]] = self.q[-1]
+        starts = np.array([p[0] for p in self.pieces])
+        k = np.clip(np.searchsorted(starts, ts, side="right") - 1, 0, len(self.pieces) - 1)
+        inside = (ts >= self.times[0]) & (ts <= self.times[-1])
+        for i, (_, _, spl) in enumerate(self.pieces):
+            m = inside & (k == i)
+            if not m.any():
+                continue
+            for d in range(order + 1):
+                out[d][m] = spl(ts[m], d) if d else spl(ts[m])
+        return out
+
+
+def peak_ratios(
+    qd: np.ndarray, qdd: np.ndarray, qddd: np.ndarray, limits: RobotLimits
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Peak |q̇|/v_max, |q̈|/a_max, |q⃛|/j_max per joint (each (dof,)) of stacked samples."""
+
+    def peak(x: np.ndarray, lim: np.ndarray) -> np.ndarray:
+        if len(x) == 0:
+            return np.zeros(len(lim))
+        return np.abs(x).max(axis=0) / lim
+
+    return peak(qd, limits.velocity), peak(qdd, limits.acceleration), peak(qddd, limits.jerk)
+
+
+def _grid(t0: float, t1: float, rate_hz: float) -> np.ndarray:
+    n = max(1, int(np.floor((t1 - t0) * rate_hz + 1e-9)))
+    return np.append(t0 + np.arange(n) / rate_hz, t1)
+
+
+def _factor(curve: JointCurve, t0: float, t1: float, limits: RobotLimits, cfg: TimingConfig):
+    """The closed-form stretch s ≥ 1 that brings [t0, t1] within margin × limits."""
+    _, qd, qdd, qddd = curve.evaluate(_grid(t0, t1, cfg.rate_hz), order=3)
+    rv, ra, rj = peak_ratios(qd, qdd, qddd, limits)
+    m = cfg.margin
+    return max(1.0, float(rv.max()) / m, np.sqrt(float(ra.max()) / m), np.cbrt(float(rj.max()) / m))
+
+
+def time_scale(
+    times: np.ndarray,
+    q: np.ndarray,
+    segments: dict[str, slice],
+    limits: RobotLimits,
+    rests: Sequence[int] = (),
+    config: TimingConfig | None = None,
+) -> tuple[np.ndarray, dict[str, float]]:
+    """Stretch the waypoint times per segment until the curve fits ``margin × limits``.
+
+    Args:
+        times: array, shape (n,): planned waypoint times (s), increasing.
+        q: array, shape (n, dof): waypoints.
+        segments: ``{name: slice}``; a segment owns the intervals that end at
+            its waypoints.
+        limits: the :class:`RobotLimits` to respect.
+        rests: waypoint indices where the arm stops (gripper actions).
+        config: :class:`TimingConfig`.
+
+    Returns:
+        (new times (n,), ``{segment: total stretch ≥ 1}``).
+    """
+    cfg = config or TimingConfig()
+    t = np.asarray(times, dtype=float).copy()
+    dt = np.diff(t)
+    owner = np.full(len(dt), -1)
+    names = list(segments)
+    for k, name in enumerate(names):
+        sl = segments[name]
+        owner[max(sl.start - 1, 0) : max(sl.stop - 1, 0)] = k
+    total = np.ones(len(names))
+
+    def rebuild() -> tuple[np.ndarray, JointCurve]:
+        tt = np.concatenate([[t[0]], t[0] + np.cumsum(dt)])
+        return tt, JointCurve(tt, q, rests, cfg.curve)
+
+    tt, curve = rebuild()
+    for _ in range(cfg.max_rounds):
+        f = np.ones(len(names))
+        for k in range(len(names)):
+            idx = np.flatnonzero(owner == k)
+            if idx.size:
+                f[k] = _factor(curve, tt[idx[0]], tt[idx[-1] + 1], limits, cfg)
+        if np.all(f <= 1.0):
+            break
+        # A small overshoot so that a segment fits after its neighbours move.
+        f = np.where(f > 1.0, f * 1.02, 1.0)
+        for k in np.flatnonzero(f > 1.0):
+            dt[owner == k] *= f[k]
+            total[k] *= f[k]
+        tt, curve = rebuild()
+    else:
+        # Exact fallback: stretch each rest-to-rest piece as a whole.
+        for a, b in zip(curve.rests[:-1], curve.rests[1:], strict=True):
+            s = _factor(curve, tt[a], tt[b], limits, cfg)
+            if s > 1.0:
+                dt[a:b] *= s
+                for k in set(owner[a:b].tolist()) - {-1}:
+                    total[k] *= s
+        tt, curve = rebuild()
+    return tt, {name: float(total[k]) for k, name in enumerate(names)}
