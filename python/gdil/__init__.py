@@ -43,6 +43,7 @@ from .plan import (  # noqa: E402
     GDILConfig,
     GraspTarget,
     JointTrajectory,
+    LimitReport,
     Segment,
     TSRILConfig,  # noqa: E402
 )
@@ -52,6 +53,7 @@ from .robot import (  # noqa: E402  # noqa: E402
     PoseOptimizer,
     PoseOptimizerConfig,
     Robot,
+    RobotLimits,
     RobotModelError,
     RobotState,
     Solution,
@@ -82,7 +84,8 @@ __all__ += [
     "plot_detection",
 ]
 __all__ += ["PathSolution", "PoseOptimizer", "PoseOptimizerConfig", "Solution", "pso"]
-__all__ += ["GDIL", "GDILConfig", "GraspTarget", "JointTrajectory", "Segment"]
+__all__ += ["GDIL", "GDILConfig", "GraspTarget", "JointTrajectory", "LimitReport", "Segment"]
+__all__ += ["RobotLimits"]
 __all__ += ["TSRIL", "TSRILConfig"]
 
 

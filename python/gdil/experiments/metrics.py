@@ -36,6 +36,13 @@ class ObjectOutcome:
     reason: str = ""  # one of FAILURE_REASONS when not successful
     d_max: float = 0.0  # D of the chosen grasp (Eq. 26)
     ct_s: float = 0.0  # planning wall time for this object (detection share + TS-RIL + PSO)
+    # The planned joint curve (JointTrajectory.measures; NaN = not planned):
+    peak_velocity: float = float("nan")  # peak |q̇| / limit at 1 kHz
+    peak_acceleration: float = float("nan")  # peak |q̈| / limit
+    peak_jerk: float = float("nan")  # peak |q⃛| / limit
+    within_limits: float = float("nan")  # 1.0 when every ratio ≤ 1 and inside the position limits
+    path_length: float = float("nan")  # Σ‖Δq‖ over the waypoints (rad)
+    reversals: float = float("nan")  # joint direction reversals per 100 waypoints
 
 
 @dataclass
@@ -114,6 +121,30 @@ class Summary:
     sr_object_ci: tuple[float, float]
     sr_task_ci: tuple[float, float]
     failures: dict[str, int]
+    # Medians over planned picks of ObjectOutcome's motion measures, and the
+    # share of picks within the limits.
+    motion: dict[str, float] = field(default_factory=dict)
+
+
+MOTION_MEASURES = (
+    "peak_velocity",
+    "peak_acceleration",
+    "peak_jerk",
+    "path_length",
+    "reversals",
+)
+
+
+def _motion(objects: Sequence[ObjectOutcome]) -> dict[str, float]:
+    planned = [o for o in objects if np.isfinite(o.path_length)]
+    out = {
+        k: float(np.median([getattr(o, k) for o in planned])) if planned else float("nan")
+        for k in MOTION_MEASURES
+    }
+    out["within_limits"] = (
+        float(np.mean([o.within_limits for o in planned])) if planned else float("nan")
+    )
+    return out
 
 
 def _mean(xs: Sequence[float]) -> float:
@@ -149,6 +180,7 @@ def summarize(variant: str, trials: Iterable[TrialResult]) -> Summary:
         sr_object_ci=wilson_interval(n_obj_ok, n_obj),
         sr_task_ci=wilson_interval(n_task_ok, len(ts)),
         failures=failures,
+        motion=_motion([o for t in ok for o in t.objects]),
     )
 
 
@@ -168,5 +200,22 @@ def table_markdown(summaries: Sequence[Summary]) -> str:
             f"| {s.et_s:.2f} | {s.manipulability:.4f} | {s.rmse_m * 1e3:.3f} "
             f"| {100 * s.sr_object:.1f} [{100 * lo:.0f}–{100 * hi:.0f}] "
             f"| {100 * s.sr_task:.1f} [{100 * tlo:.0f}–{100 * thi:.0f}] | {fails} |"
+        )
+    lines += [
+        "",
+        "Planned joint curves, medians per pick (ratios to Franka's limits at 1 kHz):",
+        "",
+        "| Variant | peak v ratio | peak a ratio | peak j ratio | within limits (%) "
+        "| joint path (rad) | reversals / 100 wp |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for s in summaries:
+        m = s.motion
+        if not m:
+            continue
+        lines.append(
+            f"| {s.variant} | {m['peak_velocity']:.2f} | {m['peak_acceleration']:.2f} "
+            f"| {m['peak_jerk']:.2f} | {100 * m['within_limits']:.0f} | {m['path_length']:.2f} "
+            f"| {m['reversals']:.0f} |"
         )
     return "\n".join(lines)

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from .loop import GDIL, GDILConfig, PickLog, TrialLog
-from .trajectory import GripperEvent, JointTrajectory
+from .timing import JointCurve, TimingConfig
+from .trajectory import GripperEvent, JointTrajectory, LimitReport
 from .tsril import DEFAULT_SEGMENTS, TSRIL, GraspTarget, Segment, TSRILConfig, default_segments
 
 __all__ = [
@@ -12,11 +13,14 @@ __all__ = [
     "GDILConfig",
     "GraspTarget",
     "GripperEvent",
+    "JointCurve",
     "JointTrajectory",
+    "LimitReport",
     "PickLog",
     "Segment",
     "TSRIL",
     "TSRILConfig",
+    "TimingConfig",
     "TrialLog",
     "default_segments",
 ]

@@ -16,6 +16,7 @@ planned waypoints; SR per object and per task.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -382,6 +383,7 @@ class GDIL:
                     )
                 else:  # still on the table (or stuck in the fingers): it slipped
                     outcome = ObjectOutcome(name, kinds[name], False, "slipped", grasp.d, ct_obj)
+                outcome = dataclasses.replace(outcome, **traj.measures(self.robot.limits))
                 if outcome.success or attempts[name] >= cfg.max_attempts or where == "outside":
                     outcomes[name] = outcome
                 if record:

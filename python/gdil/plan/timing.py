@@ -1,4 +1,4 @@
-"""Time parameterisation: a smooth joint curve through the waypoints, slowed until it fits the limits.
+"""Time parameterisation: a smooth joint curve through the waypoints, slowed to fit the limits.
 
 The planned waypoints are joined, rest to rest (the start, every gripper
 action, the end), by one interpolating spline per joint:

@@ -186,6 +186,21 @@ class JointTrajectory:
         """Joint direction reversals per 100 waypoints (:func:`reversals_per_100`)."""
         return reversals_per_100(self.q)
 
+    def measures(self, limits: RobotLimits, rate_hz: float = 1000.0) -> dict[str, float]:
+        """The per-pick motion measures of the bench report: peak velocity,
+        acceleration and jerk ratios (:meth:`check`), ``within_limits``
+        (1.0/0.0), joint ``path_length`` (rad) and ``reversals`` per 100
+        waypoints."""
+        r = self.check(limits, rate_hz)
+        return {
+            "peak_velocity": r.peak_velocity,
+            "peak_acceleration": r.peak_acceleration,
+            "peak_jerk": r.peak_jerk,
+            "within_limits": float(r.ok),
+            "path_length": self.path_length,
+            "reversals": self.reversals_per_100,
+        }
+
     @cached_property
     def joint_curve(self) -> JointCurve:
         """The joint curve through every waypoint, at rest at :attr:`rests`
@@ -224,7 +239,8 @@ class JointTrajectory:
         """
         if not isinstance(limits, RobotLimits):
             raise InvalidInputError(
-                f"limits: must be a gdil.RobotLimits (e.g. robot.limits), got {type(limits).__name__}"
+                "limits: must be a gdil.RobotLimits (e.g. robot.limits), "
+                f"got {type(limits).__name__}"
             )
         if limits.dof != self.q.shape[1]:
             raise InvalidInputError(

@@ -43,8 +43,8 @@ from ..errors import InvalidInputError, NotFittedError, ShapeError
 from ..geometry import _orthonormalize, slerp_rotations, top_down_rotation
 from ..learn.dmp import DMP
 from ..learn.dtw import align
-from ..robot.pose_optimizer import PoseOptimizer, PoseOptimizerConfig
 from ..robot.limits import RobotLimits
+from ..robot.pose_optimizer import PoseOptimizer, PoseOptimizerConfig
 from .timing import JointCurve, TimingConfig, time_scale
 from .trajectory import GripperEvent, JointTrajectory
 

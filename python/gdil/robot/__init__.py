@@ -2,20 +2,30 @@
 
 from __future__ import annotations
 
-from .franka import PANDA_GRIPPER_MAX_OPENING, PANDA_Q_HOME, panda
+from .franka import (
+    PANDA_GRIPPER_MAX_OPENING,
+    PANDA_LIMIT_PROFILES,
+    PANDA_Q_HOME,
+    panda,
+    panda_limits,
+)
+from .limits import RobotLimits
 from .model import IkSolution, Robot, RobotModelError, RobotState
 from .pose_optimizer import PathSolution, PoseOptimizer, PoseOptimizerConfig, Solution
 
 __all__ = [
     "PANDA_GRIPPER_MAX_OPENING",
+    "PANDA_LIMIT_PROFILES",
     "PANDA_Q_HOME",
     "IkSolution",
     "PathSolution",
     "PoseOptimizer",
     "PoseOptimizerConfig",
     "Robot",
+    "RobotLimits",
     "RobotModelError",
     "RobotState",
     "Solution",
     "panda",
+    "panda_limits",
 ]

@@ -58,7 +58,8 @@ def panda_limits(profile: str = "franka") -> RobotLimits:
         return PANDA_LIMIT_PROFILES[profile]
     except KeyError:
         raise InvalidInputError(
-            f"profile: unknown limit profile {profile!r}; choose from {sorted(PANDA_LIMIT_PROFILES)}"
+            f"profile: unknown limit profile {profile!r}; "
+            f"choose from {sorted(PANDA_LIMIT_PROFILES)}"
         ) from None
 
 

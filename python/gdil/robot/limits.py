@@ -67,7 +67,8 @@ class RobotLimits:
         if bad.size:
             j = int(bad[0])
             raise InvalidInputError(
-                f"lower, upper: joint {j + 1} has lower >= upper ({lower[j]} >= {arrays['upper'][j]})"
+                f"lower, upper: joint {j + 1} has lower >= upper "
+                f"({lower[j]} >= {arrays['upper'][j]})"
             )
         for name in ("velocity", "acceleration", "jerk"):
             a = arrays[name]

@@ -365,7 +365,10 @@ class Executor:
             qref, qdref, _, knot = _hermite(t, Q, QD, ts)
             qddref = np.column_stack([np.interp(ts, t, QDD[:, j]) for j in range(7)])
             stride = max(1, round(0.05 / float(np.median(np.diff(t)))))
-            M_at, knot = Q[::stride], np.minimum((knot + stride // 2) // stride, (len(t) - 1) // stride)
+            M_at, knot = (
+                Q[::stride],
+                np.minimum((knot + stride // 2) // stride, (len(t) - 1) // stride),
+            )
         elif self.interpolation == "hermite" and len(t) > 1:
             qref, qdref, qddref, knot = _hermite(t, Q, QD, ts)
         else:
