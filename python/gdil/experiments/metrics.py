@@ -40,7 +40,8 @@ class ObjectOutcome:
     peak_velocity: float = float("nan")  # peak |q̇| / limit at 1 kHz
     peak_acceleration: float = float("nan")  # peak |q̈| / limit
     peak_jerk: float = float("nan")  # peak |q⃛| / limit
-    within_limits: float = float("nan")  # 1.0 when every ratio ≤ 1 and inside the position limits
+    within_limits: float = float("nan")  # 1.0 when the v, a and j ratios are all ≤ 1
+    position_margin: float = float("nan")  # smallest distance to a position limit (rad)
     path_length: float = float("nan")  # Σ‖Δq‖ over the waypoints (rad)
     reversals: float = float("nan")  # joint direction reversals per 100 waypoints
 
@@ -132,6 +133,7 @@ MOTION_MEASURES = (
     "peak_jerk",
     "path_length",
     "reversals",
+    "position_margin",
 )
 
 

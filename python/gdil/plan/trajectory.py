@@ -83,12 +83,14 @@ class LimitReport:
         return float(self.jerk.max())
 
     @property
+    def within_dynamics(self) -> bool:
+        """Within every velocity, acceleration and jerk limit."""
+        return bool(max(self.peak_velocity, self.peak_acceleration, self.peak_jerk) <= 1.0)
+
+    @property
     def ok(self) -> bool:
         """Within every velocity, acceleration, jerk and position limit."""
-        return bool(
-            max(self.peak_velocity, self.peak_acceleration, self.peak_jerk) <= 1.0
-            and self.position_margin.min() >= 0.0
-        )
+        return self.within_dynamics and bool(self.position_margin.min() >= 0.0)
 
     def __str__(self) -> str:
         return (
@@ -189,14 +191,17 @@ class JointTrajectory:
     def measures(self, limits: RobotLimits, rate_hz: float = 1000.0) -> dict[str, float]:
         """The per-pick motion measures of the bench report: peak velocity,
         acceleration and jerk ratios (:meth:`check`), ``within_limits``
-        (1.0/0.0), joint ``path_length`` (rad) and ``reversals`` per 100
-        waypoints."""
+        (1.0 when within the velocity, acceleration and jerk limits, else
+        0.0), the ``position_margin`` (rad, negative = the curve leaves the
+        position limits), joint ``path_length`` (rad) and ``reversals`` per
+        100 waypoints."""
         r = self.check(limits, rate_hz)
         return {
             "peak_velocity": r.peak_velocity,
             "peak_acceleration": r.peak_acceleration,
             "peak_jerk": r.peak_jerk,
-            "within_limits": float(r.ok),
+            "within_limits": float(r.within_dynamics),
+            "position_margin": float(r.position_margin.min()),
             "path_length": self.path_length,
             "reversals": self.reversals_per_100,
         }
