@@ -238,8 +238,9 @@ class JointTrajectory:
         """Compare the joint curve with ``limits`` at ``rate_hz``.
 
         Velocity, acceleration and jerk are the curve's derivatives at the
-        samples (the jerk includes any acceleration step at a rest, seen by a
-        ``rate_hz`` stream as ``|Δq̈|·rate_hz``); the position margin is the
+        samples (the jerk includes any acceleration step at a rest, which the
+        third difference of a ``rate_hz`` position stream sees as
+        ``½|Δq̈|·rate_hz``; the quintic curve has none); the position margin is the
         smallest distance to the position limits.
         """
         if not isinstance(limits, RobotLimits):
@@ -259,7 +260,8 @@ class JointTrajectory:
             k = int(np.searchsorted(t, self.times[i]))
             lo, hi = max(k - 1, 0), min(k + 1, len(t) - 1)
             jumps.append(np.abs(qdd[hi] - qdd[lo]))
-        qddd = np.vstack([qddd, np.stack(jumps) * float(rate_hz)])
+        # A step Δq̈ shows in the stream's third difference as ½|Δq̈|·rate.
+        qddd = np.vstack([qddd, 0.5 * np.stack(jumps) * float(rate_hz)])
         rv, ra, rj = peak_ratios(qd, qdd, qddd, limits)
         margin = np.minimum(q.min(axis=0) - limits.lower, limits.upper - q.max(axis=0))
         return LimitReport(rv, ra, rj, margin, limits.name, float(rate_hz))

@@ -1,0 +1,281 @@
+"""Executable motion (issue 13): joint limits as data, the time parameterisation,
+JointTrajectory.sample/check/to_csv, the smooth A-PSO options and the executor."""
+
+from __future__ import annotations
+
+import gdil
+import numpy as np
+import pytest
+from gdil.errors import InvalidInputError, ShapeError
+from gdil.learn import demos
+from gdil.plan.timing import JointCurve, TimingConfig, time_scale
+from gdil.plan.trajectory import JointTrajectory, path_length, reversals_per_100
+from gdil.plan.tsril import TSRIL, GraspTarget, TSRILConfig
+from gdil.robot import PoseOptimizer, PoseOptimizerConfig, RobotLimits, panda_limits
+
+GRASP = GraspTarget(position=np.array([0.5, -0.1, 0.05]), yaw=0.3, opening=0.04)
+PLACE = np.array([0.35, 0.35, 0.15])
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return gdil.robots.panda()
+
+
+@pytest.fixture(scope="module")
+def plans(robot):
+    """A pick-and-place plan with the A-PSO (default) and one with DLS IK."""
+    T0 = robot.fk(robot.q_home)
+    d = demos.pick_and_place_demos(T0[:3, 3], GRASP.position, PLACE, n_demos=4, seed=1)
+    out = {}
+    for use in (True, False):
+        ts = TSRIL(robot, config=TSRILConfig(forcing="lwr", use_optimizer=use)).fit(d)
+        out[use] = ts.plan(T0, GRASP, PLACE, robot.q_home)
+    return out
+
+
+def _traj(times, q, rests=(), curve="quintic") -> JointTrajectory:
+    n, dof = q.shape
+    z3 = np.zeros((n, 3))
+    return JointTrajectory(
+        times=np.asarray(times, float),
+        q=q,
+        qd=np.zeros_like(q),
+        labels=["s"] * n,
+        segments={"s": slice(0, n)},
+        target_poses=np.tile(np.eye(4), (n, 1, 1)),
+        ee_path=z3,
+        ee_actual=z3,
+        directions=z3,
+        manipulability=np.zeros(n),
+        position_error=np.zeros(n),
+        orientation_error=np.zeros(n),
+        pose_error=np.zeros(n),
+        converged=np.ones(n, bool),
+        gripper_events=[],
+        time_scale={"s": 1.0},
+        rollouts={},
+        max_joint_step=0.0,
+        rests=tuple(rests),
+        curve=curve,
+    )
+
+
+def _zigzag(robot, n=30, dt=0.1, amp=0.2):
+    q = np.tile(robot.q_home, (n, 1))
+    q[:, 0] += amp * (np.arange(n) % 2)
+    return np.arange(n) * dt, q
+
+
+# ------------------------------------------------------------------ limits
+
+
+def test_panda_limits_are_franka_published_values(robot):
+    lim = robot.limits
+    assert lim.name == "franka"
+    np.testing.assert_array_equal(lim.velocity, [2.175] * 4 + [2.61] * 3)
+    np.testing.assert_array_equal(lim.acceleration, [15, 7.5, 10, 12.5, 15, 20, 20])
+    np.testing.assert_array_equal(lim.jerk, [7500, 3750, 5000, 6250, 7500, 10000, 10000])
+    np.testing.assert_allclose(lim.lower, robot.lower)
+    np.testing.assert_allclose(lim.upper, robot.upper)
+    np.testing.assert_array_equal(robot.velocity_limits, lim.velocity)
+    cons = gdil.robots.panda(limits="conservative").limits
+    np.testing.assert_array_equal(cons.acceleration, [3.75, 1.875, 2.5, 3.125, 3.75, 5, 5])
+    assert panda_limits("conservative") is cons
+    with pytest.raises(InvalidInputError, match="conservative"):
+        gdil.robots.panda(limits="fast")
+    with pytest.raises(ValueError):
+        lim.velocity[0] = 1.0  # read-only
+
+
+def test_robot_limits_validation(robot):
+    lim = robot.limits
+    args = [lim.lower, lim.upper, lim.velocity, lim.acceleration, lim.jerk]
+    RobotLimits(*args)
+    with pytest.raises(ShapeError, match="velocity"):
+        RobotLimits(lim.lower, lim.upper, lim.velocity[:6], lim.acceleration, lim.jerk)
+    with pytest.raises(InvalidInputError, match="joint 2"):
+        RobotLimits(lim.lower, np.where(np.arange(7) == 1, -5.0, lim.upper), *args[2:])
+    with pytest.raises(InvalidInputError, match="jerk"):
+        RobotLimits(*args[:4], np.zeros(7))
+    with pytest.raises(InvalidInputError):
+        RobotLimits(*args[:3], np.full(7, np.nan), lim.jerk)
+    assert np.isinf(RobotLimits(*args[:3], np.full(7, np.inf), lim.jerk).acceleration).all()
+    half = lim.scaled(0.5)
+    np.testing.assert_allclose(half.acceleration, 0.5 * lim.acceleration)
+
+
+# ------------------------------------------------------- curve and check
+
+
+@pytest.mark.parametrize("curve", ["quintic", "cubic"])
+def test_sample_passes_through_waypoints_and_rests(robot, curve):
+    t, q = _zigzag(robot, n=12, dt=0.5, amp=0.05)
+    tr = _traj(t, q, rests=(5,), curve=curve)
+    ts, qs, qds, _ = tr.sample(1000)
+    assert ts[0] == t[0] and ts[-1] == t[-1]
+    k = np.searchsorted(ts, t)
+    np.testing.assert_allclose(qs[k], q, atol=1e-3)
+    # At rest at the start, the rest waypoint and the end.
+    for i in (0, 5, 11):
+        assert np.abs(tr.joint_curve.evaluate(t[i : i + 1], 1)[1]).max() < 1e-9
+
+
+@pytest.mark.parametrize("curve", ["quintic", "cubic"])
+def test_check_agrees_with_finite_differences(robot, curve):
+    t, q = _zigzag(robot, n=10, dt=0.4, amp=0.1)
+    tr = _traj(t, q, curve=curve)
+    rate = 1000.0
+    ts, qs, qd, qdd = tr.sample(rate)
+    fd_v = np.diff(qs, axis=0) * rate
+    fd_a = np.diff(qd, axis=0) * rate
+    np.testing.assert_allclose(fd_v, 0.5 * (qd[1:] + qd[:-1]), atol=1e-3 * np.abs(qd).max())
+    np.testing.assert_allclose(fd_a, 0.5 * (qdd[1:] + qdd[:-1]), atol=2e-3 * np.abs(qdd).max())
+    rep = tr.check(robot.limits, rate)
+    lim = robot.limits
+    np.testing.assert_allclose(rep.velocity, np.abs(qd).max(0) / lim.velocity, rtol=1e-12)
+    # Jerk: third differences of the stream, with the rests held before and after.
+    stream = np.vstack([qs[:1]] * 3 + [qs] + [qs[-1:]] * 3)
+    fd_j = np.abs(np.diff(stream, 3, axis=0)).max(0) * rate**3 / lim.jerk
+    np.testing.assert_allclose(rep.jerk, fd_j, rtol=0.05, atol=1e-3)
+    np.testing.assert_allclose(
+        rep.position_margin, np.minimum(qs.min(0) - lim.lower, lim.upper - qs.max(0))
+    )
+
+
+def test_zigzag_fails_check_until_time_scaled(robot):
+    t, q = _zigzag(robot)
+    tr = _traj(t, q)
+    rep = tr.check(robot.limits)
+    assert not rep.ok and rep.peak_acceleration > 1.0
+    assert "ok=False" in str(rep)
+    cfg = TimingConfig(margin=0.9)
+    t2, scale = time_scale(t, q, {"s": slice(0, len(t))}, robot.limits, (), cfg)
+    assert scale["s"] > 1.0
+    rep2 = _traj(t2, q).check(robot.limits)
+    assert rep2.ok
+    assert max(rep2.peak_velocity, rep2.peak_acceleration, rep2.peak_jerk) <= 0.9 + 1e-6
+    # The conservative profile (MoveIt's accelerations) needs a longer stretch.
+    cons = gdil.robots.panda(limits="conservative").limits
+    t3, _ = time_scale(t, q, {"s": slice(0, len(t))}, cons, (), cfg)
+    assert t3[-1] > t2[-1]
+
+
+def test_path_measures():
+    q = np.zeros((5, 2))
+    q[:, 0] = [0, 1, 0, 1, 0]
+    assert path_length(q) == 4.0
+    assert reversals_per_100(q) == 75.0
+    q[:, 0] = np.arange(5)
+    assert reversals_per_100(q) == 0.0
+
+
+def test_to_csv_stream(robot, tmp_path):
+    t, q = _zigzag(robot, n=5, dt=0.5, amp=0.05)
+    tr = _traj(t, q)
+    out = tr.to_csv(tmp_path / "q.csv", rate_hz=1000)
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    header = out.read_text().splitlines()[0]
+    assert header == "t,q1,q2,q3,q4,q5,q6,q7"
+    assert data.shape == (2001, 8)
+    np.testing.assert_allclose(np.diff(data[:, 0]), 1e-3, atol=1e-9)
+    np.testing.assert_allclose(data[-1, 1:], q[-1], atol=1e-8)
+    with pytest.raises(InvalidInputError, match="does not exist"):
+        tr.to_csv(tmp_path / "missing" / "q.csv")
+    with pytest.raises(InvalidInputError, match="directory"):
+        tr.to_csv(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["q.csv"]  # no temporary left
+    with pytest.raises(InvalidInputError, match="limits"):
+        tr.check("franka")  # type: ignore[arg-type]
+    with pytest.raises(InvalidInputError, match="rate_hz"):
+        tr.sample(0)
+
+
+def test_joint_curve_bad_input():
+    with pytest.raises(InvalidInputError):
+        JointCurve(np.array([0.0, 0.0]), np.zeros((2, 7)))
+    with pytest.raises(InvalidInputError):
+        TimingConfig(curve="linear")  # type: ignore[arg-type]
+    with pytest.raises(InvalidInputError):
+        TimingConfig(margin=1.5)
+
+
+# -------------------------------------------------------------- planning
+
+
+def test_planned_trajectories_pass_the_check(robot, plans):
+    for use, tr in plans.items():
+        rep = tr.check(robot.limits)
+        assert rep.within_dynamics, (use, rep)
+        assert rep.position_margin.min() > -1e-3, (use, rep)
+        m = tr.measures(robot.limits)
+        assert set(m) >= {"peak_velocity", "path_length", "reversals", "within_limits"}
+        # Gripper actions are rests of the curve.
+        assert {e.index for e in tr.gripper_events} <= set(tr.joint_curve.rests)
+
+
+def test_smooth_stage2_against_the_paper_box(robot, plans):
+    """The dynamic box + continuity term gives a smoother path than the paper's
+    per-waypoint box on the same targets, and keeps D above DLS IK."""
+    tr = plans[True]
+    q0 = robot.q_home
+    t = tr.times
+    paper = PoseOptimizerConfig(search_box="fixed", continuity_weight=0.0)
+    fixed = PoseOptimizer(robot, paper).solve_path(tr.target_poses, tr.directions, q0, times=t)
+    smooth = PoseOptimizer(robot).solve_path(tr.target_poses, tr.directions, q0, times=t)
+    assert smooth.all_converged
+    rms2 = [np.sqrt(np.mean(np.diff(s.q, 2, axis=0) ** 2)) for s in (fixed, smooth)]
+    assert rms2[1] < rms2[0]
+    assert np.mean(smooth.manipulability) > np.mean(plans[False].manipulability)
+    # Without times the dynamic box falls back to the fixed one.
+    a = PoseOptimizer(robot, paper).solve_path(tr.target_poses[:5], tr.directions[:5], q0)
+    b = PoseOptimizer(robot, PoseOptimizerConfig(continuity_weight=0.0)).solve_path(
+        tr.target_poses[:5], tr.directions[:5], q0
+    )
+    np.testing.assert_array_equal(a.q, b.q)
+
+
+def test_pose_optimizer_option_errors(robot):
+    T = robot.fk(robot.q_home)[None]
+    d = np.array([[0.0, 0.0, -1.0]])
+    opt = PoseOptimizer(robot)
+    with pytest.raises(ShapeError):
+        opt.solve_path(T, d, robot.q_home, times=[0.0, 1.0])
+    with pytest.raises(InvalidInputError, match="search_box"):
+        PoseOptimizer(robot, PoseOptimizerConfig(search_box="wide")).solve_path(  # type: ignore[arg-type]
+            T, d, robot.q_home, times=[0.0]
+        )
+    with pytest.raises(InvalidInputError, match="search_box_centre"):
+        PoseOptimizer(robot, PoseOptimizerConfig(search_box_centre="x")).solve_path(  # type: ignore[arg-type]
+            T, d, robot.q_home, times=[0.0]
+        )
+    with pytest.raises(InvalidInputError, match="continuity_weight"):
+        PoseOptimizer(robot, PoseOptimizerConfig(continuity_weight=-1.0)).solve_path(
+            T, d, robot.q_home
+        )
+    with pytest.raises(InvalidInputError, match="increasing"):
+        opt.solve_path(np.repeat(T, 2, 0), np.repeat(d, 2, 0), robot.q_home, times=[1.0, 1.0])
+    for centre in ("extrapolation", "projection"):
+        cfg = PoseOptimizerConfig(search_box_centre=centre)
+        s = PoseOptimizer(robot, cfg).solve_path(T, d, robot.q_home, times=[0.0])
+        assert s.all_converged
+
+
+# -------------------------------------------------------------- execution
+
+
+def test_executor_tracks_the_curve(robot, plans):
+    """The MuJoCo servos follow JointTrajectory.reference within 0.02 rad."""
+    from gdil.sim import Executor, build_scene
+
+    tr = plans[True]
+    scene = build_scene([])
+    ex = Executor(scene)
+    ex.set_arm(tr.q[0])
+    stop = tr.gripper_events[0].index
+    t, q, qd, qdd = tr.reference(0, stop, 1.0 / ex.dt)
+    _, qs, _, _ = tr.sample(1.0 / ex.dt)
+    np.testing.assert_allclose(q, qs[: len(q)], atol=1e-9)
+    log = ex.track(t, q, qd, qdd=qdd)
+    assert log.completed
+    assert log.max_error < 0.02, log.max_error
