@@ -76,5 +76,24 @@ pub fn benches(c: &mut Criterion) {
     g.bench_function("path_50_default", |b| {
         b.iter(|| pose::solve_path(&chain, &targets, &dirs, &Q0, &def, &Never))
     });
+    // The smooth stage 2 (issue 13): dynamic box + continuity term, 0.1 s between waypoints.
+    let times: Vec<f64> = (0..50).map(|k| 0.1 * k as f64).collect();
+    let smooth = PoseConfig {
+        search_box: pose::SearchBox::dynamic(),
+        continuity_weight: 1.0,
+        velocity_limits: Some(vec![2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]),
+        acceleration_limits: Some(vec![15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]),
+        ..PoseConfig::default()
+    };
+    for (name, cfg) in [
+        ("path_50_timed_fixed", &def),
+        ("path_50_timed_dynamic", &smooth),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                pose::solve_path_timed(&chain, &targets, Some(&times), &dirs, &Q0, cfg, &Never)
+            })
+        });
+    }
     g.finish();
 }

@@ -212,6 +212,7 @@ def pose_solve_path(
     directions: Array,
     q0: Array,
     config: dict[str, object],
+    times: Array | None = None,
 ) -> tuple[
     Array,
     Array,
@@ -226,7 +227,9 @@ def pose_solve_path(
     """Waypoint pose optimiser (Eqs. 52-54) along a path, GIL released.
 
     targets (n, 4, 4) rigid poses, directions (n, 3) non-zero, q0 (dof,);
-    config: dataclasses.asdict(PoseOptimizerConfig). Returns (q (n, dof),
+    config: dataclasses.asdict(PoseOptimizerConfig) plus velocity_limits /
+    acceleration_limits (dof floats, for search_box="dynamic"); times (n,)
+    strictly increasing waypoint times or None (fixed box). Returns (q (n, dof),
     manipulability, pose_error, position_error, orientation_error,
     iterations, evaluations, stalled, converged), each (n,) after q.
     """

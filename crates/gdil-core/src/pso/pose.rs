@@ -1792,6 +1792,75 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn dynamic_box_bounds_the_second_difference() {
+        let arm = DhPanda::new();
+        let q0 = vec![0.0, -0.4, 0.0, -2.2, 0.0, 1.8, 0.8];
+        let start = arm.frames(&q0).1;
+        let n = 12;
+        let targets: Vec<Pose> = (0..n)
+            .map(|k| {
+                let mut t = start;
+                t.translation += Vector3::new(0.02 * k as f64, 0.0, -0.01 * k as f64);
+                t
+            })
+            .collect();
+        let dirs: Vec<f64> = (0..n).flat_map(|_| [0.0, 0.0, -1.0]).collect();
+        let times: Vec<f64> = (0..n).map(|k| 0.1 * k as f64).collect();
+        let accel = vec![15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0];
+        let cfg = PoseConfig {
+            search_box: SearchBox::dynamic(),
+            continuity_weight: 1.0,
+            acceleration_limits: Some(accel.clone()),
+            velocity_limits: Some(vec![2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]),
+            ..PoseConfig::default()
+        };
+        let sols =
+            solve_path_timed(&arm, &targets, Some(&times), &dirs, &q0, &cfg, &Never).unwrap();
+        assert!(sols.iter().all(|s| s.converged));
+        // Second differences within the box: margin·a·Δt² (the floor is 0.01 rad).
+        for k in 2..n {
+            for j in 0..7 {
+                let d2 = sols[k].q[j] - 2.0 * sols[k - 1].q[j] + sols[k - 2].q[j];
+                let h = (0.5 * accel[j] * 0.01f64).max(0.01);
+                assert!(d2.abs() <= h + 1e-9, "k {k} joint {j}: {d2} > {h}");
+            }
+        }
+        let again =
+            solve_path_timed(&arm, &targets, Some(&times), &dirs, &q0, &cfg, &Never).unwrap();
+        assert_eq!(sols, again);
+        // Without times: the fixed box, identical to the paper's form.
+        let fixed = PoseConfig {
+            search_box: SearchBox::Fixed,
+            ..cfg.clone()
+        };
+        assert_eq!(
+            solve_path(&arm, &targets[..3], &dirs[..9], &q0, &cfg, &Never).unwrap(),
+            solve_path(&arm, &targets[..3], &dirs[..9], &q0, &fixed, &Never).unwrap()
+        );
+        // The dynamic box needs acceleration limits when times are given.
+        let no_limits = PoseConfig {
+            acceleration_limits: None,
+            ..cfg.clone()
+        };
+        assert!(
+            solve_path_timed(&arm, &targets, Some(&times), &dirs, &q0, &no_limits, &Never).is_err()
+        );
+        let short = PoseConfig {
+            acceleration_limits: Some(vec![1.0; 6]),
+            ..cfg.clone()
+        };
+        assert!(
+            solve_path_timed(&arm, &targets, Some(&times), &dirs, &q0, &short, &Never).is_err()
+        );
+        assert!(
+            solve_path_timed(&arm, &targets, Some(&times[..3]), &dirs, &q0, &cfg, &Never).is_err()
+        );
+        let mut rev = times.clone();
+        rev[3] = rev[2];
+        assert!(solve_path_timed(&arm, &targets, Some(&rev), &dirs, &q0, &cfg, &Never).is_err());
+    }
+
+    #[test]
     fn bad_inputs() {
         let arm = DhPanda::new();
         let t = Pose::from_isometry(&Isometry3::identity());
