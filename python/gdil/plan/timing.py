@@ -150,17 +150,32 @@ def peak_ratios(
     return peak(qd, limits.velocity), peak(qdd, limits.acceleration), peak(qddd, limits.jerk)
 
 
-def _grid(t0: float, t1: float, rate_hz: float) -> np.ndarray:
-    n = max(1, int(np.floor((t1 - t0) * rate_hz + 1e-9)))
-    return np.append(t0 + np.arange(n) / rate_hz, t1)
+def _stretch(curve: JointCurve, ts: np.ndarray, limits: RobotLimits, margin: float) -> np.ndarray:
+    """Per sample, the closed-form stretch max(r_v, √r_a, ∛r_j) / margin-wise (m,)."""
+    _, qd, qdd, qddd = curve.evaluate(ts, order=3)
+    rv = (np.abs(qd) / limits.velocity).max(axis=1) / margin
+    ra = np.sqrt((np.abs(qdd) / limits.acceleration).max(axis=1) / margin)
+    rj = np.cbrt((np.abs(qddd) / limits.jerk).max(axis=1) / margin)
+    return np.maximum(np.maximum(rv, ra), rj)
 
 
-def _factor(curve: JointCurve, t0: float, t1: float, limits: RobotLimits, cfg: TimingConfig):
-    """The closed-form stretch s ≥ 1 that brings [t0, t1] within margin × limits."""
-    _, qd, qdd, qddd = curve.evaluate(_grid(t0, t1, cfg.rate_hz), order=3)
-    rv, ra, rj = peak_ratios(qd, qdd, qddd, limits)
-    m = cfg.margin
-    return max(1.0, float(rv.max()) / m, np.sqrt(float(ra.max()) / m), np.cbrt(float(rj.max()) / m))
+def _per_segment(
+    curve: JointCurve, tt: np.ndarray, owner: np.ndarray, n_seg: int, limits, cfg, rate_hz
+) -> np.ndarray:
+    """Stretch ≥ 1 each segment needs, sampled at ``rate_hz`` over the whole curve."""
+    n = int(np.floor((tt[-1] - tt[0]) * rate_hz)) + 1
+    ts = np.append(tt[0] + np.arange(n) / rate_hz, tt[-1])
+    s = _stretch(curve, ts, limits, cfg.margin)
+    interval = np.clip(np.searchsorted(tt, ts, side="right") - 1, 0, len(tt) - 2)
+    # A sample on a waypoint belongs to both intervals around it.
+    on_knot = np.isclose(ts, tt[interval], rtol=0, atol=1e-12) & (interval > 0)
+    f = np.ones(n_seg)
+    for iv, w in ((interval, None), (interval[on_knot] - 1, on_knot)):
+        k = owner[iv]
+        vals = s if w is None else s[w]
+        m = k >= 0
+        np.maximum.at(f, k[m], vals[m])
+    return f
 
 
 def time_scale(
@@ -172,6 +187,9 @@ def time_scale(
     config: TimingConfig | None = None,
 ) -> tuple[np.ndarray, dict[str, float]]:
     """Stretch the waypoint times per segment until the curve fits ``margin × limits``.
+
+    The rounds sample the curve at ``rate_hz / 10``; the result is verified
+    (and, where needed, stretched again) at ``rate_hz``.
 
     Args:
         times: array, shape (n,): planned waypoint times (s), increasing.
@@ -186,7 +204,7 @@ def time_scale(
         (new times (n,), ``{segment: total stretch ≥ 1}``).
     """
     cfg = config or TimingConfig()
-    t = np.asarray(times, dtype=float).copy()
+    t = np.asarray(times, dtype=float)
     dt = np.diff(t)
     owner = np.full(len(dt), -1)
     names = list(segments)
@@ -200,24 +218,27 @@ def time_scale(
         return tt, JointCurve(tt, q, rests, cfg.curve)
 
     tt, curve = rebuild()
-    for _ in range(cfg.max_rounds):
-        f = np.ones(len(names))
-        for k in range(len(names)):
-            idx = np.flatnonzero(owner == k)
-            if idx.size:
-                f[k] = _factor(curve, tt[idx[0]], tt[idx[-1] + 1], limits, cfg)
-        if np.all(f <= 1.0):
-            break
-        # A small overshoot so that a segment fits after its neighbours move.
-        f = np.where(f > 1.0, f * 1.02, 1.0)
-        for k in np.flatnonzero(f > 1.0):
-            dt[owner == k] *= f[k]
-            total[k] *= f[k]
-        tt, curve = rebuild()
-    else:
+    settled = False
+    for rate in (cfg.rate_hz / 10.0, cfg.rate_hz):  # coarse rounds, then the verification
+        for _ in range(cfg.max_rounds):
+            f = _per_segment(curve, tt, owner, len(names), limits, cfg, rate)
+            if np.all(f <= 1.0):
+                settled = True
+                break
+            # A small overshoot so that a segment fits after its neighbours move.
+            f = np.where(f > 1.0, f * 1.02, 1.0)
+            dt *= f[owner] if np.all(owner >= 0) else np.where(owner >= 0, f[owner], 1.0)
+            total *= f
+            tt, curve = rebuild()
+        else:
+            settled = False
+    if not settled:
         # Exact fallback: stretch each rest-to-rest piece as a whole.
         for a, b in zip(curve.rests[:-1], curve.rests[1:], strict=True):
-            s = _factor(curve, tt[a], tt[b], limits, cfg)
+            ts = np.append(
+                tt[a] + np.arange(int((tt[b] - tt[a]) * cfg.rate_hz) + 1) / cfg.rate_hz, tt[b]
+            )
+            s = float(_stretch(curve, ts, limits, cfg.margin).max())
             if s > 1.0:
                 dt[a:b] *= s
                 for k in set(owner[a:b].tolist()) - {-1}:
