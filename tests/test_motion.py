@@ -253,6 +253,10 @@ def test_pose_optimizer_option_errors(robot):
         PoseOptimizer(robot, PoseOptimizerConfig(continuity_weight=-1.0)).solve_path(
             T, d, robot.q_home
         )
+    with pytest.raises(InvalidInputError, match="extrapolation_damping"):
+        PoseOptimizer(robot, PoseOptimizerConfig(extrapolation_damping=1.5)).solve_path(
+            T, d, robot.q_home
+        )
     with pytest.raises(InvalidInputError, match="increasing"):
         opt.solve_path(np.repeat(T, 2, 0), np.repeat(d, 2, 0), robot.q_home, times=[1.0, 1.0])
     for centre in ("extrapolation", "projection"):

@@ -358,6 +358,9 @@ pub(crate) fn pose_config(cfg: &Bound<'_, PyDict>) -> PyResult<PoseConfig> {
     if let Some(v) = get::<f64>(cfg, "continuity_weight")? {
         c.continuity_weight = v;
     }
+    if let Some(v) = get::<f64>(cfg, "extrapolation_damping")? {
+        c.extrapolation_damping = v;
+    }
     for (key, slot) in [
         ("velocity_limits", &mut c.velocity_limits),
         ("acceleration_limits", &mut c.acceleration_limits),

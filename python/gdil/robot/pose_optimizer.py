@@ -314,9 +314,13 @@ class PoseOptimizerConfig:
     ``robot.limits``; a waypoint that does not converge in it is re-solved in
     the fixed box. ``continuity_weight`` (w3, default 1; 0 = the paper's F)
     adds ``w3·F̄3`` to F, with ``F3 = ‖(q − q_pred) ⊘ h‖`` min–max normalised
-    like F1 and F2. Measured on 14 recorded task plans (seeds 0–2): joint
-    path length 27.7 → 17.8 rad per plan, reversals per 100 waypoints
-    317 → 106 (DLS IK: 5.6 rad, 52), mean D 0.364 → 0.342 (DLS 0.283).
+    like F1 and F2. ``extrapolation_damping`` β scales the extrapolated
+    velocity (1 = constant velocity; 0.8 shortened the joint path by 18 % at
+    the same D on the plans below, with 8 % more reversals). Measured on 14
+    recorded task plans (seeds 0–2): joint path length 27.7 → 17.8 rad per
+    plan, reversals per 100 waypoints 317 → 106 (DLS IK: 5.6 rad, 52), mean
+    D 0.364 → 0.342 (DLS 0.283); without the null-space ascent the path is
+    8.4 rad with 44 reversals but D only 0.296.
     ``paper_literal()`` uses the fixed box without the continuity term.
     """
 
@@ -368,6 +372,7 @@ class PoseOptimizerConfig:
     search_box_min_halfwidth: float = 0.01
     search_box_centre: Literal["extrapolation", "projection"] = "extrapolation"
     continuity_weight: float = 1.0
+    extrapolation_damping: float = 1.0
     parallel_threshold: int = 16
 
     @classmethod

@@ -303,6 +303,10 @@ pub struct PoseConfig {
     /// two previous waypoints, per joint in units of the box half-width h,
     /// min–max normalised like F₁ and F₂ (running bounds, Eqs. 53–54).
     pub continuity_weight: f64,
+    /// β of the extrapolation θ_pred = θ_{k−1} + β·(θ_{k−1} − θ_{k−2})·Δt_k/Δt_{k−1}
+    /// (1 = constant velocity; below 1 the joint velocity decays unless the
+    /// target or F keeps it up, which damps slow self-motion swings).
+    pub extrapolation_damping: f64,
     /// Joint velocity limits (n, rad/s) for [`SearchBox::Dynamic`].
     pub velocity_limits: Option<Vec<f64>>,
     /// Joint acceleration limits (n, rad/s²) for [`SearchBox::Dynamic`].
@@ -401,6 +405,7 @@ impl Default for PoseConfig {
             hold_orientation: 0.1,
             search_box: SearchBox::Fixed,
             continuity_weight: 0.0,
+            extrapolation_damping: 1.0,
             velocity_limits: None,
             acceleration_limits: None,
         }
@@ -450,6 +455,12 @@ impl PoseConfig {
         nonneg("hold_position", self.hold_position)?;
         nonneg("hold_orientation", self.hold_orientation)?;
         nonneg("continuity_weight", self.continuity_weight)?;
+        if !(0.0..=1.0).contains(&self.extrapolation_damping) {
+            return Err(GdilError::invalid(
+                "extrapolation_damping",
+                format!("must be in [0, 1], got {}", self.extrapolation_damping),
+            ));
+        }
         if let SearchBox::Dynamic {
             margin,
             min_halfwidth,
@@ -1478,7 +1489,7 @@ pub fn solve_path_timed<A: ArmModel>(
         };
         // θ_pred: constant velocity from the two previous waypoints (at rest before the second).
         if let (Some(t), true) = (times, k >= 2) {
-            let r = (t[k] - t[k - 1]) / (t[k - 1] - t[k - 2]);
+            let r = cfg.extrapolation_damping * (t[k] - t[k - 1]) / (t[k - 1] - t[k - 2]);
             let (a, b) = (&out[k - 1].q, &out[k - 2].q);
             pred.iter_mut()
                 .zip(a.iter().zip(b))
