@@ -10,13 +10,14 @@ from .franka import (
     panda_limits,
 )
 from .limits import RobotLimits
-from .model import IkSolution, Robot, RobotModelError, RobotState
+from .model import IkConfig, IkSolution, Robot, RobotModelError, RobotState
 from .pose_optimizer import PathSolution, PoseOptimizer, PoseOptimizerConfig, Solution
 
 __all__ = [
     "PANDA_GRIPPER_MAX_OPENING",
     "PANDA_LIMIT_PROFILES",
     "PANDA_Q_HOME",
+    "IkConfig",
     "IkSolution",
     "PathSolution",
     "PoseOptimizer",

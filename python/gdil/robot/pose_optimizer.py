@@ -55,7 +55,7 @@ therefore adds, as named options:
   is ``"home"`` (the robot's ``q_home``, default), ``"mid"`` (middle of the
   joint range) or an array of shape (dof,).
 
-Measured on the Panda (``tests/test_pso.py``): 100 % of 200 random reachable
+Measured on the Panda (``tests/robot/test_pose_optimizer.py``): 100 % of 200 random reachable
 targets within 1 mm / 0.01 rad (also 1,200+ targets over further seeds); mean
 D about 8–9 % above DLS IK per waypoint (2 % without the null-space steps);
 along a 50-waypoint approach path mean D ≈ 0.53 against ≈ 0.25 for
@@ -78,7 +78,7 @@ from typing import Literal
 import numpy as np
 
 from .. import _core
-from .._validation import as_float_array
+from .._validation import as_float_array, check_config
 from ..errors import InvalidInputError, ShapeError
 
 __all__ = [
@@ -101,9 +101,6 @@ DEFAULT_POSTURE_WEIGHT = 1.0
 #: ``converged`` tolerances: position error (m) and orientation error (rad).
 POSITION_TOL = 1e-3
 ORIENTATION_TOL = 1e-2
-
-#: Tolerance of the rigid-transform check on target poses.
-RIGID_TOL = 1e-6
 
 
 # --------------------------------------------------------------------------
@@ -256,7 +253,7 @@ def minimize(
 # --------------------------------------------------------------------------
 
 
-@dataclass
+@dataclass(frozen=True)
 class PoseOptimizerConfig:
     """Configuration of :class:`PoseOptimizer` (spec §4.8 and §10).
 
@@ -394,6 +391,60 @@ class PoseOptimizerConfig:
         base.update(overrides)
         return cls(**base)  # type: ignore[arg-type]
 
+    def __post_init__(self) -> None:
+        # The same rules as the core's (pso.rs, pso/pose.rs), so that a bad
+        # config fails where it is made rather than at the first solve.
+        check_config(
+            self,
+            choices={
+                "normalisation": ("running", "fixed"),
+                "inertia": ("linear", "adaptive", "fitness_adaptive"),
+                "coefficients": ("constant", "time_varying"),
+                "manipulability": ("dynamic", "chiacchio", "yoshikawa"),
+                "pose_guard_mode": ("constraint", "fallback"),
+            },
+            positive=("v_max_frac", "search_halfwidth"),
+            nonneg=(
+                "omega_max",
+                "omega_min",
+                "c1",
+                "c2",
+                "c1_final",
+                "c2_final",
+                "v_init_frac",
+                "delta",
+                "w_manipulability",
+                "w_pose",
+                "rotation_weight",
+                "rcond",
+                "refine_damping",
+                "null_space_step",
+                "posture_weight",
+                "hold_position",
+                "hold_orientation",
+                "refine_position_tol",
+                "refine_orientation_tol",
+                "position_tol",
+                "orientation_tol",
+                "pose_guard",
+            ),
+            ints={
+                "n_particles": 1,
+                "n_stall": 0,
+                "max_iter": 0,
+                "fixed_samples": 1,
+                "refine_steps": 0,
+                "null_space_steps": 0,
+                "parallel_threshold": 0,
+            },
+            optional=("pose_guard",),
+        )
+        if self.omega_min > self.omega_max:
+            raise InvalidInputError(
+                f"PoseOptimizerConfig.omega_min: must not exceed omega_max "
+                f"({self.omega_min} > {self.omega_max})"
+            )
+
     def _as_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["seed"] = int(self.seed) & 0xFFFF_FFFF_FFFF_FFFF
@@ -482,24 +533,6 @@ def _chain_of(robot: object):
     )
 
 
-def _check_rigid(name: str, T: np.ndarray) -> None:
-    """Raise InvalidInputError unless every (4, 4) block is a proper rigid transform."""
-    R = T[..., :3, :3]
-    bottom = T[..., 3, :]
-    if np.any(np.abs(bottom - np.array([0.0, 0.0, 0.0, 1.0])) > RIGID_TOL):
-        raise InvalidInputError(f"{name}: is not a rigid transform (last row must be [0, 0, 0, 1])")
-    eye = np.eye(3)
-    ortho = np.abs(np.swapaxes(R, -1, -2) @ R - eye).max(axis=(-2, -1))
-    det = np.linalg.det(R)
-    bad = np.flatnonzero((np.atleast_1d(ortho) > RIGID_TOL) | (np.atleast_1d(det) <= 0.0))
-    if bad.size:
-        where = "" if T.ndim == 2 else f" (waypoint {int(bad[0])})"
-        raise InvalidInputError(
-            f"{name}: is not a rigid transform{where}: the rotation block must be orthonormal "
-            "with determinant +1"
-        )
-
-
 class PoseOptimizer:
     """Stage-2 A-PSO pose optimiser of spec §4.8 on a :class:`gdil.Robot`.
 
@@ -568,7 +601,6 @@ class PoseOptimizer:
                 centre of the search box; clipped into the joint limits).
         """
         T = as_float_array("target_pose", target_pose, shape=(4, 4))
-        _check_rigid("target_pose", T)
         p = as_float_array("direction", direction, shape=(3,))
         self._directions("direction", p)
         q = self._q("q_prev", q_prev)
@@ -598,7 +630,6 @@ class PoseOptimizer:
         T = as_float_array("target_poses", target_poses, ndim=3)
         if T.shape[1:] != (4, 4):
             raise ShapeError(f"target_poses must have shape (n, 4, 4), got {T.shape}")
-        _check_rigid("target_poses", T)
         n = T.shape[0]
         p = as_float_array("directions", directions, ndim=(1, 2))
         if p.ndim == 1:

@@ -21,9 +21,11 @@ from .builder import (
     random_objects,
     random_scene,
 )
+from .environment import MujocoEnvironment
 from .execution import Executor, TrackLog
 from .ik import IkResult, SiteIK, cartesian_segment, top_down
-from .look import LOOK_HEIGHT, coverage, look_pose
+from .judge import MATCH_RADIUS, SceneJudge
+from .look import LOOK_HEIGHT, coverage, look_pose, look_target
 from .objects import (
     GRASPABLE_WIDTH,
     KINDS,
@@ -49,6 +51,7 @@ __all__ = [
     "KINDS",
     "KV_RATIO",
     "LOOK_HEIGHT",
+    "MATCH_RADIUS",
     "OVERHEAD",
     "PLACEMENT_REGION",
     "TABLE_HEIGHT",
@@ -56,6 +59,8 @@ __all__ = [
     "Basket",
     "CameraSpec",
     "Executor",
+    "MujocoEnvironment",
+    "SceneJudge",
     "GeomSpec",
     "IkResult",
     "ObjectSpec",
@@ -73,6 +78,7 @@ __all__ = [
     "footprint_distance",
     "l_shape",
     "look_pose",
+    "look_target",
     "make_object",
     "min_jerk",
     "random_objects",

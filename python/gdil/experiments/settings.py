@@ -1,0 +1,138 @@
+"""Dotted config overrides: the one way to change a setting of the method (issues 8, 12).
+
+A setting key is ``NAMESPACE.FIELD`` on the real, frozen configuration objects:
+
+- ``gdil.*``  :class:`gdil.GDILConfig` (the task loop)
+- ``grasp.*`` :class:`gdil.GraspConfig` (f_s, k_max, l_max, …)
+- ``tsril.*`` :class:`gdil.TSRILConfig` (n_wp, use_dtw, forcing, …)
+- ``dmp.*``   :class:`gdil.learn.DMPConfig`, ``TSRILConfig.dmp`` (n_basis, alpha_z, …)
+- ``pso.*``   :class:`gdil.PoseOptimizerConfig`, ``TSRILConfig.optimizer`` (n_particles,
+  omega_max, w_manipulability, w_pose, …)
+- ``ik.*``    :class:`gdil.robot.IkConfig`, ``TSRILConfig.ik`` (the DLS ablation's IK)
+
+:func:`apply_settings` turns a variant (:mod:`gdil.experiments.variants`, itself
+a set of such overrides) and a setting's overrides into the :class:`Configs`
+the factory assembles. Unknown keys raise :class:`SweepConfigError` naming the
+valid fields; bad values raise it with the config's own message.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from functools import cache
+from typing import Any, NamedTuple
+
+from ..grasp import GraspConfig
+from ..plan.loop import GDILConfig
+from ..plan.tsril import TSRILConfig
+from .variants import variant as _variant
+
+__all__ = ["NAMESPACES", "Configs", "SweepConfigError", "apply_settings", "valid_keys"]
+
+
+class SweepConfigError(ValueError):
+    """A sweep config or setting that cannot be run (unknown key, bad value, duplicate id…)."""
+
+
+class Configs(NamedTuple):
+    """The configuration of one GD-IL loop (unpacks as ``gdil, grasp, tsril``)."""
+
+    gdil: GDILConfig
+    grasp: GraspConfig
+    tsril: TSRILConfig
+
+
+#: Where each namespace lives in :class:`Configs`: (config, nested field or None).
+NAMESPACES: dict[str, tuple[str, str | None]] = {
+    "gdil": ("gdil", None),
+    "grasp": ("grasp", None),
+    "tsril": ("tsril", None),
+    "dmp": ("tsril", "dmp"),
+    "pso": ("tsril", "optimizer"),
+    "ik": ("tsril", "ik"),
+}
+_NESTED = {field for _, field in NAMESPACES.values() if field is not None}
+
+
+def _defaults() -> Configs:
+    return Configs(GDILConfig(), GraspConfig(), TSRILConfig())
+
+
+def _config(configs: Configs, ns: str):
+    root, nested = NAMESPACES[ns]
+    cfg = getattr(configs, root)
+    return cfg if nested is None else getattr(cfg, nested)
+
+
+@cache
+def valid_keys() -> dict[str, tuple[str, ...]]:
+    """The valid fields of every setting namespace (``{"grasp": ("f_s", …), …}``)."""
+    base = _defaults()
+    return {
+        ns: tuple(
+            f.name
+            for f in dataclasses.fields(_config(base, ns))
+            if not (ns == "tsril" and f.name in _NESTED)
+        )
+        for ns in NAMESPACES
+    }
+
+
+def _split(settings: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    """Group dotted overrides by namespace, rejecting unknown keys (naming the valid ones)."""
+    keys = valid_keys()
+    out: dict[str, dict[str, Any]] = {ns: {} for ns in keys}
+    for key, value in settings.items():
+        ns, dot, name = str(key).partition(".")
+        if not dot or ns not in keys:
+            raise SweepConfigError(
+                f"setting key {key!r}: expected NAMESPACE.FIELD with NAMESPACE one of "
+                f"{sorted(keys)} (e.g. grasp.f_s, pso.n_particles, dmp.n_basis)"
+            )
+        if name not in keys[ns]:
+            raise SweepConfigError(
+                f"setting key {key!r}: {ns} has no field {name!r}; valid {ns}.* fields: "
+                + ", ".join(keys[ns])
+            )
+        out[ns][name] = value
+    return out
+
+
+def _replace(cfg, changes: dict[str, Any]):
+    """``dataclasses.replace`` with YAML lists as tuples where the field holds a tuple."""
+    if not changes:
+        return cfg
+    changes = {
+        k: tuple(v) if isinstance(v, list) and isinstance(getattr(cfg, k), tuple) else v
+        for k, v in changes.items()
+    }
+    return dataclasses.replace(cfg, **changes)
+
+
+def apply_settings(variant: str, settings: Mapping[str, Any] | None = None) -> Configs:
+    """The :class:`Configs` of ``variant`` with the dotted ``settings`` applied on top.
+
+    Every config validates itself on construction; an unknown variant, key
+    or a bad value raises :class:`SweepConfigError`.
+    """
+    settings = dict(settings or {})
+    try:
+        overrides = _variant(variant).overrides
+    except ValueError as exc:
+        raise SweepConfigError(str(exc)) from None
+    groups = _split({**overrides, **settings})
+    try:
+        base = _defaults()
+        tsril = base.tsril
+        nested = {
+            NAMESPACES[ns][1]: _replace(_config(base, ns), groups[ns])
+            for ns in ("dmp", "pso", "ik")
+            if groups[ns]
+        }
+        tsril = _replace(tsril, {**groups["tsril"], **nested})
+        return Configs(
+            _replace(base.gdil, groups["gdil"]), _replace(base.grasp, groups["grasp"]), tsril
+        )
+    except (ValueError, TypeError) as exc:
+        raise SweepConfigError(f"settings {settings}: {exc}") from exc
