@@ -241,22 +241,15 @@ def test_pose_optimizer_option_errors(robot):
     opt = PoseOptimizer(robot)
     with pytest.raises(ShapeError):
         opt.solve_path(T, d, robot.q_home, times=[0.0, 1.0])
-    with pytest.raises(InvalidInputError, match="search_box"):
-        PoseOptimizer(robot, PoseOptimizerConfig(search_box="wide")).solve_path(  # type: ignore[arg-type]
-            T, d, robot.q_home, times=[0.0]
-        )
-    with pytest.raises(InvalidInputError, match="search_box_centre"):
-        PoseOptimizer(robot, PoseOptimizerConfig(search_box_centre="x")).solve_path(  # type: ignore[arg-type]
-            T, d, robot.q_home, times=[0.0]
-        )
-    with pytest.raises(InvalidInputError, match="continuity_weight"):
-        PoseOptimizer(robot, PoseOptimizerConfig(continuity_weight=-1.0)).solve_path(
-            T, d, robot.q_home
-        )
-    with pytest.raises(InvalidInputError, match="extrapolation_damping"):
-        PoseOptimizer(robot, PoseOptimizerConfig(extrapolation_damping=1.5)).solve_path(
-            T, d, robot.q_home
-        )
+    for bad in (
+        {"search_box": "wide"},
+        {"search_box_centre": "x"},
+        {"continuity_weight": -1.0},
+        {"extrapolation_damping": 1.5},
+        {"search_box_margin": 0.0},
+    ):
+        with pytest.raises(InvalidInputError, match=next(iter(bad))):
+            PoseOptimizerConfig(**bad)  # type: ignore[arg-type]
     with pytest.raises(InvalidInputError, match="increasing"):
         opt.solve_path(np.repeat(T, 2, 0), np.repeat(d, 2, 0), robot.q_home, times=[1.0, 1.0])
     for centre in ("extrapolation", "projection"):

@@ -195,7 +195,12 @@ def test_pose_optimizer_path(robot, task):
     cfg = TSRILConfig(forcing="gmr", n_wp=20, optimizer=opt)
     ts = TSRIL(robot, segs, cfg).fit({k: d[k] for k in segs})
     traj = ts.plan(T0, GRASP, PLACE, robot.q_home)
-    _check_trajectory(robot, traj, max_step=opt.search_halfwidth)
+    # The dynamic box (default) bounds a step by v_max·Δt (at the planned
+    # timing, which the time scaling only stretches), the paper's box by 0.3 rad.
+    steps = np.abs(np.diff(traj.q, axis=0))
+    bound = np.maximum(opt.search_halfwidth, np.diff(traj.times)[:, None] * robot.velocity_limits)
+    assert np.all(steps <= bound + 1e-9)
+    _check_trajectory(robot, traj, max_step=float(bound.max()))
     assert traj.rmse < 1e-3
     assert np.all(traj.converged)
     assert np.all(traj.manipulability > 0)

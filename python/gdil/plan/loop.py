@@ -404,7 +404,8 @@ class GDIL:
             else:  # still on the table (or stuck in the fingers): it slipped
                 reason = "slipped"
             outcome = ObjectOutcome(name, kinds[name], not reason, reason, grasp.d, ct_obj)
-            outcome = dataclasses.replace(outcome, **traj.measures(self.robot.limits))
+            if isinstance(traj, JointTrajectory):  # (test doubles plan bare waypoints)
+                outcome = dataclasses.replace(outcome, **traj.measures(self.robot.limits))
             if outcome.success or attempts[name] >= cfg.max_attempts or where == "outside":
                 outcomes[name] = outcome
             log.picks.append(

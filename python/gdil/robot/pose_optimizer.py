@@ -402,8 +402,15 @@ class PoseOptimizerConfig:
                 "coefficients": ("constant", "time_varying"),
                 "manipulability": ("dynamic", "chiacchio", "yoshikawa"),
                 "pose_guard_mode": ("constraint", "fallback"),
+                "search_box": ("fixed", "dynamic"),
+                "search_box_centre": ("extrapolation", "projection"),
             },
-            positive=("v_max_frac", "search_halfwidth"),
+            positive=(
+                "v_max_frac",
+                "search_halfwidth",
+                "search_box_margin",
+                "search_box_min_halfwidth",
+            ),
             nonneg=(
                 "omega_max",
                 "omega_min",
@@ -422,6 +429,7 @@ class PoseOptimizerConfig:
                 "posture_weight",
                 "hold_position",
                 "hold_orientation",
+                "continuity_weight",
                 "refine_position_tol",
                 "refine_orientation_tol",
                 "position_tol",
@@ -439,6 +447,11 @@ class PoseOptimizerConfig:
             },
             optional=("pose_guard",),
         )
+        if not 0.0 <= self.extrapolation_damping <= 1.0:
+            raise InvalidInputError(
+                "PoseOptimizerConfig.extrapolation_damping: must be in [0, 1], "
+                f"got {self.extrapolation_damping!r}"
+            )
         if self.omega_min > self.omega_max:
             raise InvalidInputError(
                 f"PoseOptimizerConfig.omega_min: must not exceed omega_max "
