@@ -276,3 +276,13 @@ def test_executor_tracks_the_curve(robot, plans):
     log = ex.track(t, q, qd, qdd=qdd)
     assert log.completed
     assert log.max_error < 0.02, log.max_error
+
+
+def test_environment_reference_option():
+    from gdil.sim import MujocoEnvironment, build_scene
+
+    with pytest.raises(InvalidInputError, match="reference"):
+        MujocoEnvironment(build_scene([]), reference="linear")  # type: ignore[arg-type]
+    env = MujocoEnvironment(build_scene([]), reference="hermite")
+    assert env.reference == "hermite"
+    env.close()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from gdil.errors import InvalidInputError
-from gdil.plan import Environment, Judge, PlaceGuard
+from gdil.plan import Environment, JointCurve, JointTrajectory, Judge, PlaceGuard
 from gdil.sim import MujocoEnvironment, SceneJudge, build_scene, coverage
 from gdil.sim.objects import bar, box
 
@@ -87,3 +87,8 @@ class _Traj:
         self.qd = np.gradient(q, times, axis=0)
         self.gripper_events = events
         self.segments = {}
+        # The joint curve the environment tracks (JointTrajectory.reference).
+        self.curve = "quintic"
+        self.joint_curve = JointCurve(times, q, [e.index for e in events], self.curve)
+
+    reference = JointTrajectory.reference
