@@ -1819,9 +1819,9 @@ pub(crate) mod tests {
         assert!(sols.iter().all(|s| s.converged));
         // Second differences within the box: margin·a·Δt² (the floor is 0.01 rad).
         for k in 2..n {
-            for j in 0..7 {
+            for (j, a) in accel.iter().enumerate() {
                 let d2 = sols[k].q[j] - 2.0 * sols[k - 1].q[j] + sols[k - 2].q[j];
-                let h = (0.5 * accel[j] * 0.01f64).max(0.01);
+                let h = (0.5 * a * 0.01f64).max(0.01);
                 assert!(d2.abs() <= h + 1e-9, "k {k} joint {j}: {d2} > {h}");
             }
         }
