@@ -5,10 +5,11 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from ..viz import log_trial
 from .factory import build_gdil
 from .metrics import summarize, table_markdown
 from .plots import write_trial_plots
-from .trial import run_trial
+from .trial import run_on_scene, trial_scene
 
 __all__ = ["demo"]
 
@@ -20,14 +21,19 @@ def demo(
     *,
     plots: bool = True,
     video: bool = False,
+    rerun: str | Path | None = None,
 ) -> str:
-    """Run one trial of the full method; returns the printed report (also ``out_dir/report.md``)."""
+    """Run one trial of the full method; returns the printed report (also ``out_dir/report.md``).
+
+    ``rerun``: also record the trial's 3-D view there (:func:`gdil.viz.log_trial`).
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     g = build_gdil("gdil")
     video_path = out_dir / "trial.mp4" if video else None
-    result, log = run_trial(seed, n_objects=n_objects, record=True, gdil=g, video=video_path)
+    scene = trial_scene(seed, n_objects)
+    result, log = run_on_scene(g, scene, seed=seed, variant="gdil", video=video_path)
     wall = time.perf_counter() - t0
     lines = [
         f"GD-IL demo: seed {seed}, {result.n_objects} objects, {wall:.1f} s wall time",
@@ -47,6 +53,9 @@ def demo(
         lines += ["", "plots:"] + [f"  {p}" for p in paths]
     if video_path is not None:
         lines.append(f"video: {video_path}")
+    if rerun is not None:
+        log_trial(rerun, log)
+        lines.append(f"3-D view: {rerun} (open with: rerun {rerun})")
     text = "\n".join(lines)
     (out_dir / "report.md").write_text(text + "\n")
     return text
