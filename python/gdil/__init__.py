@@ -45,6 +45,7 @@ from .plan import (  # noqa: E402
     GraspTarget,
     JointTrajectory,
     Judge,
+    LimitReport,
     Segment,
     TSRILConfig,  # noqa: E402
 )
@@ -54,6 +55,7 @@ from .robot import (  # noqa: E402  # noqa: E402
     PoseOptimizer,
     PoseOptimizerConfig,
     Robot,
+    RobotLimits,
     RobotModelError,
     RobotState,
     Solution,
@@ -84,7 +86,7 @@ __all__ += [
 ]
 __all__ += ["PathSolution", "PoseOptimizer", "PoseOptimizerConfig", "Solution", "pso"]
 __all__ += ["Environment", "GDIL", "GDILConfig", "GraspTarget", "JointTrajectory", "Judge"]
-__all__ += ["Segment"]
+__all__ += ["LimitReport", "RobotLimits", "Segment"]
 __all__ += ["TSRIL", "TSRILConfig"]
 
 

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from .environment import LOCATIONS, Environment, ExecutionLog, Frame, Judge, Location, PlaceGuard
 from .loop import FAILURE_REASONS, GDIL, GDILConfig, ObjectOutcome, PickLog, TaskLog, TrialLog
-from .trajectory import GripperEvent, JointTrajectory
+from .timing import JointCurve, TimingConfig
+from .trajectory import GripperEvent, JointTrajectory, LimitReport
 from .tsril import DEFAULT_SEGMENTS, TSRIL, GraspTarget, Segment, TSRILConfig, default_segments
 
 __all__ = [
@@ -23,7 +24,9 @@ __all__ = [
     "GDILConfig",
     "GraspTarget",
     "GripperEvent",
+    "JointCurve",
     "JointTrajectory",
+    "LimitReport",
     "Judge",
     "Location",
     "ObjectOutcome",
@@ -32,6 +35,7 @@ __all__ = [
     "Segment",
     "TSRIL",
     "TSRILConfig",
+    "TimingConfig",
     "TaskLog",
     "TrialLog",
     "default_segments",

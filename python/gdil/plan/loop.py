@@ -23,6 +23,7 @@ due times of the planned waypoints (for D, Eq. 26, and RMSE, Eq. 55).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -74,6 +75,14 @@ class ObjectOutcome:
     reason: str = ""  # one of FAILURE_REASONS when not successful
     d_max: float = 0.0  # D of the chosen grasp (Eq. 26)
     ct_s: float = 0.0  # planning wall time for this object (detection share + TS-RIL + PSO)
+    # The planned joint curve (JointTrajectory.measures; NaN = not planned):
+    peak_velocity: float = float("nan")  # peak |q̇| / limit at 1 kHz
+    peak_acceleration: float = float("nan")  # peak |q̈| / limit
+    peak_jerk: float = float("nan")  # peak |q⃛| / limit
+    within_limits: float = float("nan")  # 1.0 when the v, a and j ratios are all ≤ 1
+    position_margin: float = float("nan")  # smallest distance to a position limit (rad)
+    path_length: float = float("nan")  # Σ‖Δq‖ over the waypoints (rad)
+    reversals: float = float("nan")  # joint direction reversals per 100 waypoints
 
 
 @dataclass(frozen=True)
@@ -433,6 +442,8 @@ class GDIL:
             else:  # still on the table (or stuck in the fingers): it slipped
                 reason = "slipped"
             outcome = ObjectOutcome(name, kinds[name], not reason, reason, grasp.d, ct_obj)
+            if isinstance(traj, JointTrajectory):  # (test doubles plan bare waypoints)
+                outcome = dataclasses.replace(outcome, **traj.measures(self.robot.limits))
             if outcome.success or attempts[name] >= cfg.max_attempts or where == "outside":
                 outcomes[name] = outcome
             log.picks.append(
