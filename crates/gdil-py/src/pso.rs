@@ -359,6 +359,9 @@ pub(crate) fn pose_config(cfg: &Bound<'_, PyDict>) -> PyResult<PoseConfig> {
     if let Some(v) = get::<f64>(cfg, "continuity_weight")? {
         c.continuity_weight = v;
     }
+    if let Some(v) = get::<f64>(cfg, "limit_margin")? {
+        c.limit_margin = v;
+    }
     if let Some(v) = get::<f64>(cfg, "extrapolation_damping")? {
         c.extrapolation_damping = v;
     }

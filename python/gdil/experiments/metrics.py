@@ -146,6 +146,10 @@ def _motion(objects: Sequence[ObjectOutcome]) -> dict[str, float]:
     out["within_limits"] = (
         float(np.mean([o.within_limits for o in planned])) if planned else float("nan")
     )
+    # Position limits apart: a curve may respect v, a, j and still leave a limit.
+    out["inside_position_limits"] = (
+        float(np.mean([o.position_margin >= 0.0 for o in planned])) if planned else float("nan")
+    )
     return out
 
 
@@ -207,9 +211,9 @@ def table_markdown(summaries: Sequence[Summary]) -> str:
         "",
         "Planned joint curves, medians per pick (ratios to Franka's limits at 1 kHz):",
         "",
-        "| Variant | peak v ratio | peak a ratio | peak j ratio | within limits (%) "
-        "| joint path (rad) | reversals / 100 wp |",
-        "|---|---:|---:|---:|---:|---:|---:|",
+        "| Variant | peak v ratio | peak a ratio | peak j ratio | within v, a, j limits (%) "
+        "| inside position limits (%) | joint path (rad) | reversals / 100 wp |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for s in summaries:
         m = s.motion
@@ -217,8 +221,9 @@ def table_markdown(summaries: Sequence[Summary]) -> str:
             continue
         lines.append(
             f"| {s.variant} | {m['peak_velocity']:.2f} | {m['peak_acceleration']:.2f} "
-            f"| {m['peak_jerk']:.2f} | {100 * m['within_limits']:.0f} | {m['path_length']:.2f} "
-            f"| {m['reversals']:.0f} |"
+            f"| {m['peak_jerk']:.2f} | {100 * m['within_limits']:.0f} "
+            f"| {100 * m.get('inside_position_limits', float('nan')):.0f} "
+            f"| {m['path_length']:.2f} | {m['reversals']:.0f} |"
         )
     return "\n".join(lines)
 

@@ -317,7 +317,11 @@ class PoseOptimizerConfig:
     recorded task plans (seeds 0–2): joint path length 27.7 → 17.8 rad per
     plan, reversals per 100 waypoints 317 → 106 (DLS IK: 5.6 rad, 52), mean
     D 0.364 → 0.342 (DLS 0.283); without the null-space ascent the path is
-    8.4 rad with 44 reversals but D only 0.296.
+    8.4 rad with 44 reversals but D only 0.296. ``limit_margin`` (default
+    0.03 rad; 0 in :meth:`paper_literal`) keeps every waypoint that far inside
+    the joint position limits: the swarm likes waypoints on a limit, and the
+    time-parameterised curve through them overshot it by up to 0.024 rad
+    between waypoints in 42 % of picks (libfranka refuses such a command).
     ``paper_literal()`` uses the fixed box without the continuity term.
     """
 
@@ -369,6 +373,7 @@ class PoseOptimizerConfig:
     search_box_min_halfwidth: float = 0.01
     search_box_centre: Literal["extrapolation", "projection"] = "extrapolation"
     continuity_weight: float = 1.0
+    limit_margin: float = 0.03
     extrapolation_damping: float = 1.0
     parallel_threshold: int = 16
 
@@ -387,6 +392,7 @@ class PoseOptimizerConfig:
             "hold_orientation": 0.0,
             "search_box": "fixed",
             "continuity_weight": 0.0,
+            "limit_margin": 0.0,
         }
         base.update(overrides)
         return cls(**base)  # type: ignore[arg-type]
@@ -430,6 +436,7 @@ class PoseOptimizerConfig:
                 "hold_position",
                 "hold_orientation",
                 "continuity_weight",
+                "limit_margin",
                 "refine_position_tol",
                 "refine_orientation_tol",
                 "position_tol",

@@ -303,6 +303,11 @@ pub struct PoseConfig {
     /// two previous waypoints, per joint in units of the box half-width h,
     /// min–max normalised like F₁ and F₂ (running bounds, Eqs. 53–54).
     pub continuity_weight: f64,
+    /// Distance (rad) every waypoint keeps from the joint position limits
+    /// (0 = the limits themselves, the paper's box). A time-parameterised
+    /// curve through waypoints that sit exactly on a limit overshoots it
+    /// between them; a real arm refuses that.
+    pub limit_margin: f64,
     /// β of the extrapolation θ_pred = θ_{k−1} + β·(θ_{k−1} − θ_{k−2})·Δt_k/Δt_{k−1}
     /// (1 = constant velocity; below 1 the joint velocity decays unless the
     /// target or F keeps it up, which damps slow self-motion swings).
@@ -405,6 +410,7 @@ impl Default for PoseConfig {
             hold_orientation: 0.1,
             search_box: SearchBox::Fixed,
             continuity_weight: 0.0,
+            limit_margin: 0.0,
             extrapolation_damping: 1.0,
             velocity_limits: None,
             acceleration_limits: None,
@@ -455,6 +461,7 @@ impl PoseConfig {
         nonneg("hold_position", self.hold_position)?;
         nonneg("hold_orientation", self.hold_orientation)?;
         nonneg("continuity_weight", self.continuity_weight)?;
+        nonneg("limit_margin", self.limit_margin)?;
         if !(0.0..=1.0).contains(&self.extrapolation_damping) {
             return Err(GdilError::invalid(
                 "extrapolation_damping",
@@ -868,6 +875,20 @@ impl<A: ArmModel> Problem for WaypointProblem<'_, A> {
     }
 }
 
+/// The joint limits moved `margin` inward (`PoseConfig::limit_margin`); a
+/// margin that leaves no room in some joint is an error naming it.
+fn inner_limits<A: ArmModel>(arm: &A, margin: f64) -> Result<(Vec<f64>, Vec<f64>)> {
+    let lower: Vec<f64> = arm.lower().iter().map(|l| l + margin).collect();
+    let upper: Vec<f64> = arm.upper().iter().map(|u| u - margin).collect();
+    if let Some(j) = lower.iter().zip(&upper).position(|(l, u)| l > u) {
+        return Err(GdilError::invalid(
+            "limit_margin",
+            format!("{margin} rad leaves no range in joint {j}"),
+        ));
+    }
+    Ok((lower, upper))
+}
+
 /// The search box `[θ_min, θ_max] ∩ [θ_prev − Δ, θ_prev + Δ]`; `θ_prev` is
 /// first clipped into the joint limits. Returns (lower, upper, clipped θ_prev).
 pub fn search_box(
@@ -1196,7 +1217,8 @@ pub fn solve<A: ArmModel>(
     let dir = unit_direction("direction", direction)?;
     check_q(arm, "q_prev", q_prev)?;
     let posture = Posture::new(arm, cfg)?;
-    let region = Region::fixed(arm.lower(), arm.upper(), q_prev, None, cfg);
+    let (lower, upper) = inner_limits(arm, cfg.limit_margin)?;
+    let region = Region::fixed(&lower, &upper, q_prev, None, cfg);
     solve_unchecked(
         arm,
         target,
@@ -1463,7 +1485,8 @@ pub fn solve_path_timed<A: ArmModel>(
         .map(|p| unit_direction("directions", p))
         .collect::<Result<Vec<_>>>()?;
     let posture = Posture::new(arm, cfg)?;
-    let (lower, upper) = (arm.lower(), arm.upper());
+    let (lower, upper) = inner_limits(arm, cfg.limit_margin)?;
+    let (lower, upper) = (lower.as_slice(), upper.as_slice());
     let mut out: Vec<PoseSolution> = Vec::with_capacity(targets.len());
     let mut q_prev = q0.to_vec();
     let mut pred = q0.to_vec();
