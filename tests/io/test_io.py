@@ -352,7 +352,7 @@ def test_trajectory_csv_1khz(tmp_path, plan):
     from gdil.io.trajectory import PANDA_LIMITS, limit_time_scale
 
     traj = plan[1].trajectory
-    # the plan's own timing, Hermite-interpolated: passes through every waypoint
+    # the plan's own timing, on its joint curve: passes through every waypoint
     raw = read_trajectory(write_trajectory(tmp_path / "raw.csv", traj, limits=None))
     assert raw.joint_names == [f"panda_joint{i}" for i in range(1, 8)]
     np.testing.assert_allclose(np.diff(raw.times), 1e-3, atol=1e-12)
@@ -365,8 +365,11 @@ def test_trajectory_csv_1khz(tmp_path, plan):
     back = read_trajectory(write_trajectory(tmp_path / "t.csv", traj))
     s = limit_time_scale(traj)
     assert s >= 1 and back.times[-1] == pytest.approx(s * traj.duration, abs=1e-3)
-    np.testing.assert_array_equal(back.q[0], traj.q[0])
+    np.testing.assert_allclose(back.q[0], traj.q[0], atol=1e-12)
     np.testing.assert_allclose(back.q[-1], traj.q[-1], atol=1e-9)
+    # the planned curve is already within the limits: the CSV keeps its timing
+    assert s == 1.0
+    np.testing.assert_allclose(back.q, traj.sample(1000.0)[1][: len(back.q)], atol=1e-12)
     q = np.concatenate([back.q[:1], back.q[:1], back.q, back.q[-1:], back.q[-1:]])
     v = np.diff(q, axis=0) / 1e-3
     a = np.diff(v, axis=0) / 1e-3

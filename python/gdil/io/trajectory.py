@@ -10,8 +10,8 @@ TS-RIL plan: waypoint times, positions, velocities, gripper events) as
   ``position_joint_trajectory_controller``);
 * ``"json"``: every waypoint (``t``, ``q``, ``qd``), the joint names, the
   segments and the gripper events (time, open/close, width);
-* ``"csv"``: joint positions sampled at 1 kHz (libfranka's control rate) by the
-  cubic Hermite interpolation of the waypoints the simulator tracks: columns
+* ``"csv"``: joint positions sampled at 1 kHz (libfranka's control rate) on the
+  planned joint curve the simulator tracks (:meth:`JointTrajectory.sample`): columns
   ``t`` then one per joint, one header line of names. The samples respect the
   Panda's joint velocity, acceleration and jerk limits that libfranka enforces:
   where the plan's own timing exceeds them the CSV plays it uniformly slower
@@ -125,9 +125,11 @@ def sample_trajectory(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Positions at ``rate`` Hz from 0 to the end: times (m,) and q (m, dof).
 
-    The cubic Hermite interpolation of the waypoints (q, qd) that the MuJoCo
-    executor tracks (:mod:`gdil.scene.execution`), so a controller that
-    streams these positions follows the trajectory that was simulated.
+    A planned :class:`gdil.plan.JointTrajectory` is sampled on its joint curve
+    (the time-parameterised spline the MuJoCo executor tracks, issue 13), so a
+    controller that streams these positions follows the trajectory that was
+    simulated; waypoints without a curve (read back from a file) are joined by
+    a cubic Hermite.
     ``time_scale`` ≥ 1 plays it that many times slower (times × s, qd / s).
     """
     if not (np.isfinite(rate) and rate > 0):
@@ -140,6 +142,11 @@ def sample_trajectory(
     Q = np.asarray(traj.q, float)
     if len(t) < 2:
         return ts, np.repeat(Q[:1], n, axis=0)
+    curve = getattr(traj, "joint_curve", None)
+    if curve is not None:  # the planned curve the executor tracks (JointTrajectory.sample)
+        return ts, curve.evaluate(float(traj.times[0]) + ts / time_scale, order=0)[0]
+    # A trajectory read back from a file has waypoints only: the cubic Hermite
+    # through them (the executor's former reference).
     q, _, _, _ = _hermite(t, Q, np.asarray(traj.qd, float) / time_scale, ts)
     return ts, q
 
