@@ -1,0 +1,76 @@
+"""Orientation of a planar footprint from its minimum-area rectangle.
+
+The grasp box of Eq. (13) takes its angle θ_t from the major eigenvector of the
+footprint's covariance. For a near-square footprint (λ_max/λ_min near 1) that
+axis is ill-defined: on cubes with sides 40–44 mm it pointed anywhere, and the
+jaws met the corners. The minimum-area enclosing rectangle of the footprint's
+convex hull (one of its sides is collinear with a hull edge, Freeman & Shapira
+1975) gives the faces' directions instead; :func:`min_area_rectangle` finds it
+by trying every hull edge.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._validation import as_float_array
+
+
+def convex_hull(xy: np.ndarray) -> np.ndarray:
+    """Convex hull of planar points (n, 2), counter-clockwise, shape (h, 2) (monotone chain)."""
+    p = np.unique(as_float_array("xy", xy, ndim=2, shape=(None, 2)), axis=0)
+    if len(p) < 3:
+        return p
+
+    def half(points: np.ndarray) -> list[np.ndarray]:
+        out: list[np.ndarray] = []
+        for q in points:
+            while len(out) >= 2:
+                a, b = out[-2], out[-1]
+                if (b[0] - a[0]) * (q[1] - a[1]) - (b[1] - a[1]) * (q[0] - a[0]) > 0:
+                    break
+                out.pop()
+            out.append(q)
+        return out
+
+    lower, upper = half(p), half(p[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def min_area_rectangle(xy: np.ndarray) -> tuple[float, float, float, np.ndarray]:
+    """Minimum-area rectangle enclosing planar points (n, 2).
+
+    Returns:
+        ``(theta, length, width, center)``: the angle of the rectangle's longer
+        side in (−π/2, π/2], its side lengths (length ≥ width) and its centre (2,).
+    """
+    hull = convex_hull(xy)
+    if len(hull) < 3:
+        c = hull.mean(axis=0) if len(hull) else np.zeros(2)
+        d = hull[-1] - hull[0] if len(hull) == 2 else np.zeros(2)
+        return math.atan2(d[1], d[0]), float(np.hypot(*d)), 0.0, c
+    edges = np.roll(hull, -1, axis=0) - hull
+    angles = np.unique(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), math.pi / 2))
+    best = None
+    for a in angles:
+        c, s = math.cos(a), math.sin(a)
+        u = hull[:, 0] * c + hull[:, 1] * s
+        v = -hull[:, 0] * s + hull[:, 1] * c
+        area = (u.max() - u.min()) * (v.max() - v.min())
+        if best is None or area < best[0]:
+            best = (area, a, u, v)
+    assert best is not None
+    _, a, u, v = best
+    lu, lv = float(u.max() - u.min()), float(v.max() - v.min())
+    cu, cv = 0.5 * (u.max() + u.min()), 0.5 * (v.max() + v.min())
+    center = np.array([cu * math.cos(a) - cv * math.sin(a), cu * math.sin(a) + cv * math.cos(a)])
+    theta = a if lu >= lv else a + math.pi / 2
+    theta = math.atan2(math.sin(2 * theta), math.cos(2 * theta)) / 2  # wrap to (−π/2, π/2]
+    if theta <= -math.pi / 2:
+        theta += math.pi
+    return theta, max(lu, lv), min(lu, lv), center
+
+
+__all__ = ["convex_hull", "min_area_rectangle"]
