@@ -7,6 +7,10 @@ jaws met the corners. The minimum-area enclosing rectangle of the footprint's
 convex hull (one of its sides is collinear with a hull edge, Freeman & Shapira
 1975) gives the faces' directions instead; :func:`min_area_rectangle` finds it
 by trying every hull edge.
+
+:func:`fill_holes` closes the holes of a footprint: a thin-walled open carton
+seen from above shows its rim while its floor, a few mm above the table, goes
+with the table; the region a top-down grasp must straddle is the whole outline.
 """
 
 from __future__ import annotations
@@ -73,4 +77,41 @@ def min_area_rectangle(xy: np.ndarray) -> tuple[float, float, float, np.ndarray]
     return theta, max(lu, lv), min(lu, lv), center
 
 
-__all__ = ["convex_hull", "min_area_rectangle"]
+def fill_holes(xy: np.ndarray, cell: float) -> np.ndarray:
+    """Planar points (n, 2) plus one point per enclosed empty cell of a ``cell`` grid.
+
+    Cells of the grid not reachable from its border through empty cells
+    (4-connectivity) are holes of the footprint; their centres are appended,
+    so the footprint becomes the region its outline encloses. Points on an
+    open shape (an L, a U) are returned unchanged. Shape (n + holes, 2).
+    """
+    p = as_float_array("xy", xy, ndim=2, shape=(None, 2))
+    if len(p) < 3 or not cell > 0:
+        return p
+    origin = p.min(axis=0) - cell
+    idx = np.floor((p - origin) / cell).astype(np.int64)
+    shape = idx.max(axis=0) + 2
+    if int(shape[0]) * int(shape[1]) > 4_000_000:  # absurdly large footprint: leave it
+        return p
+    occ = np.zeros((int(shape[0]), int(shape[1])), dtype=bool)
+    occ[idx[:, 0], idx[:, 1]] = True
+    outside = np.zeros_like(occ)
+    outside[0, :] = outside[-1, :] = outside[:, 0] = outside[:, -1] = True
+    outside &= ~occ
+    while True:  # flood fill of the empty cells from the border
+        grown = outside.copy()
+        grown[1:, :] |= outside[:-1, :]
+        grown[:-1, :] |= outside[1:, :]
+        grown[:, 1:] |= outside[:, :-1]
+        grown[:, :-1] |= outside[:, 1:]
+        grown &= ~occ
+        if np.array_equal(grown, outside):
+            break
+        outside = grown
+    holes = np.argwhere(~occ & ~outside)
+    if not len(holes):
+        return p
+    return np.vstack([p, origin + (holes + 0.5) * cell])
+
+
+__all__ = ["convex_hull", "fill_holes", "min_area_rectangle"]
