@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -84,9 +85,13 @@ class GraspConfig:
             cross bar grasped at its centre puts a finger on the stem).
             Candidates with clear fingers are preferred; if none is clear the
             best blocked one is kept (noted).
-        preshape_margin: the approach opening is the part's estimated width
-            (1-σ side H × √12/(2 f_s), spec §3.3) plus this margin, capped at L_max,
-            instead of fully open: open fingers reach neighbouring objects.
+        preshape_margin: the approach opening is the part's width plus this
+            margin, capped at L_max, instead of fully open: open fingers reach
+            neighbouring objects. The width is the larger of the box's estimate
+            (1-σ side H × √12/(2 f_s), spec §3.3) and the object's whole extent
+            across the jaw line at the grasp
+            (:meth:`GraspDetector.jaw_extent`), so that the fingers come down
+            outside the object even when its box is thinner than the object.
         grasp_depth: ``"offset"`` (spec §3.6: z_top − grasp_depth_offset) or
             ``"mid"`` (halfway down the part, at least grasp_depth_offset and at
             most max_grasp_depth below the top: spheres hold at their equator).
@@ -113,6 +118,21 @@ class GraspConfig:
             slowest object take ~0.3 s instead of ~0.04 s; without trimming they
             once took a poor local optimum of a bar (yaw 10.6° off). Hence off.
 
+    Near-square footprints and hollow outlines:
+        square_ratio: [ADDED] when λ_max/λ_min of the K = 1 footprint covariance is
+            at most this, θ_t is taken from the footprint's minimum-area rectangle
+            (:func:`gdil.grasp.footprint.min_area_rectangle`) instead of the major
+            eigenvector, which is ill-defined for near-square parts (on cubes with
+            sides 40–44 mm the eigenvector's yaw was 9–27° off the faces, median).
+            A rectangle whose sides differ by 22 % has λ_max/λ_min = 1.5; for such
+            and longer rectangles both give the same axis. ``None`` = the paper's
+            eigenvector always.
+        fill_holes: [ADDED] close the holes of the planar footprint before the K
+            loop (:func:`gdil.grasp.footprint.fill_holes`): a thin-walled open
+            carton shows only its rim (its floor goes with the table), which
+            the K loop would split into wall-thin boxes; the outline is what a
+            top-down grasp straddles. Open shapes (L, T, U) are unchanged.
+
     Point preparation (spec §2.2):
         plane_grid: cell size (m) of the table-plane occupancy grid the projected
             points are reduced to (one averaged point per cell), so that side walls
@@ -127,7 +147,10 @@ class GraspConfig:
             Default: the 0.9 m × 0.6 m table of :mod:`gdil.scene`.
 
     Grasp pose and depth (spec §3.5–3.6):
-        table_z: table-top height z_table in the base frame (m).
+        table_z: table-top height z_table in the base frame (m); ``None`` (default)
+            takes the height passed to :meth:`GraspDetector.detect` (``table_z=``,
+            which :func:`gdil.sim.camera.detect_from_camera` fills with the
+            perception's estimate), else 0. An explicit value wins.
         grasp_depth_offset: Δz_grasp below the top surface [ASSUMED 0.01 m].
         min_finger_clearance: the TCP stays at least this far above the table (m).
         pre_grasp_height: approach offset above the grasp [ASSUMED 0.10 m].
@@ -191,6 +214,8 @@ class GraspConfig:
     grasp_depth: str = "offset"
     max_grasp_depth: float = 0.03
     fill_grid: float = 0.004
+    square_ratio: float | None = 1.5
+    fill_holes: bool = True
     # EM
     em_tol: float = 1e-4
     em_max_iter: int = 200
@@ -207,7 +232,7 @@ class GraspConfig:
     nan_policy: str = "drop"
     workspace: tuple[float, float, float, float] | None = (0.1, 1.0, -0.3, 0.3)
     # pose and depth
-    table_z: float = 0.0
+    table_z: float | None = None
     grasp_depth_offset: float = 0.01
     min_finger_clearance: float = 0.01
     pre_grasp_height: float = 0.10
@@ -281,6 +306,10 @@ class GraspConfig:
             v = getattr(self, name)
             if v is not None and not 0.0 <= v <= 1.0:
                 raise InvalidInputError(f"GraspConfig.{name}: must be in [0, 1] (or None)")
+        if self.square_ratio is not None and not self.square_ratio >= 1.0:
+            raise InvalidInputError("GraspConfig.square_ratio: must be >= 1 (or None)")
+        if self.table_z is not None and not math.isfinite(self.table_z):
+            raise InvalidInputError("GraspConfig.table_z: must be finite (or None)")
         if not self.fill_grid > 0:
             raise InvalidInputError("GraspConfig.fill_grid: must be > 0")
         if self.plane_grid is not None and not self.plane_grid > 0:

@@ -23,6 +23,7 @@ import numpy as np
 from .._validation import as_float_array
 from ..errors import GdilError
 from .config import GraspConfig
+from .footprint import fill_holes
 from .geometry import GraspBox, eig_sym2
 from .kloop import GmmFitter, KLoopResult, RetryFitter, run_kloop
 
@@ -390,6 +391,8 @@ class GraspDetector:
         self,
         points_by_object: Mapping[Any, object] | Sequence[object],
         q_current: object,
+        *,
+        table_z: float | None = None,
     ) -> DetectionResult:
         """Detect the optimal grasp of every object and the pick sequence.
 
@@ -397,6 +400,9 @@ class GraspDetector:
             points_by_object: per-object point sets in the robot base frame, each
                 array-like of shape (n_i, 3); a mapping (keys kept) or a sequence.
             q_current: current arm configuration, shape (n,) (IK seed, p_ee origin).
+            table_z: the table top's height in the base frame (m), e.g. the
+                perception's estimate (``Segmentation.table_height``);
+                ``GraspConfig.table_z``, when set, wins (:meth:`table_height`).
 
         Returns:
             :class:`DetectionResult`. Bad objects (empty, one point, collinear, all
@@ -410,7 +416,9 @@ class GraspDetector:
             items = list(points_by_object.items())
         else:
             items = list(enumerate(points_by_object))
-        objs = tuple(self.detect_object(pts, q0, key=key, ee_pose=ee) for key, pts in items)
+        objs = tuple(
+            self.detect_object(pts, q0, key=key, ee_pose=ee, table_z=table_z) for key, pts in items
+        )
         order = sorted(
             (i for i, o in enumerate(objs) if o.graspable), key=lambda i: (-objs[i].d_max, i)
         )
@@ -423,12 +431,14 @@ class GraspDetector:
         *,
         key: Any = 0,
         ee_pose: np.ndarray | None = None,
+        table_z: float | None = None,
     ) -> ObjectDetection:
         """Detect the grasp candidates and g_opt of one object (never raises on bad points).
 
         Args:
             points: array-like, shape (n, 3), base frame.
             q_current: shape (n_dof,).
+            table_z: the table height (see :meth:`detect`).
         """
         t0 = time.perf_counter()
         cfg = self.config
@@ -436,6 +446,12 @@ class GraspDetector:
         ee = np.asarray(self._fk(q0), float) if ee_pose is None else ee_pose
         empty3, empty2 = np.zeros((0, 3)), np.zeros((0, 2))
         notes: list[str] = []
+        tz = self.table_height(table_z)
+        if cfg.table_z is None and table_z is None:
+            notes.append(
+                "table height unknown: z = 0 of the base frame assumed (pass table_z= or "
+                "set GraspConfig.table_z; detect_from_camera passes the perception's estimate)"
+            )
 
         def bad(reason: str, pts=empty3, xy=empty2, kl=None, cands=()) -> ObjectDetection:
             return ObjectDetection(
@@ -481,6 +497,8 @@ class GraspDetector:
                     pts,
                 )
         xy = plane_points(pts, cfg.plane_grid, cfg.max_points)
+        if cfg.fill_holes:
+            xy = fill_holes(xy, cfg.plane_grid or cfg.fill_grid)
         d = xy - xy.mean(axis=0)
         _, lam_min, _ = eig_sym2((d.T @ d) / len(xy))
         if len(xy) < 3 or math.sqrt(lam_min) < cfg.min_extent:
@@ -515,6 +533,7 @@ class GraspDetector:
                 joint_trim=cfg.joint_trim if cfg.use_criteria else None,
                 retry_fitter=self.retry_fitter,
                 retries=int(cfg.em_retries) if cfg.use_criteria else 0,
+                square_ratio=cfg.square_ratio,
             )
         except GdilError as exc:
             return bad(f"grasp-box fitting failed ({exc})", pts, xy)
@@ -530,7 +549,7 @@ class GraspDetector:
         step = kl.step
         assert step is not None
         cands = [
-            self._score(box, step.K, i, bool(step.s_w[i]), step.s_o, pts, q0, ee)
+            self._score(box, step.K, i, bool(step.s_w[i]), step.s_o, pts, q0, ee, tz, xy)
             for i, box in ((i, step.boxes[i]) for i in kl.candidates)
         ]
         cands.sort(key=lambda c: (not c.fingers_clear, -c.d))
@@ -548,7 +567,7 @@ class GraspDetector:
             )
         at = best
         if cfg.com_slide:
-            at = self.slide_to_centroid(best, pts, xy, q0, ee)
+            at = self.slide_to_centroid(best, pts, xy, q0, ee, tz)
             if at is not best:
                 shift = float(np.hypot(at.box.x - best.box.x, at.box.y - best.box.y))
                 notes.append(f"grasp point slid {shift * 1e3:.1f} mm toward the centroid")
@@ -565,7 +584,7 @@ class GraspDetector:
             yaw=at.yaw,
             z_top=at.z_top,
             opening=min(b.H, self.l_max),
-            approach_opening=self.approach_opening(b),
+            approach_opening=self.approach_opening(b, xy),
             d=at.d,
             q=at.q,
             pose=at.pose,
@@ -607,6 +626,7 @@ class GraspDetector:
         xy: np.ndarray,
         q0: np.ndarray,
         ee: np.ndarray,
+        table_z: float = 0.0,
     ) -> GraspCandidate:
         """``cand`` with its grasp point moved along the box long axis toward the
         object's centroid (``GraspConfig.com_slide``).
@@ -628,7 +648,9 @@ class GraspDetector:
         for frac in (1.0, 0.5):
             s = frac * t
             moved = GraspBox(b.x + s * b.v_max[0], b.y + s * b.v_max[1], b.theta, b.W, b.H)
-            alt = self._score(moved, cand.K, cand.index, cand.s_w, cand.s_o, points, q0, ee)
+            alt = self._score(
+                moved, cand.K, cand.index, cand.s_w, cand.s_o, points, q0, ee, table_z, xy
+            )
             if alt.ik_success and alt.d > 0 and (alt.fingers_clear or not cand.fingers_clear):
                 off = abs(float((c0 - moved.center) @ b.v_max))
                 return replace(alt, com_offset=off)
@@ -649,9 +671,22 @@ class GraspDetector:
         return out
 
     # ------------------------------------------------------------------ internals
-    def grasp_height(self, box: GraspBox, points: np.ndarray) -> tuple[float, float]:
-        """(z_grasp, z_top): median z inside the box footprint minus Δz_grasp, clamped (§3.6)."""
+    def table_height(self, table_z: float | None = None) -> float:
+        """The table height used for grasp heights: ``GraspConfig.table_z`` when set
+        (an explicit value wins), else ``table_z`` (the perception's estimate), else 0."""
+        if self.config.table_z is not None:
+            return float(self.config.table_z)
+        return 0.0 if table_z is None else float(table_z)
+
+    def grasp_height(
+        self, box: GraspBox, points: np.ndarray, table_z: float | None = None
+    ) -> tuple[float, float]:
+        """(z_grasp, z_top): median z inside the box footprint minus Δz_grasp, clamped (§3.6).
+
+        ``table_z``: see :meth:`table_height`.
+        """
         cfg = self.config
+        tz = self.table_height(table_z)
         inside = box.contains(points[:, :2])
         if not inside.any():
             inside = box.contains(points[:, :2], margin=0.005)
@@ -659,24 +694,57 @@ class GraspDetector:
         z_top = float(np.median(z))
         depth = cfg.grasp_depth_offset
         if cfg.grasp_depth == "mid":
-            depth = min(max(depth, 0.5 * (z_top - cfg.table_z)), cfg.max_grasp_depth)
-        z_grasp = max(z_top - depth, cfg.table_z + cfg.min_finger_clearance)
+            depth = min(max(depth, 0.5 * (z_top - tz)), cfg.max_grasp_depth)
+        z_grasp = max(z_top - depth, tz + cfg.min_finger_clearance)
         return z_grasp, z_top
 
-    def approach_opening(self, box: GraspBox) -> float:
-        """Pre-shape opening (m): estimated part width + margin, capped at L_max."""
+    def jaw_extent(self, box: GraspBox, footprint: np.ndarray) -> float:
+        """Half-width (m) of the object across the jaw line at the box centre.
+
+        Footprint points (m, 2) within half a finger width of the jaw line (the
+        box's minor axis through its centre) are followed outward from the centre
+        on each side until a gap wider than a finger (``finger_thickness``: a
+        finger could go down there); the larger of the two reaches is returned.
+        """
+        cfg = self.config
+        u = np.array([math.cos(box.theta), math.sin(box.theta)])
+        d = footprint - np.array([box.x, box.y])
+        band = np.abs(d @ u) <= 0.5 * cfg.finger_width
+        across = d[band] @ np.array([-u[1], u[0]])
+        reach = 0.0
+        for side in (across[across >= 0], -across[across < 0]):
+            v = np.sort(side)
+            if not len(v) or v[0] > cfg.finger_thickness:
+                continue
+            gaps = np.flatnonzero(np.diff(v) > cfg.finger_thickness)
+            reach = max(reach, float(v[gaps[0]] if len(gaps) else v[-1]))
+        return reach
+
+    def approach_opening(self, box: GraspBox, footprint: np.ndarray | None = None) -> float:
+        """Pre-shape opening (m): the part's width + margin, capped at L_max.
+
+        The width is the larger of the box's estimate (1-σ side H × √12/(2 f_s))
+        and, given the object's planar ``footprint`` (m, 2), twice its reach
+        across the jaw line (:meth:`jaw_extent`): a part split into thin boxes
+        (the walls of a carton) must still be straddled whole.
+        """
         width = box.H * math.sqrt(12.0) / (2.0 * self.config.f_s)
+        if footprint is not None and len(footprint):
+            width = max(width, 2.0 * self.jaw_extent(box, footprint))
         return min(self.l_max, width + self.config.preshape_margin)
 
-    def fingers_clear(self, box: GraspBox, xy: np.ndarray) -> bool:
-        """No planar object point under either finger pad at the pre-shape opening."""
+    def fingers_clear(
+        self, box: GraspBox, xy: np.ndarray, footprint: np.ndarray | None = None
+    ) -> bool:
+        """No planar object point under either finger pad at the pre-shape opening
+        (:meth:`approach_opening` of ``footprint``, default ``xy``)."""
         cfg = self.config
         c = np.array([box.x, box.y])
         u = np.array([math.cos(box.theta), math.sin(box.theta)])  # long side (v_max)
         v = np.array([-u[1], u[0]])  # jaw closing axis (v_min)
         d = xy - c
         along, across = d @ u, d @ v
-        half_open = 0.5 * self.approach_opening(box)
+        half_open = 0.5 * self.approach_opening(box, xy if footprint is None else footprint)
         in_pad_band = np.abs(along) <= 0.5 * cfg.finger_width
         for side in (1.0, -1.0):
             off = side * across - half_open
@@ -694,9 +762,11 @@ class GraspDetector:
         points: np.ndarray,
         q0: np.ndarray,
         ee: np.ndarray,
+        table_z: float = 0.0,
+        footprint: np.ndarray | None = None,
     ) -> GraspCandidate:
         cfg = self.config
-        z, z_top = self.grasp_height(box, points)
+        z, z_top = self.grasp_height(box, points, table_z)
         target = np.array([box.x, box.y, z])
         if cfg.direction_policy == "fixed":
             p = np.asarray(cfg.fixed_direction, float)
@@ -705,7 +775,7 @@ class GraspDetector:
         n = np.linalg.norm(p)
         p = p / n if n > 1e-9 else np.array([0.0, 0.0, -1.0])
         cur_yaw = _yaw_of(ee[:3, :3])
-        clear = not cfg.finger_check or self.fingers_clear(box, points[:, :2])
+        clear = not cfg.finger_check or self.fingers_clear(box, points[:, :2], footprint)
         branches = []
         for sign in (1.0, -1.0):
             pose = top_down_pose(box.x, box.y, z, box.theta, sign)

@@ -9,13 +9,14 @@ so that the boxes of rejected K values can be plotted too.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
 
 from ..errors import InvalidInputError
-from .geometry import Criterion1Side, GraspBox, criterion1, criterion2, trim_joints
+from .footprint import min_area_rectangle
+from .geometry import Criterion1Side, GraspBox, criterion1, criterion2, eig_sym2, trim_joints
 
 Criterion1Mode = Literal["both_all", "literal", "filter"]
 
@@ -127,6 +128,9 @@ def _flags(
     return s_w, fill
 
 
+_FLAG_KEYS = ("l_max", "side", "fill_fn", "min_fill", "fill_all_k", "center_fn", "min_fill_split")
+
+
 def _step(
     K: int,
     weights: np.ndarray,
@@ -214,6 +218,7 @@ def run_kloop(
     joint_trim: float | None = None,
     retry_fitter: RetryFitter | None = None,
     retries: int = 0,
+    square_ratio: float | None = None,
 ) -> KLoopResult:
     """Run the K-increment loop of spec §3.4 on planar points.
 
@@ -243,6 +248,9 @@ def run_kloop(
             up to ``retries`` further EM runs ``retry_fitter(xy, K, attempt)``
             (attempt = 1, 2, …; deterministic seeds) are tried in order and the
             first one that ends the loop is taken (``GraspConfig.em_retries``).
+        square_ratio: when λ_max/λ_min of the K = 1 covariance is at most this,
+            the K = 1 box takes its angle from the minimum-area rectangle of
+            ``xy`` (same centre, W and H; ``GraspConfig.square_ratio``).
 
     Returns:
         The candidates and the record of every K tried (for a K with retries,
@@ -272,6 +280,13 @@ def run_kloop(
     )
     mu, cov = sample_gaussian(xy)
     first = _step(1, np.ones(1), mu[None], cov[None], **opts)
+    lam_max, lam_min, _ = eig_sym2(cov)
+    if square_ratio is not None and lam_max <= square_ratio * lam_min:
+        b = first.boxes[0]
+        theta = min_area_rectangle(xy)[0]
+        boxes = (GraspBox(b.x, b.y, theta, b.W, b.H),)
+        s_w, fill = _flags(1, boxes, **{k: opts[k] for k in _FLAG_KEYS})
+        first = replace(first, boxes=boxes, s_w=s_w, fill=fill)
     steps: list[KStep] = [first]
     if first.s_w[0]:
         first = _accept(first)

@@ -6,13 +6,21 @@ Pipeline (:func:`segment_depth`, or :func:`observe` which renders first):
    and transform to the base frame with ^B T_C. Pixels nearer than ``min_depth``
    (0.1 m, a D435's minimum range; it also masks the gripper fingers that the
    wrist camera sees) or missing (0/NaN) are dropped.
-2. Crop to the workspace box (the table footprint plus a height band).
-3. Remove the table plane. Default ``plane="known"``: the table height is known
-   in the base frame (z = ``table_height``), so every point within
-   ``plane_threshold`` (5 mm) above it, or below it, is table. Option
-   ``plane="ransac"``: fit the dominant plane by RANSAC (threshold 5 mm, seeded,
-   refined by least squares on its inliers) and drop its inliers and everything
-   below it; use it when the table height is unknown or the camera pose is off.
+   Pixels in ``exclude`` (the robot's own pixels, see :mod:`gdil.perception.self_filter`
+   and :func:`gdil.sim.camera.observe`) are dropped too.
+2. Crop to the workspace box: its x-y footprint, and a height band relative to
+   the table top.
+3. Remove the table plane. Default ``plane="horizontal"``: the table top is the
+   plane z = ``table_height`` of the base frame; with ``table_height=None``
+   (default) its height is estimated from the data (:func:`estimate_table_height`:
+   RANSAC on the workspace's points, the dominant plane must be horizontal, its
+   height the median of its inliers) and that one estimate is reported
+   (:attr:`Segmentation.table_height`) for everything downstream that needs the
+   table (the grasp height). Every point within ``plane_threshold`` (5 mm) above
+   the plane, or below it, is table. Option ``plane="ransac"``: fit the dominant
+   plane by RANSAC (threshold 5 mm, seeded, refined by least squares on its
+   inliers), tilted or not, and drop its inliers and everything below it; use it
+   when the camera pose is off.
 4. Euclidean clustering with tolerance 1 cm and at least 100 points (by default of
    the points projected on the table plane, see
    :attr:`PerceptionConfig.cluster_on_plane`), implemented
@@ -22,6 +30,11 @@ Pipeline (:func:`segment_depth`, or :func:`observe` which renders first):
    halving. Gaps wider than ``sqrt(3) * cluster_tolerance`` (1.7 cm) never join
    two clusters, gaps narrower than half the tolerance always do, so objects
    separated by 3 cm stay apart while a surface sampled every few mm stays whole.
+   Then each cluster is split again at ``split_tolerance`` (3 mm: gaps wider than
+   √2 · 3 = 4.2 mm between the projections always separate): objects standing
+   4–10 mm apart merge at 1 cm. The split is kept only where it gives two or
+   more pieces of at least ``min_cluster_points``; smaller pieces (sparse
+   grazing faces, dropout islands) join the nearest big piece, so nothing is lost.
 5. Each cluster is downsampled on a 2 mm voxel grid (centroid per voxel) and
    capped at 5000 points by a seeded random subset.
 """
@@ -43,11 +56,13 @@ class PerceptionConfig:
     """Parameters of the object-extraction pipeline (spec §2.2 defaults).
 
     Attributes:
-        workspace_min, workspace_max: crop box in the base frame (m); default the
-            0.9 m x 0.6 m table of :mod:`gdil.scene` from 1 cm below its top to
-            0.35 m above it.
-        table_height: z of the table top in the base frame (``plane="known"``).
-        plane: ``"known"`` (default) or ``"ransac"``.
+        workspace_min, workspace_max: crop box (m): x and y in the base frame,
+            z *relative to the table top*; default the 0.9 m x 0.6 m table of
+            :mod:`gdil.sim` from 1 cm below its top to 0.35 m above it.
+        table_height: z of the table top in the base frame (m); ``None`` (default)
+            estimates it from the data (:func:`estimate_table_height`). An
+            explicit value wins.
+        plane: ``"horizontal"`` (default; ``"known"`` is the same) or ``"ransac"``.
         plane_threshold: distance to the plane counted as table (m).
         ransac_iterations, seed: RANSAC budget and seed.
         cluster_tolerance: Euclidean clustering tolerance (m).
@@ -61,13 +76,22 @@ class PerceptionConfig:
             at grazing angles are sampled more sparsely than the tolerance and
             came out as separate small clusters (3 of 200 scenes). Set False for
             plain 3-D Euclidean clustering (e.g. stacked objects).
+        split_tolerance: the finer tolerance each cluster is split at (m; step 4
+            of the module doc); ``None`` keeps the 1 cm clusters (objects closer
+            than ~1 cm then merge).
         min_depth, max_depth: valid depth range (m).
+        self_filter: drop the robot's own pixels before segmenting. Used by
+            :func:`gdil.sim.camera.observe` (segmentation render); for a real
+            camera pass ``exclude=`` to :func:`segment_depth`, e.g. from
+            :func:`gdil.perception.self_filter.robot_pixels`.
+        horizontal_tolerance: largest tilt (rad) of an estimated table plane from
+            the base's x-y plane (``table_height=None``).
     """
 
     workspace_min: tuple[float, float, float] = (0.1, -0.3, -0.01)
     workspace_max: tuple[float, float, float] = (1.0, 0.3, 0.35)
-    table_height: float = 0.0
-    plane: str = "known"
+    table_height: float | None = None
+    plane: str = "horizontal"
     plane_threshold: float = 0.005
     ransac_iterations: int = 200
     seed: int = 0
@@ -77,15 +101,24 @@ class PerceptionConfig:
     voxel_size: float = 0.002
     max_points: int = 5000
     cluster_on_plane: bool = True
+    split_tolerance: float | None = 0.003
     min_depth: float = 0.1
     max_depth: float = 3.0
+    self_filter: bool = True
+    horizontal_tolerance: float = 0.17
 
     def __post_init__(self) -> None:
-        if self.plane not in ("known", "ransac"):
-            raise InvalidInputError(f"plane must be 'known' or 'ransac', got {self.plane!r}")
-        for name in ("plane_threshold", "cluster_tolerance"):
+        if self.plane not in ("horizontal", "known", "ransac"):
+            raise InvalidInputError(
+                f"plane must be 'horizontal', 'known' or 'ransac', got {self.plane!r}"
+            )
+        if self.table_height is not None and not math.isfinite(self.table_height):
+            raise InvalidInputError("table_height must be finite (or None to estimate it)")
+        for name in ("plane_threshold", "cluster_tolerance", "horizontal_tolerance"):
             if not getattr(self, name) > 0:
                 raise InvalidInputError(f"{name} must be positive")
+        if self.split_tolerance is not None and not self.split_tolerance > 0:
+            raise InvalidInputError("split_tolerance must be positive (or None)")
         if self.voxel_size < 0 or self.max_points < 1 or self.min_cluster_points < 1:
             raise InvalidInputError("voxel_size >= 0, max_points >= 1, min_cluster_points >= 1")
 
@@ -101,6 +134,9 @@ class Segmentation:
         raw_counts: raw points per cluster before downsampling.
         plane: table plane as (a, b, c, d) with a x + b y + c z + d = 0, c > 0.
         n_points: valid points considered (valid depth pixels for a depth image).
+        table_height: the table top's height in the base frame (m): the given
+            ``table_height``, or the estimate (for a tilted RANSAC plane, its
+            height under the workspace centre).
     """
 
     objects: list[np.ndarray]
@@ -108,6 +144,7 @@ class Segmentation:
     raw_counts: list[int] = field(default_factory=list)
     plane: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0, 0.0]))
     n_points: int = 0
+    table_height: float = 0.0
 
     def __len__(self) -> int:
         return len(self.objects)
@@ -275,6 +312,88 @@ def voxel_downsample(
     return p
 
 
+def estimate_table_height(
+    points: np.ndarray, config: PerceptionConfig | None = None
+) -> tuple[float, np.ndarray]:
+    """Height (m) of the horizontal support plane under base-frame points (n, 3).
+
+    RANSAC (:func:`fit_plane_ransac`, ``plane_threshold``, seeded) finds the
+    dominant plane; it must be horizontal within ``horizontal_tolerance`` (the
+    base stands upright on or beside the table), and its height is the median z
+    of its inliers. Returns ``(height, inlier mask (n,))``.
+
+    Raises:
+        NumericalError: too few points, or the dominant plane is not horizontal
+            (the camera does not see the table): set ``PerceptionConfig.table_height``.
+    """
+    cfg = PerceptionConfig() if config is None else config
+    p = np.asarray(points, dtype=float)
+    p = p[np.isfinite(p).all(axis=1)] if p.ndim == 2 else p
+    if p.ndim != 2 or len(p) < 100:
+        raise NumericalError(
+            f"cannot estimate the table height from {len(p)} point(s) in the workspace; "
+            "set PerceptionConfig.table_height (the table top's z in the base frame)"
+        )
+    plane, inl = fit_plane_ransac(p, cfg.plane_threshold, cfg.ransac_iterations, cfg.seed)
+    tilt = math.acos(min(1.0, abs(float(plane[2]))))
+    if tilt > cfg.horizontal_tolerance:
+        raise NumericalError(
+            f"the dominant plane in view is tilted {math.degrees(tilt):.0f} deg from the "
+            "base's x-y plane, not a table; set PerceptionConfig.table_height (the table "
+            "top's z in the base frame) or plane='ransac'"
+        )
+    return float(np.median(p[inl, 2])), inl
+
+
+def _horizontal(height: float) -> np.ndarray:
+    return np.array([0.0, 0.0, 1.0, -float(height)])
+
+
+def _table_plane(points_xy_cropped: np.ndarray, cfg: PerceptionConfig) -> tuple[np.ndarray, float]:
+    """(plane, table height) from the config or estimated from the points (n, 3)."""
+    if cfg.plane == "ransac":
+        if len(points_xy_cropped) < 3:
+            return _horizontal(cfg.table_height or 0.0), float(cfg.table_height or 0.0)
+        plane, _ = fit_plane_ransac(
+            points_xy_cropped, cfg.plane_threshold, cfg.ransac_iterations, cfg.seed
+        )
+        cx = 0.5 * (cfg.workspace_min[0] + cfg.workspace_max[0])
+        cy = 0.5 * (cfg.workspace_min[1] + cfg.workspace_max[1])
+        return plane, float(-(plane[0] * cx + plane[1] * cy + plane[3]) / plane[2])
+    if cfg.table_height is not None:
+        return _horizontal(cfg.table_height), float(cfg.table_height)
+    h, _ = estimate_table_height(points_xy_cropped, cfg)
+    return _horizontal(h), h
+
+
+def _xy_crop(points: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
+    lo, hi = cfg.workspace_min, cfg.workspace_max
+    return crop(points, (lo[0], lo[1], -np.inf), (hi[0], hi[1], np.inf))
+
+
+def _split_close(q: np.ndarray, clusters: list[np.ndarray], cfg: PerceptionConfig):
+    """Step 4's second pass: split each cluster at ``split_tolerance`` (module doc)."""
+    if cfg.split_tolerance is None:
+        return clusters
+    out: list[np.ndarray] = []
+    for c in clusters:
+        fine = euclidean_clusters(q[c], cfg.split_tolerance, 1, None)
+        big = [f for f in fine if len(f) >= cfg.min_cluster_points]
+        if len(big) < 2:
+            out.append(c)
+            continue
+        centres = np.array([q[c[f]].mean(axis=0) for f in big])
+        members = [[f] for f in big]
+        for f in fine:
+            if len(f) < cfg.min_cluster_points:
+                k = int(np.argmin(np.linalg.norm(centres - q[c[f]].mean(axis=0), axis=1)))
+                members[k].append(f)
+        for m in members:
+            out.append(np.sort(c[np.concatenate(m)]))
+    out.sort(key=lambda c: (-len(c), int(c[0])))
+    return out
+
+
 def extract_objects(
     points: np.ndarray,
     config: PerceptionConfig | None = None,
@@ -288,26 +407,30 @@ def extract_objects(
         points: base-frame points; non-finite rows are ignored.
         config: :class:`PerceptionConfig` (defaults if ``None``).
         index: optional per-point labels (e.g. pixel indices) reported per object.
-        plane: the table plane (a, b, c, d) if already known (skips the fit).
+        plane: the table plane (a, b, c, d) if already known (skips the fit);
+            the table height is then its height under the workspace centre.
     """
     cfg = PerceptionConfig() if config is None else config
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3:
         raise InvalidInputError(f"points must have shape (n, 3), got {p.shape}")
     idx = np.arange(len(p)) if index is None else np.asarray(index)
-    good = crop(p, cfg.workspace_min, cfg.workspace_max)  # False for NaN rows too
+    good = _xy_crop(p, cfg)  # False for NaN rows too
     p, idx = p[good], idx[good]
-    n_points = len(p)
     if plane is not None:
         plane = as_float_array("plane", plane, shape=(4,))
-    elif cfg.plane == "ransac" and len(p) >= 3:
-        plane, _ = fit_plane_ransac(p, cfg.plane_threshold, cfg.ransac_iterations, cfg.seed)
+        cx = 0.5 * (cfg.workspace_min[0] + cfg.workspace_max[0])
+        cy = 0.5 * (cfg.workspace_min[1] + cfg.workspace_max[1])
+        table_h = float(-(plane[0] * cx + plane[1] * cy + plane[3]) / plane[2])
     else:
-        plane = np.array([0.0, 0.0, 1.0, -cfg.table_height])
+        plane, table_h = _table_plane(p, cfg)
+    band = (p[:, 2] >= table_h + cfg.workspace_min[2]) & (p[:, 2] <= table_h + cfg.workspace_max[2])
+    p, idx = p[band], idx[band]
+    n_points = len(p)
     dist = p[:, 0] * plane[0] + p[:, 1] * plane[1] + p[:, 2] * plane[2] + plane[3]
     above = dist > cfg.plane_threshold
     p, idx = p[above], idx[above]
-    seg = Segmentation(objects=[], plane=plane, n_points=n_points)
+    seg = Segmentation(objects=[], plane=plane, n_points=n_points, table_height=table_h)
     q = p
     if cfg.cluster_on_plane and len(p):
         dist = p[:, 0] * plane[0] + p[:, 1] * plane[1] + p[:, 2] * plane[2] + plane[3]
@@ -315,6 +438,7 @@ def extract_objects(
     clusters = euclidean_clusters(
         q, cfg.cluster_tolerance, cfg.min_cluster_points, cfg.max_cluster_points
     )
+    clusters = _split_close(q, clusters, cfg)
     for i, c in enumerate(clusters):
         seg.objects.append(voxel_downsample(p[c], cfg.voxel_size, cfg.max_points, cfg.seed + i))
         seg.pixels.append(idx[c])
@@ -327,8 +451,15 @@ def segment_depth(
     intrinsics: Intrinsics,
     T_base_cam: np.ndarray,
     config: PerceptionConfig | None = None,
+    *,
+    exclude: np.ndarray | None = None,
 ) -> Segmentation:
-    """The whole pipeline on a depth image (H, W) seen from ^B T_C (4, 4)."""
+    """The whole pipeline on a depth image (H, W) seen from ^B T_C (4, 4).
+
+    Needs no simulator: a real camera's depth image, its :class:`Intrinsics` and
+    the camera pose in the robot base frame suffice. ``exclude`` is an optional
+    boolean mask (H, W) of pixels to ignore (the robot's own pixels).
+    """
     cfg = PerceptionConfig() if config is None else config
     T = as_float_array("T_base_cam", T_base_cam, shape=(4, 4))
     d = np.asarray(depth)
@@ -341,17 +472,21 @@ def segment_depth(
     rx, ry = _rays(intrinsics)
     with np.errstate(invalid="ignore"):
         valid = (flat > cfg.min_depth) & (flat < cfg.max_depth)
-    plane = np.array([0.0, 0.0, 1.0, -cfg.table_height])
-    if cfg.plane == "ransac":
+    if exclude is not None:
+        ex = np.asarray(exclude, dtype=bool)
+        if ex.shape != d.shape:
+            raise InvalidInputError(f"exclude has shape {ex.shape}, the depth image {d.shape}")
+        valid &= ~ex.ravel()
+    if cfg.plane == "ransac" or cfg.table_height is None:
         # Fit the plane on every 3rd pixel of every 3rd row (cropped to the workspace).
         sub = np.zeros((d.shape[0], d.shape[1]), dtype=bool)
         sub[::3, ::3] = True
         idx = np.flatnonzero(valid & sub.ravel())
         z = flat[idx]
         pb = to_base(np.column_stack([rx[idx] * z, ry[idx] * z, z]), T)
-        pb = pb[crop(pb, cfg.workspace_min, cfg.workspace_max)]
-        if len(pb) >= 3:
-            plane, _ = fit_plane_ransac(pb, cfg.plane_threshold, cfg.ransac_iterations, cfg.seed)
+        plane, table_h = _table_plane(pb[_xy_crop(pb, cfg)], cfg)
+    else:
+        plane, table_h = _table_plane(np.zeros((0, 3)), cfg)
     # Per pixel, a base-frame point is z_C * (R r) + t with the ray r = ((u - cx)/fx,
     # (v - cy)/fy, 1): its height and its distance to the plane are z_C times a
     # per-pixel factor plus a constant, so the table pixels (most of the image) are
@@ -362,11 +497,12 @@ def segment_depth(
     with np.errstate(invalid="ignore"):
         dist = flat * (rx * nR[0] + ry * nR[1] + nR[2]) + (plane[:3] @ t + plane[3])
         zb = flat * (rx * R[2, 0] + ry * R[2, 1] + R[2, 2]) + t[2]
-        keep = valid & (dist > cfg.plane_threshold) & (zb <= cfg.workspace_max[2])
+        keep = valid & (dist > cfg.plane_threshold) & (zb <= table_h + cfg.workspace_max[2])
     pix = np.flatnonzero(keep)
     z = flat[pix]
     pts = np.column_stack([rx[pix] * z, ry[pix] * z, z])
     seg = extract_objects(to_base(pts, T), cfg, index=pix, plane=plane)
+    seg.table_height = table_h
     seg.n_points = int(np.count_nonzero(valid))
     return seg
 
@@ -426,6 +562,7 @@ def score_segmentation(
 
 __all__ = [
     "PerceptionConfig",
+    "estimate_table_height",
     "Segmentation",
     "crop",
     "euclidean_clusters",
