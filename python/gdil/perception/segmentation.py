@@ -32,9 +32,13 @@ Pipeline (:func:`segment_depth`, or :func:`observe` which renders first):
    separated by 3 cm stay apart while a surface sampled every few mm stays whole.
    Then each cluster is split again at ``split_tolerance`` (3 mm: gaps wider than
    √2 · 3 = 4.2 mm between the projections always separate): objects standing
-   4–10 mm apart merge at 1 cm. The split is kept only where it gives two or
-   more pieces of at least ``min_cluster_points``; smaller pieces (sparse
-   grazing faces, dropout islands) join the nearest big piece, so nothing is lost.
+   4–10 mm apart merge at 1 cm. Pieces smaller than ``min_cluster_points``
+   (sparse grazing faces, dropout islands) join the nearest big piece, so nothing
+   is lost; and pieces that two neighbouring pixels of the depth image join
+   (closer than ``split_link``, 4 mm, on the table plane: one surface sampled
+   coarsely far from the camera) are joined again. Across a gap the neighbouring
+   pixels jump by at least its width. (Depth images only: the check needs the
+   pixel grid.)
 5. Each cluster is downsampled on a 2 mm voxel grid (centroid per voxel) and
    capped at 5000 points by a seeded random subset.
 """
@@ -78,7 +82,9 @@ class PerceptionConfig:
             plain 3-D Euclidean clustering (e.g. stacked objects).
         split_tolerance: the finer tolerance each cluster is split at (m; step 4
             of the module doc); ``None`` keeps the 1 cm clusters (objects closer
-            than ~1 cm then merge).
+            than ~1 cm then merge). Depth images only.
+        split_link: neighbouring pixels whose points are closer than this on the
+            table plane (m) belong to one object; a split between such pieces is undone.
         min_depth, max_depth: valid depth range (m).
         self_filter: drop the robot's own pixels before segmenting. Used by
             :func:`gdil.sim.camera.observe` (segmentation render); for a real
@@ -102,6 +108,7 @@ class PerceptionConfig:
     max_points: int = 5000
     cluster_on_plane: bool = True
     split_tolerance: float | None = 0.003
+    split_link: float = 0.004
     min_depth: float = 0.1
     max_depth: float = 3.0
     self_filter: bool = True
@@ -136,7 +143,7 @@ class Segmentation:
         n_points: valid points considered (valid depth pixels for a depth image).
         table_height: the table top's height in the base frame (m): the given
             ``table_height``, or the estimate (for a tilted RANSAC plane, its
-            height under the workspace centre).
+            height under the workspace centre); NaN when nothing was in the workspace.
     """
 
     objects: list[np.ndarray]
@@ -362,6 +369,8 @@ def _table_plane(points_xy_cropped: np.ndarray, cfg: PerceptionConfig) -> tuple[
         return plane, float(-(plane[0] * cx + plane[1] * cy + plane[3]) / plane[2])
     if cfg.table_height is not None:
         return _horizontal(cfg.table_height), float(cfg.table_height)
+    if not len(points_xy_cropped):  # nothing in the workspace: no table, no objects
+        return _horizontal(math.nan), math.nan
     h, _ = estimate_table_height(points_xy_cropped, cfg)
     return _horizontal(h), h
 
@@ -371,25 +380,67 @@ def _xy_crop(points: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
     return crop(points, (lo[0], lo[1], -np.inf), (hi[0], hi[1], np.inf))
 
 
-def _split_close(q: np.ndarray, clusters: list[np.ndarray], cfg: PerceptionConfig):
-    """Step 4's second pass: split each cluster at ``split_tolerance`` (module doc)."""
-    if cfg.split_tolerance is None:
+def _find(root: list[int], i: int) -> int:
+    """Union-find root of ``i``."""
+    while root[i] != i:
+        i = root[i]
+    return i
+
+
+def _split_close(
+    q: np.ndarray,
+    clusters: list[np.ndarray],
+    cfg: PerceptionConfig,
+    pixels: np.ndarray | None,
+    width: int | None,
+) -> list[np.ndarray]:
+    """Step 4's second pass: split each cluster at ``split_tolerance`` (module doc).
+
+    A split stands only between pieces that no pair of neighbouring pixels joins:
+    two 4-neighbours of the image whose points are closer than ``split_link`` on
+    the table plane lie on one surface (a top face sampled more coarsely than
+    the fine tolerance far from the camera), while across a gap between two
+    objects the neighbouring pixels jump by the gap's width at least.
+    """
+    if cfg.split_tolerance is None or pixels is None or width is None:
         return clusters
     out: list[np.ndarray] = []
     for c in clusters:
-        fine = euclidean_clusters(q[c], cfg.split_tolerance, 1, None)
+        qc = q[c]
+        fine = euclidean_clusters(qc, cfg.split_tolerance, 1, None)
         big = [f for f in fine if len(f) >= cfg.min_cluster_points]
         if len(big) < 2:
             out.append(c)
             continue
-        centres = np.array([q[c[f]].mean(axis=0) for f in big])
-        members = [[f] for f in big]
+        label = np.empty(len(c), dtype=np.int64)
+        centres = np.array([qc[f].mean(axis=0) for f in big])
+        for k, f in enumerate(big):
+            label[f] = k
         for f in fine:
-            if len(f) < cfg.min_cluster_points:
-                k = int(np.argmin(np.linalg.norm(centres - q[c[f]].mean(axis=0), axis=1)))
-                members[k].append(f)
-        for m in members:
-            out.append(np.sort(c[np.concatenate(m)]))
+            if len(f) < cfg.min_cluster_points:  # small pieces join the nearest big one
+                label[f] = int(np.argmin(np.linalg.norm(centres - qc[f].mean(axis=0), axis=1)))
+        root = list(range(len(big)))
+        pc = pixels[c]
+        order = np.argsort(pc)
+        spc = pc[order]
+        for off in (1, width):
+            nb = spc + off
+            pos = np.minimum(np.searchsorted(spc, nb), len(spc) - 1)
+            ok = spc[pos] == nb
+            if off == 1:
+                ok &= spc % width != width - 1  # no wrap-around at the row end
+            a, b = order[ok], order[pos[ok]]
+            cross = label[a] != label[b]
+            a, b = a[cross], b[cross]
+            near = np.linalg.norm(qc[a] - qc[b], axis=1) < cfg.split_link
+            pairs = zip(label[a[near]].tolist(), label[b[near]].tolist(), strict=True)
+            for la, lb in set(pairs):
+                ra, rb = _find(root, la), _find(root, lb)
+                if ra != rb:
+                    root[max(ra, rb)] = min(ra, rb)
+        groups = np.array([_find(root, k) for k in range(len(big))])[label]
+        for g in np.unique(groups):
+            out.append(c[groups == g])
     out.sort(key=lambda c: (-len(c), int(c[0])))
     return out
 
@@ -400,6 +451,7 @@ def extract_objects(
     *,
     index: np.ndarray | None = None,
     plane: np.ndarray | None = None,
+    image_width: int | None = None,
 ) -> Segmentation:
     """Steps 2-5 of the pipeline on base-frame points (n, 3).
 
@@ -407,6 +459,8 @@ def extract_objects(
         points: base-frame points; non-finite rows are ignored.
         config: :class:`PerceptionConfig` (defaults if ``None``).
         index: optional per-point labels (e.g. pixel indices) reported per object.
+        image_width: when ``index`` holds the flat pixel indices of a depth image
+            this wide, close objects are split (step 4; the check needs the pixel grid).
         plane: the table plane (a, b, c, d) if already known (skips the fit);
             the table height is then its height under the workspace centre.
     """
@@ -438,7 +492,7 @@ def extract_objects(
     clusters = euclidean_clusters(
         q, cfg.cluster_tolerance, cfg.min_cluster_points, cfg.max_cluster_points
     )
-    clusters = _split_close(q, clusters, cfg)
+    clusters = _split_close(q, clusters, cfg, idx if image_width else None, image_width)
     for i, c in enumerate(clusters):
         seg.objects.append(voxel_downsample(p[c], cfg.voxel_size, cfg.max_points, cfg.seed + i))
         seg.pixels.append(idx[c])
@@ -501,7 +555,9 @@ def segment_depth(
     pix = np.flatnonzero(keep)
     z = flat[pix]
     pts = np.column_stack([rx[pix] * z, ry[pix] * z, z])
-    seg = extract_objects(to_base(pts, T), cfg, index=pix, plane=plane)
+    seg = extract_objects(
+        to_base(pts, T), cfg, index=pix, plane=plane, image_width=intrinsics.width
+    )
     seg.table_height = table_h
     seg.n_points = int(np.count_nonzero(valid))
     return seg
