@@ -318,8 +318,9 @@ def test_detect_synthetic_accuracy(rng, robot, detector, q_home):
         if ar > 1.5:
             assert _angle_err(g.theta, yaw) < 5
         assert g.W <= L_MAX and g.opening == pytest.approx(min(g.H, L_MAX))
-        # Pre-shaped, not fully open: the estimated width plus a margin, at most L_max.
-        assert g.approach_opening == pytest.approx(detector.approach_opening(g.box))
+        # Pre-shaped, not fully open: the part's width plus a margin, at most L_max.
+        assert g.approach_opening == pytest.approx(detector.approach_opening(g.box, o.xy))
+        assert g.approach_opening >= detector.approach_opening(g.box)
         assert min(g.H, L_MAX) < g.approach_opening <= L_MAX
         assert g.pre_grasp_pose[2, 3] == pytest.approx(g.z + 0.10)
         _check_pose(robot, o.candidates[0])

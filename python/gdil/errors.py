@@ -31,6 +31,10 @@ class NotFittedError(GdilError, AttributeError):
     """A model was used before ``fit``/``imitate``."""
 
 
+class UnreachedTargetWarning(UserWarning):
+    """A solve ended without reaching its target (the result is the best found)."""
+
+
 __all__ = [
     "GdilError",
     "InvalidInputError",
@@ -38,4 +42,5 @@ __all__ = [
     "NotFittedError",
     "NumericalError",
     "ShapeError",
+    "UnreachedTargetWarning",
 ]

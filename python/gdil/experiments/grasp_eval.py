@@ -338,7 +338,7 @@ def evaluate_random_scenes(
         T = camera_pose(scene.model, scene.data, scene.camera)
         t0 = time.perf_counter()
         seg = segment_depth(depth, K, T)
-        res = detector.detect(seg.objects, q)
+        res = detector.detect(seg.objects, q, table_z=seg.table_height)
         times.append(time.perf_counter() - t0)
         scores += [replace(x, seed=int(seed)) for x in score_detection(scene, res, l_max=lm)]
         n_obj += len(scene.objects)

@@ -200,7 +200,7 @@ class GDIL:
     def _detect(self, scene, ex, remaining: list[str]):
         obs = ex.observe(noise=self.config.observation_noise)
         t0 = time.perf_counter()
-        det = self.detector.detect(obs.objects, ex.arm_q())
+        det = self.detector.detect(obs.objects, ex.arm_q(), table_z=obs.table_height)
         ct = time.perf_counter() - t0
         names = [self._match(scene, ex, o.points, remaining) for o in det.objects]
         return det, names, ct

@@ -71,6 +71,7 @@ maximises the pose error).
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
@@ -79,7 +80,7 @@ import numpy as np
 
 from .. import _core
 from .._validation import as_float_array
-from ..errors import InvalidInputError, ShapeError
+from ..errors import InvalidInputError, ShapeError, UnreachedTargetWarning
 
 __all__ = [
     "DEFAULT_POSE_GUARD",
@@ -519,21 +520,74 @@ class PoseOptimizer:
                 f"{name}: must be a non-zero vector{where} (the acceleration direction p_ee)"
             )
 
-    def solve(self, target_pose: object, direction: object, q_prev: object) -> Solution:
+    def solve(
+        self, target_pose: object, direction: object, q_prev: object, *, start: str = "previous"
+    ) -> Solution:
         """Solve one waypoint.
+
+        The search is local: the swarm explores ``q_prev ± search_halfwidth``
+        (0.3 rad per joint) within the joint limits, as befits consecutive
+        waypoints of a path. A target far from ``q_prev`` (e.g. a grasp seen
+        from the look-out pose) is usually out of that box: the result is the
+        best configuration in the box with ``converged=False``, and a
+        :class:`gdil.errors.UnreachedTargetWarning` says by how much it missed.
+        ``start="ik"`` first solves the target by DLS IK (``robot.ik``, seeded at
+        ``q_prev``, then at ``robot.q_home`` and 8 seeded random configurations
+        until one converges) and centres the search there.
 
         Args:
             target_pose: array, shape (4, 4): homogeneous target pose (base frame).
             direction: array, shape (3,): acceleration direction p_ee (normalised here).
             q_prev: array, shape (dof,): previous configuration (warm start and
                 centre of the search box; clipped into the joint limits).
+            start: ``"previous"`` (default: centre the search at ``q_prev``) or
+                ``"ik"`` (a global start for a single far target; needs a
+                :class:`gdil.Robot`).
         """
         T = as_float_array("target_pose", target_pose, shape=(4, 4))
         _check_rigid("target_pose", T)
         p = as_float_array("direction", direction, shape=(3,))
         self._directions("direction", p)
         q = self._q("q_prev", q_prev)
-        return self._run(T[None], p[None], q)[0]
+        if start == "ik":
+            q = self._ik_start(T, q)
+        elif start != "previous":
+            raise InvalidInputError(f"start: must be 'previous' or 'ik', got {start!r}")
+        sol = self._run(T[None], p[None], q)[0]
+        if not sol.converged:
+            hint = "" if start == "ik" else "; for a target far from q_prev pass start='ik'"
+            warnings.warn(
+                UnreachedTargetWarning(
+                    f"PoseOptimizer.solve: target not reached (position error "
+                    f"{sol.position_error * 1e3:.1f} mm, orientation error "
+                    f"{sol.orientation_error:.3f} rad); the search is local, q_prev ± "
+                    f"{self.config.search_halfwidth} rad{hint}"
+                ),
+                stacklevel=2,
+            )
+        return sol
+
+    def _ik_start(self, T: np.ndarray, q_prev: np.ndarray) -> np.ndarray:
+        """A configuration reaching ``T`` by DLS IK from a few seeds (``q_prev`` if none)."""
+        ik = getattr(self.robot, "ik", None)
+        if ik is None:
+            raise InvalidInputError(
+                "start='ik' needs a gdil.Robot (with .ik); this optimiser was built on a bare chain"
+            )
+        seeds = [q_prev]
+        home = getattr(self.robot, "q_home", None)
+        if home is not None:
+            seeds.append(np.asarray(home, float))
+        seeds += list(self.robot.random_configurations(8, seed=self.config.seed))
+        best, best_err = q_prev, np.inf
+        for q0 in seeds:
+            res = ik(T, q0, max_iter=500)
+            if res.converged:
+                return np.asarray(res.q, float)
+            err = float(res.position_error)
+            if err < best_err:
+                best, best_err = np.asarray(res.q, float), err
+        return best
 
     def solve_path(self, target_poses: object, directions: object, q0: object) -> PathSolution:
         """Solve a discretised trajectory in one Rust call, waypoint after
