@@ -159,6 +159,7 @@ def test_accuracy_on_200_random_reachable_targets(robot, opt, capsys):
         assert s.iterations <= 100
 
 
+@pytest.mark.filterwarnings("ignore::gdil.errors.UnreachedTargetWarning")
 def test_paper_literal_trades_accuracy_for_manipulability(robot, opt):
     """Spec item 7: the paper's objective alone gives up pose accuracy."""
     T, dirs, qp = _random_targets(robot, 20, seed=7)

@@ -408,18 +408,13 @@ def _split_close(
     for c in clusters:
         qc = q[c]
         fine = euclidean_clusters(qc, cfg.split_tolerance, 1, None)
-        big = [f for f in fine if len(f) >= cfg.min_cluster_points]
-        if len(big) < 2:
+        if sum(len(f) >= cfg.min_cluster_points for f in fine) < 2:
             out.append(c)
             continue
         label = np.empty(len(c), dtype=np.int64)
-        centres = np.array([qc[f].mean(axis=0) for f in big])
-        for k, f in enumerate(big):
+        for k, f in enumerate(fine):
             label[f] = k
-        for f in fine:
-            if len(f) < cfg.min_cluster_points:  # small pieces join the nearest big one
-                label[f] = int(np.argmin(np.linalg.norm(centres - qc[f].mean(axis=0), axis=1)))
-        root = list(range(len(big)))
+        root = list(range(len(fine)))
         pc = pixels[c]
         order = np.argsort(pc)
         spc = pc[order]
@@ -438,9 +433,18 @@ def _split_close(
                 ra, rb = _find(root, la), _find(root, lb)
                 if ra != rb:
                     root[max(ra, rb)] = min(ra, rb)
-        groups = np.array([_find(root, k) for k in range(len(big))])[label]
-        for g in np.unique(groups):
-            out.append(c[groups == g])
+        group = np.array([_find(root, k) for k in range(len(fine))])[label]
+        ids, sizes = np.unique(group, return_counts=True)
+        big = ids[sizes >= cfg.min_cluster_points]
+        if len(big) < 2:
+            out.append(c)
+            continue
+        centres = np.array([qc[group == g].mean(axis=0) for g in big])
+        for g in ids[sizes < cfg.min_cluster_points]:  # small groups join the nearest big one
+            sel = group == g
+            group[sel] = big[int(np.argmin(np.linalg.norm(centres - qc[sel].mean(axis=0), axis=1)))]
+        for g in big:
+            out.append(c[group == g])
     out.sort(key=lambda c: (-len(c), int(c[0])))
     return out
 
