@@ -72,9 +72,9 @@ class ForeignScene:
 
 def _renamed_panda_xml() -> str:
     """gdil's Panda as MJCF text with every ``panda_`` name prefixed ``robot0_``."""
-    from gdil.scene import _panda
+    from gdil.sim.panda import panda_spec
 
-    spec = _panda.panda_spec()
+    spec = panda_spec()
     spec.compile()
     xml = spec.to_xml()
     return re.sub(r'"panda_', '"' + PREFIX, xml)
@@ -230,8 +230,8 @@ def _base_to_world_xy(xy: tuple[float, float]) -> tuple[float, float]:
 
 def _look_configuration(model, data, look_at, height) -> np.ndarray:
     """Arm configuration whose wrist camera looks straight down at ``look_at``."""
-    from gdil.scene import HOME
-    from gdil.scene.ik import SiteIK
+    from gdil.sim import HOME
+    from gdil.sim.ik import SiteIK
 
     qadr = [model.jnt_qposadr[model.joint(j).id] for j in ARM_JOINTS]
     for j in ("finger_joint1", "finger_joint2"):
