@@ -150,7 +150,7 @@ def build_foreign_scene(
     world.add_geom(
         name=PREFIX + "pedestal",
         type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-        size=(0.1, BASE_POS[2] / 2 - 0.001),
+        size=(0.1, BASE_POS[2] / 2 - 0.001, 0.0),
         pos=(BASE_POS[0], BASE_POS[1], BASE_POS[2] / 2 - 0.001),
     )
     hand = root.body(PREFIX + "hand")

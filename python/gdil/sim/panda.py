@@ -101,16 +101,14 @@ def panda_spec() -> mujoco.MjSpec:
     opt.impratio = 10.0
     opt.noslip_iterations = 0
 
-    counters: dict[str, int] = {}
-    for geom in spec.geoms:
-        body = geom.parent.name
-        i = counters.get(body, 0)
-        counters[body] = i + 1
-        if not geom.name:
-            geom.name = f"{body}_col{i}"
-        geom.rgba = (0.92, 0.92, 0.95, 1.0) if body not in FINGER_BODIES else (0.3, 0.3, 0.3, 1)
-        if body in FINGER_BODIES:
-            apply_contact(geom)
+    for b in spec.bodies:  # body by body: MjsGeom.parent is missing before mujoco 3.3
+        body = b.name
+        for i, geom in enumerate(b.geoms):
+            if not geom.name:
+                geom.name = f"{body}_col{i}"
+            geom.rgba = (0.92, 0.92, 0.95, 1.0) if body not in FINGER_BODIES else (0.3, 0.3, 0.3, 1)
+            if body in FINGER_BODIES:
+                apply_contact(geom)
 
     for body in spec.bodies:
         if body.name.startswith("panda_"):
@@ -119,7 +117,8 @@ def panda_spec() -> mujoco.MjSpec:
     for jname in ARM_JOINTS:
         joint = spec.joint(jname)
         joint.armature = ARM_ARMATURE
-        joint.damping = [ARM_DAMPING, 0.0, 0.0]
+        # mujoco 4 takes [damping, 0, 0] (polynomial coefficients), 3.x a scalar
+        joint.damping = ARM_DAMPING if np.ndim(joint.damping) == 0 else [ARM_DAMPING, 0.0, 0.0]
     for jname in FINGER_JOINTS:
         joint = spec.joint(jname)
         joint.armature = FINGER_ARMATURE
