@@ -252,6 +252,23 @@ def dynamic_manipulability(
     return 0.0 if not (val > 0 and math.isfinite(val)) else 1.0 / val
 
 
+def _planar(points: object) -> np.ndarray:
+    """The finite (x, y) of an object's points, shape (n, 2) (empty if unreadable)."""
+    try:
+        p = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        return np.zeros((0, 2))
+    if p.ndim != 2 or p.shape[1] != 3:
+        return np.zeros((0, 2))
+    return p[np.isfinite(p).all(axis=1), :2]
+
+
+def _others(planar: list[np.ndarray], i: int) -> np.ndarray:
+    """Planar points of every object but the i-th, shape (m, 2)."""
+    rest = [p for j, p in enumerate(planar) if j != i and len(p)]
+    return np.vstack(rest) if rest else np.zeros((0, 2))
+
+
 def _attr(obj: Any, name: str, default: Any = None) -> Any:
     v = getattr(obj, name, default)
     return v() if callable(v) else v
@@ -416,8 +433,17 @@ class GraspDetector:
             items = list(points_by_object.items())
         else:
             items = list(enumerate(points_by_object))
+        planar = [_planar(pts) for _, pts in items]
         objs = tuple(
-            self.detect_object(pts, q0, key=key, ee_pose=ee, table_z=table_z) for key, pts in items
+            self.detect_object(
+                pts,
+                q0,
+                key=key,
+                ee_pose=ee,
+                table_z=table_z,
+                obstacles=_others(planar, i),
+            )
+            for i, (key, pts) in enumerate(items)
         )
         order = sorted(
             (i for i, o in enumerate(objs) if o.graspable), key=lambda i: (-objs[i].d_max, i)
@@ -432,6 +458,7 @@ class GraspDetector:
         key: Any = 0,
         ee_pose: np.ndarray | None = None,
         table_z: float | None = None,
+        obstacles: np.ndarray | None = None,
     ) -> ObjectDetection:
         """Detect the grasp candidates and g_opt of one object (never raises on bad points).
 
@@ -439,6 +466,8 @@ class GraspDetector:
             points: array-like, shape (n, 3), base frame.
             q_current: shape (n_dof,).
             table_z: the table height (see :meth:`detect`).
+            obstacles: planar points (m, 2) of the other objects: a finger must not
+                come down on them either (:meth:`detect` passes its other objects).
         """
         t0 = time.perf_counter()
         cfg = self.config
@@ -549,9 +578,17 @@ class GraspDetector:
         step = kl.step
         assert step is not None
         cands = [
-            self._score(box, step.K, i, bool(step.s_w[i]), step.s_o, pts, q0, ee, tz, xy)
+            self._score(box, step.K, i, bool(step.s_w[i]), step.s_o, pts, q0, ee, tz, xy, obstacles)
             for i, box in ((i, step.boxes[i]) for i in kl.candidates)
         ]
+        if kl.K == 1 and cands and not any(c.fingers_clear for c in cands):
+            b0 = step.boxes[0]
+            if cfg.square_ratio is not None and b0.W**2 <= cfg.square_ratio * b0.H**2:
+                # a near-square part closes as well across its other pair of faces
+                turned = GraspBox(b0.x, b0.y, b0.theta + math.pi / 2, b0.W, b0.H)
+                cands.append(
+                    self._score(turned, 1, 0, cands[0].s_w, True, pts, q0, ee, tz, xy, obstacles)
+                )
         cands.sort(key=lambda c: (not c.fingers_clear, -c.d))
         cands = self._with_com_offset(cands, xy)
         best = self.select(cands)
@@ -567,7 +604,7 @@ class GraspDetector:
             )
         at = best
         if cfg.com_slide:
-            at = self.slide_to_centroid(best, pts, xy, q0, ee, tz)
+            at = self.slide_to_centroid(best, pts, xy, q0, ee, tz, obstacles)
             if at is not best:
                 shift = float(np.hypot(at.box.x - best.box.x, at.box.y - best.box.y))
                 notes.append(f"grasp point slid {shift * 1e3:.1f} mm toward the centroid")
@@ -627,6 +664,7 @@ class GraspDetector:
         q0: np.ndarray,
         ee: np.ndarray,
         table_z: float = 0.0,
+        obstacles: np.ndarray | None = None,
     ) -> GraspCandidate:
         """``cand`` with its grasp point moved along the box long axis toward the
         object's centroid (``GraspConfig.com_slide``).
@@ -649,7 +687,17 @@ class GraspDetector:
             s = frac * t
             moved = GraspBox(b.x + s * b.v_max[0], b.y + s * b.v_max[1], b.theta, b.W, b.H)
             alt = self._score(
-                moved, cand.K, cand.index, cand.s_w, cand.s_o, points, q0, ee, table_z, xy
+                moved,
+                cand.K,
+                cand.index,
+                cand.s_w,
+                cand.s_o,
+                points,
+                q0,
+                ee,
+                table_z,
+                xy,
+                obstacles,
             )
             if alt.ik_success and alt.d > 0 and (alt.fingers_clear or not cand.fingers_clear):
                 off = abs(float((c0 - moved.center) @ b.v_max))
@@ -734,17 +782,24 @@ class GraspDetector:
         return min(self.l_max, width + self.config.preshape_margin)
 
     def fingers_clear(
-        self, box: GraspBox, xy: np.ndarray, footprint: np.ndarray | None = None
+        self,
+        box: GraspBox,
+        xy: np.ndarray,
+        footprint: np.ndarray | None = None,
+        obstacles: np.ndarray | None = None,
     ) -> bool:
-        """No planar object point under either finger pad at the pre-shape opening
-        (:meth:`approach_opening` of ``footprint``, default ``xy``)."""
+        """No planar point of the object (``xy``) or of its neighbours (``obstacles``)
+        under either finger pad at the pre-shape opening (:meth:`approach_opening`
+        of ``footprint``, default ``xy``)."""
         cfg = self.config
         c = np.array([box.x, box.y])
         u = np.array([math.cos(box.theta), math.sin(box.theta)])  # long side (v_max)
         v = np.array([-u[1], u[0]])  # jaw closing axis (v_min)
+        half_open = 0.5 * self.approach_opening(box, xy if footprint is None else footprint)
+        if obstacles is not None and len(obstacles):
+            xy = np.vstack([xy, obstacles])
         d = xy - c
         along, across = d @ u, d @ v
-        half_open = 0.5 * self.approach_opening(box, xy if footprint is None else footprint)
         in_pad_band = np.abs(along) <= 0.5 * cfg.finger_width
         for side in (1.0, -1.0):
             off = side * across - half_open
@@ -764,6 +819,7 @@ class GraspDetector:
         ee: np.ndarray,
         table_z: float = 0.0,
         footprint: np.ndarray | None = None,
+        obstacles: np.ndarray | None = None,
     ) -> GraspCandidate:
         cfg = self.config
         z, z_top = self.grasp_height(box, points, table_z)
@@ -775,7 +831,7 @@ class GraspDetector:
         n = np.linalg.norm(p)
         p = p / n if n > 1e-9 else np.array([0.0, 0.0, -1.0])
         cur_yaw = _yaw_of(ee[:3, :3])
-        clear = not cfg.finger_check or self.fingers_clear(box, points[:, :2], footprint)
+        clear = not cfg.finger_check or self.fingers_clear(box, points[:, :2], footprint, obstacles)
         branches = []
         for sign in (1.0, -1.0):
             pose = top_down_pose(box.x, box.y, z, box.theta, sign)
