@@ -324,3 +324,31 @@ def test_simulator_wrappers_are_accepted(scene):
         assert len(cam.observe(w, w, scene.camera).objects) == len(scene.objects)
     with pytest.raises(InvalidInputError, match=r"\.model"):
         cam.render_depth(object(), d, scene.camera)
+
+
+def test_jaws_of_a_close_pair_close_along_the_gap(scene, detection):
+    """The pads must not come down in the 5 mm gap, on the neighbour."""
+    for name in ("pair_l", "pair_r"):
+        o = next(o for o in scene.objects if o.name == name)
+        g = min(detection.grasps, key=lambda g: math.hypot(g.x - o.center[0], g.y - o.center[1]))
+        jaw = np.array([-math.sin(g.theta), math.cos(g.theta)])  # closing axis v_min
+        assert abs(jaw[0]) < math.sin(math.radians(10)), (name, math.degrees(g.theta))
+
+
+@pytest.mark.parametrize("seed", [0, 3, 5])
+def test_own_scene_same_segmentation_with_the_new_defaults(seed):
+    """On gdil's own scene the estimated table, self-filter and split change nothing."""
+    from gdil.sim import look_pose, random_scene
+
+    s = random_scene(1 + seed % 6, seed)
+    s.data.qpos[s.arm_qpos_adr] = look_pose(s)
+    mujoco.mj_forward(s.model, s.data)
+    r = cam.make_renderer(s.model, cam.intrinsics(s.model, s.camera))
+    new = cam.observe(s.model, s.data, s.camera, renderer=r)
+    old_cfg = PerceptionConfig(table_height=0.0, self_filter=False, split_tolerance=None)
+    old = cam.observe(s.model, s.data, s.camera, old_cfg, renderer=r)
+    r.close()
+    assert abs(new.table_height) < 1e-4
+    assert len(new.objects) == len(old.objects) == len(s.objects)
+    for a, b in zip(new.segmentation.pixels, old.segmentation.pixels, strict=True):
+        np.testing.assert_array_equal(np.sort(a), np.sort(b))
