@@ -365,6 +365,4 @@ def run_kloop(
 
 
 def _accept(st: KStep) -> KStep:
-    from dataclasses import replace
-
     return replace(st, accepted=True)

@@ -568,6 +568,49 @@ def segment_depth(
 
 
 @dataclass
+class Observation:
+    """One look: the depth image, the camera model and pose, and the segmentation.
+
+    An :class:`gdil.plan.Frame` (what the GD-IL loop reads: ``objects``),
+    whether the depth came from a renderer, a camera or a recording.
+
+    Attributes:
+        robot_pixels: mask (h, w) of the pixels dropped as the robot's own
+            (``exclude`` of :func:`segment_depth`), or None.
+    """
+
+    depth: np.ndarray
+    intrinsics: Intrinsics
+    T_base_cam: np.ndarray
+    segmentation: Segmentation
+    robot_pixels: np.ndarray | None = None
+
+    @property
+    def objects(self) -> list[np.ndarray]:
+        return self.segmentation.objects
+
+    @property
+    def table_height(self) -> float:
+        """The table top's height in the base frame (given or estimated), m."""
+        return self.segmentation.table_height
+
+    @classmethod
+    def from_depth(
+        cls,
+        depth: np.ndarray,
+        intrinsics: Intrinsics,
+        T_base_cam: np.ndarray,
+        config: PerceptionConfig | None = None,
+        *,
+        exclude: np.ndarray | None = None,
+    ) -> Observation:
+        """Segment a depth image (h, w) seen with ``intrinsics`` from ``T_base_cam`` (4, 4);
+        ``exclude``: optional mask (h, w) of the robot's own pixels."""
+        seg = segment_depth(depth, intrinsics, T_base_cam, config, exclude=exclude)
+        return cls(depth, intrinsics, T_base_cam, seg, exclude)
+
+
+@dataclass
 class SegmentationScore:
     """Comparison of a :class:`Segmentation` with ground-truth labels.
 

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import mujoco
@@ -45,8 +44,8 @@ import numpy as np
 from ..errors import InvalidInputError
 from ..grasp import DetectionResult, GraspDetector
 from ..perception.camera import Intrinsics
-from ..perception.segmentation import PerceptionConfig, Segmentation, segment_depth
-from .arm import Arm, ArmNotFoundError, find_arm, unwrap
+from ..perception.segmentation import Observation, PerceptionConfig
+from .arm import ArmNotFoundError, find_arm, unwrap
 from .gl import ensure_headless_gl, new_renderer
 
 ensure_headless_gl()  # mujoco imported before gdil: switch its GLFW context to EGL
@@ -324,35 +323,6 @@ def hand_eye(model: mujoco.MjModel, camera: str | int) -> np.ndarray:
     return T
 
 
-@dataclass
-class Observation:
-    """One look: the depth image, the camera model and pose, and the segmentation.
-
-    Attributes:
-        depth: planar depth (H, W), metres. intrinsics, T_base_cam: the camera.
-        segmentation: the objects found (:class:`gdil.perception.Segmentation`).
-        robot_pixels: mask (H, W) of the pixels removed as the robot's own
-            (``None`` when the self-filter was off or no arm was found).
-        arm: the arm found in the model (``None`` for a robot-less scene).
-    """
-
-    depth: np.ndarray
-    intrinsics: Intrinsics
-    T_base_cam: np.ndarray
-    segmentation: Segmentation
-    robot_pixels: np.ndarray | None = None
-    arm: Arm | None = None
-
-    @property
-    def objects(self) -> list[np.ndarray]:
-        return self.segmentation.objects
-
-    @property
-    def table_height(self) -> float:
-        """The table top's height in the base frame (given or estimated), m."""
-        return self.segmentation.table_height
-
-
 def observe(
     model,
     data,
@@ -395,8 +365,7 @@ def observe(
     if base is None and arm is not None:
         base = arm.base
     T = camera_pose(model, data, camera, base=base)
-    seg = segment_depth(depth, K, T, cfg, exclude=robot)
-    return Observation(depth, K, T, seg, robot, arm)
+    return Observation.from_depth(depth, K, T, cfg, exclude=robot)
 
 
 def arm_qpos(model: Any, data: Any, joint_names: list[str] | tuple[str, ...]) -> np.ndarray:
@@ -460,7 +429,7 @@ def detect_from_camera(
     )
     t1 = time.perf_counter()
     if q_current is None:
-        arm = obs.arm
+        arm = _find_arm(model, None if base == "world" else base, joint_names, names)
         if arm is None:
             raise ArmNotFoundError(
                 "q_current=None: no arm found in the MuJoCo model to read the "
