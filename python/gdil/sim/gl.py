@@ -20,6 +20,8 @@ import os
 import sys
 from typing import Any
 
+import mujoco
+
 from ..errors import InvalidInputError
 
 #: the module paths where MuJoCo's renderer looks up ``GLContext``, by mujoco version
@@ -51,10 +53,10 @@ def ensure_headless_gl() -> bool:
     """Make MuJoCo render headless if it picked GLFW without a display.
 
     Returns True when MuJoCo's context class was replaced. Does nothing with a
-    display, when ``MUJOCO_GL`` was set before mujoco was imported, or before
-    mujoco is imported at all (then ``MUJOCO_GL=egl`` from ``import gdil`` works).
+    display or when ``MUJOCO_GL`` was set before mujoco was imported (by the
+    user, or by ``import gdil`` when mujoco came after it).
     """
-    if _has_display() or "mujoco" not in sys.modules:
+    if _has_display():
         return False
     replaced = False
     for path in _GL_MODULES:
@@ -80,8 +82,6 @@ def ensure_headless_gl() -> bool:
 
 def new_renderer(model: Any, height: int, width: int) -> Any:
     """A :class:`mujoco.Renderer` of ``width`` x ``height``, with a clear error on GL failure."""
-    import mujoco
-
     ensure_headless_gl()
     try:
         return mujoco.Renderer(model, height, width)
