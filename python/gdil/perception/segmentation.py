@@ -341,6 +341,8 @@ def estimate_table_height(
             f"cannot estimate the table height from {len(p)} point(s) in the workspace; "
             "set PerceptionConfig.table_height (the table top's z in the base frame)"
         )
+    if len(p) > 2000:  # the table is the dominant plane: 2000 points find it as well
+        p = p[np.random.default_rng(cfg.seed).choice(len(p), 2000, replace=False)]
     plane, inl = fit_plane_ransac(p, cfg.plane_threshold, cfg.ransac_iterations, cfg.seed)
     tilt = math.acos(min(1.0, abs(float(plane[2]))))
     if tilt > cfg.horizontal_tolerance:

@@ -278,9 +278,10 @@ class GDIL:
         """Look from the current configuration and detect; returns (result, CT in s)."""
         frame = env.observe()
         t0 = time.perf_counter()
-        # the perception's table estimate, when the frame has one (gdil.sim's Observation)
+        # the perception's table estimate, when the frame has one (gdil.perception's Observation)
         table_z = getattr(frame, "table_height", None)
-        det = self.detector.detect(frame.objects, env.arm_q(), table_z=table_z)
+        kw = {} if table_z is None else {"table_z": table_z}
+        det = self.detector.detect(frame.objects, env.arm_q(), **kw)
         return det, time.perf_counter() - t0
 
     def place_point(
