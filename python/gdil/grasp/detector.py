@@ -266,9 +266,15 @@ def _planar(points: object) -> np.ndarray:
     return p[np.isfinite(p).all(axis=1), :2]
 
 
-def _others(planar: list[np.ndarray], i: int) -> np.ndarray:
-    """Planar points of every object but the i-th, shape (m, 2)."""
-    rest = [p for j, p in enumerate(planar) if j != i and len(p)]
+def _others(planar: list[np.ndarray], i: int, reach: float) -> np.ndarray:
+    """Planar points (m, 2) of every object but the i-th within ``reach`` of its
+    bounding box (the only ones a finger of a grasp on it can come down on)."""
+    own = planar[i]
+    if not len(own):
+        return np.zeros((0, 2))
+    lo, hi = own.min(axis=0) - reach, own.max(axis=0) + reach
+    rest = [p[np.all((p >= lo) & (p <= hi), axis=1)] for j, p in enumerate(planar) if j != i]
+    rest = [p for p in rest if len(p)]
     return np.vstack(rest) if rest else np.zeros((0, 2))
 
 
@@ -437,6 +443,8 @@ class GraspDetector:
         else:
             items = list(enumerate(points_by_object))
         planar = [_planar(pts) for _, pts in items]
+        cfg = self.config
+        reach = 0.5 * self.l_max + cfg.finger_thickness + cfg.finger_width
         objs = tuple(
             self.detect_object(
                 pts,
@@ -444,7 +452,7 @@ class GraspDetector:
                 key=key,
                 ee_pose=ee,
                 table_z=table_z,
-                obstacles=_others(planar, i),
+                obstacles=_others(planar, i, reach),
             )
             for i, (key, pts) in enumerate(items)
         )
@@ -530,7 +538,9 @@ class GraspDetector:
                 )
         xy = plane_points(pts, cfg.plane_grid, cfg.max_points)
         if cfg.fill_holes:
-            xy = fill_holes(xy, cfg.plane_grid or cfg.fill_grid)
+            # holes are found on the coarser fill grid (a thin rim sampled with gaps
+            # still encloses) and filled at the planar points' spacing
+            xy = fill_holes(xy, max(cfg.fill_grid, cfg.plane_grid or 0.0), cfg.plane_grid)
         d = xy - xy.mean(axis=0)
         _, lam_min, _ = eig_sym2((d.T @ d) / len(xy))
         if len(xy) < 3 or math.sqrt(lam_min) < cfg.min_extent:

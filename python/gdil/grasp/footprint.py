@@ -89,13 +89,15 @@ def min_area_rectangle(xy: np.ndarray) -> tuple[float, float, float, np.ndarray]
     return theta, max(lu, lv), min(lu, lv), center
 
 
-def fill_holes(xy: np.ndarray, cell: float) -> np.ndarray:
-    """Planar points (n, 2) plus one point per enclosed empty cell of a ``cell`` grid.
+def fill_holes(xy: np.ndarray, cell: float, spacing: float | None = None) -> np.ndarray:
+    """Planar points (n, 2) plus points filling the enclosed empty cells of a ``cell`` grid.
 
     Cells of the grid not reachable from its border through empty cells
-    (4-connectivity) are holes of the footprint; their centres are appended,
-    so the footprint becomes the region its outline encloses. Points on an
-    open shape (an L, a U) are returned unchanged. Shape (n + holes, 2).
+    (4-connectivity) are holes of the footprint; each is filled with points
+    ``spacing`` apart (default ``cell``: its centre), so the footprint becomes
+    the region its outline encloses. A ``cell`` coarser than the points' own
+    spacing closes outlines that are sampled with small gaps (a 2 mm rim).
+    Points on an open shape (an L, a U) are returned unchanged. Shape (n + m, 2).
     """
     p = as_float_array("xy", xy, ndim=2, shape=(None, 2))
     if len(p) < 3 or not cell > 0:
@@ -123,7 +125,12 @@ def fill_holes(xy: np.ndarray, cell: float) -> np.ndarray:
     holes = np.argwhere(~occ & ~outside)
     if not len(holes):
         return p
-    return np.vstack([p, origin + (holes + 0.5) * cell])
+    k = max(1, int(round(cell / spacing))) if spacing else 1
+    sub = (
+        np.stack(np.meshgrid(np.arange(k), np.arange(k), indexing="ij"), -1).reshape(-1, 2) + 0.5
+    ) / k
+    fill = (holes[:, None, :] + sub[None, :, :]).reshape(-1, 2)
+    return np.vstack([p, origin + fill * cell])
 
 
 __all__ = ["convex_hull", "fill_holes", "min_area_rectangle"]
