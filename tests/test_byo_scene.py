@@ -352,3 +352,23 @@ def test_own_scene_same_segmentation_with_the_new_defaults(seed):
     assert len(new.objects) == len(old.objects) == len(s.objects)
     for a, b in zip(new.segmentation.pixels, old.segmentation.pixels, strict=True):
         np.testing.assert_array_equal(np.sort(a), np.sort(b))
+
+
+def test_footprint_rectangle_and_holes(rng):
+    from gdil.grasp.footprint import fill_holes, min_area_rectangle
+
+    for yaw in (0.0, 0.3, 0.785, -1.2):
+        pts = rng.uniform(-1, 1, (3000, 2)) * (0.021, 0.02)
+        c, s = math.cos(yaw), math.sin(yaw)
+        theta, length, width, centre = min_area_rectangle(pts @ [[c, s], [-s, c]] + (0.5, 0.1))
+        assert fs.yaw_error_mod90(theta, yaw) < math.radians(1)
+        assert length == pytest.approx(0.042, abs=1e-3) and width == pytest.approx(0.04, abs=1e-3)
+        np.testing.assert_allclose(centre, (0.5, 0.1), atol=1e-3)
+    g = np.mgrid[0:0.06:0.002, 0:0.04:0.002].reshape(2, -1).T
+    rim = (g[:, 0] < 0.004) | (g[:, 0] > 0.054) | (g[:, 1] < 0.004) | (g[:, 1] > 0.034)
+    broken = rim & ~((g[:, 0] > 0.02) & (g[:, 0] < 0.026))  # 6 mm of the rim missing
+    for ring in (g[rim], g[broken]):
+        filled = fill_holes(ring, 0.004, 0.002, close=1)
+        assert len(filled) >= 0.95 * len(g)  # the whole outline
+    u = g[(g[:, 0] < 0.004) | (g[:, 0] > 0.054) | (g[:, 1] < 0.004)]
+    assert len(fill_holes(u, 0.004, 0.002, close=1)) == len(u)  # an open U stays open

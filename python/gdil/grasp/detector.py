@@ -540,7 +540,8 @@ class GraspDetector:
         if cfg.fill_holes:
             # holes are found on the coarser fill grid (a thin rim sampled with gaps
             # still encloses) and filled at the planar points' spacing
-            xy = fill_holes(xy, max(cfg.fill_grid, cfg.plane_grid or 0.0), cfg.plane_grid)
+            cell = max(cfg.fill_grid, cfg.plane_grid or 0.0)
+            xy = fill_holes(xy, cell, cfg.plane_grid, close=1)
         d = xy - xy.mean(axis=0)
         _, lam_min, _ = eig_sym2((d.T @ d) / len(xy))
         if len(xy) < 3 or math.sqrt(lam_min) < cfg.min_extent:

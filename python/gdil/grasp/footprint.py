@@ -89,26 +89,46 @@ def min_area_rectangle(xy: np.ndarray) -> tuple[float, float, float, np.ndarray]
     return theta, max(lu, lv), min(lu, lv), center
 
 
-def fill_holes(xy: np.ndarray, cell: float, spacing: float | None = None) -> np.ndarray:
+def _grow(mask: np.ndarray, cells: int) -> np.ndarray:
+    """``mask`` grown by ``cells`` cells (8-neighbours)."""
+    for _ in range(cells):
+        rows = mask.copy()
+        rows[1:, :] |= mask[:-1, :]
+        rows[:-1, :] |= mask[1:, :]
+        mask = rows.copy()
+        mask[:, 1:] |= rows[:, :-1]
+        mask[:, :-1] |= rows[:, 1:]
+    return mask
+
+
+def fill_holes(
+    xy: np.ndarray, cell: float, spacing: float | None = None, *, close: int = 0
+) -> np.ndarray:
     """Planar points (n, 2) plus points filling the enclosed empty cells of a ``cell`` grid.
 
     Cells of the grid not reachable from its border through empty cells
     (4-connectivity) are holes of the footprint; each is filled with points
     ``spacing`` apart (default ``cell``: its centre), so the footprint becomes
     the region its outline encloses. A ``cell`` coarser than the points' own
-    spacing closes outlines that are sampled with small gaps (a 2 mm rim).
-    Points on an open shape (an L, a U) are returned unchanged. Shape (n + m, 2).
+    spacing closes outlines sampled with small gaps (a 2 mm rim); ``close`` > 0
+    first grows the occupied cells by that many cells (8-neighbours), so that
+    gaps up to ``2 * close`` cells wide (depth dropout along a rim) still
+    enclose (the band is filled too). Open shapes (an L,
+    a U whose opening is wider than ``2 * close`` cells) are returned
+    unchanged. Shape (n + m, 2).
     """
     p = as_float_array("xy", xy, ndim=2, shape=(None, 2))
     if len(p) < 3 or not cell > 0:
         return p
-    origin = p.min(axis=0) - cell
+    pad = max(int(close), 0)
+    origin = p.min(axis=0) - (1 + pad) * cell
     idx = np.floor((p - origin) / cell).astype(np.int64)
-    shape = idx.max(axis=0) + 2
+    shape = idx.max(axis=0) + 2 + pad
     if int(shape[0]) * int(shape[1]) > 4_000_000:  # absurdly large footprint: leave it
         return p
-    occ = np.zeros((int(shape[0]), int(shape[1])), dtype=bool)
-    occ[idx[:, 0], idx[:, 1]] = True
+    occ0 = np.zeros((int(shape[0]), int(shape[1])), dtype=bool)
+    occ0[idx[:, 0], idx[:, 1]] = True
+    occ = _grow(occ0, pad)
     outside = np.zeros_like(occ)
     outside[0, :] = outside[-1, :] = outside[:, 0] = outside[:, -1] = True
     outside &= ~occ
@@ -122,14 +142,13 @@ def fill_holes(xy: np.ndarray, cell: float, spacing: float | None = None) -> np.
         if np.array_equal(grown, outside):
             break
         outside = grown
-    holes = np.argwhere(~occ & ~outside)
-    if not len(holes):
+    enclosed = ~occ & ~outside
+    if not enclosed.any():
         return p
+    holes = np.argwhere(_grow(enclosed, pad) & ~occ0)  # the band the growth took back
     k = max(1, int(round(cell / spacing))) if spacing else 1
-    sub = (
-        np.stack(np.meshgrid(np.arange(k), np.arange(k), indexing="ij"), -1).reshape(-1, 2) + 0.5
-    ) / k
-    fill = (holes[:, None, :] + sub[None, :, :]).reshape(-1, 2)
+    grid = np.stack(np.meshgrid(np.arange(k), np.arange(k), indexing="ij"), -1).reshape(-1, 2)
+    fill = (holes[:, None, :] + (grid[None, :, :] + 0.5) / k).reshape(-1, 2)
     return np.vstack([p, origin + fill * cell])
 
 
