@@ -1,7 +1,7 @@
 """The package's imports flow one way, from the top, without circles (issue 12).
 
 Stages, lowest first: the foundation (``geometry``, ``errors``, ``_validation``,
-``_core``), then ``learn``, ``robot`` and ``perception``, then ``grasp``, then
+``inputs``, ``_core``), then ``learn``, ``robot`` and ``perception``, then ``grasp``, then
 ``plan``, then ``sim`` (it implements the plan's environment protocol), then
 ``experiments``, then the command line and the package itself. A module may
 import its own stage or a lower one, never a higher one; inside a function it
@@ -22,6 +22,7 @@ STAGE = {
     "_core": 0,
     "errors": 0,
     "_validation": 0,
+    "inputs": 0,
     "geometry": 0,
     "learn": 1,
     "robot": 2,
@@ -30,6 +31,8 @@ STAGE = {
     "plan": 4,
     "sim": 5,
     "experiments": 6,
+    "viz": 6,
+    "io": 7,
     "cli": 7,
     "__main__": 8,
     "__init__": 8,
@@ -39,7 +42,7 @@ STAGE = {
 #: what may be imported inside a function: the optional extras, matplotlib
 #: (figures only), pinocchio (it reads URDFs, 0.5 s to import) and MuJoCo's
 #: rendering back ends (chosen at run time)
-LAZY_OK = {"ray", "yaml", "imageio", "matplotlib", "mpl_toolkits", "pinocchio"}
+LAZY_OK = {"ray", "yaml", "imageio", "matplotlib", "mpl_toolkits", "pinocchio", "rosbags", "rerun"}
 LAZY_OK_MODULES = {"mujoco.egl", "mujoco.rendering.classic"}
 #: the command line imports a subcommand's stack when it runs, so that
 #: ``gdil --help`` answers at once

@@ -50,12 +50,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_float_array
+from .._validation import as_float_array, check_config
 from ..errors import InvalidInputError, NumericalError
 from .camera import Intrinsics, _rays, to_base
 
 
-@dataclass
+@dataclass(frozen=True)
 class PerceptionConfig:
     """Parameters of the object-extraction pipeline (spec §2.2 defaults).
 
@@ -115,19 +115,21 @@ class PerceptionConfig:
     horizontal_tolerance: float = 0.17
 
     def __post_init__(self) -> None:
-        if self.plane not in ("horizontal", "known", "ransac"):
-            raise InvalidInputError(
-                f"plane must be 'horizontal', 'known' or 'ransac', got {self.plane!r}"
-            )
-        if self.table_height is not None and not math.isfinite(self.table_height):
-            raise InvalidInputError("table_height must be finite (or None to estimate it)")
-        for name in ("plane_threshold", "cluster_tolerance", "horizontal_tolerance"):
-            if not getattr(self, name) > 0:
-                raise InvalidInputError(f"{name} must be positive")
-        if self.split_tolerance is not None and not self.split_tolerance > 0:
-            raise InvalidInputError("split_tolerance must be positive (or None)")
-        if self.voxel_size < 0 or self.max_points < 1 or self.min_cluster_points < 1:
-            raise InvalidInputError("voxel_size >= 0, max_points >= 1, min_cluster_points >= 1")
+        check_config(
+            self,
+            choices={"plane": ("horizontal", "known", "ransac")},
+            positive=(
+                "plane_threshold",
+                "cluster_tolerance",
+                "horizontal_tolerance",
+                "split_tolerance",
+                "split_link",
+            ),
+            nonneg=("voxel_size",),
+            finite=("table_height",),
+            ints={"max_points": 1, "min_cluster_points": 1},
+            optional=("table_height", "split_tolerance"),
+        )
 
 
 @dataclass
