@@ -1,6 +1,6 @@
 """Grasp detection on a foreign MuJoCo scene with gdil's defaults (issue 14).
 
-Each seeded layout is built by ``tests/_foreign_scene.py`` (a prefixed Panda on a
+Each seeded layout is built by ``tests/sim/_foreign_scene.py`` (a prefixed Panda on a
 pedestal, the table 0.112 m below its base, a camera without resolution,
 negative-alpha marker sites): near-square boxes (sides 40–44 mm) at random yaw,
 a pair of boxes 5 mm apart and a thin-walled open carton, seen from the wrist
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "sim"))
 
 import _foreign_scene as fs  # noqa: E402
 import gdil  # noqa: E402

@@ -20,13 +20,25 @@ import gdil
 import mujoco
 import numpy as np
 import pytest
-from _grasp_shapes import box_cloud
 from gdil.errors import InvalidInputError, NumericalError, UnreachedTargetWarning
 from gdil.perception import PerceptionConfig, score_segmentation, segment_depth
 from gdil.perception.self_filter import robot_pixels, skeleton
 from gdil.sim import camera as cam
 from gdil.sim.arm import ArmNotFoundError, find_arm
 from gdil.sim.gl import RenderingUnavailableError, new_renderer
+
+
+def box_cloud(rng, center, size, yaw, noise=0.0, spacing=0.002):
+    """Top face and the +x wall of a box (base frame, table z = 0), rotated by ``yaw``."""
+    lx, ly, lz = size
+    u, v = np.meshgrid(np.arange(-lx / 2, lx / 2, spacing), np.arange(-ly / 2, ly / 2, spacing))
+    top = np.column_stack([u.ravel(), v.ravel(), np.full(u.size, lz)])
+    a, h = np.meshgrid(np.arange(-ly / 2, ly / 2, spacing), np.arange(0, lz, spacing))
+    wall = np.column_stack([np.full(a.size, lx / 2), a.ravel(), h.ravel()])
+    p = np.vstack([top, wall])
+    c, s = math.cos(yaw), math.sin(yaw)
+    p[:, :2] = p[:, :2] @ np.array([[c, s], [-s, c]]) + np.asarray(center)
+    return p + rng.normal(0, noise, p.shape) if noise else p
 
 
 @pytest.fixture(scope="module")
