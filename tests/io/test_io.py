@@ -47,11 +47,15 @@ def loop():
 @pytest.fixture(scope="module")
 def reference(look, loop):
     """Detection straight from the MuJoCo camera, float depth and 1 mm-quantised depth."""
+    from gdil.perception import PerceptionConfig
     from gdil.sim.camera import detect_from_camera
 
     s = look.scene
-    exact = detect_from_camera(loop.detector, s.model, s.data, s.camera)
-    mm = detect_from_camera(loop.detector, s.model, s.data, s.camera, noise=R.quantise_mm)
+    known = PerceptionConfig(table_height=0.0)  # as the bag path (--table-height 0)
+    exact = detect_from_camera(loop.detector, s.model, s.data, s.camera, perception=known)
+    mm = detect_from_camera(
+        loop.detector, s.model, s.data, s.camera, perception=known, noise=R.quantise_mm
+    )
     return {"32FC1": exact, "16UC1": mm}
 
 

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import NumericalError
 from ..experiments.factory import build_gdil
 from ..geometry import _quat_from_matrix
 from ..grasp.detector import DetectionResult
@@ -102,7 +103,9 @@ class RecordedEnvironment:
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise BagError(f"place: need a finite x, y, z (m), got {list(place)}")
         self.frame = frame
-        self.perception = perception or PerceptionConfig()
+        # a known table (z = 0 unless given) keeps the camera-pose check of observe();
+        # PerceptionConfig(table_height=None) estimates it from the frame instead
+        self.perception = perception or PerceptionConfig(table_height=0.0)
         self.robot = panda() if robot is None else robot
         self.min_table = float(min_table)
         self._place = p
@@ -146,7 +149,17 @@ class RecordedEnvironment:
                     "table; check the camera pose (tf / --hand-eye), --base-frame and "
                     "--table-height"
                 )
-        return Observation.from_depth(f.depth, f.intrinsics, f.T_base_cam, cfg)
+        try:
+            obs = Observation.from_depth(f.depth, f.intrinsics, f.T_base_cam, cfg)
+        except NumericalError as exc:  # the table height could not be estimated
+            raise BagError(f"camera pose: the camera sees no table ({exc})") from exc
+        if not np.isfinite(obs.table_height):
+            raise BagError(
+                f"camera pose: no depth pixel lies in the workspace of {f.base_frame!r}: the "
+                "camera sees no table; check the camera pose (tf / --hand-eye), --base-frame "
+                "and --table-height"
+            )
+        return obs
 
     def place_point(self, k: int) -> np.ndarray:
         """The place surface (3,) for every object."""

@@ -397,6 +397,7 @@ def _split_close(
     cfg: PerceptionConfig,
     pixels: np.ndarray | None,
     width: int | None,
+    missing: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     """Step 4's second pass: split each cluster at ``split_tolerance`` (module doc).
 
@@ -404,7 +405,10 @@ def _split_close(
     two 4-neighbours of the image whose points are closer than ``split_link`` on
     the table plane lie on one surface (a top face sampled more coarsely than
     the fine tolerance far from the camera), while across a gap between two
-    objects the neighbouring pixels jump by the gap's width at least.
+    objects the neighbouring pixels jump by the gap's width at least. Pixels
+    up to 3 apart along a row or column are compared the same way when every
+    pixel between them is ``missing`` (no depth: dropout, a lost row); across a
+    real gap they are still farther apart than ``split_link``.
     """
     if cfg.split_tolerance is None or pixels is None or width is None:
         return clusters
@@ -422,12 +426,19 @@ def _split_close(
         pc = pixels[c]
         order = np.argsort(pc)
         spc = pc[order]
-        for off in (1, width):
+        steps = [(1, 1), (width, 1)]
+        if missing is not None:
+            steps += [(k * unit, k) for unit in (1, width) for k in (2, 3)]
+        for off, k in steps:
             nb = spc + off
             pos = np.minimum(np.searchsorted(spc, nb), len(spc) - 1)
             ok = spc[pos] == nb
-            if off == 1:
-                ok &= spc % width != width - 1  # no wrap-around at the row end
+            if off < width:
+                ok &= spc % width < width - off  # no wrap-around at the row end
+            if k > 1 and missing is not None:  # only across pixels without depth
+                unit = off // k
+                for j in range(1, k):
+                    ok &= missing[np.minimum(spc + j * unit, len(missing) - 1)]
             a, b = order[ok], order[pos[ok]]
             cross = label[a] != label[b]
             a, b = a[cross], b[cross]
@@ -460,6 +471,7 @@ def extract_objects(
     index: np.ndarray | None = None,
     plane: np.ndarray | None = None,
     image_width: int | None = None,
+    missing: np.ndarray | None = None,
 ) -> Segmentation:
     """Steps 2-5 of the pipeline on base-frame points (n, 3).
 
@@ -469,6 +481,7 @@ def extract_objects(
         index: optional per-point labels (e.g. pixel indices) reported per object.
         image_width: when ``index`` holds the flat pixel indices of a depth image
             this wide, close objects are split (step 4; the check needs the pixel grid).
+        missing: flat mask of that image's pixels without depth (step 4's check).
         plane: the table plane (a, b, c, d) if already known (skips the fit);
             the table height is then its height under the workspace centre.
     """
@@ -500,7 +513,7 @@ def extract_objects(
     clusters = euclidean_clusters(
         q, cfg.cluster_tolerance, cfg.min_cluster_points, cfg.max_cluster_points
     )
-    clusters = _split_close(q, clusters, cfg, idx if image_width else None, image_width)
+    clusters = _split_close(q, clusters, cfg, idx if image_width else None, image_width, missing)
     for i, c in enumerate(clusters):
         seg.objects.append(voxel_downsample(p[c], cfg.voxel_size, cfg.max_points, cfg.seed + i))
         seg.pixels.append(idx[c])
@@ -547,6 +560,12 @@ def segment_depth(
         z = flat[idx]
         pb = to_base(np.column_stack([rx[idx] * z, ry[idx] * z, z]), T)
         plane, table_h = _table_plane(pb[_xy_crop(pb, cfg)], cfg)
+        if cfg.table_height is None and table_h >= T[2, 3]:
+            raise NumericalError(
+                f"the dominant horizontal plane in view (z = {table_h:.3f} m) is not below "
+                f"the camera (z = {T[2, 3]:.3f} m): the camera sees no table; check "
+                "T_base_cam or set PerceptionConfig.table_height"
+            )
     else:
         plane, table_h = _table_plane(np.zeros((0, 3)), cfg)
     # Per pixel, a base-frame point is z_C * (R r) + t with the ray r = ((u - cx)/fx,
@@ -563,8 +582,15 @@ def segment_depth(
     pix = np.flatnonzero(keep)
     z = flat[pix]
     pts = np.column_stack([rx[pix] * z, ry[pix] * z, z])
+    with np.errstate(invalid="ignore"):
+        no_depth = ~(np.isfinite(flat) & (flat > 0))
     seg = extract_objects(
-        to_base(pts, T), cfg, index=pix, plane=plane, image_width=intrinsics.width
+        to_base(pts, T),
+        cfg,
+        index=pix,
+        plane=plane,
+        image_width=intrinsics.width,
+        missing=no_depth,
     )
     seg.table_height = table_h
     seg.n_points = int(np.count_nonzero(valid))
