@@ -118,7 +118,8 @@ def panda_spec() -> mujoco.MjSpec:
         joint = spec.joint(jname)
         joint.armature = ARM_ARMATURE
         # mujoco 4 takes [damping, 0, 0] (polynomial coefficients), 3.x a scalar
-        joint.damping = ARM_DAMPING if np.ndim(joint.damping) == 0 else [ARM_DAMPING, 0.0, 0.0]
+        scalar = isinstance(joint.damping, float)
+        joint.damping = ARM_DAMPING if scalar else [ARM_DAMPING, 0.0, 0.0]
     for jname in FINGER_JOINTS:
         joint = spec.joint(jname)
         joint.armature = FINGER_ARMATURE
