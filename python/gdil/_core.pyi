@@ -1,7 +1,7 @@
 # Hand-written stubs of the Rust extension gdil._core (crates/gdil-py).
 # Arrays are float64, C order; shapes are given in each docstring.
 
-from typing import final
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
@@ -19,6 +19,7 @@ __all__ = [
     "align",
     "DmpModel",
     "dmp_imitate",
+    "_dmp_from_state",
     "Chain",
     "pso_minimize",
     "pose_solve_path",
@@ -75,6 +76,10 @@ class DmpModel:
     ) -> tuple[_Array, _Array, _Array, _Array]:
         """(t (n,), Y (n, d), Yd (n, d), Ydd (n, d))."""
     def forcing(self, s: float, start: _Array, goal: _Array) -> _Array: ...
+    def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]: ...
+
+def _dmp_from_state(state: dict[str, Any]) -> DmpModel:
+    """Rebuild a pickled DmpModel (its ``__reduce__`` state), checking every length."""
 
 def dmp_imitate(
     t: _Array,
@@ -248,6 +253,7 @@ def pose_solve_path(
     directions: _Array,
     q0: _Array,
     config: dict[str, object],
+    times: _Array | None = None,
 ) -> tuple[
     _Array,
     _Array,
@@ -262,7 +268,9 @@ def pose_solve_path(
     """Waypoint pose optimiser (Eqs. 52-54) along a path, GIL released.
 
     targets (n, 4, 4) rigid poses, directions (n, 3) non-zero, q0 (dof,);
-    config: dataclasses.asdict(PoseOptimizerConfig). Returns (q (n, dof),
+    config: dataclasses.asdict(PoseOptimizerConfig) plus velocity_limits /
+    acceleration_limits (dof floats, for search_box="dynamic"); times (n,)
+    strictly increasing waypoint times or None (fixed box). Returns (q (n, dof),
     manipulability, pose_error, position_error, orientation_error,
     iterations, evaluations, stalled, converged), each (n,) after q.
     """

@@ -1,4 +1,4 @@
-"""The ``gdil`` command line: demo, detect, plan, bench, sweep and summary.
+"""The ``gdil`` command line: demo, detect, plan, bench, sweep, summary and teach.
 
 Bad input never ends in a traceback: a bad argument, input file or output
 folder is one line on stderr naming it, and exit status 2 (checks in
@@ -42,6 +42,12 @@ def _objects(text: str) -> tuple[int, int]:
     if not 1 <= a <= b <= 6:
         raise argparse.ArgumentTypeError("object counts must satisfy 1 <= LO <= HI <= 6")
     return a, b
+
+
+_DEMOS_HELP = (
+    "learn from the demonstrations in DIR (DIR/<segment>/*.npz, as gdil teach writes them) "
+    "instead of the synthetic ones; their DMPs are fitted once and cached"
+)
 
 
 def _add_backend_args(p: argparse.ArgumentParser) -> None:
@@ -236,6 +242,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="FILE.rrd",
         help="also record the trial's 3-D view (needs gdil[viz]; open with: rerun FILE.rrd)",
     )
+    demo.add_argument("--demos", default=None, metavar="DIR", help=_DEMOS_HELP)
 
     _add_recording_parsers(sub)  # gdil detect, gdil plan: recorded bags in, trajectories out
 
@@ -261,6 +268,7 @@ def _parser() -> argparse.ArgumentParser:
         help=f"comma-separated subset of {','.join(VARIANTS)} (default: all)",
     )
     bench.add_argument("--out", default="bench-out", help="output folder (default bench-out)")
+    bench.add_argument("--demos", default=None, metavar="DIR", help=_DEMOS_HELP)
     _add_backend_args(bench)
 
     sweep = sub.add_parser(
@@ -290,6 +298,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     summary.add_argument("results", help="a results.jsonl file")
     summary.add_argument("--out", default=None, help="output folder (default: beside RESULTS)")
+
+    from .experiments.teach import add_parser as add_teach
+
+    add_teach(sub)  # gdil teach: teaching recordings in, demonstrations out
     return ap
 
 
@@ -347,9 +359,14 @@ def _run(args: argparse.Namespace) -> int:
             plots=not args.no_plots,
             video=args.video,
             rerun=args.rerun,
+            demos=args.demos,
         )
         print(text)
         return 0
+    if args.command == "teach":
+        from .experiments.teach import run
+
+        return run(args)
     if args.command in ("detect", "plan"):
         from .io.commands import run_detect, run_plan
 
@@ -373,6 +390,7 @@ def _run(args: argparse.Namespace) -> int:
             backend=args.backend,
             address=args.address,
             max_retries=args.max_retries,
+            demos=args.demos,
         )
         print(text)
         print(f"\nreport: {out / 'report.md'}", file=sys.stderr)

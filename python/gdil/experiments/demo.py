@@ -22,21 +22,27 @@ def demo(
     plots: bool = True,
     video: bool = False,
     rerun: str | Path | None = None,
+    demos: str | Path | None = None,
 ) -> str:
     """Run one trial of the full method; returns the printed report (also ``out_dir/report.md``).
 
     ``rerun``: also record the trial's 3-D view there (:func:`gdil.viz.log_trial`).
+    ``demos``: a directory of taught demonstrations (``gdil teach --out``) to learn
+    from instead of the synthetic ones.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    g = build_gdil("gdil")
+    g = build_gdil("gdil", None if demos is None else {"gdil.demos": str(demos)})
     video_path = out_dir / "trial.mp4" if video else None
     scene = trial_scene(seed, n_objects)
     result, log = run_on_scene(g, scene, seed=seed, variant="gdil", video=video_path)
     wall = time.perf_counter() - t0
-    lines = [
-        f"GD-IL demo: seed {seed}, {result.n_objects} objects, {wall:.1f} s wall time",
+    lines = [f"GD-IL demo: seed {seed}, {result.n_objects} objects, {wall:.1f} s wall time"]
+    if demos is not None:
+        cached = " (DMPs from the cache)" if g.fit_from_cache_ else ""
+        lines.append(f"learned from the demonstrations taught in {demos}{cached}")
+    lines += [
         "",
         table_markdown([summarize("gdil", [result])]),
         "",

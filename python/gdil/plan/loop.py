@@ -23,7 +23,9 @@ due times of the planned waypoints (for D, Eq. 26, and RMSE, Eq. 55).
 
 from __future__ import annotations
 
+import dataclasses
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -34,6 +36,8 @@ from ..errors import InvalidInputError
 from ..grasp import GraspDetector
 from ..grasp.detector import DetectionResult, Grasp, ObjectDetection
 from ..learn.demos import Demonstration, pick_and_place_demos
+from ..learn.fit_cache import fit_cached
+from ..learn.teaching import load_demonstration_set
 from ..robot.model import Robot
 from .environment import Environment, ExecutionLog, Judge, PlaceGuard
 from .trajectory import JointTrajectory
@@ -71,6 +75,14 @@ class ObjectOutcome:
     reason: str = ""  # one of FAILURE_REASONS when not successful
     d_max: float = 0.0  # D of the chosen grasp (Eq. 26)
     ct_s: float = 0.0  # planning wall time for this object (detection share + TS-RIL + PSO)
+    # The planned joint curve (JointTrajectory.measures; NaN = not planned):
+    peak_velocity: float = float("nan")  # peak |q̇| / limit at 1 kHz
+    peak_acceleration: float = float("nan")  # peak |q̈| / limit
+    peak_jerk: float = float("nan")  # peak |q⃛| / limit
+    within_limits: float = float("nan")  # 1.0 when the v, a and j ratios are all ≤ 1
+    position_margin: float = float("nan")  # smallest distance to a position limit (rad)
+    path_length: float = float("nan")  # Σ‖Δq‖ over the waypoints (rad)
+    reversals: float = float("nan")  # joint direction reversals per 100 waypoints
 
 
 @dataclass(frozen=True)
@@ -103,6 +115,11 @@ class GDILConfig:
         max_attempts: picks tried per object before it is given up.
         release_settle: time after the trajectory for a released object to
             come to rest before the judge looks (s).
+        demos: a directory of taught demonstrations (``DIR/<segment>/*.npz``, as
+            ``gdil teach`` writes them) to fit TS-RIL on instead of the synthetic
+            ones (None). Fitted at construction, once per content (``demo_cache``).
+        demo_cache: the cache directory of fitted DMPs (None = $GDIL_CACHE_DIR or
+            ~/.cache/gdil/tsril; see :mod:`gdil.learn.fit_cache`).
     """
 
     n_demos: int = 6
@@ -117,6 +134,8 @@ class GDILConfig:
     guarded_place: bool = True
     max_attempts: int = 2
     release_settle: float = 0.8
+    demos: str | None = None
+    demo_cache: str | None = None
 
     def __post_init__(self) -> None:
         check_config(
@@ -235,6 +254,10 @@ class GDIL:
             the package's synthetic demonstrations of the nominal task (see
             ``GDILConfig.demo_start``) at construction or on the first run.
         config: :class:`GDILConfig`.
+        demonstrations: a demonstration set ``{segment: [Demonstration, ...]}``
+            (e.g. :func:`gdil.learn.teaching.teach`'s) to fit ``tsril`` on instead
+            of the synthetic one; it overrides ``config.demos``. Taught sets are
+            fitted at construction, cached by content (:mod:`gdil.learn.fit_cache`).
 
     Usage::
 
@@ -249,6 +272,8 @@ class GDIL:
         detector: GraspDetector,
         tsril: TSRIL,
         config: GDILConfig | None = None,
+        *,
+        demonstrations: Mapping[str, Sequence[Demonstration]] | None = None,
     ) -> None:
         self.robot = robot
         self.detector = detector
@@ -258,8 +283,15 @@ class GDIL:
             raise InvalidInputError(
                 f"config: must be a GDILConfig, got {type(self.config).__name__}"
             )
-        if not _fitted(self.tsril) and self.config.demo_start == "home":
-            tsril.fit(self.demonstrations())
+        #: True when the taught set's DMPs came from the cache (None: not taught).
+        self.fit_from_cache_: bool | None = None
+        if demonstrations is None and self.config.demos is not None:
+            demonstrations = load_demonstration_set(self.config.demos)
+        if not _fitted(self.tsril):
+            if demonstrations is not None:
+                self.fit_from_cache_ = fit_cached(tsril, demonstrations, self.config.demo_cache)
+            elif self.config.demo_start == "home":
+                tsril.fit(self.demonstrations())
 
     def demonstrations(self, start: object = None) -> dict[str, list[Demonstration]]:
         """The package's synthetic demonstration set of every segment (deterministic).
@@ -413,6 +445,8 @@ class GDIL:
             else:  # still on the table (or stuck in the fingers): it slipped
                 reason = "slipped"
             outcome = ObjectOutcome(name, kinds[name], not reason, reason, grasp.d, ct_obj)
+            if isinstance(traj, JointTrajectory):  # (test doubles plan bare waypoints)
+                outcome = dataclasses.replace(outcome, **traj.measures(self.robot.limits))
             if outcome.success or attempts[name] >= cfg.max_attempts or where == "outside":
                 outcomes[name] = outcome
             log.picks.append(

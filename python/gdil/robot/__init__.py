@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
-from .franka import PANDA_GRIPPER_MAX_OPENING, PANDA_Q_HOME, panda
+from .franka import (
+    PANDA_GRIPPER_MAX_OPENING,
+    PANDA_LIMIT_PROFILES,
+    PANDA_Q_HOME,
+    panda,
+    panda_limits,
+)
+from .limits import RobotLimits
 from .model import IkConfig, IkSolution, Robot, RobotModelError, RobotState
 from .pose_optimizer import PathSolution, PoseOptimizer, PoseOptimizerConfig, Solution
 
 __all__ = [
     "PANDA_GRIPPER_MAX_OPENING",
+    "PANDA_LIMIT_PROFILES",
     "PANDA_Q_HOME",
     "IkConfig",
     "IkSolution",
@@ -15,8 +23,10 @@ __all__ = [
     "PoseOptimizer",
     "PoseOptimizerConfig",
     "Robot",
+    "RobotLimits",
     "RobotModelError",
     "RobotState",
     "Solution",
     "panda",
+    "panda_limits",
 ]

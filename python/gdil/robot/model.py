@@ -26,6 +26,7 @@ import numpy as np
 from .. import _core
 from .._validation import KeywordConfig, as_float_array, check_config
 from ..errors import InvalidInputError
+from .limits import RobotLimits
 
 KINDS = ("dynamic", "yoshikawa", "chiacchio")
 
@@ -146,6 +147,7 @@ class Robot:
         gripper_max_opening: float,
         gripper_opening: float,
         q_home: np.ndarray,
+        limits: RobotLimits | None = None,
     ) -> None:
         self._chain = chain
         self.model = model
@@ -157,6 +159,15 @@ class Robot:
         if np.any(q_home < self.lower) or np.any(q_home > self.upper):
             raise InvalidInputError("q_home: must lie within the joint limits")
         self.q_home = q_home
+        if limits is None:
+            # The URDF has position and velocity limits only.
+            inf = np.full(chain.dof, np.inf)
+            limits = RobotLimits(
+                chain.lower, chain.upper, chain.velocity_limits, inf, inf, name="urdf"
+            )
+        elif not isinstance(limits, RobotLimits) or limits.dof != chain.dof:
+            raise InvalidInputError(f"limits: must be a RobotLimits with {chain.dof} joints")
+        self._limits = limits
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -169,6 +180,7 @@ class Robot:
         *,
         gripper_max_opening: float | None = None,
         q_home: Sequence[float] | None = None,
+        limits: RobotLimits | None = None,
     ) -> Robot:
         """Read a URDF with pinocchio and extract the chain to ``ee_frame``.
 
@@ -184,6 +196,8 @@ class Robot:
             gripper_max_opening: the gripper's maximum opening (m); default the
                 sum of the locked prismatic joints' upper limits.
             q_home: ready configuration; default the middle of the limits.
+            limits: :class:`RobotLimits`; default the URDF's position and
+                velocity limits with unlimited acceleration and jerk.
 
         Raises:
             FileNotFoundError: ``path`` does not exist.
@@ -305,6 +319,7 @@ class Robot:
             gripper_max_opening=gripper_max_opening,
             gripper_opening=opened,
             q_home=np.asarray(q_home, dtype=float),
+            limits=limits,
         )
 
     # ------------------------------------------------------------- properties
@@ -329,9 +344,14 @@ class Robot:
         return self._chain.upper
 
     @property
+    def limits(self) -> RobotLimits:
+        """Position, velocity, acceleration and jerk limits per joint."""
+        return self._limits
+
+    @property
     def velocity_limits(self) -> np.ndarray:
-        """Joint velocity limits (rad/s), shape (dof,)."""
-        return self._chain.velocity_limits
+        """Joint velocity limits (rad/s), shape (dof,) (``limits.velocity``)."""
+        return self._limits.velocity
 
     @property
     def effort_limits(self) -> np.ndarray:

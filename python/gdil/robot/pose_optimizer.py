@@ -298,6 +298,32 @@ class PoseOptimizerConfig:
     pick-and-place plan's waypoints, where the hand moves fast; the DMP's slow
     starts and settling tails are held (six seeded trials: CT −25 %, mean D
     0.346 → 0.345, none unconverged).
+
+    Smooth joint paths (issue 13; active when :meth:`PoseOptimizer.solve_path`
+    gets the waypoint ``times``): the paper's box ``q_prev ± 0.3 rad`` lets each
+    waypoint's swarm pick its own point of the self-motion manifold, so the
+    joints zigzag by 0.1–0.3 rad between waypoints. ``search_box="dynamic"``
+    (default; ``"fixed"`` = the paper's) centres the box on
+    ``search_box_centre`` — ``"extrapolation"`` (default), the constant-velocity
+    extrapolation of the two previous waypoints, or ``"projection"``, the DLS
+    continuation of ``q_prev`` — with a half-width per joint of
+    ``search_box_margin · a_max · Δt²`` (at least ``search_box_min_halfwidth``,
+    at most ``search_halfwidth``), within ``q_prev ± v_max·Δt``, from
+    ``robot.limits``; a waypoint that does not converge in it is re-solved in
+    the fixed box. ``continuity_weight`` (w3, default 1; 0 = the paper's F)
+    adds ``w3·F̄3`` to F, with ``F3 = ‖(q − q_pred) ⊘ h‖`` min–max normalised
+    like F1 and F2. ``extrapolation_damping`` β scales the extrapolated
+    velocity (1 = constant velocity; 0.8 shortened the joint path by 18 % at
+    the same D on the plans below, with 8 % more reversals). Measured on 14
+    recorded task plans (seeds 0–2): joint path length 27.7 → 17.8 rad per
+    plan, reversals per 100 waypoints 317 → 106 (DLS IK: 5.6 rad, 52), mean
+    D 0.364 → 0.342 (DLS 0.283); without the null-space ascent the path is
+    8.4 rad with 44 reversals but D only 0.296. ``limit_margin`` (default
+    0.03 rad; 0 in :meth:`paper_literal`) keeps every waypoint that far inside
+    the joint position limits: the swarm likes waypoints on a limit, and the
+    time-parameterised curve through them overshot it by up to 0.024 rad
+    between waypoints in 42 % of picks (libfranka refuses such a command).
+    ``paper_literal()`` uses the fixed box without the continuity term.
     """
 
     n_particles: int = 80
@@ -343,6 +369,13 @@ class PoseOptimizerConfig:
     stop_at_unconverged: bool = False
     hold_position: float = 1e-2
     hold_orientation: float = 0.1
+    search_box: Literal["fixed", "dynamic"] = "dynamic"
+    search_box_margin: float = 0.5
+    search_box_min_halfwidth: float = 0.01
+    search_box_centre: Literal["extrapolation", "projection"] = "extrapolation"
+    continuity_weight: float = 1.0
+    limit_margin: float = 0.03
+    extrapolation_damping: float = 1.0
     parallel_threshold: int = 16
 
     @classmethod
@@ -358,6 +391,9 @@ class PoseOptimizerConfig:
             "posture_weight": 0.0,
             "hold_position": 0.0,
             "hold_orientation": 0.0,
+            "search_box": "fixed",
+            "continuity_weight": 0.0,
+            "limit_margin": 0.0,
         }
         base.update(overrides)
         return cls(**base)  # type: ignore[arg-type]
@@ -373,8 +409,15 @@ class PoseOptimizerConfig:
                 "coefficients": ("constant", "time_varying"),
                 "manipulability": ("dynamic", "chiacchio", "yoshikawa"),
                 "pose_guard_mode": ("constraint", "fallback"),
+                "search_box": ("fixed", "dynamic"),
+                "search_box_centre": ("extrapolation", "projection"),
             },
-            positive=("v_max_frac", "search_halfwidth"),
+            positive=(
+                "v_max_frac",
+                "search_halfwidth",
+                "search_box_margin",
+                "search_box_min_halfwidth",
+            ),
             nonneg=(
                 "omega_max",
                 "omega_min",
@@ -393,6 +436,8 @@ class PoseOptimizerConfig:
                 "posture_weight",
                 "hold_position",
                 "hold_orientation",
+                "continuity_weight",
+                "limit_margin",
                 "refine_position_tol",
                 "refine_orientation_tol",
                 "position_tol",
@@ -410,6 +455,11 @@ class PoseOptimizerConfig:
             },
             optional=("pose_guard",),
         )
+        if not 0.0 <= self.extrapolation_damping <= 1.0:
+            raise InvalidInputError(
+                "PoseOptimizerConfig.extrapolation_damping: must be in [0, 1], "
+                f"got {self.extrapolation_damping!r}"
+            )
         if self.omega_min > self.omega_max:
             raise InvalidInputError(
                 f"PoseOptimizerConfig.omega_min: must not exceed omega_max "
@@ -529,6 +579,15 @@ class PoseOptimizer:
         # The core validates every field on each call (named InvalidInputError).
         self._cfg = self.config._as_dict()
         self._cfg["posture"] = self._posture(self.config.posture)
+        limits = getattr(robot, "limits", None)
+        if limits is not None and np.isfinite(limits.acceleration).all():
+            self._cfg["velocity_limits"] = [float(v) for v in limits.velocity]
+            self._cfg["acceleration_limits"] = [float(v) for v in limits.acceleration]
+        elif self.config.search_box == "dynamic":
+            raise InvalidInputError(
+                "search_box: 'dynamic' needs a robot with finite acceleration limits "
+                "(robot.limits, e.g. gdil.robot.panda())"
+            )
 
     def _posture(self, p: object) -> list[float] | None:
         if isinstance(p, str):
@@ -621,14 +680,26 @@ class PoseOptimizer:
                 best, best_err = np.asarray(res.q, float), err
         return best
 
-    def solve_path(self, target_poses: object, directions: object, q0: object) -> PathSolution:
+    def solve_path(
+        self,
+        target_poses: object,
+        directions: object,
+        q0: object,
+        times: object | None = None,
+    ) -> PathSolution:
         """Solve a discretised trajectory in one Rust call, waypoint after
         waypoint, each warm-started from the previous solution.
 
         Args:
             target_poses: array, shape (n, 4, 4).
             directions: array, shape (n, 3) (or (3,) for one direction everywhere).
-            q0: array, shape (dof,): configuration before the first waypoint.
+            q0: array, shape (dof,): configuration before the first waypoint
+                (the arm is at rest there).
+            times: array, shape (n,), strictly increasing (s): the waypoint
+                times. They size ``search_box="dynamic"`` and give the
+                extrapolation of ``continuity_weight``; without them every
+                waypoint uses the fixed box and F3 is measured from the
+                previous waypoint.
         """
         T = as_float_array("target_poses", target_poses, ndim=3)
         if T.shape[1:] != (4, 4):
@@ -643,10 +714,17 @@ class PoseOptimizer:
             raise ShapeError(f"directions must have shape ({n}, 3), got {p.shape}")
         self._directions("directions", p)
         q = self._q("q0", q0)
-        return self._run(T, p, q)
+        t = None
+        if times is not None:
+            t = as_float_array("times", times, shape=(n,))
+            if n > 1 and np.any(np.diff(t) <= 0):
+                raise InvalidInputError("times: must be strictly increasing")
+        return self._run(T, p, q, t)
 
-    def _run(self, T: np.ndarray, p: np.ndarray, q: np.ndarray) -> PathSolution:
-        out = _core.pose_solve_path(self._chain, T, p, q, self._cfg)
+    def _run(
+        self, T: np.ndarray, p: np.ndarray, q: np.ndarray, times: np.ndarray | None = None
+    ) -> PathSolution:
+        out = _core.pose_solve_path(self._chain, T, p, q, self._cfg, times)
         qs, d, f2, pe, oe, it, ev, stalled, conv = out
         return PathSolution(
             q=qs,

@@ -10,9 +10,11 @@ knows the basket's drop points. Its clock is simulated time.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
+from ..errors import InvalidInputError
 from ..perception.camera import DepthNoise
 from ..perception.segmentation import Observation, PerceptionConfig
 from ..plan.environment import ExecutionLog, PlaceGuard
@@ -54,6 +56,12 @@ class MujocoEnvironment:
         perception: segmentation settings of :meth:`observe` (None = defaults).
         video: write an MP4 of everything the environment does from the
             scene's ``view`` camera there when it is closed (needs ``gdil[video]``).
+        reference: what the arm tracks between gripper actions: ``"curve"``
+            (the plan's time-parameterised joint curve,
+            :meth:`~gdil.plan.trajectory.JointTrajectory.reference`, the same
+            stream ``to_csv`` exports; default) or ``"hermite"`` (the former
+            cubic Hermite through the waypoints and their velocities, with
+            the executor's ``interpolation``).
         **executor: options of :class:`~gdil.sim.execution.Executor`
             (``interpolation``, ``feedforward``, ``collision_check_every``).
 
@@ -69,8 +77,12 @@ class MujocoEnvironment:
         noise: DepthNoise | None = None,
         perception: PerceptionConfig | None = None,
         video: str | Path | None = None,
+        reference: Literal["curve", "hermite"] = "curve",
         **executor,
     ) -> None:
+        if reference not in ("curve", "hermite"):
+            raise InvalidInputError(f"reference: must be 'curve' or 'hermite', got {reference!r}")
+        self.reference = reference
         self.scene = scene
         self.robot = panda() if robot is None else robot
         self.noise = noise
@@ -152,11 +164,17 @@ class MujocoEnvironment:
                         guard.held,
                         float(traj.times[guarded.start] - traj.times[start]),
                     )
-                q_sl, qd_sl = traj.q[sl].copy(), traj.qd[sl].copy()
-                if resume is not None:
-                    q_sl[0], qd_sl[0], resume = resume, 0.0, None
                 t0 = ex.time
-                lg = ex.track(t_sl, q_sl, qd_sl, place_guard=place_guard)
+                if self.reference == "curve":
+                    # The plan's joint curve (what to_csv exports), at the physics rate.
+                    ref = traj.reference(start, stop, 1.0 / ex.dt, q_start=resume)
+                    resume = None
+                    lg = ex.track(ref[0], ref[1], ref[2], qdd=ref[3], place_guard=place_guard)
+                else:
+                    q_sl, qd_sl = traj.q[sl].copy(), traj.qd[sl].copy()
+                    if resume is not None:
+                        q_sl[0], qd_sl[0], resume = resume, 0.0, None
+                    lg = ex.track(t_sl, q_sl, qd_sl, place_guard=place_guard)
                 logs.append(lg)
                 due[sl] = t0 + t_sl
                 if lg.touched:
