@@ -31,6 +31,10 @@ class NotFittedError(GdilError, AttributeError):
     """A model was used before ``fit``/``imitate``."""
 
 
+class UnreachedTargetWarning(UserWarning):
+    """A solve ended without reaching its target (the result is the best found)."""
+
+
 class CommandLineError(InvalidInputError):
     """A bad command-line argument, input file or output folder.
 
@@ -66,4 +70,5 @@ __all__ = [
     "NotFittedError",
     "NumericalError",
     "ShapeError",
+    "UnreachedTargetWarning",
 ]

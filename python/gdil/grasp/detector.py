@@ -26,6 +26,7 @@ from .._validation import as_float_array
 from ..errors import GdilError
 from ..learn.gmm import GaussianMixture
 from .config import GraspConfig
+from .footprint import fill_holes
 from .geometry import GraspBox, eig_sym2
 from .kloop import GmmFitter, KLoopResult, RetryFitter, run_kloop
 
@@ -254,6 +255,29 @@ def dynamic_manipulability(
     return 0.0 if not (val > 0 and math.isfinite(val)) else 1.0 / val
 
 
+def _planar(points: object) -> np.ndarray:
+    """The finite (x, y) of an object's points, shape (n, 2) (empty if unreadable)."""
+    try:
+        p = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        return np.zeros((0, 2))
+    if p.ndim != 2 or p.shape[1] != 3:
+        return np.zeros((0, 2))
+    return p[np.isfinite(p).all(axis=1), :2]
+
+
+def _others(planar: list[np.ndarray], i: int, reach: float) -> np.ndarray:
+    """Planar points (m, 2) of every object but the i-th within ``reach`` of its
+    bounding box (the only ones a finger of a grasp on it can come down on)."""
+    own = planar[i]
+    if not len(own):
+        return np.zeros((0, 2))
+    lo, hi = own.min(axis=0) - reach, own.max(axis=0) + reach
+    rest = [p[np.all((p >= lo) & (p <= hi), axis=1)] for j, p in enumerate(planar) if j != i]
+    rest = [p for p in rest if len(p)]
+    return np.vstack(rest) if rest else np.zeros((0, 2))
+
+
 def _attr(obj: Any, name: str, default: Any = None) -> Any:
     v = getattr(obj, name, default)
     return v() if callable(v) else v
@@ -393,6 +417,8 @@ class GraspDetector:
         self,
         points_by_object: Mapping[Any, object] | Sequence[object],
         q_current: object,
+        *,
+        table_z: float | None = None,
     ) -> DetectionResult:
         """Detect the optimal grasp of every object and the pick sequence.
 
@@ -400,6 +426,9 @@ class GraspDetector:
             points_by_object: per-object point sets in the robot base frame, each
                 array-like of shape (n_i, 3); a mapping (keys kept) or a sequence.
             q_current: current arm configuration, shape (n,) (IK seed, p_ee origin).
+            table_z: the table top's height in the base frame (m), e.g. the
+                perception's estimate (``Segmentation.table_height``);
+                ``GraspConfig.table_z``, when set, wins (:meth:`table_height`).
 
         Returns:
             :class:`DetectionResult`. Bad objects (empty, one point, collinear, all
@@ -413,7 +442,20 @@ class GraspDetector:
             items = list(points_by_object.items())
         else:
             items = list(enumerate(points_by_object))
-        objs = tuple(self.detect_object(pts, q0, key=key, ee_pose=ee) for key, pts in items)
+        planar = [_planar(pts) for _, pts in items]
+        cfg = self.config
+        reach = 0.5 * self.l_max + cfg.finger_thickness + cfg.finger_width
+        objs = tuple(
+            self.detect_object(
+                pts,
+                q0,
+                key=key,
+                ee_pose=ee,
+                table_z=table_z,
+                obstacles=_others(planar, i, reach),
+            )
+            for i, (key, pts) in enumerate(items)
+        )
         order = sorted(
             (i for i, o in enumerate(objs) if o.graspable), key=lambda i: (-objs[i].d_max, i)
         )
@@ -426,12 +468,17 @@ class GraspDetector:
         *,
         key: Any = 0,
         ee_pose: np.ndarray | None = None,
+        table_z: float | None = None,
+        obstacles: np.ndarray | None = None,
     ) -> ObjectDetection:
         """Detect the grasp candidates and g_opt of one object (never raises on bad points).
 
         Args:
             points: array-like, shape (n, 3), base frame.
             q_current: shape (n_dof,).
+            table_z: the table height (see :meth:`detect`).
+            obstacles: planar points (m, 2) of the other objects: a finger must not
+                come down on them either (:meth:`detect` passes its other objects).
         """
         t0 = time.perf_counter()
         cfg = self.config
@@ -439,6 +486,12 @@ class GraspDetector:
         ee = np.asarray(self._fk(q0), float) if ee_pose is None else ee_pose
         empty3, empty2 = np.zeros((0, 3)), np.zeros((0, 2))
         notes: list[str] = []
+        tz = self.table_height(table_z)
+        if cfg.table_z is None and table_z is None:
+            notes.append(
+                "table height unknown: z = 0 of the base frame assumed (pass table_z= or "
+                "set GraspConfig.table_z; detect_from_camera passes the perception's estimate)"
+            )
 
         def bad(reason: str, pts=empty3, xy=empty2, kl=None, cands=()) -> ObjectDetection:
             return ObjectDetection(
@@ -484,6 +537,11 @@ class GraspDetector:
                     pts,
                 )
         xy = plane_points(pts, cfg.plane_grid, cfg.max_points)
+        if cfg.fill_holes:
+            # holes are found on the coarser fill grid (a thin rim sampled with gaps
+            # still encloses) and filled at the planar points' spacing
+            cell = max(cfg.fill_grid, cfg.plane_grid or 0.0)
+            xy = fill_holes(xy, cell, cfg.plane_grid, close=1)
         d = xy - xy.mean(axis=0)
         _, lam_min, _ = eig_sym2((d.T @ d) / len(xy))
         if len(xy) < 3 or math.sqrt(lam_min) < cfg.min_extent:
@@ -518,6 +576,7 @@ class GraspDetector:
                 joint_trim=cfg.joint_trim if cfg.use_criteria else None,
                 retry_fitter=self.retry_fitter,
                 retries=int(cfg.em_retries) if cfg.use_criteria else 0,
+                square_ratio=cfg.square_ratio,
             )
         except GdilError as exc:
             return bad(f"grasp-box fitting failed ({exc})", pts, xy)
@@ -533,9 +592,17 @@ class GraspDetector:
         step = kl.step
         assert step is not None
         cands = [
-            self._score(box, step.K, i, bool(step.s_w[i]), step.s_o, pts, q0, ee)
+            self._score(box, step.K, i, bool(step.s_w[i]), step.s_o, pts, q0, ee, tz, xy, obstacles)
             for i, box in ((i, step.boxes[i]) for i in kl.candidates)
         ]
+        if kl.K == 1 and cands and not any(c.fingers_clear for c in cands):
+            b0 = step.boxes[0]
+            if cfg.square_ratio is not None and b0.W**2 <= cfg.square_ratio * b0.H**2:
+                # a near-square part closes as well across its other pair of faces
+                turned = GraspBox(b0.x, b0.y, b0.theta + math.pi / 2, b0.W, b0.H)
+                cands.append(
+                    self._score(turned, 1, 0, cands[0].s_w, True, pts, q0, ee, tz, xy, obstacles)
+                )
         cands.sort(key=lambda c: (not c.fingers_clear, -c.d))
         cands = self._with_com_offset(cands, xy)
         best = self.select(cands)
@@ -551,7 +618,7 @@ class GraspDetector:
             )
         at = best
         if cfg.com_slide:
-            at = self.slide_to_centroid(best, pts, xy, q0, ee)
+            at = self.slide_to_centroid(best, pts, xy, q0, ee, tz, obstacles)
             if at is not best:
                 shift = float(np.hypot(at.box.x - best.box.x, at.box.y - best.box.y))
                 notes.append(f"grasp point slid {shift * 1e3:.1f} mm toward the centroid")
@@ -568,7 +635,7 @@ class GraspDetector:
             yaw=at.yaw,
             z_top=at.z_top,
             opening=min(b.H, self.l_max),
-            approach_opening=self.approach_opening(b),
+            approach_opening=self.approach_opening(b, xy),
             d=at.d,
             q=at.q,
             pose=at.pose,
@@ -610,6 +677,8 @@ class GraspDetector:
         xy: np.ndarray,
         q0: np.ndarray,
         ee: np.ndarray,
+        table_z: float = 0.0,
+        obstacles: np.ndarray | None = None,
     ) -> GraspCandidate:
         """``cand`` with its grasp point moved along the box long axis toward the
         object's centroid (``GraspConfig.com_slide``).
@@ -629,7 +698,19 @@ class GraspDetector:
         for frac in (1.0, 0.5):
             s = frac * t
             moved = GraspBox(b.x + s * b.v_max[0], b.y + s * b.v_max[1], b.theta, b.W, b.H)
-            alt = self._score(moved, cand.K, cand.index, cand.s_w, cand.s_o, points, q0, ee)
+            alt = self._score(
+                moved,
+                cand.K,
+                cand.index,
+                cand.s_w,
+                cand.s_o,
+                points,
+                q0,
+                ee,
+                table_z,
+                xy,
+                obstacles,
+            )
             if alt.ik_success and alt.d > 0 and (alt.fingers_clear or not cand.fingers_clear):
                 off = abs(float((c0 - moved.center) @ b.v_max))
                 return replace(alt, com_offset=off)
@@ -648,9 +729,22 @@ class GraspDetector:
         return out
 
     # ------------------------------------------------------------------ internals
-    def grasp_height(self, box: GraspBox, points: np.ndarray) -> tuple[float, float]:
-        """(z_grasp, z_top): median z inside the box footprint minus Δz_grasp, clamped (§3.6)."""
+    def table_height(self, table_z: float | None = None) -> float:
+        """The table height used for grasp heights: ``GraspConfig.table_z`` when set
+        (an explicit value wins), else ``table_z`` (the perception's estimate), else 0."""
+        if self.config.table_z is not None:
+            return float(self.config.table_z)
+        return 0.0 if table_z is None else float(table_z)
+
+    def grasp_height(
+        self, box: GraspBox, points: np.ndarray, table_z: float | None = None
+    ) -> tuple[float, float]:
+        """(z_grasp, z_top): median z inside the box footprint minus Δz_grasp, clamped (§3.6).
+
+        ``table_z``: see :meth:`table_height`.
+        """
         cfg = self.config
+        tz = self.table_height(table_z)
         inside = box.contains(points[:, :2])
         if not inside.any():
             inside = box.contains(points[:, :2], margin=0.005)
@@ -658,24 +752,64 @@ class GraspDetector:
         z_top = float(np.median(z))
         depth = cfg.grasp_depth_offset
         if cfg.grasp_depth == "mid":
-            depth = min(max(depth, 0.5 * (z_top - cfg.table_z)), cfg.max_grasp_depth)
-        z_grasp = max(z_top - depth, cfg.table_z + cfg.min_finger_clearance)
+            depth = min(max(depth, 0.5 * (z_top - tz)), cfg.max_grasp_depth)
+        z_grasp = max(z_top - depth, tz + cfg.min_finger_clearance)
         return z_grasp, z_top
 
-    def approach_opening(self, box: GraspBox) -> float:
-        """Pre-shape opening (m): estimated part width + margin, capped at L_max."""
+    def jaw_extent(self, box: GraspBox, footprint: np.ndarray) -> float:
+        """Half-width (m) of the object across the jaw line at the box centre.
+
+        Footprint points (m, 2) within half a finger width of the jaw line (the
+        box's minor axis through its centre) are followed outward from the centre
+        on each side until a gap wider than a finger (``finger_thickness``: a
+        finger could go down there); the larger of the two reaches is returned.
+        """
+        cfg = self.config
+        u = np.array([math.cos(box.theta), math.sin(box.theta)])
+        d = footprint - np.array([box.x, box.y])
+        band = np.abs(d @ u) <= 0.5 * cfg.finger_width
+        across = d[band] @ np.array([-u[1], u[0]])
+        reach = 0.0
+        for side in (across[across >= 0], -across[across < 0]):
+            v = np.sort(side)
+            if not len(v) or v[0] > cfg.finger_thickness:
+                continue
+            gaps = np.flatnonzero(np.diff(v) > cfg.finger_thickness)
+            reach = max(reach, float(v[gaps[0]] if len(gaps) else v[-1]))
+        return reach
+
+    def approach_opening(self, box: GraspBox, footprint: np.ndarray | None = None) -> float:
+        """Pre-shape opening (m): the part's width + margin, capped at L_max.
+
+        The width is the larger of the box's estimate (1-σ side H × √12/(2 f_s))
+        and, given the object's planar ``footprint`` (m, 2), twice its reach
+        across the jaw line (:meth:`jaw_extent`): a part split into thin boxes
+        (the walls of a carton) must still be straddled whole.
+        """
         width = box.H * math.sqrt(12.0) / (2.0 * self.config.f_s)
+        if footprint is not None and len(footprint):
+            width = max(width, 2.0 * self.jaw_extent(box, footprint))
         return min(self.l_max, width + self.config.preshape_margin)
 
-    def fingers_clear(self, box: GraspBox, xy: np.ndarray) -> bool:
-        """No planar object point under either finger pad at the pre-shape opening."""
+    def fingers_clear(
+        self,
+        box: GraspBox,
+        xy: np.ndarray,
+        footprint: np.ndarray | None = None,
+        obstacles: np.ndarray | None = None,
+    ) -> bool:
+        """No planar point of the object (``xy``) or of its neighbours (``obstacles``)
+        under either finger pad at the pre-shape opening (:meth:`approach_opening`
+        of ``footprint``, default ``xy``)."""
         cfg = self.config
         c = np.array([box.x, box.y])
         u = np.array([math.cos(box.theta), math.sin(box.theta)])  # long side (v_max)
         v = np.array([-u[1], u[0]])  # jaw closing axis (v_min)
+        half_open = 0.5 * self.approach_opening(box, xy if footprint is None else footprint)
+        if obstacles is not None and len(obstacles):
+            xy = np.vstack([xy, obstacles])
         d = xy - c
         along, across = d @ u, d @ v
-        half_open = 0.5 * self.approach_opening(box)
         in_pad_band = np.abs(along) <= 0.5 * cfg.finger_width
         for side in (1.0, -1.0):
             off = side * across - half_open
@@ -693,9 +827,12 @@ class GraspDetector:
         points: np.ndarray,
         q0: np.ndarray,
         ee: np.ndarray,
+        table_z: float = 0.0,
+        footprint: np.ndarray | None = None,
+        obstacles: np.ndarray | None = None,
     ) -> GraspCandidate:
         cfg = self.config
-        z, z_top = self.grasp_height(box, points)
+        z, z_top = self.grasp_height(box, points, table_z)
         target = np.array([box.x, box.y, z])
         if cfg.direction_policy == "fixed":
             p = np.asarray(cfg.fixed_direction, float)
@@ -704,7 +841,7 @@ class GraspDetector:
         n = np.linalg.norm(p)
         p = p / n if n > 1e-9 else np.array([0.0, 0.0, -1.0])
         cur_yaw = _yaw_of(ee[:3, :3])
-        clear = not cfg.finger_check or self.fingers_clear(box, points[:, :2])
+        clear = not cfg.finger_check or self.fingers_clear(box, points[:, :2], footprint, obstacles)
         branches = []
         for sign in (1.0, -1.0):
             pose = top_down_pose(box.x, box.y, z, box.theta, sign)

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import NumericalError
 from ..experiments.factory import build_gdil
 from ..geometry import _quat_from_matrix
 from ..grasp.detector import DetectionResult
@@ -102,7 +103,9 @@ class RecordedEnvironment:
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise BagError(f"place: need a finite x, y, z (m), got {list(place)}")
         self.frame = frame
-        self.perception = perception or PerceptionConfig()
+        # a known table (z = 0 unless given) keeps the camera-pose check of observe();
+        # PerceptionConfig(table_height=None) estimates it from the frame instead
+        self.perception = perception or PerceptionConfig(table_height=0.0)
         self.robot = panda() if robot is None else robot
         self.min_table = float(min_table)
         self._place = p
@@ -115,7 +118,8 @@ class RecordedEnvironment:
 
     @property
     def table_height(self) -> float:
-        return float(self.perception.table_height)
+        h = self.perception.table_height  # None: the perception's estimate from the frame
+        return float(self.observe().table_height if h is None else h)
 
     def arm_q(self) -> np.ndarray:
         """The recorded arm configuration, shape (dof,)."""
@@ -136,7 +140,7 @@ class RecordedEnvironment:
             BagError: the camera sees no table (the pose or ``table_height`` is off).
         """
         f, cfg = self.frame, self.perception
-        if cfg.plane == "known":
+        if cfg.plane in ("known", "horizontal") and cfg.table_height is not None:
             frac = table_fraction(f, cfg)
             if frac < self.min_table:
                 raise BagError(
@@ -145,7 +149,17 @@ class RecordedEnvironment:
                     "table; check the camera pose (tf / --hand-eye), --base-frame and "
                     "--table-height"
                 )
-        return Observation.from_depth(f.depth, f.intrinsics, f.T_base_cam, cfg)
+        try:
+            obs = Observation.from_depth(f.depth, f.intrinsics, f.T_base_cam, cfg)
+        except NumericalError as exc:  # the table height could not be estimated
+            raise BagError(f"camera pose: the camera sees no table ({exc})") from exc
+        if not np.isfinite(obs.table_height):
+            raise BagError(
+                f"camera pose: no depth pixel lies in the workspace of {f.base_frame!r}: the "
+                "camera sees no table; check the camera pose (tf / --hand-eye), --base-frame "
+                "and --table-height"
+            )
+        return obs
 
     def place_point(self, k: int) -> np.ndarray:
         """The place surface (3,) for every object."""
@@ -206,7 +220,7 @@ def detect_frame(
             "detection: no object on the table in this frame (nothing above the table plane "
             "within the workspace); choose another frame (--at) or check --table-height"
         )
-    det = g.detector.detect(obs.objects, env.arm_q())
+    det = g.detector.detect(obs.objects, env.arm_q(), table_z=obs.table_height)
     det.extras["observation"] = obs
     return det
 
