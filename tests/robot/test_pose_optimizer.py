@@ -151,10 +151,13 @@ def test_accuracy_on_200_random_reachable_targets(robot, opt, capsys):
         )
     assert ok.mean() >= 0.99, f"{ok.mean():.3f} within 1 mm / 0.01 rad"
     assert all(s.converged == k for s, k in zip(sols, ok, strict=True))
-    lo, hi = robot.lower, robot.upper
+    # joint limits less the margin, exactly; the local search box around q_prev
+    # clipped into them
+    m = opt.config.limit_margin
+    lo, hi = robot.lower + m, robot.upper - m
     for s, q in zip(sols, qp, strict=True):
-        assert np.all(s.q >= lo) and np.all(s.q <= hi)  # joint limits, exactly
-        assert np.all(np.abs(s.q - q) <= 0.3 + 1e-12)  # the local search box
+        assert np.all(s.q >= lo) and np.all(s.q <= hi)
+        assert np.all(np.abs(s.q - np.clip(q, lo, hi)) <= 0.3 + 1e-12)
         assert np.isfinite(s.manipulability) and s.manipulability >= 0
         assert s.iterations <= 100
 
