@@ -133,20 +133,20 @@ def _add_recording_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--at",
-        type=float,
+        type=inputs.non_negative_real,
         default=0.0,
         metavar="SECONDS",
         help="use the depth frame nearest this many seconds into the bag (default 0: the first)",
     )
     p.add_argument(
         "--table-height",
-        type=float,
+        type=inputs.finite,
         default=0.0,
         help="z of the table top in the base frame, m (default 0)",
     )
     p.add_argument(
         "--depth-scale",
-        type=float,
+        type=inputs.positive_real,
         default=None,
         help="metres per unit of 16-bit depth (default 0.001; RealSense bags: recorded)",
     )
@@ -175,7 +175,9 @@ def _add_recording_parsers(sub: Any) -> None:
         "for libfranka (OUT/trajectory_1khz.csv), with the detection outputs.",
     )
     _add_recording_args(plan)
-    plan.add_argument("--object", type=int, default=None, help="object index (default: best)")
+    plan.add_argument(
+        "--object", type=inputs.non_negative, default=None, help="object index (default: best)"
+    )
     plan.add_argument(
         "--place",
         type=_floats3,

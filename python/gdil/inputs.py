@@ -4,7 +4,8 @@ Every check raises :class:`gdil.errors.CommandLineError` (or its
 :class:`~gdil.errors.InputFileError`, which names the file and line) with a
 message that names the argument or file and says what to change; ``gdil``'s
 ``main`` prints it on one line and exits 2. The ``argparse`` types
-(:func:`count`, :func:`non_negative`, :func:`seed`, :func:`names`) raise
+(:func:`count`, :func:`non_negative`, :func:`seed`, :func:`names`,
+:func:`finite`, :func:`non_negative_real`, :func:`positive_real`) raise
 ``argparse.ArgumentTypeError`` instead, which ``argparse`` prefixes with the
 option's name. Subcommands use these checks rather than their own, so every
 command refuses bad input the same way.
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -28,10 +30,13 @@ __all__ = [
     "SEED_MAX",
     "check_seed_range",
     "count",
+    "finite",
     "load_document",
     "names",
     "non_negative",
+    "non_negative_real",
     "output_dir",
+    "positive_real",
     "read_text",
     "seed",
 ]
@@ -84,6 +89,34 @@ def names(valid: Sequence[str], what: str) -> Callable[[str], list[str]]:
         return list(dict.fromkeys(got))
 
     return parse
+
+
+def _real(text: str, *, low: float = -math.inf, strict: bool = False) -> float:
+    """A finite number ≥ ``low`` (> ``low`` when ``strict``)."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    if x < low or (strict and x == low):
+        raise argparse.ArgumentTypeError(f"must be {'>' if strict else '≥'} {low:g}, got {x:g}")
+    return x
+
+
+def finite(text: str) -> float:
+    """``argparse`` type: a finite number (heights, offsets…)."""
+    return _real(text)
+
+
+def non_negative_real(text: str) -> float:
+    """``argparse`` type: a finite number ≥ 0 (times…)."""
+    return _real(text, low=0.0)
+
+
+def positive_real(text: str) -> float:
+    """``argparse`` type: a finite number > 0 (scales…)."""
+    return _real(text, low=0.0, strict=True)
 
 
 def check_seed_range(first: int, n: int, arg: str) -> None:
