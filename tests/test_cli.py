@@ -90,6 +90,17 @@ CASES = {
     "unknown-setting-key": (["sweep", "unknown-field.json"], "grasp has no field 'fs'"),
     "out-is-a-file": (["bench", "--out", "a-file"], "--out a-file: is a file, not a folder"),
     "out-under-a-file": (["demo", "--out", "a-file/plots"], "--out a-file/plots: cannot write"),
+    "object-negative": (
+        ["plan", "--bag", "b", "--out", "o", "--object", "-1"],
+        "--object: must be ≥ 0",
+    ),
+    "at-nan": (["detect", "--bag", "b", "--out", "o", "--at", "nan"], "--at: must be a finite"),
+    "at-negative": (["detect", "--bag", "b", "--out", "o", "--at", "-5"], "--at: must be ≥ 0"),
+    "depth-scale-zero": (
+        ["detect", "--bag", "b", "--out", "o", "--depth-scale", "0"],
+        "argument --depth-scale: must be > 0, got 0",
+    ),
+    "missing-bag": (["detect", "--bag", "missing.bag", "--out", "o"], "missing.bag does not exist"),
     "summary-out-unwritable": (
         ["summary", "../results.jsonl", "--out", "a-file"],
         "--out a-file: is a file, not a folder",
