@@ -66,10 +66,13 @@ for v in ${GDIL_WHEEL_PYTHONS:-3.10 3.12 3.13}; do
             echo "test_wheel: a Rust toolchain is still on PATH" >&2
             exit 1
         fi
-        step install pip install --only-binary=:all: "$wheel"
-        step import python -c "import gdil, sys; assert gdil.__file__.startswith(sys.prefix), gdil.__file__; print(gdil.__version__, gdil._core.__file__)"
-        step parity python "$repo/scripts/wheel_smoke.py"
-        step demo gdil demo --out "$work/demo-$v"
+        # `|| exit 1` on each step: set -e does not act inside a subshell
+        # whose status is tested by `||` below.
+        step install pip install --only-binary=:all: "$wheel" || exit 1
+        step import python -c "import gdil, sys; assert gdil.__file__.startswith(sys.prefix), gdil.__file__; print(gdil.__version__, gdil._core.__file__)" || exit 1
+        step parity python "$repo/scripts/wheel_smoke.py" || exit 1
+        # the venv's own console script (another gdil may be on PATH)
+        step demo "$venv/bin/gdil" demo --out "$work/demo-$v" || exit 1
         test -s "$work/demo-$v/joints.png" || { echo "  $v: gdil demo wrote no plots" >&2; exit 1; }
     ) || status=1
 done
