@@ -33,10 +33,12 @@ def opt(robot):
 
 
 def _random_targets(robot, n, seed, spread=0.15):
-    """FK of random configurations within the limits, and a q_prev within
-    ``spread`` rad per joint of each generating configuration."""
+    """FK of random configurations within the limits the optimiser keeps to
+    (less ``limit_margin``), and a q_prev within ``spread`` rad per joint of
+    each generating configuration."""
     rng = np.random.default_rng(seed)
-    lo, hi = robot.lower, robot.upper
+    m = PoseOptimizerConfig().limit_margin
+    lo, hi = robot.lower + m, robot.upper - m
     qs = lo + (hi - lo) * rng.random((n, robot.dof))
     qp = np.clip(qs + rng.uniform(-spread, spread, qs.shape), lo, hi)
     T = np.array([robot.fk(q) for q in qs])
@@ -200,7 +202,7 @@ def test_trajectory_mean_d_beats_dls(robot, opt, capsys):
 
 def test_limit_margin_keeps_waypoints_inside_the_joint_limits(robot):
     # Targets generated at configurations on joint 4's upper limit: the swarm
-    # must stay limit_margin inside it (the default 0.03 rad), or say it cannot.
+    # must stay limit_margin inside it (the default 0.05 rad), or say it cannot.
     rng = np.random.default_rng(3)
     lo, hi = robot.lower, robot.upper
     qs = lo + (hi - lo) * rng.uniform(0.3, 0.7, (8, robot.dof))
@@ -208,10 +210,11 @@ def test_limit_margin_keeps_waypoints_inside_the_joint_limits(robot):
     T = np.array([robot.fk(q) for q in qs])
     dirs = np.tile([0.0, 0.0, 1.0], (8, 1))
     cfg = PoseOptimizerConfig()
-    assert cfg.limit_margin == 0.03 and PoseOptimizerConfig.paper_literal().limit_margin == 0
+    m = cfg.limit_margin
+    assert m == 0.05 and PoseOptimizerConfig.paper_literal().limit_margin == 0
     for T_k, d_k, q_k in zip(T, dirs, qs, strict=True):
         sol = PoseOptimizer(robot, cfg).solve(T_k, d_k, q_k)
-        assert np.all(sol.q >= lo + 0.03 - 1e-12) and np.all(sol.q <= hi - 0.03 + 1e-12)
+        assert np.all(sol.q >= lo + m - 1e-12) and np.all(sol.q <= hi - m + 1e-12)
     with pytest.raises(errors.InvalidInputError, match="limit_margin"):
         PoseOptimizer(robot, PoseOptimizerConfig(limit_margin=5.0)).solve(T[0], dirs[0], qs[0])
     with pytest.raises(errors.InvalidInputError, match="limit_margin"):

@@ -371,8 +371,10 @@ def _plots(labels, groups, summaries, out: Path) -> list[Path]:
         paths.append(p)
 
     sr = [100 * s.sr_object for s in summaries]
-    lo = [100 * (s.sr_object - s.sr_object_ci[0]) for s in summaries]
-    hi = [100 * (s.sr_object_ci[1] - s.sr_object) for s in summaries]
+    # max(0, ·): at SR = 100 % the Wilson bound equals SR up to rounding (-1e-14),
+    # and matplotlib refuses a negative error bar.
+    lo = [max(0.0, 100 * (s.sr_object - s.sr_object_ci[0])) for s in summaries]
+    hi = [max(0.0, 100 * (s.sr_object_ci[1] - s.sr_object)) for s in summaries]
     bar("sr.png", "Object success rate (95 % Wilson CI)", "SR (%)", sr, [lo, hi])
     for name, title, ylabel, attr, scale in (
         ("ct.png", "Planning time per task (±1 std)", "CT (s)", "ct_s", 1.0),

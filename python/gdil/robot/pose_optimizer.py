@@ -319,10 +319,12 @@ class PoseOptimizerConfig:
     plan, reversals per 100 waypoints 317 → 106 (DLS IK: 5.6 rad, 52), mean
     D 0.364 → 0.342 (DLS 0.283); without the null-space ascent the path is
     8.4 rad with 44 reversals but D only 0.296. ``limit_margin`` (default
-    0.03 rad; 0 in :meth:`paper_literal`) keeps every waypoint that far inside
+    0.05 rad; 0 in :meth:`paper_literal`) keeps every waypoint that far inside
     the joint position limits: the swarm likes waypoints on a limit, and the
     time-parameterised curve through them overshot it by up to 0.024 rad
     between waypoints in 42 % of picks (libfranka refuses such a command).
+    With 0.03 rad, 2.2 % of picks still overshot (by up to 2 mrad) over 20
+    seeds; with 0.05 rad none did, at the same D (0.3328 vs 0.3331).
     ``paper_literal()`` uses the fixed box without the continuity term.
     """
 
@@ -374,7 +376,7 @@ class PoseOptimizerConfig:
     search_box_min_halfwidth: float = 0.01
     search_box_centre: Literal["extrapolation", "projection"] = "extrapolation"
     continuity_weight: float = 1.0
-    limit_margin: float = 0.03
+    limit_margin: float = 0.05
     extrapolation_damping: float = 1.0
     parallel_threshold: int = 16
 
