@@ -149,9 +149,17 @@ def _renderer_for(model, camera, renderer, width, height):
 
 
 def _sensor_scene(
-    model: mujoco.MjModel, data: mujoco.MjData, r: mujoco.Renderer, cid: int, min_alpha: float
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    r: mujoco.Renderer,
+    cid: int,
+    min_alpha: float | None,
 ) -> None:
-    """Update ``r``'s scene with only what a depth camera sees (see the module doc)."""
+    """Update ``r``'s scene with only what a depth camera sees (see the module doc);
+    ``min_alpha=None``: MuJoCo's whole scene."""
+    if min_alpha is None:
+        r.update_scene(data, camera=cid)
+        return
     opt = mujoco.MjvOption()
     opt.sitegroup[:] = 0
     r.update_scene(data, camera=cid, scene_option=opt)
@@ -184,10 +192,7 @@ def render_depth(
     """
     model, data = unwrap(model, data)
     cid, r = _renderer_for(model, camera, renderer, width, height)
-    if min_alpha is None:
-        r.update_scene(data, camera=cid)
-    else:
-        _sensor_scene(model, data, r, cid, min_alpha)
+    _sensor_scene(model, data, r, cid, min_alpha)
     r.enable_depth_rendering()
     try:
         depth = r.render()
@@ -214,10 +219,7 @@ def render_geoms(
     """
     model, data = unwrap(model, data)
     cid, r = _renderer_for(model, camera, renderer, width, height)
-    if min_alpha is None:
-        r.update_scene(data, camera=cid)
-    else:
-        _sensor_scene(model, data, r, cid, min_alpha)
+    _sensor_scene(model, data, r, cid, min_alpha)
     r.enable_segmentation_rendering()
     try:
         seg = np.asarray(r.render())
