@@ -58,6 +58,8 @@ from .robot import (  # noqa: E402  # noqa: E402
     RobotLimits,
     RobotModelError,
     RobotState,
+    SelfMotionConfig,
+    SelfMotionOptimizer,
     Solution,
 )
 from .robot import franka as _franka  # noqa: E402
@@ -85,6 +87,7 @@ __all__ += [
     "plot_detection",
 ]
 __all__ += ["PathSolution", "PoseOptimizer", "PoseOptimizerConfig", "Solution", "pso"]
+__all__ += ["SelfMotionConfig", "SelfMotionOptimizer"]
 __all__ += ["Environment", "GDIL", "GDILConfig", "GraspTarget", "JointTrajectory", "Judge"]
 __all__ += ["LimitReport", "RobotLimits", "Segment"]
 __all__ += ["TSRIL", "TSRILConfig"]

@@ -26,6 +26,7 @@ from gdil.plan import (
     Judge,
     PlaceGuard,
 )
+from gdil.plan.tsril import TSRIL, GraspTarget
 from gdil.robot.franka import panda
 
 ROBOT = panda()
@@ -310,3 +311,32 @@ def test_run_names_what_it_needs():
     loop = GDIL(ROBOT, FakeDetector(FakeWorld({})), FakePlanner())
     with pytest.raises(InvalidInputError, match="run_on_scene"):
         loop.run(object(), object())  # e.g. a Scene, as before the seam
+
+
+def test_the_look_posture_keeps_the_view_and_raises_the_nominal_d():
+    """look_posture="manipulability" moves along the look pose's self-motion
+    manifold (same TCP pose, so the same view) to where the nominal task has
+    a larger D under DLS IK; "ik" keeps the environment's configuration."""
+    loop = GDIL(ROBOT, FakeDetector(FakeWorld({})), TSRIL(ROBOT))
+    loop._ensure_fitted(LOOK_Q)
+    q = loop.look_posture(LOOK_Q)
+    np.testing.assert_allclose(ROBOT.fk(q), ROBOT.fk(LOOK_Q), atol=1e-5)
+    cfg, T = loop.config, ROBOT.fk(LOOK_Q)
+    yaw = float(np.arctan2(T[1, 0], T[0, 0]))
+    wp = loop.tsril.waypoints(T, GraspTarget(np.asarray(cfg.nominal_grasp), yaw), cfg.nominal_place)
+    assert loop.tsril.nominal_manipulability(wp, q) > loop.tsril.nominal_manipulability(wp, LOOK_Q)
+    ik = GDIL(ROBOT, FakeDetector(FakeWorld({})), loop.tsril, GDILConfig(look_posture="ik"))
+    np.testing.assert_array_equal(ik.look_posture(LOOK_Q), LOOK_Q)
+    # A planner that is not TS-RIL keeps the environment's posture too.
+    np.testing.assert_array_equal(
+        GDIL(ROBOT, FakeDetector(FakeWorld({})), FakePlanner()).look_posture(LOOK_Q), LOOK_Q
+    )
+
+
+def test_moves_respect_the_robot_limits():
+    loop = GDIL(ROBOT, FakeDetector(FakeWorld({})), FakePlanner())
+    assert loop.move_duration(LOOK_Q, LOOK_Q) == loop.config.look_duration
+    far = LOOK_Q.copy()
+    far[0] += 2.5  # 2.5 rad in 2 s would exceed joint 1's 2.175 rad/s
+    T = loop.move_duration(LOOK_Q, far)
+    assert T == pytest.approx(1.875 * 2.5 / (0.9 * 2.175))

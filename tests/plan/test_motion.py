@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from gdil.errors import InvalidInputError, ShapeError
 from gdil.learn import demos
-from gdil.plan.timing import JointCurve, TimingConfig, time_scale
+from gdil.plan.timing import JointCurve, TimingConfig, rest_to_rest_duration, time_scale
 from gdil.plan.trajectory import JointTrajectory, path_length, reversals_per_100
-from gdil.plan.tsril import TSRIL, GraspTarget, TSRILConfig
+from gdil.plan.tsril import TSRIL, GraspTarget, TSRILConfig, _half_turn
 from gdil.robot import PoseOptimizer, PoseOptimizerConfig, RobotLimits, panda_limits
 
 GRASP = GraspTarget(position=np.array([0.5, -0.1, 0.05]), yaw=0.3, opening=0.04)
@@ -24,13 +24,18 @@ def robot():
 
 @pytest.fixture(scope="module")
 def plans(robot):
-    """A pick-and-place plan with the A-PSO (default) and one with DLS IK."""
+    """A pick-and-place plan with the A-PSO over segments (default, key True),
+    one with the paper's per-waypoint A-PSO ("waypoint") and one with DLS IK (False)."""
     T0 = robot.fk(robot.q_home)
     d = demos.pick_and_place_demos(T0[:3, 3], GRASP.position, PLACE, n_demos=4, seed=1)
     out = {}
-    for use in (True, False):
-        ts = TSRIL(robot, config=TSRILConfig(forcing="lwr", use_optimizer=use)).fit(d)
-        out[use] = ts.plan(T0, GRASP, PLACE, robot.q_home)
+    for key, kw in (
+        (True, {}),
+        ("waypoint", {"pose_search": "waypoint"}),
+        (False, {"use_optimizer": False}),
+    ):
+        ts = TSRIL(robot, config=TSRILConfig(forcing="lwr", **kw)).fit(d)
+        out[key] = ts.plan(T0, GRASP, PLACE, robot.q_home)
     return out
 
 
@@ -214,10 +219,51 @@ def test_planned_trajectories_pass_the_check(robot, plans):
         assert {e.index for e in tr.gripper_events} <= set(tr.joint_curve.rests)
 
 
+def test_segment_stage2_is_about_as_smooth_as_dls_and_more_manipulable(robot, plans):
+    """Issue 13's targets on one plan: joint path ≤ 1.3× and reversals ≤ 2× the
+    DLS IK continuation's, mean D above it, every waypoint on its target."""
+    seg, dls, wp = plans[True], plans[False], plans["waypoint"]
+    assert seg.converged.all()
+    assert path_length(seg.q) <= 1.3 * path_length(dls.q)
+    assert reversals_per_100(seg.q) <= 2 * reversals_per_100(dls.q)
+    assert np.mean(seg.manipulability) > np.mean(dls.manipulability)
+    assert path_length(seg.q) < path_length(wp.q)
+
+
+def test_a_grasp_is_turned_by_half_a_turn_when_the_wrist_runs_out():
+    T = np.eye(4)
+    T[:3, :3] = gdil.geometry.top_down_rotation(0.4)
+    T[:3, 3] = [0.5, 0.1, 0.05]
+    turned = _half_turn({"pose": T, "opening": 0.03})
+    np.testing.assert_allclose(turned["pose"][:3, 3], T[:3, 3])
+    np.testing.assert_allclose(
+        turned["pose"][:3, :3], gdil.geometry.top_down_rotation(0.4 + np.pi), atol=1e-12
+    )
+    assert turned["opening"] == 0.03
+
+
+def test_rest_to_rest_duration_meets_the_binding_limit(robot):
+    q0 = robot.q_home
+    q1 = q0 + np.array([2.0, 0.1, 0.0, 0.3, 0.0, 0.0, 1.0])
+    T = rest_to_rest_duration(q0, q1, robot.limits)
+    t = np.linspace(0.0, T, 20001)
+    s = t / T
+    q = q0 + (10 * s**3 - 15 * s**4 + 6 * s**5)[:, None] * (q1 - q0)
+    h = t[1] - t[0]
+    qd = np.gradient(q, h, axis=0)
+    qdd = np.gradient(qd, h, axis=0)
+    ratio = max(
+        (np.abs(qd).max(0) / robot.limits.velocity).max(),
+        (np.abs(qdd).max(0) / robot.limits.acceleration).max(),
+    )
+    assert ratio == pytest.approx(0.9, rel=1e-3)
+    assert rest_to_rest_duration(q0, q0, robot.limits) == 0.0
+
+
 def test_smooth_stage2_against_the_paper_box(robot, plans):
     """The dynamic box + continuity term gives a smoother path than the paper's
     per-waypoint box on the same targets, and keeps D above DLS IK."""
-    tr = plans[True]
+    tr = plans["waypoint"]
     q0 = robot.q_home
     t = tr.times
     paper = PoseOptimizerConfig(search_box="fixed", continuity_weight=0.0)

@@ -43,8 +43,9 @@ DEFINITIONS: Mapping[str, Variant] = MappingProxyType(
             Variant("gdil", "the full method"),
             Variant(
                 "no-optimizer",
-                "damped least-squares IK instead of the A-PSO pose optimiser",
-                {"tsril.use_optimizer": False},
+                "damped least-squares IK instead of the A-PSO pose optimiser "
+                "(and the environment's IK look-out posture)",
+                {"tsril.use_optimizer": False, "gdil.look_posture": "ik"},
             ),
             Variant(
                 "no-gmm-criteria",

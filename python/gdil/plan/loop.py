@@ -39,9 +39,11 @@ from ..learn.demos import Demonstration, pick_and_place_demos
 from ..learn.fit_cache import fit_cached
 from ..learn.teaching import load_demonstration_set
 from ..robot.model import Robot
+from ..robot.self_motion import self_motion_grid
 from .environment import Environment, ExecutionLog, Judge, PlaceGuard
+from .timing import rest_to_rest_duration
 from .trajectory import JointTrajectory
-from .tsril import TSRIL
+from .tsril import TSRIL, GraspTarget
 
 __all__ = [
     "FAILURE_REASONS",
@@ -101,7 +103,21 @@ class GDILConfig:
             horizontal segment moves clearly along x, y and z so that the
             DMP's spatial scaling (Eq. 34) is well conditioned on every axis.
         relook: look again after every pick (objects may have moved).
-        look_duration: joint-space move to the look-out configuration (s).
+        look_duration: joint-space move to the look-out configuration (s;
+            longer when the robot's velocity or acceleration limits need it).
+        look_posture: which configuration of the look-out pose the arm takes
+            (the camera sees the same either way): ``"manipulability"``
+            (default: the point of the look pose's self-motion manifold from
+            which the nominal demonstrated task, followed by DLS IK, has the
+            largest mean D; every pick starts there, so stage 2 need not
+            glide far to find manipulability) or ``"ik"`` (the
+            environment's own IK solution; the no-optimizer ablation's).
+        look_range, look_spacing: the arc length (rad) searched either side
+            of the environment's solution, and the spacing of the candidates.
+        look_yaw_turn: the chosen posture must also carry out the nominal
+            task with the grasp turned by ± this yaw (rad) inside the limits
+            (π/2: a top-down grasp turns the hand by up to a quarter turn
+            either way from the look-out yaw, and the wrist must have room).
         place_clearance: height of the held object's bottom above the place
             surface at release (m; the basket's wall height, so that a held
             object is not pushed into the objects already in the basket).
@@ -129,6 +145,10 @@ class GDILConfig:
     nominal_place: tuple[float, float, float] = (0.45, -0.46, 0.06)
     relook: bool = True
     look_duration: float = 2.0
+    look_posture: Literal["manipulability", "ik"] = "manipulability"
+    look_range: float = 3.0
+    look_spacing: float = 0.2
+    look_yaw_turn: float = float(np.pi / 2)
     place_clearance: float = 0.08
     pile_margin: float = 0.02
     guarded_place: bool = True
@@ -144,9 +164,16 @@ class GDILConfig:
                 "demo_start": ("look", "home"),
                 "relook": (True, False),
                 "guarded_place": (True, False),
+                "look_posture": ("manipulability", "ik"),
             },
-            positive=("look_duration",),
-            nonneg=("place_clearance", "pile_margin", "release_settle"),
+            positive=("look_duration", "look_spacing"),
+            nonneg=(
+                "place_clearance",
+                "pile_margin",
+                "release_settle",
+                "look_range",
+                "look_yaw_turn",
+            ),
             ints={"n_demos": 1, "demo_seed": 0, "max_attempts": 1},
         )
         check_vector(self, "nominal_grasp", 3)
@@ -322,6 +349,46 @@ class GDIL:
             start = np.asarray(self.robot.fk(look_q))[:3, 3]
             self.tsril.fit(self.demonstrations(start))
 
+    def look_posture(self, look_q: np.ndarray) -> np.ndarray:
+        """The configuration of the look-out pose of ``look_q`` (dof,) that
+        :attr:`GDILConfig.look_posture` asks for (module docstring of
+        :mod:`gdil.robot.self_motion`; ``look_q`` itself when no candidate
+        scores higher)."""
+        cfg = self.config
+        q = np.asarray(look_q, dtype=float)
+        if cfg.look_posture == "ik" or cfg.look_range == 0.0 or not isinstance(self.tsril, TSRIL):
+            return q
+        robot, tsril = self.robot, self.tsril
+        sm = tsril.config.self_motion
+        steps = max(1, int(np.ceil(cfg.look_range / sm.step)))
+        T = np.asarray(robot.fk(q))
+        grid = self_motion_grid(robot, T, q, config=dataclasses.replace(sm, steps=steps))
+        every = max(1, int(round(cfg.look_spacing / sm.step)))
+        cols = [j for j in range(0, 2 * steps + 1) if (j - steps) % every == 0]
+        yaw = float(np.arctan2(T[1, 0], T[0, 0]))
+        tasks = [
+            tsril.waypoints(
+                T, GraspTarget(np.asarray(cfg.nominal_grasp), yaw + turn), cfg.nominal_place
+            )
+            for turn in (0.0, cfg.look_yaw_turn, -cfg.look_yaw_turn)
+        ]
+        candidates = np.stack([q] + [grid.q[0, j] for j in cols if grid.valid[0, j] and j != steps])
+        scores = tsril.nominal_manipulability(tasks[0], candidates)
+        turned = np.min([tsril.nominal_manipulability(w, candidates) for w in tasks[1:]], axis=0)
+        # The best whose turned-grasp tasks are feasible too (a tie keeps the
+        # environment's own, candidate 0).
+        feasible = (scores > 0.0) & (turned > 0.0)
+        if feasible.any():
+            return np.array(candidates[int(np.argmax(np.where(feasible, scores, -np.inf)))])
+        return q
+
+    def move_duration(self, q_from: np.ndarray, q_to: np.ndarray) -> float:
+        """Duration (s) of a joint move: ``look_duration``, or longer if the
+        min-jerk profile would exceed 0.9 × the robot's velocity,
+        acceleration or jerk limits."""
+        need = rest_to_rest_duration(q_from, q_to, self.robot.limits)
+        return max(self.config.look_duration, need)
+
     # ------------------------------------------------------------ the steps
     def detect(self, env: Environment) -> tuple[DetectionResult, float]:
         """Look from the current configuration and detect; returns (result, CT in s)."""
@@ -392,7 +459,10 @@ class GDIL:
         et0 = env.time
         look_q = env.look_configuration()  # solved once: every look uses the same view
         self._ensure_fitted(look_q)
-        env.move_to(look_q, cfg.look_duration)
+        t0 = time.perf_counter()
+        look_q = self.look_posture(look_q)
+        log.ct_s += time.perf_counter() - t0
+        env.move_to(look_q, self.move_duration(env.arm_q(), look_q))
         placed, pile = 0, 0.0
         while True:
             remaining = [n for n in names if n not in outcomes]
@@ -459,7 +529,7 @@ class GDIL:
             if where == "gripper":
                 env.open_gripper()
             if cfg.relook:
-                env.move_to(look_q, cfg.look_duration)
+                env.move_to(look_q, self.move_duration(env.arm_q(), look_q))
         log.outcomes = [outcomes[n] for n in names]
         log.et_s = env.time - et0
         return log

@@ -42,7 +42,7 @@ from scipy.interpolate import CubicSpline, make_interp_spline
 from ..errors import InvalidInputError
 from ..robot.limits import RobotLimits
 
-__all__ = ["JointCurve", "TimingConfig", "peak_ratios", "time_scale"]
+__all__ = ["JointCurve", "TimingConfig", "peak_ratios", "rest_to_rest_duration", "time_scale"]
 
 Curve = Literal["quintic", "cubic"]
 
@@ -148,6 +148,27 @@ def peak_ratios(
         return np.abs(x).max(axis=0) / lim
 
     return peak(qd, limits.velocity), peak(qdd, limits.acceleration), peak(qddd, limits.jerk)
+
+
+#: Peaks of the min-jerk profile s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ on τ ∈ [0, 1]:
+#: max s′, max |s″|, max |s‴|.
+_MIN_JERK_PEAKS = (1.875, 10.0 / np.sqrt(3.0), 60.0)
+
+
+def rest_to_rest_duration(
+    q_from: np.ndarray, q_to: np.ndarray, limits: RobotLimits, config: TimingConfig | None = None
+) -> float:
+    """Shortest duration (s) of a min-jerk joint move from ``q_from`` to ``q_to``
+    (each (dof,)) whose velocity, acceleration and jerk stay within
+    ``config.margin`` × ``limits`` (closed form: the profile's peaks are
+    1.875·Δ/T, 5.77·Δ/T² and 60·Δ/T³)."""
+    m = (config or TimingConfig()).margin
+    d = np.abs(np.asarray(q_to, dtype=float) - np.asarray(q_from, dtype=float))
+    pv, pa, pj = _MIN_JERK_PEAKS
+    t_v = pv * d / (m * limits.velocity)
+    t_a = np.sqrt(pa * d / (m * limits.acceleration))
+    t_j = np.cbrt(pj * d / (m * limits.jerk))
+    return float(np.max(np.concatenate([t_v, t_a, t_j, [0.0]])))
 
 
 def _stretch(curve: JointCurve, ts: np.ndarray, limits: RobotLimits, margin: float) -> np.ndarray:

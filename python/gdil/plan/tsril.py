@@ -47,6 +47,7 @@ from ..learn.dtw import align
 from ..robot.limits import RobotLimits
 from ..robot.model import IkConfig
 from ..robot.pose_optimizer import PoseOptimizer, PoseOptimizerConfig
+from ..robot.self_motion import SelfMotionConfig, SelfMotionOptimizer
 from .timing import JointCurve, TimingConfig, time_scale
 from .trajectory import GripperEvent, JointTrajectory
 
@@ -58,6 +59,7 @@ __all__ = [
     "Segment",
     "TSRIL",
     "TSRILConfig",
+    "Waypoints",
     "default_segments",
     "top_down_rotation",
 ]
@@ -152,8 +154,22 @@ class TSRILConfig:
             forcing term fades out over 0.1·τ; 0 = stop at τ as in spec §4.7).
         min_demos: demonstrations required per segment (2).
         use_optimizer: A-PSO pose optimiser (True) or DLS IK (ablation).
+        pose_search: how stage 2's A-PSO resolves the arm's redundancy:
+            ``"segment"`` (default; :class:`gdil.robot.self_motion.SelfMotionOptimizer`:
+            one swarm per segment over a smooth self-motion glide, so the
+            joint path is about as smooth as the DLS continuation) or
+            ``"waypoint"`` (the paper's: one swarm per waypoint,
+            :class:`gdil.PoseOptimizer`; its joints zigzag along the
+            self-motion manifold, issue 13).
+        self_motion: the :class:`~gdil.robot.self_motion.SelfMotionConfig` of
+            ``pose_search="segment"``.
+        grasp_half_turn: when stage 2 leaves a waypoint unreached or closer
+            than ``self_motion.limit_margin`` to a joint limit (the wrist,
+            typically, when the grasp yaw is a quarter turn from the start),
+            plan the same parallel-jaw grasp turned by π about its approach
+            axis and keep it if it fits (True; False = the paper's single plan).
         optimizer: the :class:`~gdil.robot.pose_optimizer.PoseOptimizerConfig`
-            of stage 2 (None is taken as the defaults).
+            of ``pose_search="waypoint"`` (None is taken as the defaults).
         posture_retry: posture weights (``PoseOptimizerConfig.posture_weight``)
             to re-solve the whole path with, in order, while A-PSO leaves a
             waypoint unconverged (each attempt but the last stops at its
@@ -189,6 +205,9 @@ class TSRILConfig:
     settle: float = 0.5
     min_demos: int = 2
     use_optimizer: bool = True
+    pose_search: Literal["segment", "waypoint"] = "segment"
+    self_motion: SelfMotionConfig = field(default_factory=SelfMotionConfig)
+    grasp_half_turn: bool = True
     optimizer: PoseOptimizerConfig = field(default_factory=PoseOptimizerConfig)
     posture_retry: tuple[float, ...] = (3.0, 10.0)
     ik: IkConfig = field(default_factory=IkConfig)
@@ -202,7 +221,7 @@ class TSRILConfig:
 
     def __post_init__(self) -> None:
         # The nested settings may be given as mappings (or None: the defaults).
-        for name, cls in (("dmp", DMPConfig), ("ik", IkConfig)):
+        for name, cls in (("dmp", DMPConfig), ("ik", IkConfig), ("self_motion", SelfMotionConfig)):
             v = getattr(self, name)
             if isinstance(v, Mapping):
                 object.__setattr__(self, name, cls(**v))
@@ -216,7 +235,7 @@ class TSRILConfig:
         """Raise :class:`~gdil.errors.InvalidInputError` on a bad field (run on construction)."""
         check_config(
             self,
-            choices={"forcing": ("gmr", "lwr")},
+            choices={"forcing": ("gmr", "lwr"), "pose_search": ("segment", "waypoint")},
             positive=("dt", "tau_scale"),
             nonneg=("settle", "direction_eps"),
             finite=("pregrasp_height", "lift_height", "above_place_height", "retreat_height"),
@@ -230,6 +249,7 @@ class TSRILConfig:
         for name, cls in (
             ("dmp", DMPConfig),
             ("optimizer", PoseOptimizerConfig),
+            ("self_motion", SelfMotionConfig),
             ("ik", IkConfig),
         ):
             if not isinstance(getattr(self, name), cls):
@@ -274,6 +294,15 @@ def _grasp_pose(grasp: Any) -> tuple[np.ndarray, np.ndarray, float | None, float
     if yaw is None or not np.isfinite(float(yaw)):
         raise InvalidInputError(f"grasp.yaw: must be a finite angle, got {yaw!r}")
     return p, top_down_rotation(float(yaw)), opening, approach
+
+
+def _half_turn(grasp: Any) -> dict:
+    """The same grasp with the hand turned by π about its approach (tool z) axis."""
+    p, R, opening, approach = _grasp_pose(grasp)
+    T = np.eye(4)
+    T[:3, :3] = R @ np.diag([-1.0, -1.0, 1.0])
+    T[:3, 3] = p
+    return {"pose": T, "opening": opening, "approach_opening": approach}
 
 
 def _pose_or_point(name: str, x: object) -> tuple[np.ndarray, np.ndarray | None]:
@@ -344,6 +373,29 @@ def _direction(
 
 
 # -------------------------------------------------------------------- TSRIL
+
+
+@dataclass(frozen=True)
+class Waypoints:
+    """Stage 1's output (:meth:`TSRIL.waypoints`), the input of stage 2.
+
+    Attributes:
+        times: array, shape (n,): waypoint times at the demonstrated speed (s).
+        poses: array, shape (n, 4, 4): TCP target poses.
+        directions: array, shape (n, 3): unit DMP acceleration directions (p of D).
+        phase: array, shape (n,): each waypoint's phase in its segment, in [0, 1].
+        labels: the segment name of each waypoint.
+        segments: ``{segment name: slice of the waypoints}``, in order.
+        rollouts: ``{segment name: (t, y, yd, ydd)}`` of the DMP rollouts.
+    """
+
+    times: np.ndarray
+    poses: np.ndarray
+    directions: np.ndarray
+    phase: np.ndarray
+    labels: tuple[str, ...]
+    segments: dict[str, slice]
+    rollouts: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
 
 
 class TSRIL:
@@ -494,11 +546,23 @@ class TSRIL:
             conv.append(bool(r.converged))
         return np.stack(qs), (np.asarray(pe), np.asarray(oe), np.asarray(conv))
 
-    def _solve(self, poses: np.ndarray, dirs: np.ndarray, q0: np.ndarray, times: np.ndarray):
+    def _solve(
+        self,
+        poses: np.ndarray,
+        dirs: np.ndarray,
+        q0: np.ndarray,
+        times: np.ndarray,
+        phase: np.ndarray,
+        starts: list[int],
+    ):
         """(q, D, position error, orientation error, pose error, converged)."""
         robot = self.robot
         if self.config.use_optimizer:
-            sol = self._optimise(poses, dirs, q0, times)
+            if self.config.pose_search == "segment":
+                opt = SelfMotionOptimizer(robot, self.config.self_motion)
+                sol = opt.solve_path(poses, dirs, q0, phase, starts)
+            else:
+                sol = self._optimise(poses, dirs, q0, times)
             return (
                 np.asarray(sol.q),
                 np.asarray(sol.manipulability),
@@ -511,6 +575,115 @@ class TSRIL:
         D = np.asarray(robot.manipulability(Q, dirs), dtype=float)
         f2 = _core.pose_errors(robot.chain, Q, poses)[0]  # F2 (Eq. 52c), as the A-PSO scores it
         return Q, D, pe, oe, f2, conv
+
+    def waypoints(self, start_pose: object, grasp: Any, place_pose: object) -> Waypoints:
+        """Stage 1 alone: the chained segment rollouts and their waypoints.
+
+        Args:
+            start_pose: array, shape (4, 4): the end-effector pose the task starts from.
+            grasp, place_pose: as for :meth:`plan`.
+        """
+        dmps = getattr(self, "dmps_", None)
+        if dmps is None:
+            raise NotFittedError("TSRIL is not fitted yet: call fit(demos_by_segment) first")
+        cfg = self.config
+        T0 = as_float_array("start_pose", start_pose, shape=(4, 4))
+        p_start, R_start = T0[:3, 3].copy(), _orthonormalize(T0[:3, :3])
+        p_grasp, R_grasp, _, _ = _grasp_pose(grasp)
+        p_place, _ = _pose_or_point("place_pose", place_pose)
+        goals = self._goals(p_grasp, p_place)
+        seg_t, seg_u, seg_p, seg_R, seg_dir, labels = [], [], [], [], [], []
+        rollouts = {}
+        y0 = p_start
+        R_seg_start = R_start
+        prev_dir = None
+        t_offset = 0.0
+        for k, seg in enumerate(self.segments):
+            dmp = dmps[seg.name]
+            goal = goals[seg.goal]
+            tau = dmp.tau_ * cfg.tau_scale
+            t, Y, Yd, Ydd = dmp.rollout(
+                y0, goal, tau=tau, dt=cfg.dt, duration=(1.0 + cfg.settle) * tau
+            )
+            rollouts[seg.name] = (t, Y, Yd, Ydd)
+            tw = np.linspace(0.0, t[-1], cfg.n_wp)
+            idx = np.clip(np.searchsorted(t, tw - 1e-12), 0, len(t) - 1)
+            if k > 0:  # the first waypoint repeats the previous segment's last one
+                tw, idx = tw[1:], idx[1:]
+            disp = goal - y0
+            for i in idx:
+                d = _direction(Ydd[i], Yd[i], disp, prev_dir, cfg.direction_eps)
+                seg_dir.append(d)
+                prev_dir = d
+            seg_p.append(Y[idx])
+            u = tw / t[-1]
+            seg_u.append(u)
+            if seg.orientation == "slerp":
+                seg_R.append(slerp_rotations(R_seg_start, R_grasp, u))
+            else:
+                seg_R.append(np.repeat(R_grasp[None], len(tw), axis=0))
+            seg_t.append(t_offset + tw)
+            labels += [seg.name] * len(tw)
+            t_offset += float(t[-1])
+            y0 = Y[-1].copy()
+            R_seg_start = seg_R[-1][-1]
+
+        times = np.concatenate(seg_t)
+        P = np.concatenate(seg_p)
+        R = np.concatenate(seg_R)
+        dirs = np.stack(seg_dir)
+        n = len(times)
+        poses = np.zeros((n, 4, 4))
+        poses[:, :3, :3] = R
+        poses[:, :3, 3] = P
+        poses[:, 3, 3] = 1.0
+
+        slices: dict[str, slice] = {}
+        start = 0
+        for seg, ts in zip(self.segments, seg_t, strict=True):
+            slices[seg.name] = slice(start, start + len(ts))
+            start += len(ts)
+        return Waypoints(times, poses, dirs, np.concatenate(seg_u), tuple(labels), slices, rollouts)
+
+    def nominal_manipulability(self, waypoints: Waypoints, q_start: object) -> np.ndarray:
+        """Mean D of the DLS IK continuation (the no-optimizer path) through
+        ``waypoints`` from each start configuration, 0 where a waypoint is not
+        reached or comes closer than ``self_motion.limit_margin`` to a joint
+        limit. Scores start postures (:class:`gdil.plan.GDILConfig.look_posture`).
+
+        q_start: array, shape (c, dof) (or (dof,): a 0-d result).
+        Returns: array, shape (c,).
+        """
+        dof = int(self.robot.dof)
+        q0 = as_float_array("q_start", q_start, ndim=(1, 2))
+        single = q0.ndim == 1
+        Q = np.atleast_2d(q0)
+        if Q.shape[1] != dof:
+            raise ShapeError(f"q_start must have shape (c, {dof}) or ({dof},), got {q0.shape}")
+        c, ik = len(Q), self.config.ik.kwargs()
+        m = self.config.self_motion.limit_margin
+        lo, hi = np.asarray(self.robot.lower) + m, np.asarray(self.robot.upper) - m
+        ok = np.ones(c, dtype=bool)
+        d = np.zeros(c)
+        for T, p in zip(waypoints.poses, waypoints.directions, strict=True):
+            r = self.robot.ik(np.broadcast_to(T, (c, 4, 4)), Q, **ik)
+            Q = np.asarray(r.q)
+            ok &= np.asarray(r.converged, dtype=bool) & np.all((Q >= lo) & (Q <= hi), axis=1)
+            d += np.asarray(self.robot.manipulability(Q, np.broadcast_to(p, (c, 3))))
+        out = np.where(ok, d / len(waypoints.poses), 0.0)
+        return out[0] if single else out
+
+    def _stages(self, start_pose: object, grasp: Any, place_pose: object, q0: np.ndarray):
+        """Stage 1 then stage 2: (waypoints, (q, D, pe, oe, F2, converged))."""
+        wp = self.waypoints(start_pose, grasp, place_pose)
+        starts = [sl.start for sl in wp.segments.values()]
+        return wp, self._solve(wp.poses, wp.directions, q0, wp.times, wp.phase, starts)
+
+    def _clean(self, Q: np.ndarray, converged: np.ndarray) -> bool:
+        """Every waypoint reached and ``self_motion.limit_margin`` inside the joint limits."""
+        m = self.config.self_motion.limit_margin
+        lo, hi = np.asarray(self.robot.lower), np.asarray(self.robot.upper)
+        return bool(np.all(converged) and np.all(Q >= lo + m - 1e-9) and np.all(Q <= hi - m + 1e-9))
 
     def plan(
         self,
@@ -536,9 +709,6 @@ class TSRIL:
         Returns:
             :class:`JointTrajectory`.
         """
-        dmps = getattr(self, "dmps_", None)
-        if dmps is None:
-            raise NotFittedError("TSRIL is not fitted yet: call fit(demos_by_segment) first")
         cfg = self.config
         robot = self.robot
         dof = int(robot.dof)
@@ -549,70 +719,16 @@ class TSRIL:
         )
         if start_pose is None:
             start_pose = np.asarray(robot.fk(q0))
-        T0 = as_float_array("start_pose", start_pose, shape=(4, 4))
-        p_start, R_start = T0[:3, 3].copy(), _orthonormalize(T0[:3, :3])
-        p_grasp, R_grasp, opening, approach_opening = _grasp_pose(grasp)
-        p_place, _ = _pose_or_point("place_pose", place_pose)
-        goals = self._goals(p_grasp, p_place)
-
-        # Stage 1: chained rollouts and waypoints.
-        seg_t, seg_p, seg_R, seg_dir, labels = [], [], [], [], []
-        rollouts = {}
-        y0 = p_start
-        R_seg_start = R_start
-        prev_dir = None
-        t_offset = 0.0
-        seg_durations = []
-        for k, seg in enumerate(self.segments):
-            dmp = dmps[seg.name]
-            goal = goals[seg.goal]
-            tau = dmp.tau_ * cfg.tau_scale
-            t, Y, Yd, Ydd = dmp.rollout(
-                y0, goal, tau=tau, dt=cfg.dt, duration=(1.0 + cfg.settle) * tau
-            )
-            rollouts[seg.name] = (t, Y, Yd, Ydd)
-            tw = np.linspace(0.0, t[-1], cfg.n_wp)
-            idx = np.clip(np.searchsorted(t, tw - 1e-12), 0, len(t) - 1)
-            if k > 0:  # the first waypoint repeats the previous segment's last one
-                tw, idx = tw[1:], idx[1:]
-            disp = goal - y0
-            for i in idx:
-                d = _direction(Ydd[i], Yd[i], disp, prev_dir, cfg.direction_eps)
-                seg_dir.append(d)
-                prev_dir = d
-            seg_p.append(Y[idx])
-            u = tw / t[-1]
-            if seg.orientation == "slerp":
-                seg_R.append(slerp_rotations(R_seg_start, R_grasp, u))
-            else:
-                seg_R.append(np.repeat(R_grasp[None], len(tw), axis=0))
-            seg_t.append(t_offset + tw)
-            labels += [seg.name] * len(tw)
-            seg_durations.append(float(t[-1]))
-            t_offset += float(t[-1])
-            y0 = Y[-1].copy()
-            R_seg_start = seg_R[-1][-1]
-
-        times = np.concatenate(seg_t)
-        P = np.concatenate(seg_p)
-        R = np.concatenate(seg_R)
-        dirs = np.stack(seg_dir)
-        n = len(times)
-        poses = np.zeros((n, 4, 4))
-        poses[:, :3, :3] = R
-        poses[:, :3, 3] = P
-        poses[:, 3, 3] = 1.0
-
-        # Stage 2: joint configurations.
-        Q, D, pe, oe, f2, conv = self._solve(poses, dirs, q0, times)
+        _, _, opening, approach_opening = _grasp_pose(grasp)
+        wp, (Q, D, pe, oe, f2, conv) = self._stages(start_pose, grasp, place_pose, q0)
+        if cfg.grasp_half_turn and not self._clean(Q, conv):
+            # A parallel-jaw grasp is the same grasp after a half turn about
+            # its approach axis; the other wrist direction may have room.
+            turned = self._stages(start_pose, _half_turn(grasp), place_pose, q0)
+            if self._clean(turned[1][0], turned[1][5]):
+                wp, (Q, D, pe, oe, f2, conv) = turned
+        times, poses, dirs, slices = wp.times, wp.poses, wp.directions, wp.segments
         Q = np.clip(Q, robot.lower, robot.upper)
-
-        # Segment slices.
-        slices: dict[str, slice] = {}
-        start = 0
-        for seg, ts in zip(self.segments, seg_t, strict=True):
-            slices[seg.name] = slice(start, start + len(ts))
-            start += len(ts)
 
         # Gripper events at the end of a segment: the arm is at rest there.
         pending: list[tuple[str, float | None, str, int]] = []
@@ -643,10 +759,10 @@ class TSRIL:
             times=times,
             q=Q,
             qd=qd,
-            labels=labels,
-            segments=slices,
+            labels=list(wp.labels),
+            segments=dict(slices),
             target_poses=poses,
-            ee_path=P,
+            ee_path=poses[:, :3, 3].copy(),
             ee_actual=fk[:, :3, 3].copy(),
             directions=dirs,
             manipulability=np.asarray(D, dtype=float),
@@ -656,7 +772,7 @@ class TSRIL:
             converged=np.asarray(conv, dtype=bool),
             gripper_events=events,
             time_scale=scale,
-            rollouts=rollouts,
+            rollouts=wp.rollouts,
             max_joint_step=float(dq.max()) if len(dq) else 0.0,
             rests=rests,
             curve=cfg.timing.curve,

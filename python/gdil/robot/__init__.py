@@ -1,4 +1,4 @@
-"""The robot: the model pinocchio reads and Rust evaluates, the Panda, the pose optimiser."""
+"""The robot: the model pinocchio reads and Rust evaluates, the Panda, the pose optimisers."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from .franka import (
 from .limits import RobotLimits
 from .model import IkConfig, IkSolution, Robot, RobotModelError, RobotState
 from .pose_optimizer import PathSolution, PoseOptimizer, PoseOptimizerConfig, Solution
+from .self_motion import SelfMotionConfig, SelfMotionGrid, SelfMotionOptimizer, self_motion_grid
 
 __all__ = [
     "PANDA_GRIPPER_MAX_OPENING",
@@ -26,7 +27,11 @@ __all__ = [
     "RobotLimits",
     "RobotModelError",
     "RobotState",
+    "SelfMotionConfig",
+    "SelfMotionGrid",
+    "SelfMotionOptimizer",
     "Solution",
     "panda",
     "panda_limits",
+    "self_motion_grid",
 ]

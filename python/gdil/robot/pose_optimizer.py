@@ -1,5 +1,10 @@
 """Adaptive PSO and the Stage-2 waypoint pose optimiser (spec §4.8, Eqs. 51–54).
 
+TS-RIL's default stage 2 is no longer this per-waypoint form but the A-PSO
+over smooth self-motion per segment (:mod:`gdil.robot.self_motion`,
+``TSRILConfig.pose_search="segment"``); this module is its
+``pose_search="waypoint"`` form, the paper's.
+
 Two entry points:
 
 - :func:`minimize`: the generic box-constrained A-PSO for a Python callable
