@@ -9,6 +9,8 @@ A setting key is ``NAMESPACE.FIELD`` on the real, frozen configuration objects:
 - ``pso.*``   :class:`gdil.PoseOptimizerConfig`, ``TSRILConfig.optimizer`` (n_particles,
   omega_max, w_manipulability, w_pose, …)
 - ``ik.*``    :class:`gdil.robot.IkConfig`, ``TSRILConfig.ik`` (the DLS ablation's IK)
+- ``sm.*``    :class:`gdil.SelfMotionConfig`, ``TSRILConfig.self_motion`` (path_weight,
+  basis, step, …)
 
 :func:`apply_settings` turns a variant (:mod:`gdil.experiments.variants`, itself
 a set of such overrides) and a setting's overrides into the :class:`Configs`
@@ -55,7 +57,7 @@ class Configs(NamedTuple):
 #: The namespaces of the configs of :class:`Configs` themselves ...
 ROOTS = ("gdil", "grasp", "tsril")
 #: ... and those of the typed settings nested in ``TSRILConfig`` (namespace: field).
-NESTED = {"dmp": "dmp", "pso": "optimizer", "ik": "ik"}
+NESTED = {"dmp": "dmp", "pso": "optimizer", "ik": "ik", "sm": "self_motion"}
 #: Every namespace of a setting key.
 NAMESPACES = (*ROOTS, *NESTED)
 

@@ -64,7 +64,7 @@ class SelfMotionConfig:
     the pose).
 
     Objective: ``basis`` K (3 Bernstein polynomials per segment),
-    ``coefficient_bound`` (|cₖ| ≤ 1.5 rad), ``path_weight`` w_path (0.1),
+    ``coefficient_bound`` (|cₖ| ≤ 1.5 rad), ``path_weight`` w_path (0.3),
     ``path_floor`` (rad added to the nominal path length, so that a segment
     where the hand hardly moves does not make every glide look infinitely
     long), ``manipulability`` (``"dynamic"``, Eq. 26; ``"chiacchio"``,
@@ -88,7 +88,7 @@ class SelfMotionConfig:
     limit_margin: float = 0.05
     basis: int = 3
     coefficient_bound: float = 1.5
-    path_weight: float = 0.1
+    path_weight: float = 0.3
     path_floor: float = 0.1
     manipulability: Literal["dynamic", "chiacchio", "yoshikawa"] = "dynamic"
     rcond: float = 1e-6
