@@ -14,6 +14,8 @@
 //! - [`manipulability`]: dynamic manipulability D (spec §3.5, Eq. 26) and variants
 //! - [`panda`]: built-in Franka Panda chain for Rust tests and benches
 //! - [`pso`]: adaptive PSO and the waypoint pose optimiser (spec §4.8, Eqs. 52–54)
+//! - [`self_motion`]: segment self-motion Stage-2 optimisation of a 7-DoF arm (A-PSO over a
+//!   Bernstein offset along the self-motion manifold; D of Eq. 26)
 
 pub mod check;
 pub mod error;
@@ -29,6 +31,7 @@ pub mod lwr;
 pub mod manipulability;
 pub mod panda;
 pub mod pso;
+pub mod self_motion;
 
 pub use error::{GdilError, Result};
 pub use interrupt::Interrupt;
