@@ -275,6 +275,41 @@ def pose_solve_path(
     iterations, evaluations, stalled, converged), each (n,) after q.
     """
 
+def self_motion_path(
+    chain: Chain,
+    targets: _Array,
+    directions: _Array,
+    q0: _Array,
+    phase: _Array,
+    segment_starts: npt.ArrayLike,
+    config: dict[str, object],
+) -> tuple[_Array, _Array, _Array, _Array, npt.NDArray[np.bool_], _Array, _Array]:
+    """Segment self-motion optimisation of a 7-DoF arm, GIL released.
+
+    targets (n, 4, 4) rigid poses, directions (n, 3) non-zero (p_ee of D),
+    q0 (7,), phase (n,) in [0, 1], segment_starts (k,) strictly increasing
+    waypoint indices starting at 0; config: dataclasses.asdict(SelfMotionConfig)
+    (an unknown key raises InvalidInputError). Returns (q (n, 7),
+    manipulability (n,), position_error (n,), orientation_error (n,),
+    converged (n,) bool, nominal (n, 7) DLS-continuation path,
+    coefficients (k, K) Bernstein offsets per segment).
+    """
+
+def self_motion_grid(
+    chain: Chain,
+    targets: _Array,
+    directions: _Array,
+    q_nominal: _Array,
+    config: dict[str, object],
+) -> tuple[_Array, _Array, npt.NDArray[np.bool_]]:
+    """Traces of the self-motion manifold through each nominal configuration.
+
+    targets (n, 4, 4), directions (n, 3), q_nominal (n, 7); with J =
+    config["steps"]: returns (grid_q (n, 2J+1, 7), grid_d (n, 2J+1)
+    manipulability, valid (n, 2J+1) bool); index J is the nominal, J ± j the
+    j-th step along ±n (the nominal null vectors are sign-continued).
+    """
+
 def pose_errors(
     chain: Chain, q: npt.ArrayLike, targets: npt.ArrayLike, rotation_weight: float = 1.0
 ) -> tuple[_Array, _Array, _Array]:

@@ -12,6 +12,7 @@ mod gmm;
 mod gmr;
 mod pso;
 mod robot;
+mod self_motion;
 
 use pyo3::prelude::*;
 
@@ -24,5 +25,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     dmp::register(m)?;
     robot::register(m)?;
     pso::register(m)?;
+    self_motion::register(m)?;
     Ok(())
 }
