@@ -24,6 +24,8 @@ __all__ = [
     "pso_minimize",
     "pose_solve_path",
     "pose_errors",
+    "self_motion_path",
+    "self_motion_grid",
 ]
 
 __version__: str
@@ -274,6 +276,8 @@ def pose_solve_path(
     manipulability, pose_error, position_error, orientation_error,
     iterations, evaluations, stalled, converged), each (n,) after q.
     """
+
+# --- self-motion (crates/gdil-py/src/self_motion.rs): segment Stage-2 optimiser ---
 
 def self_motion_path(
     chain: Chain,
