@@ -8,11 +8,12 @@ mod bench_dtw;
 mod bench_gmm;
 mod bench_pso;
 mod bench_robot;
+mod bench_self_motion;
 
 criterion_group! {
     name = kernels;
     config = criterion::Criterion::default().sample_size(20);
     targets = bench_gmm::benches, bench_dtw::benches, bench_dmp::benches, bench_robot::benches,
-        bench_pso::benches
+        bench_pso::benches, bench_self_motion::benches
 }
 criterion_main!(kernels);
