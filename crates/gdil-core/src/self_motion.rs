@@ -651,14 +651,17 @@ pub fn grid(
 
 /// Bernstein basis without B_0: row i holds `C(K,k) u_i^k (1−u_i)^(K−k)`, k = 1..K.
 fn bernstein(phase: &[f64], k_deg: usize) -> Vec<f64> {
-    let mut binom = vec![1.0_f64; k_deg + 1];
+    let mut binom = Vec::with_capacity(k_deg + 1);
+    let mut c = 1.0_f64;
+    binom.push(c);
     for k in 1..=k_deg {
-        binom[k] = binom[k - 1] * (k_deg + 1 - k) as f64 / k as f64;
+        c = c * (k_deg + 1 - k) as f64 / k as f64;
+        binom.push(c);
     }
     let mut b = Vec::with_capacity(phase.len() * k_deg);
     for &u in phase {
-        for k in 1..=k_deg {
-            b.push(binom[k] * u.powi(k as i32) * (1.0 - u).powi((k_deg - k) as i32));
+        for (k, c) in binom.iter().enumerate().skip(1) {
+            b.push(c * u.powi(k as i32) * (1.0 - u).powi((k_deg - k) as i32));
         }
     }
     b
@@ -1007,8 +1010,8 @@ mod tests {
                 let (r, p) = ch.fk_parts(&q).unwrap();
                 assert!((p - tgt.translation).norm() < 1e-5);
                 assert!(rotation_angle(&(tgt.rotation.transpose() * r)) < 1e-4);
-                for k in 0..7 {
-                    assert!(q[k] >= ch.lower()[k] + 0.05 && q[k] <= ch.upper()[k] - 0.05);
+                for (k, v) in q.iter().enumerate() {
+                    assert!(*v >= ch.lower()[k] + 0.05 && *v <= ch.upper()[k] - 0.05);
                 }
                 assert!(g.d[i * wd + j] > 0.0);
             }
@@ -1076,8 +1079,8 @@ mod tests {
         let mut u = vec![0.0; n];
         for (j, &s) in starts.iter().enumerate() {
             let e = starts.get(j + 1).copied().unwrap_or(n);
-            for i in s..e {
-                u[i] = (i - s) as f64 / (e - s - 1) as f64;
+            for (i, ui) in u.iter_mut().enumerate().take(e).skip(s) {
+                *ui = (i - s) as f64 / (e - s - 1) as f64;
             }
         }
         let cfg = small_cfg();
