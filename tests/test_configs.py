@@ -73,11 +73,13 @@ def test_dotted_overrides_are_the_one_way_to_change_a_setting():
             "dmp.n_basis": 12,
             "pso.seed": 3,
             "ik.rest": [0] * 7,
+            "sm.path_weight": 0.5,
         },
     )
     assert gdil.nominal_grasp == (0.6, 0.1, 0.02)  # a YAML list becomes the field's tuple
     assert tsril.forcing == "lwr" and tsril.dmp.n_basis == 12 and tsril.optimizer.seed == 3
     assert tsril.ik.rest == (0.0,) * 7
+    assert tsril.self_motion.path_weight == 0.5
     with pytest.raises(SweepConfigError, match="PoseOptimizerConfig.n_particles"):
         apply_settings("gdil", {"pso.n_particles": 0})
     with pytest.raises(SweepConfigError, match="unknown 'nope'"):

@@ -54,6 +54,12 @@ DEFINITIONS: Mapping[str, Variant] = MappingProxyType(
             ),
             Variant("no-dtw", "linear time resampling instead of DTW", {"tsril.use_dtw": False}),
             Variant("lwr-only", "LWR forcing term instead of GMR", {"tsril.forcing": "lwr"}),
+            Variant(
+                "per-waypoint",
+                "the paper's per-waypoint A-PSO from the environment's IK look-out posture "
+                "(the stage 2 before issue 13's segment glide)",
+                {"tsril.pose_search": "waypoint", "gdil.look_posture": "ik"},
+            ),
         )
     }
 )
