@@ -25,8 +25,8 @@
 //!    `u_i` (k ≥ 1, so `s(0) = 0`: a segment starts on its nominal branch).
 //! 5. **Interpolation** of the grid at `g = s/step + J` (linear in q and D).
 //! 6. **Objective** (minimised by the A-PSO of [`crate::pso`]):
-//!    `−(mean_i D_i / D_ref − 1) + w_path (L(c)/L_nom − 1)` with the joint
-//!    path length L, or `1e3 + #invalid` when a waypoint leaves the grid.
+//!    `−(mean_i D_i / D_ref − 1) + w_path (L(c)/L_nom − 1) + w_E (E(c)/E_nom − 1)`
+//!    with the joint path length L and energy E = Σ‖Δq‖², or `1e3 + #invalid` when a waypoint leaves the grid.
 //! 7. **Final**: the interpolated configurations are projected exactly onto
 //!    their targets (c = 0, the nominal path, when no valid c was found).
 //!
@@ -89,8 +89,12 @@ pub struct SelfMotionConfig {
     /// Weight of the relative path-length term.
     pub path_weight: f64,
     /// Added to the nominal path length L_nom (rad), so short segments are
-    /// not dominated by the path term.
+    /// not dominated by the path term (its square to E_nom).
     pub path_floor: f64,
+    /// Weight of the relative path-energy term `E/E_nom − 1`, `E = Σ‖Δq‖²`:
+    /// a glide spread over the segment barely changes E, a jump between two
+    /// waypoints (a branch change near a singularity) multiplies it.
+    pub energy_weight: f64,
     /// Manipulability measure (default D of Eq. 26).
     pub manipulability: Kind,
     /// Relative singular-value cutoff of the manipulability.
@@ -123,8 +127,9 @@ impl Default for SelfMotionConfig {
             limit_margin: 0.05,
             basis: 3,
             coefficient_bound: 1.5,
-            path_weight: 0.1,
+            path_weight: 0.3,
             path_floor: 0.1,
+            energy_weight: 0.3,
             manipulability: Kind::Dynamic,
             rcond: manipulability::DEFAULT_RCOND,
             pso: PsoConfig::default(),
@@ -182,6 +187,7 @@ impl SelfMotionConfig {
         positive("coefficient_bound", self.coefficient_bound)?;
         nonneg("path_weight", self.path_weight)?;
         positive("path_floor", self.path_floor)?;
+        nonneg("energy_weight", self.energy_weight)?;
         nonneg("rcond", self.rcond)?;
         self.pso.validate()?;
         let ik = &self.nominal_ik;
@@ -677,6 +683,8 @@ struct Objective<'a> {
     d_ref: f64,
     l_nom: f64,
     path_weight: f64,
+    e_nom: f64,
+    energy_weight: f64,
 }
 
 impl Objective<'_> {
@@ -716,20 +724,24 @@ impl Objective<'_> {
         self.basis.len() / self.k_deg
     }
 
-    /// `−(mean D / D_ref − 1) + w_path (L/L_nom − 1)`, or `1e3 + #invalid`.
+    /// `−(mean D / D_ref − 1) + w_path (L/L_nom − 1) + w_E (E/E_nom − 1)`,
+    /// or `1e3 + #invalid`.
     fn cost(&self, c: &[f64]) -> f64 {
         let m = self.m();
         let mut invalid = 0usize;
         let mut d_sum = 0.0;
         let mut len = 0.0;
+        let mut energy = 0.0;
         let mut prev = self.q_s;
         for i in 0..m {
             match self.interp(i, self.offset(i, c)) {
                 None => invalid += 1,
                 Some((q, d)) => {
                     if invalid == 0 {
+                        let l = dist(&q, &prev);
                         d_sum += d;
-                        len += dist(&q, &prev);
+                        len += l;
+                        energy += l * l;
                         prev = q;
                     }
                 }
@@ -738,7 +750,9 @@ impl Objective<'_> {
         if invalid > 0 {
             return INVALID_COST + invalid as f64;
         }
-        -(d_sum / m as f64 / self.d_ref - 1.0) + self.path_weight * (len / self.l_nom - 1.0)
+        -(d_sum / m as f64 / self.d_ref - 1.0)
+            + self.path_weight * (len / self.l_nom - 1.0)
+            + self.energy_weight * (energy / self.e_nom - 1.0)
     }
 }
 
@@ -851,10 +865,12 @@ pub fn solve_path(
         let w = cfg.width();
         let m = b - a;
         let d_nom: f64 = (0..m).map(|i| grid.d[i * w + cfg.steps]).sum::<f64>() / m as f64;
-        let mut l_nom = 0.0;
+        let (mut l_nom, mut e_nom) = (0.0, 0.0);
         let mut prev = q_s;
         for q in &q_nom {
-            l_nom += dist(q, &prev);
+            let l = dist(q, &prev);
+            l_nom += l;
+            e_nom += l * l;
             prev = *q;
         }
         let basis = bernstein(&phase[a..b], k_deg);
@@ -867,6 +883,8 @@ pub fn solve_path(
             d_ref: if d_nom > 0.0 { d_nom } else { 1.0 },
             l_nom: l_nom + cfg.path_floor,
             path_weight: cfg.path_weight,
+            e_nom: e_nom + cfg.path_floor * cfg.path_floor,
+            energy_weight: cfg.energy_weight,
         };
         // 7. A-PSO, particles evaluated serially.
         let pso_cfg = PsoConfig {

@@ -18,7 +18,7 @@ use crate::pso::{get, pso_config};
 use crate::robot::PyChain;
 
 /// The fields of `gdil.robot.self_motion.SelfMotionConfig`.
-const KEYS: [&str; 37] = [
+const KEYS: [&str; 38] = [
     "step",
     "steps",
     "limit_margin",
@@ -26,6 +26,7 @@ const KEYS: [&str; 37] = [
     "coefficient_bound",
     "path_weight",
     "path_floor",
+    "energy_weight",
     "manipulability",
     "rcond",
     "n_particles",
@@ -89,6 +90,7 @@ fn parse_config(cfg: &Bound<'_, PyDict>) -> PyResult<SelfMotionConfig> {
     set!(f64, "coefficient_bound", c.coefficient_bound);
     set!(f64, "path_weight", c.path_weight);
     set!(f64, "path_floor", c.path_floor);
+    set!(f64, "energy_weight", c.energy_weight);
     if let Some(v) = get::<String>(cfg, "manipulability")? {
         c.manipulability = v.parse::<Kind>().map_err(|_| {
             invalid(

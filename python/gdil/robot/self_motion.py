@@ -20,11 +20,14 @@ a smooth path:
    that s(0) = 0: a segment starts where the previous one ended);
 4. the A-PSO of the paper (80 particles, ω 0.3 → 0.1, c₁ = c₂ = 1.5, the
    stall rule) searches the K coefficients for
-   ``F = −(D̄(c)/D̄_nominal − 1) + w_path·(L(c)/L_nominal − 1)``: the mean D
-   along the segment (F1 of Eq. 52b, normalised by the nominal path's)
-   against its joint path length L (a continuity term); a particle that
-   leaves the usable part of a manifold is infeasible. F2 (the pose error,
-   Eq. 52c) needs no weight: every candidate lies on the target poses;
+   ``F = −(D̄(c)/D̄_nom − 1) + w_path·(L(c)/L_nom − 1) + w_E·(E(c)/E_nom − 1)``:
+   the mean D along the segment (F1 of Eq. 52b, normalised by the nominal
+   path's) against its joint path length L = Σ‖Δq‖ and energy E = Σ‖Δq‖²
+   (continuity terms: a glide spread over the segment barely changes E, a
+   jump between two waypoints, a change of branch near a wrist singularity,
+   multiplies it); a particle that leaves the usable part of a manifold is
+   infeasible. F2 (the pose error, Eq. 52c) needs no weight: every
+   candidate lies on the target poses;
 5. the chosen path is projected exactly onto the targets.
 
 Because s(u) is a low-order polynomial, the joint path is as smooth as the
@@ -65,7 +68,8 @@ class SelfMotionConfig:
 
     Objective: ``basis`` K (3 Bernstein polynomials per segment),
     ``coefficient_bound`` (|cₖ| ≤ 1.5 rad), ``path_weight`` w_path (0.3),
-    ``path_floor`` (rad added to the nominal path length, so that a segment
+    ``energy_weight`` w_E (0.3), ``path_floor`` (rad added to the nominal
+    path length, and its square to the nominal energy, so that a segment
     where the hand hardly moves does not make every glide look infinitely
     long), ``manipulability`` (``"dynamic"``, Eq. 26; ``"chiacchio"``,
     ``"yoshikawa"``) and ``rcond``.
@@ -90,6 +94,7 @@ class SelfMotionConfig:
     coefficient_bound: float = 1.5
     path_weight: float = 0.3
     path_floor: float = 0.1
+    energy_weight: float = 0.3
     manipulability: Literal["dynamic", "chiacchio", "yoshikawa"] = "dynamic"
     rcond: float = 1e-6
     n_particles: int = 80
@@ -131,6 +136,7 @@ class SelfMotionConfig:
             },
             positive=(
                 "step",
+                "path_floor",
                 "coefficient_bound",
                 "v_max_frac",
                 "ik_pos_tol",
@@ -146,7 +152,7 @@ class SelfMotionConfig:
             nonneg=(
                 "limit_margin",
                 "path_weight",
-                "path_floor",
+                "energy_weight",
                 "rcond",
                 "omega_max",
                 "omega_min",
