@@ -82,6 +82,9 @@ def test_a_segment_glide_is_accurate_smooth_and_at_least_as_manipulable():
     full = np.vstack([q0, sol.q])
     assert path_length(full) <= 1.3 * path_length(np.vstack([q0, nominal])) + 0.5
     assert reversals_per_100(full) <= 2 * reversals_per_100(np.vstack([q0, nominal])) + 10
+    # No jump between two waypoints (the energy term): steps stay near the nominal's.
+    nominal_step = np.abs(np.diff(np.vstack([q0, nominal]), axis=0)).max()
+    assert np.abs(np.diff(full, axis=0)).max() <= max(1.5 * nominal_step, 0.3)
     assert opt.coefficients_.shape == (1, 3)
 
 
