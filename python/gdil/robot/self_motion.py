@@ -281,6 +281,12 @@ class SelfMotionOptimizer:
         if not isinstance(self.config, SelfMotionConfig):
             raise InvalidInputError("config: must be a SelfMotionConfig")
         self._chain = _chain(robot)
+        if self._chain.dof != 7:
+            raise InvalidInputError(
+                f"SelfMotionOptimizer: needs an arm with exactly one redundant degree of "
+                f"freedom (7 joints), got {self._chain.dof}; use the per-waypoint A-PSO "
+                "(TSRILConfig(pose_search='waypoint')) for other arms"
+            )
         self._cfg = self.config._as_dict()
 
     def solve_path(
