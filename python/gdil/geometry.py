@@ -18,6 +18,15 @@ def top_down_rotation(yaw: float) -> np.ndarray:
     return np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
 
 
+def hand_yaw(rot: np.ndarray) -> float:
+    """Hand yaw of a rotation (3, 3): the angle of the tool x axis projected on the
+    base XY plane (the ``yaw`` of :func:`top_down_rotation`)."""
+    if math.hypot(rot[0, 0], rot[1, 0]) > 1e-6:
+        return math.atan2(rot[1, 0], rot[0, 0])
+    # tool x vertical: use the y axis (rotated back by 90°)
+    return math.atan2(rot[1, 1], rot[0, 1]) - math.pi / 2
+
+
 def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
     """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method)."""
     m = R

@@ -24,6 +24,7 @@ import numpy as np
 
 from .._validation import as_float_array
 from ..errors import GdilError
+from ..geometry import hand_yaw
 from ..learn.gmm import GaussianMixture
 from .config import GraspConfig
 from .footprint import fill_holes
@@ -291,14 +292,6 @@ def top_down_pose(x: float, y: float, z: float, theta: float, sign: float) -> np
     t = np.array([[-yb, ya, 0.0, 0.0], [ya, yb, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0, 0, 0, 1.0]])
     t[:3, 3] = (x, y, z)
     return t
-
-
-def _yaw_of(rot: np.ndarray) -> float:
-    """Hand yaw: angle of the tool x axis projected on the base XY plane."""
-    if math.hypot(rot[0, 0], rot[1, 0]) > 1e-6:
-        return math.atan2(rot[1, 0], rot[0, 0])
-    # tool x vertical: use the y axis (rotated back by 90°)
-    return math.atan2(rot[1, 1], rot[0, 1]) - math.pi / 2
 
 
 def _angdiff(a: float, b: float) -> float:
@@ -840,12 +833,12 @@ class GraspDetector:
             p = target - ee[:3, 3]
         n = np.linalg.norm(p)
         p = p / n if n > 1e-9 else np.array([0.0, 0.0, -1.0])
-        cur_yaw = _yaw_of(ee[:3, :3])
+        cur_yaw = hand_yaw(ee[:3, :3])
         clear = not cfg.finger_check or self.fingers_clear(box, points[:, :2], footprint, obstacles)
         branches = []
         for sign in (1.0, -1.0):
             pose = top_down_pose(box.x, box.y, z, box.theta, sign)
-            branches.append((_angdiff(_yaw_of(pose[:3, :3]), cur_yaw), sign, pose))
+            branches.append((_angdiff(hand_yaw(pose[:3, :3]), cur_yaw), sign, pose))
         branches.sort(key=lambda b: b[0])
         best: GraspCandidate | None = None
         for _, _sign, pose in branches:
@@ -859,7 +852,7 @@ class GraspDetector:
                 s_o,
                 z,
                 z_top,
-                _yaw_of(pose[:3, :3]),
+                hand_yaw(pose[:3, :3]),
                 pose,
                 q,
                 ok,

@@ -33,6 +33,7 @@ import numpy as np
 
 from .._validation import check_config, check_vector
 from ..errors import InvalidInputError
+from ..geometry import hand_yaw
 from ..grasp import GraspDetector
 from ..grasp.detector import DetectionResult, Grasp, ObjectDetection
 from ..learn.demos import Demonstration, pick_and_place_demos
@@ -365,7 +366,7 @@ class GDIL:
         grid = self_motion_grid(robot, T, q, config=dataclasses.replace(sm, steps=steps))
         every = max(1, int(round(cfg.look_spacing / sm.step)))
         cols = [j for j in range(0, 2 * steps + 1) if (j - steps) % every == 0]
-        yaw = float(np.arctan2(T[1, 0], T[0, 0]))
+        yaw = hand_yaw(T[:3, :3])
         tasks = [
             tsril.waypoints(
                 T, GraspTarget(np.asarray(cfg.nominal_grasp), yaw + turn), cfg.nominal_place
