@@ -259,6 +259,34 @@ def minimize(
 # --------------------------------------------------------------------------
 
 
+def check_inertia_range(config: object) -> None:
+    """The A-PSO rule of every swarm config: ω_min ≤ ω_max."""
+    lo, hi = config.omega_min, config.omega_max  # type: ignore[attr-defined]
+    if lo > hi:
+        raise InvalidInputError(
+            f"{type(config).__name__}.omega_min: must not exceed omega_max ({lo} > {hi})"
+        )
+
+
+def core_config(config: object) -> dict:
+    """A swarm config as the core's dict: its fields, the seed as a u64."""
+    d = dataclasses.asdict(config)  # type: ignore[call-overload]
+    d["seed"] = int(d["seed"]) & 0xFFFF_FFFF_FFFF_FFFF
+    return d
+
+
+def path_directions(directions: object, n: int) -> np.ndarray:
+    """Directions p of D for ``n`` waypoints: (n, 3), or one (3,) for every waypoint."""
+    p = as_float_array("directions", directions, ndim=(1, 2))
+    if p.ndim == 1:
+        if p.shape != (3,):
+            raise ShapeError(f"directions must have shape ({n}, 3) or (3,), got {p.shape}")
+        return np.ascontiguousarray(np.broadcast_to(p, (n, 3)))
+    if p.shape != (n, 3):
+        raise ShapeError(f"directions must have shape ({n}, 3), got {p.shape}")
+    return p
+
+
 @dataclass(frozen=True)
 class PoseOptimizerConfig:
     """Configuration of :class:`PoseOptimizer` (spec §4.8 and §10).
@@ -467,16 +495,10 @@ class PoseOptimizerConfig:
                 "PoseOptimizerConfig.extrapolation_damping: must be in [0, 1], "
                 f"got {self.extrapolation_damping!r}"
             )
-        if self.omega_min > self.omega_max:
-            raise InvalidInputError(
-                f"PoseOptimizerConfig.omega_min: must not exceed omega_max "
-                f"({self.omega_min} > {self.omega_max})"
-            )
+        check_inertia_range(self)
 
     def _as_dict(self) -> dict:
-        d = dataclasses.asdict(self)
-        d["seed"] = int(self.seed) & 0xFFFF_FFFF_FFFF_FFFF
-        return d
+        return core_config(self)
 
 
 @dataclass(frozen=True)
@@ -549,7 +571,8 @@ class PathSolution:
         return bool(np.all(self.converged))
 
 
-def _chain_of(robot: object):
+def chain_of(robot: object) -> _core.Chain:
+    """The Rust chain of a :class:`gdil.Robot` (or a bare ``gdil._core.Chain``)."""
     for attr in ("chain", "_chain"):
         c = getattr(robot, attr, None)
         if isinstance(c, _core.Chain):
@@ -581,7 +604,7 @@ class PoseOptimizer:
         self.config = PoseOptimizerConfig() if config is None else config
         if not isinstance(self.config, PoseOptimizerConfig):
             raise InvalidInputError("config: must be a PoseOptimizerConfig")
-        self._chain = _chain_of(robot)
+        self._chain = chain_of(robot)
         self.dof = int(self._chain.dof)
         # The core validates every field on each call (named InvalidInputError).
         self._cfg = self.config._as_dict()
@@ -712,13 +735,7 @@ class PoseOptimizer:
         if T.shape[1:] != (4, 4):
             raise ShapeError(f"target_poses must have shape (n, 4, 4), got {T.shape}")
         n = T.shape[0]
-        p = as_float_array("directions", directions, ndim=(1, 2))
-        if p.ndim == 1:
-            if p.shape != (3,):
-                raise ShapeError(f"directions must have shape ({n}, 3) or (3,), got {p.shape}")
-            p = np.ascontiguousarray(np.broadcast_to(p, (n, 3)))
-        elif p.shape != (n, 3):
-            raise ShapeError(f"directions must have shape ({n}, 3), got {p.shape}")
+        p = path_directions(directions, n)
         self._directions("directions", p)
         q = self._q("q0", q0)
         t = None

@@ -40,7 +40,6 @@ choose the look-out posture (:class:`gdil.plan.GDILConfig.look_posture`).
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Literal
 
@@ -49,7 +48,15 @@ import numpy as np
 from .. import _core
 from .._validation import as_float_array, check_config
 from ..errors import InvalidInputError, ShapeError
-from .pose_optimizer import ORIENTATION_TOL, POSITION_TOL, PathSolution
+from .pose_optimizer import (
+    ORIENTATION_TOL,
+    POSITION_TOL,
+    PathSolution,
+    chain_of,
+    check_inertia_range,
+    core_config,
+    path_directions,
+)
 
 __all__ = ["SelfMotionConfig", "SelfMotionGrid", "SelfMotionOptimizer", "self_motion_grid"]
 
@@ -175,16 +182,10 @@ class SelfMotionConfig:
                 "project_iters": 1,
             },
         )
-        if self.omega_min > self.omega_max:
-            raise InvalidInputError(
-                f"SelfMotionConfig.omega_min: must not exceed omega_max "
-                f"({self.omega_min} > {self.omega_max})"
-            )
+        check_inertia_range(self)
 
     def _as_dict(self) -> dict:
-        d = dataclasses.asdict(self)
-        d["seed"] = int(self.seed) & 0xFFFF_FFFF_FFFF_FFFF
-        return d
+        return core_config(self)
 
 
 @dataclass(frozen=True)
@@ -207,30 +208,13 @@ class SelfMotionGrid:
     offsets: np.ndarray
 
 
-def _chain(robot: object) -> _core.Chain:
-    c = getattr(robot, "chain", robot)
-    if not isinstance(c, _core.Chain):
-        raise InvalidInputError(
-            f"robot: must be a gdil.Robot (or a gdil._core.Chain), got {type(robot).__name__}"
-        )
-    return c
-
-
 def _poses_and_directions(targets: object, directions: object) -> tuple[np.ndarray, np.ndarray]:
     T = as_float_array("targets", targets, ndim=(2, 3))
     if T.ndim == 2:
         T = T[None]
     if T.shape[1:] != (4, 4):
         raise ShapeError(f"targets must have shape (n, 4, 4) or (4, 4), got {T.shape}")
-    n = T.shape[0]
-    p = as_float_array("directions", directions, ndim=(1, 2))
-    if p.ndim == 1:
-        if p.shape != (3,):
-            raise ShapeError(f"directions must have shape ({n}, 3) or (3,), got {p.shape}")
-        p = np.broadcast_to(p, (n, 3))
-    elif p.shape != (n, 3):
-        raise ShapeError(f"directions must have shape ({n}, 3), got {p.shape}")
-    return np.ascontiguousarray(T), np.ascontiguousarray(p)
+    return np.ascontiguousarray(T), path_directions(directions, T.shape[0])
 
 
 def self_motion_grid(
@@ -252,7 +236,7 @@ def self_motion_grid(
     cfg = SelfMotionConfig() if config is None else config
     if not isinstance(cfg, SelfMotionConfig):
         raise InvalidInputError("config: must be a SelfMotionConfig")
-    chain = _chain(robot)
+    chain = chain_of(robot)
     T, p = _poses_and_directions(targets, directions)
     Q = as_float_array("q", q, ndim=(1, 2))
     Q = np.ascontiguousarray(np.atleast_2d(Q))
@@ -280,7 +264,7 @@ class SelfMotionOptimizer:
         self.config = SelfMotionConfig() if config is None else config
         if not isinstance(self.config, SelfMotionConfig):
             raise InvalidInputError("config: must be a SelfMotionConfig")
-        self._chain = _chain(robot)
+        self._chain = chain_of(robot)
         if self._chain.dof != 7:
             raise InvalidInputError(
                 f"SelfMotionOptimizer: needs an arm with exactly one redundant degree of "
