@@ -533,18 +533,20 @@ class TSRIL:
         return sol
 
     def _ik_path(self, poses: np.ndarray, q0: np.ndarray):
-        """Warm-started DLS IK at every waypoint: q (n, dof) and the
-        (position error, orientation error, converged) arrays."""
+        """Warm-started DLS IK at every waypoint (the no-optimizer path), from
+        each start in ``q0`` (c, dof) at once: q (c, n, dof) and the
+        (position error, orientation error, converged) arrays, each (c, n)."""
+        c = len(q0)
         qs, pe, oe, conv = [], [], [], []
         q = q0
         for T in poses:
-            r = self.robot.ik(T, q, **self.config.ik.kwargs())
+            r = self.robot.ik(np.broadcast_to(T, (c, 4, 4)), q, **self.config.ik.kwargs())
             q = np.asarray(r.q)
             qs.append(q)
-            pe.append(float(r.position_error))
-            oe.append(float(r.orientation_error))
-            conv.append(bool(r.converged))
-        return np.stack(qs), (np.asarray(pe), np.asarray(oe), np.asarray(conv))
+            pe.append(np.asarray(r.position_error))
+            oe.append(np.asarray(r.orientation_error))
+            conv.append(np.asarray(r.converged, dtype=bool))
+        return np.stack(qs, axis=1), (np.stack(pe, 1), np.stack(oe, 1), np.stack(conv, 1))
 
     def _solve(
         self,
@@ -571,7 +573,8 @@ class TSRIL:
                 np.asarray(sol.pose_error),
                 np.asarray(sol.converged, dtype=bool),
             )
-        Q, (pe, oe, conv) = self._ik_path(poses, q0)
+        Qs, errors = self._ik_path(poses, q0[None])
+        Q, (pe, oe, conv) = Qs[0], (e[0] for e in errors)
         D = np.asarray(robot.manipulability(Q, dirs), dtype=float)
         f2 = _core.pose_errors(robot.chain, Q, poses)[0]  # F2 (Eq. 52c), as the A-PSO scores it
         return Q, D, pe, oe, f2, conv
@@ -660,17 +663,12 @@ class TSRIL:
         Q = np.atleast_2d(q0)
         if Q.shape[1] != dof:
             raise ShapeError(f"q_start must have shape (c, {dof}) or ({dof},), got {q0.shape}")
-        c, ik = len(Q), self.config.ik.kwargs()
-        m = self.config.self_motion.limit_margin
-        lo, hi = np.asarray(self.robot.lower) + m, np.asarray(self.robot.upper) - m
-        ok = np.ones(c, dtype=bool)
-        d = np.zeros(c)
-        for T, p in zip(waypoints.poses, waypoints.directions, strict=True):
-            r = self.robot.ik(np.broadcast_to(T, (c, 4, 4)), Q, **ik)
-            Q = np.asarray(r.q)
-            ok &= np.asarray(r.converged, dtype=bool) & np.all((Q >= lo) & (Q <= hi), axis=1)
-            d += np.asarray(self.robot.manipulability(Q, np.broadcast_to(p, (c, 3))))
-        out = np.where(ok, d / len(waypoints.poses), 0.0)
+        Qs, (_, _, conv) = self._ik_path(waypoints.poses, Q)
+        ok = np.array([self._clean(q, cv) for q, cv in zip(Qs, conv, strict=True)])
+        n = len(waypoints.poses)
+        dirs = np.broadcast_to(waypoints.directions, (len(Q), n, 3)).reshape(-1, 3)
+        d = np.asarray(self.robot.manipulability(Qs.reshape(-1, dof), dirs)).reshape(-1, n)
+        out = np.where(ok, d.mean(axis=1), 0.0)
         return out[0] if single else out
 
     def _stages(self, start_pose: object, grasp: Any, place_pose: object, q0: np.ndarray):
