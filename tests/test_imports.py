@@ -1,11 +1,11 @@
 """The package's imports flow one way, from the top, without circles (issue 12).
 
 Stages, lowest first: the foundation (``geometry``, ``errors``, ``_validation``,
-``inputs``, ``_core``), then ``learn``, ``robot`` and ``perception``, then ``grasp``, then
-``plan``, then ``sim`` (it implements the plan's environment protocol), then
-``experiments``, then the command line and the package itself. A module may
-import its own stage or a lower one, never a higher one; inside a function it
-may import only the optional extras.
+``inputs``, ``_core``), then ``bags`` (reading ROS bags), then ``learn``, ``robot``
+and ``perception``, then ``grasp``, then ``plan``, then ``sim`` (it implements the
+plan's environment protocol), then ``experiments``, then the command line and the
+package itself. A module may import its own stage or a lower one, never a higher
+one; inside a function it may import only the optional extras.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ STAGE = {
     "_validation": 0,
     "inputs": 0,
     "geometry": 0,
+    "bags": 0.5,  # ROS bags, tf, JointState: below learn (teaching recordings) and io
     "learn": 1,
     "robot": 2,
     "perception": 2,

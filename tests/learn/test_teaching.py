@@ -85,7 +85,7 @@ def test_reader_errors_name_what_to_change(recorded, tmp_path):
         read_recording(recorded[1][0], finger_joints=["left", "right"])
     junk = tmp_path / "junk.bag"
     junk.write_bytes(b"not a bag")
-    with pytest.raises(RecordingReadError, match="cannot be read as a ROS 1 or ROS 2 bag"):
+    with pytest.raises(RecordingReadError, match="junk.bag cannot be read"):
         read_recording(junk)
     bad = tmp_path / "bad.csv"
     bad.write_text("time,a,b\n0,1,2\n")

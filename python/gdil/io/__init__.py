@@ -1,7 +1,8 @@
 """Recorded robot data in, trajectories out: ROS 1 / ROS 2 bags, JSON, libfranka CSV.
 
 * :mod:`gdil.io.bag`: open a bag of either ROS version, list topics, iterate
-  stamped messages; :class:`BagWriter` writes ROS 1 / ROS 2 bags atomically.
+  stamped messages; :class:`BagWriter` writes ROS 1 / ROS 2 bags atomically
+  (re-exported from :mod:`gdil.bags`, the stage below ``learn``).
 * :mod:`gdil.io.frames`: :func:`read_frames` — depth, CameraInfo, joint states
   and the camera pose (tf or hand–eye) of recorded frames, chosen by time stamp.
 * :mod:`gdil.io.recorded`: :class:`RecordedEnvironment`, a recorded frame behind

@@ -23,7 +23,6 @@ other input is the message nearest in time (static tf excepted), and
 from __future__ import annotations
 
 import json
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,17 +30,12 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ..bags import Bag, BagError, Message, TfTree, open_bag
+from ..bags.messages import joint_positions, quaternion_matrix
+from ..bags.tf import TF_MESSAGE, nearest
 from ..perception.camera import Intrinsics
 from ..robot.franka import panda
-from .bag import Bag, BagError, Message, open_bag
-from .messages import (
-    CameraModel,
-    camera_model,
-    depth_image,
-    joint_positions,
-    quaternion_matrix,
-    transform_matrix,
-)
+from .messages import CameraModel, camera_model, depth_image
 
 __all__ = [
     "DEFAULT_BASE_FRAME",
@@ -54,7 +48,6 @@ __all__ = [
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
 JOINT_STATE = "sensor_msgs/msg/JointState"
-TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 #: The Panda's base link in franka_ros / franka_ros2.
 DEFAULT_BASE_FRAME = "panda_link0"
 #: RealSense Viewer's depth-unit option (metres per unit), recorded per depth sensor.
@@ -161,89 +154,6 @@ def _rigid(name: str, T: Any, where: object = "") -> np.ndarray:
     return T
 
 
-# ------------------------------------------------------------------------ tf
-class _TfBuffer:
-    """The tf tree of a bag: static edges and time-stamped dynamic edges (nearest sample)."""
-
-    def __init__(self) -> None:
-        self.static: dict[tuple[str, str], np.ndarray] = {}
-        self.dynamic: dict[tuple[str, str], tuple[list[int], list[np.ndarray]]] = {}
-
-    def add(self, msg: Message, static: bool) -> None:
-        for ts in msg.msg.transforms:
-            parent = str(ts.header.frame_id).lstrip("/")
-            child = str(ts.child_frame_id).lstrip("/")
-            T = transform_matrix(ts.transform)
-            if static:
-                self.static[(parent, child)] = T
-            else:
-                st = ts.header.stamp
-                t = int(st.sec) * NS + int(st.nanosec) or msg.log_time
-                times, mats = self.dynamic.setdefault((parent, child), ([], []))
-                times.append(t)
-                mats.append(T)
-
-    @property
-    def frames(self) -> list[str]:
-        names = {f for e in [*self.static, *self.dynamic] for f in e}
-        return sorted(names)
-
-    def _path(self, a: str, b: str) -> list[tuple[str, str, bool]] | None:
-        """Edges (parent, child, forward) from frame a to frame b (BFS, undirected)."""
-        adj: dict[str, list[tuple[str, tuple[str, str], bool]]] = {}
-        for e in [*self.static, *self.dynamic]:
-            adj.setdefault(e[0], []).append((e[1], e, True))
-            adj.setdefault(e[1], []).append((e[0], e, False))
-        prev: dict[str, tuple[str, tuple[str, str], bool] | None] = {a: None}
-        queue = deque([a])
-        while queue:
-            f = queue.popleft()
-            if f == b:
-                break
-            for g, e, fwd in adj.get(f, []):
-                if g not in prev:
-                    prev[g] = (f, e, fwd)
-                    queue.append(g)
-        if b not in prev:
-            return None
-        out = []
-        f = b
-        while prev[f] is not None:
-            p, e, fwd = prev[f]  # type: ignore[misc]
-            out.append((e[0], e[1], fwd))
-            f = p
-        return out[::-1]
-
-    def lookup(self, target: str, source: str, t: int) -> tuple[np.ndarray, float] | None:
-        """^target T_source at time t (ns) and the largest |Δt| (s) of a dynamic edge used."""
-        path = self._path(target, source)
-        if path is None:
-            return None
-        T = np.eye(4)
-        worst = 0.0
-        for parent, child, fwd in path:
-            e = (parent, child)
-            if e in self.static:
-                E = self.static[e]
-            else:
-                times, mats = self.dynamic[e]
-                i = _nearest(np.asarray(times), t)
-                E = mats[i]
-                worst = max(worst, abs(times[i] - t) / NS)
-            T = T @ (E if fwd else np.linalg.inv(E))
-        return T, worst
-
-
-def _nearest(times: np.ndarray, t: int) -> int:
-    i = int(np.searchsorted(times, t))
-    if i == 0:
-        return 0
-    if i >= len(times):
-        return len(times) - 1
-    return i if times[i] - t < t - times[i - 1] else i - 1
-
-
-# ------------------------------------------------------------------- topics
 def _default_depth_topic(bag: Bag) -> str:
     cands = [t.name for t in bag.topics_of_type(IMAGE_TYPES) if "depth" in t.name.lower()]
     # compressedDepth beside a raw topic: prefer the raw one.
@@ -461,7 +371,7 @@ def _read(
                     f"at: {a:.3f} s is past the last depth frame ({end:.3f} s into the bag)"
                 )
             # choose by log time (the bag's own clock) so that `at` means "seconds in"
-            chosen.append(_nearest(logs, t0 + int(round(a * NS))))
+            chosen.append(nearest(logs, t0 + int(round(a * NS))))
         chosen = sorted(set(chosen))
 
     infos = list(bag.messages(camera_info_topic))
@@ -482,7 +392,7 @@ def _read(
         _check_monotonic([m.stamp for m in joints], f"joint_states_topic {joint_states_topic!r}")
     joint_stamps = np.array([m.stamp for m in joints])
 
-    tf = _TfBuffer()
+    tf = TfTree()
     if T_base_cam is None:
         for name in bag.topics_of_type(TF_MESSAGE):
             static = name.name.rstrip("/").endswith("tf_static")
@@ -503,7 +413,7 @@ def _read(
     for dm in picked:
         t = dm.stamp
         offsets: dict[str, float] = {}
-        ci = _nearest(info_stamps, t)
+        ci = nearest(info_stamps, t)
         offsets["camera_info"] = _offset(
             infos[ci].stamp, t, "camera_info_topic", max_offset, static=len(infos) == 1
         )
@@ -520,7 +430,7 @@ def _read(
             )
         q = q_given
         if joints:
-            j = _nearest(joint_stamps, t)
+            j = nearest(joint_stamps, t)
             offsets["joint_states"] = _offset(joints[j].stamp, t, "joint_states_topic", max_offset)
             q = joint_positions(joints[j].msg, names, f"joint_states_topic {joint_states_topic!r}")
         frame_id = camera_frame or str(getattr(dm.msg.header, "frame_id", "")).lstrip("/")

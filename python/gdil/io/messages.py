@@ -1,7 +1,9 @@
-"""Decode the ROS messages a recorded frame is made of: depth images, CameraInfo, tf, JointState.
+"""Decode the camera messages a recorded frame is made of: depth images and CameraInfo.
 
-Works on the message objects of :mod:`gdil.io.bag` (rosbags), from ROS 1 and
+Works on the message objects of :mod:`gdil.bags` (rosbags), from ROS 1 and
 ROS 2 bags alike (ROS 1 spells CameraInfo's matrices ``K``/``D``, ROS 2 ``k``/``d``).
+The generic decoders (tf transforms, JointState) live in :mod:`gdil.bags.messages`
+and are re-exported here.
 
 Depth encodings
 ---------------
@@ -23,7 +25,7 @@ non-zero coefficients are undistorted (the depth image is resampled onto the
 pinhole grid of the same K by nearest neighbour, which keeps depth edges sharp;
 planar depth is unchanged by undistortion). Other models (``equidistant``,
 ``Kannala Brandt4``, ``Inverse``/``Modified Brown Conrady``, ...) with non-zero
-coefficients raise :class:`~gdil.io.bag.BagError`.
+coefficients raise :class:`~gdil.bags.BagError`.
 """
 
 from __future__ import annotations
@@ -35,15 +37,16 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from ..geometry import _matrix_from_quat
+from ..bags.bag import BagError
+from ..bags.messages import joint_positions, quaternion_matrix, transform_matrix
 from ..perception.camera import Intrinsics
-from .bag import BagError
 
 __all__ = [
     "CameraModel",
     "camera_model",
     "depth_image",
     "joint_positions",
+    "quaternion_matrix",
     "transform_matrix",
 ]
 
@@ -238,44 +241,3 @@ def depth_image(
             )
         depth = undistort_depth(depth, camera)
     return depth
-
-
-def quaternion_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
-    """Rotation (3, 3) of the quaternion (x, y, z, w) (ROS order; normalised first)."""
-    q = np.array([w, x, y, z], dtype=float)
-    n = float(np.linalg.norm(q))
-    if not np.isfinite(n) or n < 1e-9:
-        raise BagError(f"a transform has an invalid rotation quaternion {[x, y, z, w]}")
-    return _matrix_from_quat(q / n)
-
-
-def transform_matrix(tf: Any) -> np.ndarray:
-    """Homogeneous matrix (4, 4) of a ``geometry_msgs/Transform``."""
-    t, r = tf.translation, tf.rotation
-    T = np.eye(4)
-    T[:3, :3] = quaternion_matrix(r.x, r.y, r.z, r.w)
-    T[:3, 3] = (t.x, t.y, t.z)
-    return T
-
-
-def joint_positions(msg: Any, names: list[str], topic: str = "joint states") -> np.ndarray:
-    """Positions (n,) of the joints ``names`` (in that order) from a ``sensor_msgs/JointState``.
-
-    Raises:
-        BagError: a joint is missing or its position is not finite.
-    """
-    have = [str(n) for n in msg.name]
-    pos = np.asarray(msg.position, dtype=float)
-    if len(pos) != len(have):
-        raise BagError(f"{topic}: {len(have)} joint names but {len(pos)} positions")
-    index = {n: i for i, n in enumerate(have)}
-    missing = [n for n in names if n not in index]
-    if missing:
-        raise BagError(
-            f"{topic}: no position for {', '.join(missing)} (the message names {have}); "
-            "choose the arm's joint-states topic"
-        )
-    q = pos[[index[n] for n in names]]
-    if not np.all(np.isfinite(q)):
-        raise BagError(f"{topic}: non-finite joint positions {q.tolist()}")
-    return q

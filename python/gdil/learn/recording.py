@@ -10,17 +10,17 @@ Readers
 :func:`read_recording` dispatches on the file: a ROS 1 ``.bag``, a ROS 2 bag (a
 directory with ``metadata.yaml``, or its ``.db3`` / ``.mcap`` file) or a ``.csv``.
 
-* Bags (read with ``rosbags``, no ROS install): ``sensor_msgs/JointState`` for the arm
-  (default topic ``/joint_states``, else the one JointState topic carrying the arm's
-  joints), and the gripper from the finger joints, found in the arm's messages or on
-  another JointState topic (``franka_ros``: ``/franka_gripper/joint_states``); the width
-  is the sum of the two finger joints. A width topic (``std_msgs/Float64`` or
-  ``Float32``, ``data`` in metres) is used when named with ``gripper_topic`` or when its
-  name contains ``width``. Times are
-  the messages' header stamps (the bag's receive time where a stamp is zero). When
-  ``/tf`` holds the tool frame (``tool_frame``, default ``panda_hand_tcp``) and it
-  reaches ``base_frame`` (``panda_link0``) through ``/tf`` and ``/tf_static``, the TCP
-  poses come from tf, interpolated at the joint-state stamps.
+* Bags (read with :mod:`gdil.bags`, on ``rosbags``: no ROS install):
+  ``sensor_msgs/JointState`` for the arm (default topic ``/joint_states``, else the one
+  JointState topic carrying the arm's joints), and the gripper from the finger joints,
+  found in the arm's messages or on another JointState topic (``franka_ros``:
+  ``/franka_gripper/joint_states``); the width is the sum of the two finger joints. A
+  width topic (``std_msgs/Float64`` or ``Float32``, ``data`` in metres) is used when named
+  with ``gripper_topic`` or when its name contains ``width``. Times are the messages'
+  header stamps (the bag's receive time where a stamp is zero). When ``/tf`` holds the
+  tool frame (``tool_frame``, default ``panda_hand_tcp``) and it reaches ``base_frame``
+  (``panda_link0``) through ``/tf`` and ``/tf_static``, the TCP poses come from tf,
+  interpolated at the joint-state stamps (:class:`gdil.bags.TfTree`).
 * CSV: a header line and one row per sample: a time column (``t``, ``time`` or
   ``stamp``, seconds), the arm's joint angles (rad; ``dof`` columns, in chain order) and
   a width column (``gripper_width``, ``width`` or ``gripper``, metres)::
@@ -35,17 +35,17 @@ a bad recording is refused with its reason and the others are still used.
 
 from __future__ import annotations
 
-import contextlib
 import csv
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..bags import Bag, BagError, TfTree, open_bag
+from ..bags.tf import TF_MESSAGE
 from ..errors import InvalidInputError, ShapeError
-from ..geometry import _matrix_from_quat
 
 __all__ = [
     "PANDA_ARM_JOINTS",
@@ -185,94 +185,8 @@ def read_csv(path: str | Path, *, dof: int = 7, name: str | None = None) -> Reco
 
 # --------------------------------------------------------------------- bags
 
-
-def _stamp_ns(msg: Any, bag_ns: int) -> int:
-    st = getattr(getattr(msg, "header", None), "stamp", None)
-    if st is None:
-        return int(bag_ns)
-    ns = int(st.sec) * 1_000_000_000 + int(st.nanosec)
-    return ns if ns > 0 else int(bag_ns)
-
-
-class _TfEdges:
-    """Transforms parent → child collected from /tf and /tf_static, by child frame."""
-
-    def __init__(self) -> None:
-        self.edges: dict[str, tuple[str, list[int], list[np.ndarray], list[np.ndarray]]] = {}
-
-    def add(self, ts: Any, static: bool) -> None:
-        child = ts.child_frame_id.lstrip("/")
-        parent = ts.header.frame_id.lstrip("/")
-        tr, r = ts.transform.translation, ts.transform.rotation
-        ns = -1 if static else _stamp_ns(ts, 0)
-        e = self.edges.setdefault(child, (parent, [], [], []))
-        e[1].append(ns)
-        e[2].append(np.array([tr.x, tr.y, tr.z]))
-        e[3].append(np.array([r.w, r.x, r.y, r.z]))
-
-    def _edge_at(self, child: str, ns: np.ndarray) -> np.ndarray:
-        _, stamps, pos, quat = self.edges[child]
-        st = np.asarray(stamps, dtype=np.int64)
-        P, Q = np.asarray(pos), np.asarray(quat)
-        if len(st) == 1 or st[0] < 0:  # static, or a single sample
-            P, Q = np.repeat(P[:1], len(ns), 0), np.repeat(Q[:1], len(ns), 0)
-        else:
-            order = np.argsort(st, kind="stable")
-            st, P, Q = st[order], P[order], Q[order]
-            Q = (
-                Q
-                * np.where(np.cumprod(np.r_[1, np.sign(np.sum(Q[1:] * Q[:-1], 1))]) < 0, -1, 1)[
-                    :, None
-                ]
-            )  # continuous sign, so that interpolation takes the short way
-            x = (st - st[0]).astype(np.float64)
-            xi = (ns - st[0]).astype(np.float64)
-            P = np.stack([np.interp(xi, x, P[:, k]) for k in range(3)], 1)
-            Q = np.stack([np.interp(xi, x, Q[:, k]) for k in range(4)], 1)
-        out = np.repeat(np.eye(4)[None], len(ns), 0)
-        for i, (p, q) in enumerate(zip(P, Q, strict=True)):
-            out[i, :3, :3] = _matrix_from_quat(q / np.linalg.norm(q))
-            out[i, :3, 3] = p
-        return out
-
-    def chain(self, base: str, tool: str, ns: np.ndarray) -> np.ndarray | None:
-        """base → tool poses at ``ns`` (n, 4, 4), or None when tf does not link them."""
-        if tool not in self.edges:
-            return None
-        path, frame = [], tool
-        while frame != base:
-            if frame not in self.edges or len(path) > 64:
-                return None
-            path.append(frame)
-            frame = self.edges[frame][0]
-        T = np.repeat(np.eye(4)[None], len(ns), 0)
-        for child in reversed(path):
-            T = T @ self._edge_at(child, ns)
-        return T
-
-
-@contextlib.contextmanager
-def _open_bag(p: Path) -> Iterator[Any]:
-    """An open ``rosbags`` AnyReader over a ROS 1 bag or a ROS 2 bag directory."""
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-
-    root = p.parent if p.is_file() and p.suffix.lower() in (".db3", ".mcap") else p
-    reader = AnyReader([root], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
-    try:
-        reader.open()
-    except Exception as exc:  # rosbags raises its own error types per format
-        raise RecordingReadError(
-            f"{p}: cannot be read as a ROS 1 or ROS 2 bag ({type(exc).__name__}: {exc})"
-        ) from exc
-    try:
-        yield reader
-    finally:
-        reader.close()
-
-
-def _topics_listing(reader: Any) -> str:
-    return ", ".join(f"{c.topic} ({c.msgtype})" for c in reader.connections) or "none"
+JOINT_STATE = "sensor_msgs/msg/JointState"
+WIDTH_TYPES = ("std_msgs/msg/Float64", "std_msgs/msg/Float32")
 
 
 def read_bag(
@@ -289,7 +203,7 @@ def read_bag(
     """Read a teaching recording from a ROS 1 or ROS 2 bag (see the module docs).
 
     Args:
-        path: a ROS 1 ``.bag`` file, or a ROS 2 bag directory (or a file in it).
+        path: a ROS 1 ``.bag`` file, or a ROS 2 bag directory (or its ``.db3`` / ``.mcap``).
         joint_topic: the arm's ``sensor_msgs/JointState`` topic (default:
             ``/joint_states`` or the one JointState topic with the arm's joints).
         gripper_topic: where the gripper is: a JointState topic with the finger joints
@@ -301,77 +215,90 @@ def read_bag(
         name: the recording's label (default the file's stem).
 
     Raises:
-        RecordingReadError: not a bag, no arm joint states, no gripper data; the
-            message lists the bag's topics.
+        RecordingReadError: not a bag (or a damaged one), no arm joint states, no
+            gripper data; the message lists the bag's topics.
     """
     p = Path(path)
-    reader_cm = _open_bag(p)
-    arm, fingers = list(arm_joints), list(finger_joints)
-    with reader_cm as reader:
-        js_conns = [c for c in reader.connections if c.msgtype == "sensor_msgs/msg/JointState"]
-        if joint_topic is None:
-            named = [c for c in js_conns if c.topic == "/joint_states"]
-            cand = named or js_conns
-        else:
-            cand = [c for c in js_conns if c.topic == joint_topic]
-        if not cand:
-            raise RecordingReadError(
-                f"{p}: no sensor_msgs/JointState topic "
-                f"{'' if joint_topic is None else repr(joint_topic) + ' '}for the arm; "
-                f"the bag has: {_topics_listing(reader)} (pass joint_topic=)"
+    try:
+        with open_bag(p) as bag:
+            return _read_bag(
+                bag,
+                p,
+                joint_topic,
+                gripper_topic,
+                list(arm_joints),
+                list(finger_joints),
+                tool_frame,
+                base_frame,
+                name,
             )
-        arm_topic = cand[0].topic
-        g_conns = []
-        if gripper_topic is None:  # a width topic is found by its name
-            g_conns = [
-                c
-                for c in reader.connections
-                if c.msgtype in ("std_msgs/msg/Float64", "std_msgs/msg/Float32")
-                and "width" in c.topic
-            ][:1]
-        else:
-            g_conns = [c for c in reader.connections if c.topic == gripper_topic]
-            if not g_conns:
+    except RecordingReadError:
+        raise
+    except BagError as exc:  # the shared reader's one-line reason
+        raise RecordingReadError(str(exc)) from None
+
+
+def _listing(bag: Bag) -> str:
+    return ", ".join(f"{t.name} ({t.msgtype})" for t in bag.topics.values()) or "none"
+
+
+def _read_bag(
+    bag: Bag,
+    p: Path,
+    joint_topic: str | None,
+    gripper_topic: str | None,
+    arm: list[str],
+    fingers: list[str],
+    tool_frame: str | None,
+    base_frame: str,
+    name: str | None,
+) -> Recording:
+    js_topics = [t.name for t in bag.topics_of_type(JOINT_STATE)]
+    if joint_topic is None:
+        cand = [t for t in js_topics if t == "/joint_states"] or js_topics
+    else:
+        cand = [t for t in js_topics if t == joint_topic]
+    if not cand:
+        raise RecordingReadError(
+            f"{p}: no sensor_msgs/JointState topic "
+            f"{'' if joint_topic is None else repr(joint_topic) + ' '}for the arm; "
+            f"the bag has: {_listing(bag)} (pass joint_topic=)"
+        )
+    arm_topic = cand[0]
+    width_topics: list[str] = []
+    if gripper_topic is None:  # a width topic is found by its name
+        width_topics = [t.name for t in bag.topics_of_type(WIDTH_TYPES) if "width" in t.name][:1]
+    elif gripper_topic not in bag.topics:
+        raise RecordingReadError(
+            f"{p}: no gripper topic {gripper_topic!r}; the bag has: {_listing(bag)}"
+        )
+    elif gripper_topic not in js_topics:
+        width_topics = [gripper_topic]
+    tf_topics = [t.name for t in bag.topics_of_type(TF_MESSAGE) if t.name in ("/tf", "/tf_static")]
+    wanted = set(js_topics) | set(width_topics) | (set(tf_topics) if tool_frame else set())
+    arm_t, arm_q, fj_t, fj_w, wd_t, wd_w = [], [], [], [], [], []
+    tf = TfTree()
+    for m in bag.messages(wanted):
+        if m.topic in tf_topics:
+            tf.add(m, m.topic == "/tf_static")
+        elif m.topic in width_topics:
+            if not hasattr(m.msg, "data") or m.msgtype not in WIDTH_TYPES:
                 raise RecordingReadError(
-                    f"{p}: no gripper topic {gripper_topic!r}; the bag has: "
-                    f"{_topics_listing(reader)}"
-                )
-        tf_conns = [
-            c
-            for c in reader.connections
-            if c.topic in ("/tf", "/tf_static") and c.msgtype == "tf2_msgs/msg/TFMessage"
-        ]
-        wanted = {c.id for c in js_conns} | {c.id for c in g_conns}
-        if tool_frame is not None:
-            wanted |= {c.id for c in tf_conns}
-        arm_t, arm_q, fj_t, fj_w, wd_t, wd_w = [], [], [], [], [], []
-        tf = _TfEdges()
-        conns = [c for c in reader.connections if c.id in wanted]
-        for conn, bag_ns, raw in reader.messages(connections=conns):
-            msg = reader.deserialize(raw, conn.msgtype)
-            if conn.msgtype == "tf2_msgs/msg/TFMessage":
-                for ts in msg.transforms:
-                    tf.add(ts, conn.topic == "/tf_static")
-                continue
-            if conn.msgtype in ("std_msgs/msg/Float64", "std_msgs/msg/Float32"):
-                wd_t.append(int(bag_ns))
-                wd_w.append(float(msg.data))
-                continue
-            if conn.msgtype != "sensor_msgs/msg/JointState":
-                raise RecordingReadError(
-                    f"{p}: gripper topic {conn.topic!r} is {conn.msgtype}; use a JointState "
+                    f"{p}: gripper topic {m.topic!r} is {m.msgtype}; use a JointState "
                     "with the finger joints or a std_msgs/Float64 width"
                 )
-            names = list(msg.name)
-            pos = np.asarray(msg.position, dtype=np.float64)
-            ns = _stamp_ns(msg, bag_ns)
-            if conn.topic == arm_topic and all(j in names for j in arm):
-                arm_t.append(ns)
+            wd_t.append(m.stamp)
+            wd_w.append(float(m.msg.data))
+        else:
+            names = [str(n) for n in m.msg.name]
+            pos = np.asarray(m.msg.position, dtype=np.float64)
+            if m.topic == arm_topic and all(j in names for j in arm):
+                arm_t.append(m.stamp)
                 arm_q.append([pos[names.index(j)] for j in arm])
-            if (gripper_topic is None or conn.topic == gripper_topic) and all(
+            if (gripper_topic is None or m.topic == gripper_topic) and all(
                 j in names for j in fingers
             ):
-                fj_t.append(ns)
+                fj_t.append(m.stamp)
                 fj_w.append(sum(pos[names.index(j)] for j in fingers))
     if not arm_t:
         raise RecordingReadError(
@@ -385,7 +312,7 @@ def read_bag(
     else:
         raise RecordingReadError(
             f"{p}: no gripper data: no JointState with the finger joints {fingers} and no "
-            f"width topic; the bag has: {', '.join(sorted({c.topic for c in js_conns}))} "
+            f"width topic; the bag has: {', '.join(sorted(js_topics))} "
             "JointState topics (pass gripper_topic= or finger_joints=)"
         )
     # Stamps are kept in recording order: a bag whose stamps run backwards is refused
@@ -396,8 +323,8 @@ def read_bag(
     g_x = (np.asarray(g_t, dtype=np.int64)[go] - t_ns[0]) * 1e-9
     width = np.interp(t, g_x, np.asarray(g_w)[go])
     tcp = None
-    if tool_frame is not None:
-        tcp = tf.chain(base_frame.lstrip("/"), tool_frame.lstrip("/"), t_ns)
+    if tool_frame is not None and tool_frame.lstrip("/") in tf.frames:
+        tcp = tf.poses(base_frame.lstrip("/"), tool_frame.lstrip("/"), t_ns)
     return Recording(
         t, np.asarray(arm_q), width, tcp, name=p.stem if name is None else name, source=str(p)
     )
