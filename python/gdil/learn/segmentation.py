@@ -1,41 +1,59 @@
-"""Automatic segmentation of a teaching recording into the task's segments (issue 17).
+"""Automatic segmentation of a teaching recording into the task's segments (issues 17, 22).
 
 A person teaching a pick-and-place moves the hand in strokes: quick, bell-shaped
 speed profiles separated by slow-downs or pauses (Flash & Hogan's minimum-jerk model of
-reaching). :func:`segment` finds them and names the six segments of spec §4.1:
+reaching), and corrects, blends and hesitates on the way. :func:`segment` finds the
+strokes and names the six segments of spec §4.1:
 
 1. **Signals.** TCP positions (from tf or FK) and the gripper width are smoothed with a
    Savitzky–Golay filter (``smooth_window`` s, cubic) and differentiated once.
-2. **Gripper events.** Stretches where the width changes faster than
-   ``width_speed`` and by more than ``event_width`` in all are closing or opening
-   events. They split the grasp from the place: one close, later one open, exactly.
+2. **Gripper events.** Stretches where the width changes faster than ``width_speed``
+   (same-direction stretches less than ``event_merge`` s apart are one event: a slow
+   close that stalls on the object) and by more than ``event_width`` in all are closing
+   or opening events; each runs from where the width leaves its level before to where it
+   reaches its level after (a close over 0.5–1 s is one event, whatever the hand does
+   meanwhile). An open before the first close (the operator readying the gripper) and a
+   close after the last open are set aside (:attr:`Segmentation.ignored_events`); what
+   is left must be one close, then one open.
 3. **Strokes.** The hand moves where its speed exceeds ``still_speed``; a moving
-   stretch is split again at deep speed minima (below ``dip_ratio`` times the smaller
-   neighbouring peak: a slow-down without a stop). Strokes shorter than
-   ``min_stroke_time`` or ``min_stroke_length`` are noise. The onset and the end of a
-   stroke are extrapolated from the threshold crossing to zero speed along the
-   quadratic rise of a minimum-jerk profile (``t₀ = t_c − 2v/|a|``), which removes most
-   of the threshold's delay.
+   stretch is split at deep speed minima (below ``dip_ratio`` times the smaller
+   neighbouring peak: a slow-down without a stop) and at changes of direction: where
+   the path turns by more than ``corner_angle`` degrees (both sides at least
+   ``corner_length`` long, Douglas–Peucker style), split at the instant the velocity
+   points half-way between the two directions, so that an approach blended into the
+   descent without a pause is still two strokes. Strokes shorter than
+   ``min_stroke_time`` or ``min_stroke_length`` are noise. Onsets and ends at the speed
+   threshold are extrapolated to zero speed along a minimum-jerk profile through the
+   threshold crossing and the movement's speed peak, which removes most of the
+   threshold's delay (a slow correction's most of all).
 4. **Names.** A stroke is *vertical* when its horizontal travel is at most
-   ``vertical_ratio`` times its vertical travel. The vertical downward strokes just
-   before the close, over the grasp point (within ``over_radius``), are the **grasp
-   descent**, everything before them the **approach**; the vertical upward strokes just
-   after the close the **lift**; the vertical downward strokes just before the open, over
-   the release point, the **place**, and the strokes between lift and place the
-   **transport** (with any overshoot and its correction); the vertical upward strokes
-   just after the open the **retreat**. Pauses between segments belong to neither; a
-   hesitation inside a segment stays in it.
+   ``vertical_ratio`` times its vertical travel, *over* the grasp (release) point when
+   both its ends are within ``over_radius`` of it horizontally, and a *correction* of a
+   stroke when it is shorter than ``correction_length`` or than ``correction_fraction``
+   of that stroke, whatever its direction. The **grasp descent** is the last vertical
+   downward stroke over the grasp point before the close after which the hand makes only
+   corrections of it (a 6 mm overshoot and its way back up, say), with the vertical
+   downward strokes over the grasp point just before it (a descent in several strokes,
+   with corrections between them); everything earlier is the **approach** (small strokes
+   before its first real one, a jerk of the operator's hand, are left out). The **lift**
+   mirrors the descent after the close (vertical upward, over the grasp point, with any
+   corrections before it and after it); the **place** and the **retreat** are the same
+   around the open, over the release point, and the **transport** is everything between
+   lift and place (with any overshoot and its correction). Pauses between segments
+   belong to neither; a hesitation inside a segment stays in it.
 
 Users can pass their own time marks instead (``marks``). A recording that cannot be
-segmented raises :class:`SegmentationError` with the reason: no gripper event, a single
-event, motion too short, gaps in the stamps, non-monotonic time, or a segment that is
-not there (no vertical descent before the grasp, ...).
+segmented raises :class:`SegmentationError` with the reason: no close or no open of the
+gripper, two closes, motion too short, gaps in the stamps, non-monotonic time, or a
+segment that is not there (no vertical descent before the close, ...), named; its
+:attr:`~SegmentationError.partial` holds the strokes and events found and the stretch
+of time searched, which ``gdil teach`` plots.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -54,15 +72,6 @@ __all__ = [
 ]
 
 
-class SegmentationError(InvalidInputError):
-    """A recording cannot be segmented; ``reason`` says why (shown to the user)."""
-
-    def __init__(self, recording: str, reason: str) -> None:
-        self.recording = recording
-        self.reason = reason
-        super().__init__(f"recording {recording!r} refused: {reason}")
-
-
 @dataclass(frozen=True)
 class SegmentationConfig:
     """Settings of :func:`segment` (defaults suit 30–1000 Hz Panda recordings).
@@ -72,13 +81,20 @@ class SegmentationConfig:
         still_speed: the hand is still below this TCP speed (m/s).
         dip_ratio: a speed minimum below this fraction of the smaller neighbouring
             peak splits a moving stretch into two strokes.
+        corner_angle: a moving stretch whose path turns by more than this (degrees) is
+            split at the turn (0 disables the split).
+        corner_length: both sides of a turn must be at least this long (m).
         min_stroke_time, min_stroke_length: shorter strokes (s, m) are noise.
         vertical_ratio: a stroke is vertical when horizontal travel ≤ this × vertical.
         over_radius: the vertical strokes of the descent, lift, place and retreat stay
             over the grasp (release) point: both their ends within this horizontal
             distance (m) of the TCP at the gripper event.
+        correction_length, correction_fraction: a stroke shorter than this (m), or than
+            this fraction of the stroke it follows, is a correction of that stroke.
         width_speed: the fingers move when the width changes faster (m/s).
         event_width: a gripper event changes the width by at least this (m).
+        event_merge: width changes in one direction less than this apart (s) are one
+            event.
         max_gap: the largest step between stamps (s) before a recording is refused.
         min_duration: the shortest recording (s).
         min_travel: the shortest TCP path over the recording (m).
@@ -89,12 +105,17 @@ class SegmentationConfig:
     smooth_window: float = 0.1
     still_speed: float = 0.005
     dip_ratio: float = 0.2
+    corner_angle: float = 5.0
+    corner_length: float = 0.02
     min_stroke_time: float = 0.1
-    min_stroke_length: float = 0.005
+    min_stroke_length: float = 0.002
     vertical_ratio: float = 0.5
     over_radius: float = 0.03
+    correction_length: float = 0.02
+    correction_fraction: float = 0.25
     width_speed: float = 0.02
     event_width: float = 0.005
+    event_merge: float = 0.3
     max_gap: float = 0.1
     min_duration: float = 1.0
     min_travel: float = 0.1
@@ -104,12 +125,15 @@ class SegmentationConfig:
         for k in (
             "smooth_window",
             "still_speed",
+            "corner_length",
             "min_stroke_time",
             "min_stroke_length",
             "vertical_ratio",
             "over_radius",
+            "correction_length",
             "width_speed",
             "event_width",
+            "event_merge",
             "max_gap",
             "min_duration",
             "min_travel",
@@ -117,21 +141,35 @@ class SegmentationConfig:
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
                 raise InvalidInputError(f"SegmentationConfig.{k}: must be > 0, got {v!r}")
-        if not 0 <= self.dip_ratio < 1:
-            raise InvalidInputError(
-                f"SegmentationConfig.dip_ratio: must be in [0, 1), got {self.dip_ratio!r}"
-            )
+        for k, hi in (("dip_ratio", 1.0), ("correction_fraction", 1.0), ("corner_angle", 180.0)):
+            v = getattr(self, k)
+            if not (isinstance(v, (int, float)) and 0 <= v < hi):
+                raise InvalidInputError(
+                    f"SegmentationConfig.{k}: must be in [0, {hi:g}), got {v!r}"
+                )
 
 
 @dataclass(frozen=True)
 class Stroke:
-    """One stroke of the hand: times (s), sample range [i0, i1] and its travel (3,)."""
+    """One stroke of the hand.
+
+    Attributes:
+        t0, t1: start and end (s).
+        i0, i1: its sample range [i0, i1].
+        travel: array, shape (3,): end minus start position (m).
+        length: path length (m).
+        segment: the segment it was given (one of :data:`SEGMENTS`), ``"ignored"``
+            (a jerk before the approach) or ``""`` (none: after the retreat, or not
+            reached when a recording is refused).
+    """
 
     t0: float
     t1: float
     i0: int
     i1: int
     travel: np.ndarray
+    length: float = 0.0
+    segment: str = ""
 
     def vertical(self, ratio: float) -> int:
         """+1 vertical upward, −1 vertical downward, 0 not vertical."""
@@ -139,6 +177,16 @@ class Stroke:
         if v == 0 or h > ratio * abs(v):
             return 0
         return 1 if v > 0 else -1
+
+    def describe(self) -> str:
+        """``"3.91–4.30 s: 6 mm up, 2 mm sideways"``."""
+        h, v = float(np.hypot(self.travel[0], self.travel[1])), float(self.travel[2])
+        way = "up" if v > 0 else "down"
+        return f"{self.t0:.2f}–{self.t1:.2f} s: {_mm(abs(v))} {way}, {_mm(h)} sideways"
+
+
+def _mm(x: float) -> str:
+    return f"{1e3 * x:.0f} mm" if x < 0.1 else f"{1e2 * x:.0f} cm"
 
 
 @dataclass(frozen=True)
@@ -157,16 +205,34 @@ class Segmentation:
     """Where the segments of one recording are.
 
     Attributes:
-        boundaries: ``{segment: (start, end)}`` in seconds, in :data:`SEGMENTS` order.
-        events: the gripper actions found (empty with marks).
-        strokes: the strokes found (empty with marks).
+        boundaries: ``{segment: (start, end)}`` in seconds, in :data:`SEGMENTS` order
+            (of a refused recording: the segments found before the refusal).
+        events: the close and the open (empty with marks).
+        strokes: the strokes found, each with the segment it was given (empty with marks).
         source: ``"detected"`` or ``"marks"``.
+        ignored_events: gripper actions set aside (an open before the close, a close
+            after the open).
+        looked: ``{what: (start, end)}``: where a refused recording's missing segment
+            was searched (s).
     """
 
     boundaries: dict[str, tuple[float, float]]
     events: list[GripperAction] = field(default_factory=list)
     strokes: list[Stroke] = field(default_factory=list)
     source: str = "detected"
+    ignored_events: list[GripperAction] = field(default_factory=list)
+    looked: dict[str, tuple[float, float]] = field(default_factory=dict)
+
+
+class SegmentationError(InvalidInputError):
+    """A recording cannot be segmented; ``reason`` says why (shown to the user), and
+    ``partial`` (a :class:`Segmentation` or None) what was found before the refusal."""
+
+    def __init__(self, recording: str, reason: str, partial: Segmentation | None = None) -> None:
+        self.recording = recording
+        self.reason = reason
+        self.partial = partial
+        super().__init__(f"recording {recording!r} refused: {reason}")
 
 
 # ------------------------------------------------------------------ checks
@@ -243,175 +309,410 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(starts.tolist(), stops.tolist(), strict=True))
 
 
+# ------------------------------------------------------------ gripper events
+
+
 def _gripper_actions(
     t: np.ndarray, w: np.ndarray, dt: float, cfg: SegmentationConfig
 ) -> list[GripperAction]:
     ws = _savgol(w, dt, cfg.smooth_window, 0)
     wv = _savgol(w, dt, cfg.smooth_window, 1)
-    runs = _runs(np.abs(wv) > cfg.width_speed)
     merged: list[list[int]] = []
-    for a, b in runs:  # the fingers may stall for a moment on the object
-        if merged and t[a] - t[merged[-1][1]] < 0.1:
+    for a, b in _runs(np.abs(wv) > cfg.width_speed):
+        sign = 1 if wv[a : b + 1].sum() > 0 else -1
+        # one event: the fingers stall for a moment on the object, a slow ramp dips
+        if merged and merged[-1][2] == sign and t[a] - t[merged[-1][1]] < cfg.event_merge:
             merged[-1][1] = b
         else:
-            merged.append([a, b])
+            merged.append([a, b, sign])
     out = []
-    pad = max(1, int(round(0.05 / dt)))
-    for a, b in merged:
-        before = float(np.median(ws[max(0, a - pad) : a + 1]))
-        after = float(np.median(ws[b : b + pad + 1]))
-        if abs(after - before) >= cfg.event_width:
-            kind = "close" if after < before else "open"
-            out.append(GripperAction(kind, float(t[a]), float(t[b]), before, after))
+    pad = max(1, int(round(0.1 / dt)))
+    for k, (a, b, _) in enumerate(merged):
+        lo = merged[k - 1][1] if k > 0 else 0
+        hi = merged[k + 1][0] if k + 1 < len(merged) else len(t) - 1
+        # the levels on either side, past the slow tails of the ramp
+        before = float(np.median(ws[max(lo, a - 2 * pad) : max(lo, a - pad // 2) + 1]))
+        after = float(np.median(ws[min(hi, b + pad // 2) : min(hi, b + 2 * pad) + 1]))
+        change = after - before
+        if abs(change) < cfg.event_width:
+            continue
+        # the event runs from where the width leaves the level before to where it
+        # reaches the level after (5 % of the change, 0.5 mm at least)
+        tol = max(0.05 * abs(change), 5e-4)
+        i0, i1 = a, b
+        while i0 > lo and abs(ws[i0 - 1] - before) > tol:
+            i0 -= 1
+        while i1 < hi and abs(ws[i1 + 1] - after) > tol:
+            i1 += 1
+        kind = "close" if change < 0 else "open"
+        out.append(GripperAction(kind, float(t[i0]), float(t[i1]), before, after))
     return out
 
 
-def _strokes(
-    t: np.ndarray, P: np.ndarray, dt: float, cfg: SegmentationConfig
-) -> tuple[list[Stroke], np.ndarray]:
-    V = _savgol(P, dt, cfg.smooth_window, 1)
+def _pick_events(
+    name: str, events: list[GripperAction], w: np.ndarray, cfg: SegmentationConfig
+) -> tuple[GripperAction, GripperAction, list[GripperAction]]:
+    """The close and the open of the pick-and-place, and the actions set aside.
+
+    An open before the first close readies the gripper; a close after the last open
+    is the operator tidying up. Neither is part of the task."""
+    kinds = [e.action for e in events]
+    first_close = kinds.index("close") if "close" in kinds else len(kinds)
+    last_open = len(kinds) - 1 - kinds[::-1].index("open") if "open" in kinds else -1
+    ignored = [e for k, e in enumerate(events) if k < first_close or k > last_open]
+    task = [e for k, e in enumerate(events) if first_close <= k <= last_open]
+    partial = Segmentation({}, task, ignored_events=ignored)
+
+    def at(es: list[GripperAction]) -> str:
+        return ", ".join(f"{e.action} at {e.t0:.2f} s" for e in es)
+
+    if not events:
+        raise SegmentationError(
+            name,
+            f"no gripper event: the width stays within {w.min():.4f}–{w.max():.4f} m (an "
+            f"event changes it by ≥ {cfg.event_width} m), so the grasp descent, lift, "
+            "transport and place cannot be told apart; record the gripper, or pass marks",
+            partial,
+        )
+    if "close" not in kinds:
+        raise SegmentationError(
+            name,
+            f"no close: the gripper only opens ({at(events)}), so the take has no grasp: "
+            "no grasp descent, lift or transport; record the whole pick, or pass marks",
+            partial,
+        )
+    if last_open < first_close:
+        c = events[first_close]
+        raise SegmentationError(
+            name,
+            f"no open after the close at {c.t0:.2f} s: the object is never released, so the "
+            "take has no place or retreat; record until the gripper opens, or pass marks",
+            partial,
+        )
+    closes = [e for e in task if e.action == "close"]
+    if len(task) != 2:
+        raise SegmentationError(
+            name,
+            f"{len(closes)} closes and {len(task) - len(closes)} opens ({at(task)}): one "
+            "take teaches one pick-and-place (one close, then one open), so which lift and "
+            "transport belong to the grasp is ambiguous; split the recording or pass marks",
+            partial,
+        )
+    return task[0], task[1], ignored
+
+
+# ------------------------------------------------------------------ strokes
+
+
+def _dips(s: np.ndarray, ratio: float) -> list[int]:
+    """Indices of deep speed minima of one moving stretch (speeds ``s``)."""
+    if ratio <= 0 or len(s) < 5:
+        return []
+    mins = np.flatnonzero((s[1:-1] < s[:-2]) & (s[1:-1] <= s[2:])) + 1
+    right_max = np.maximum.accumulate(s[::-1])[::-1]
+    cuts, last = [], 0
+    for i in mins:
+        if s[i] < ratio * min(s[last:i].max(), right_max[i]):
+            cuts.append(int(i))
+            last = int(i)
+    return cuts
+
+
+def _corners(Ps: np.ndarray, U: np.ndarray, i0: int, i1: int, cfg: SegmentationConfig) -> list[int]:
+    """Indices in (i0, i1) where the path turns by more than ``corner_angle``.
+
+    The candidate is the sample farthest from the chord (Douglas–Peucker); a turn is
+    kept when both sides are ``corner_length`` long and their chords differ by more than
+    the angle, and is moved to where the unit velocity ``U`` points half-way between
+    the two chords (the middle of a blend). Both sides are searched again."""
+    if cfg.corner_angle <= 0 or i1 - i0 < 4:
+        return []
+    seg = Ps[i0 : i1 + 1]
+    a, b = seg[0], seg[-1]
+    d = b - a
+    dd = float(d @ d)
+    u = np.clip((seg - a) @ d / dd, 0.0, 1.0) if dd > 1e-12 else np.zeros(len(seg))
+    dist = np.linalg.norm(seg - (a + u[:, None] * d), axis=1)
+    m = i0 + int(np.argmax(dist))
+    c1, c2 = Ps[m] - a, b - Ps[m]
+    n1, n2 = float(np.linalg.norm(c1)), float(np.linalg.norm(c2))
+    if min(n1, n2) < cfg.corner_length or dist[m - i0] < 0.003:  # 3 mm: above noise
+        return []
+    cos = float(c1 @ c2) / (n1 * n2)
+    if np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) < cfg.corner_angle:
+        return []
+    score = U[i0 + 1 : i1] @ (c1 / n1) - U[i0 + 1 : i1] @ (c2 / n2)  # > 0 along the first
+    cross = np.flatnonzero((score[:-1] > 0) & (score[1:] <= 0))
+    if len(cross):
+        k = cross[np.argmin(np.abs(cross + i0 + 1 - m))]
+        k = k if abs(score[k]) <= abs(score[k + 1]) else k + 1
+        m = i0 + 1 + int(k)
+    if m - i0 < 2 or i1 - m < 2:
+        return []
+    return [*_corners(Ps, U, i0, m, cfg), m, *_corners(Ps, U, m, i1, cfg)]
+
+
+def _strokes(t: np.ndarray, Ps: np.ndarray, V: np.ndarray, cfg: SegmentationConfig) -> list[Stroke]:
     speed = np.linalg.norm(V, axis=1)
-    acc = np.gradient(speed, t)
-    pieces: list[tuple[int, int]] = []
+    U = V / np.maximum(speed, 1e-12)[:, None]
+    step = np.r_[0.0, np.linalg.norm(np.diff(Ps, axis=0), axis=1)]
+    path = np.cumsum(step)
+    # pieces: (i0, i1, start at a threshold crossing?, end at one?)
+    pieces: list[tuple[int, int, bool, bool]] = []
     for a, b in _runs(speed > cfg.still_speed):
-        cuts = [a]
-        if cfg.dip_ratio > 0 and b - a > 4:
-            s = speed[a : b + 1]
-            mins = np.flatnonzero((s[1:-1] < s[:-2]) & (s[1:-1] <= s[2:])) + 1
-            for i in mins:
-                left, right = s[cuts[-1] - a : i].max(), s[i:].max()
-                if s[i] < cfg.dip_ratio * min(left, right):
-                    cuts.append(a + int(i))
-        cuts.append(b)
-        pieces += list(zip(cuts[:-1], cuts[1:], strict=True))
-    kept = []
-    for i0, i1 in pieces:
-        length = float(np.sum(np.linalg.norm(np.diff(P[i0 : i1 + 1], axis=0), axis=1)))
-        if t[i1] - t[i0] >= cfg.min_stroke_time and length >= cfg.min_stroke_length:
-            kept.append((i0, i1))
+        cuts = [a, *(a + i for i in _dips(speed[a : b + 1], cfg.dip_ratio)), b]
+        for k, (c0, c1) in enumerate(zip(cuts[:-1], cuts[1:], strict=True)):
+            long_enough = t[c1] - t[c0] >= cfg.min_stroke_time
+            if long_enough and path[c1] - path[c0] >= cfg.min_stroke_length:
+                edges = [c0, *_corners(Ps, U, c0, c1, cfg), c1]
+                for j, (e0, e1) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+                    first = k == 0 and j == 0
+                    last = k == len(cuts) - 2 and j == len(edges) - 2
+                    pieces.append((e0, e1, first, last))
 
-    def rest(a: int, b: int) -> float:
-        """Where the hand rests between samples a and b: the speed minimum of a short
-        stop (two strokes meeting), the middle of a pause."""
-        if t[b] - t[a] < 0.3:
-            return float(t[a + int(np.argmin(speed[a : b + 1]))])
-        return 0.5 * float(t[a] + t[b])
+    def onset(idx: np.ndarray) -> float | None:
+        """Where the movement starting at ``idx[0]`` (the first sample above the
+        threshold, ``idx`` running into the stroke) left zero speed, on a minimum-jerk
+        profile through the threshold crossing and the movement's speed peak:
+        v/v_peak = 16 x²(1 − x)² at x = (t − t₀)/T, the peak at x = ½."""
+        j0 = int(idx[0])
+        run = speed[idx]
+        # the movement: up to where the speed falls below half its running peak
+        stop = np.flatnonzero(run < 0.5 * np.maximum.accumulate(run))
+        top = int(np.argmax(run[: stop[0] if len(stop) else len(run)]))
+        v_pk, v0 = float(run[top]), float(run[0])
+        step = int(idx[1] - idx[0]) if len(idx) > 1 else 1
+        jp = j0 - step  # the sample before the crossing, still below the threshold
+        if not (0 <= jp < len(t)) or v_pk <= cfg.still_speed or v0 <= speed[jp]:
+            return None
+        tc = t[jp] + (cfg.still_speed - speed[jp]) / (v0 - speed[jp]) * (t[j0] - t[jp])
+        x = 0.5 * (1.0 - np.sqrt(1.0 - np.sqrt(cfg.still_speed / v_pk)))
+        T = abs(float(t[int(idx[top])]) - tc) / (0.5 - x)
+        return float(tc - np.sign(t[j0] - t[jp]) * x * T)
 
-    strokes = []
-    for k, (i0, i1) in enumerate(kept):
-        t0, t1 = float(t[i0]), float(t[i1])
-        if cfg.onset_extrapolation:
-            # Min-jerk speed rises as (t − t₀)²: v/v' = (t − t₀)/2 at the crossing;
-            # never back past where the hand rested before (after) the stroke.
-            lo = rest(kept[k - 1][1], i0) if k > 0 else float(t[0])
-            hi = rest(i1, kept[k + 1][0]) if k + 1 < len(kept) else float(t[-1])
-            peak = speed[i0 : i1 + 1].max()
-            if acc[i0] > 0 and speed[i0] < 0.5 * peak:
-                t0 = max(lo, t0 - min(2 * speed[i0] / acc[i0], 0.2))
-            if acc[i1] < 0 and speed[i1] < 0.5 * peak:
-                t1 = min(hi, t1 + min(2 * speed[i1] / -acc[i1], 0.2))
-        strokes.append(Stroke(float(t0), float(t1), i0, i1, P[i1] - P[i0]))
-    return strokes, speed
-
-
-def _run(
-    strokes: list[Stroke],
-    P: np.ndarray,
-    sign: int,
-    at: np.ndarray,
-    cfg: SegmentationConfig,
-    from_end: bool,
-) -> list[Stroke]:
-    """The consecutive vertical strokes of direction ``sign`` at one end of ``strokes``
-    that stay over the point ``at`` (3,) (horizontally within ``cfg.over_radius``)."""
-    seq = strokes[::-1] if from_end else strokes
-    out = []
-    for s in seq:
-        far = max(np.hypot(*(P[i, :2] - at[:2])) for i in (s.i0, s.i1))
-        if s.vertical(cfg.vertical_ratio) != sign or far > cfg.over_radius:
-            break
-        out.append(s)
-    return out[::-1] if from_end else out
+    t0s = [float(t[p[0]]) for p in pieces]
+    t1s = [float(t[p[1]]) for p in pieces]
+    if cfg.onset_extrapolation:
+        for k, (i0, i1, at_rise, at_fall) in enumerate(pieces):
+            if at_rise:
+                z = onset(np.arange(i0, i1 + 1))
+                if z is not None:
+                    t0s[k] = min(t0s[k], max(z, t0s[k] - 0.2))
+            if at_fall:
+                z = onset(np.arange(i1, i0 - 1, -1))
+                if z is not None:
+                    t1s[k] = max(t1s[k], min(z, t1s[k] + 0.2))
+        # never back past where the neighbour was still moving; strokes meeting in a
+        # short stop meet half-way between their extrapolated ends
+        for k in range(len(pieces) - 1):
+            t1s[k] = min(t1s[k], float(t[pieces[k + 1][0]]))
+            t0s[k + 1] = max(t0s[k + 1], float(t[pieces[k][1]]))
+            if t1s[k] > t0s[k + 1]:
+                t1s[k] = t0s[k + 1] = 0.5 * (t1s[k] + t0s[k + 1])
+        t0s[0], t1s[-1] = max(t0s[0], float(t[0])), min(t1s[-1], float(t[-1]))
+    return [
+        Stroke(t0s[k], t1s[k], i0, i1, Ps[i1] - Ps[i0], float(path[i1] - path[i0]))
+        for k, (i0, i1, _, _) in enumerate(pieces)
+    ]
 
 
-def _detect(rec: Recording, P: np.ndarray, cfg: SegmentationConfig) -> Segmentation:
-    t = rec.t
+# ------------------------------------------------------------------- names
+
+
+class _Namer:
+    """Names the strokes between the events (step 4 of the module docs)."""
+
+    def __init__(self, Ps: np.ndarray, cfg: SegmentationConfig) -> None:
+        self.Ps, self.cfg = Ps, cfg
+
+    def over(self, s: Stroke, at: np.ndarray) -> bool:
+        r = self.cfg.over_radius
+        return all(np.hypot(*(self.Ps[i, :2] - at[:2])) <= r for i in (s.i0, s.i1))
+
+    def small(self, s: Stroke, ref: Stroke) -> bool:
+        """``s`` is a correction of ``ref``."""
+        cfg = self.cfg
+        return s.length < max(cfg.correction_length, cfg.correction_fraction * ref.length)
+
+    def vertical_run(
+        self, strokes: list[Stroke], sign: int, at: np.ndarray, at_end: bool
+    ) -> list[Stroke]:
+        """The vertical segment (direction ``sign``, over ``at``) at the event end of
+        ``strokes``: the end (``at_end``: descent, place) or the start (lift, retreat).
+
+        Walking away from the event: the main stroke is the first vertical one over
+        ``at`` before which (nearer the event) there are only corrections of it; the
+        vertical strokes over ``at`` beyond it, and corrections between two of them,
+        join it. After the segment in time (lift, retreat), its corrections join it too.
+        """
+        seq = strokes[::-1] if at_end else strokes
+
+        def ok(s: Stroke) -> bool:
+            return s.vertical(self.cfg.vertical_ratio) == sign and self.over(s, at)
+
+        main = next(
+            (k for k, s in enumerate(seq) if ok(s) and all(self.small(x, s) for x in seq[:k])),
+            None,
+        )
+        if main is None:
+            return []
+        ref, j = seq[main], main + 1
+        while j < len(seq):
+            if ok(seq[j]):
+                j += 1
+            elif self.small(seq[j], ref) and j + 1 < len(seq) and ok(seq[j + 1]):
+                j += 2
+            elif not at_end and self.small(seq[j], ref):
+                j += 1  # a correction after the lift (retreat) is the lift's
+            else:
+                break
+        run = seq[:j]
+        return run[::-1] if at_end else run
+
+
+def _uniform(t: np.ndarray, *xs: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Samples at irregular stamps (ROS messages published with jitter, a few dropped)
+    interpolated onto a regular grid at the median step, where the Savitzky–Golay
+    filter applies; regular stamps are returned as they are."""
+    steps = np.diff(t)
+    dt = float(np.median(steps))
+    if steps.max() - steps.min() <= 0.25 * dt:
+        return (t, *xs)
+    grid = t[0] + dt * np.arange(int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1)
+    out = [
+        np.interp(grid, t, x)
+        if x.ndim == 1
+        else np.stack([np.interp(grid, t, c) for c in x.T], axis=1)
+        for x in xs
+    ]
+    return (grid, *out)
+
+
+def _detect(rec: Recording, P_rec: np.ndarray, cfg: SegmentationConfig) -> Segmentation:
+    t, P, width = _uniform(rec.t, P_rec, rec.gripper_width)
     dt = float(np.median(np.diff(t)))
-    travel = float(
-        np.sum(np.linalg.norm(np.diff(_savgol(P, dt, cfg.smooth_window, 0), axis=0), axis=1))
-    )
+    Ps = _savgol(P, dt, cfg.smooth_window, 0)
+    travel = float(np.sum(np.linalg.norm(np.diff(Ps, axis=0), axis=1)))
     if travel < cfg.min_travel:
         raise SegmentationError(
             rec.name,
             f"motion too short: the TCP travels {travel:.3f} m (min_travel {cfg.min_travel} m)",
         )
-    events = _gripper_actions(t, rec.gripper_width, dt, cfg)
-    if not events:
-        w = rec.gripper_width
+    events = _gripper_actions(t, width, dt, cfg)
+    V = _savgol(P, dt, cfg.smooth_window, 1)
+    strokes = _strokes(t, Ps, V, cfg)
+    sample = np.clip(np.searchsorted(rec.t, t - 1e-9), 0, len(rec.t) - 1)
+
+    def out(s: Stroke, segment: str) -> Stroke:
+        """A stroke as the user sees it: named, its indices the recording's samples."""
+        return replace(s, i0=int(sample[s.i0]), i1=int(sample[s.i1]), segment=segment)
+
+    namer = _Namer(Ps, cfg)
+    try:
+        close, open_, ignored = _pick_events(rec.name, events, width, cfg)
+    except SegmentationError as exc:
         raise SegmentationError(
             rec.name,
-            f"no gripper event: the width stays within {w.min():.4f}–{w.max():.4f} m "
-            f"(an event changes it by ≥ {cfg.event_width} m); record the gripper, or pass marks",
-        )
-    kinds = [e.action for e in events]
-    if len(events) == 1:
-        e = events[0]
-        raise SegmentationError(
-            rec.name,
-            f"a single gripper event ({e.action} at {e.t0:.2f} s): a pick-and-place needs a "
-            "close and, later, an open",
-        )
-    if kinds != ["close", "open"]:
-        desc = ", ".join(f"{e.action} at {e.t0:.2f} s" for e in events)
-        raise SegmentationError(
-            rec.name,
-            f"gripper events {desc}: expected one close then one open (one pick-and-place "
-            "per recording); split the recording or pass marks",
-        )
-    close, open_ = events
-    strokes, _ = _strokes(t, P, dt, cfg)
+            exc.reason,
+            replace(exc.partial or Segmentation({}), strokes=[out(s, "") for s in strokes]),
+        ) from None
     # Strokes are sorted by their midpoints against the events' midpoints: robust to
     # a fraction of a second of disagreement between the two signals' edges.
     mc, mo = 0.5 * (close.t0 + close.t1), 0.5 * (open_.t0 + open_.t1)
-    at_grasp = P[min(int(np.searchsorted(t, mc)), len(t) - 1)]
-    at_release = P[min(int(np.searchsorted(t, mo)), len(t) - 1)]
+    at_grasp = Ps[min(int(np.searchsorted(t, close.t0)), len(t) - 1)]
+    at_release = Ps[min(int(np.searchsorted(t, open_.t0)), len(t) - 1)]
     mid = [0.5 * (s.t0 + s.t1) for s in strokes]
     before = [s for s, m in zip(strokes, mid, strict=True) if m < mc]
     between = [s for s, m in zip(strokes, mid, strict=True) if mc <= m < mo]
     after = [s for s, m in zip(strokes, mid, strict=True) if m >= mo]
+    runs: dict[str, list[Stroke]] = {}
+    span = (float(t[0]), float(t[-1]))
 
-    def need(run: list[Stroke], what: str) -> list[Stroke]:
-        if not run:
-            raise SegmentationError(rec.name, what)
-        return run
+    def refuse(what: str, reason: str, window: tuple[float, float]) -> SegmentationError:
+        label = {id(s): name for name, run in runs.items() for s in run}
+        partial = Segmentation(
+            {n: (r[0].t0, r[-1].t1) for n, r in runs.items()},
+            [close, open_],
+            [out(s, label.get(id(s), "")) for s in strokes],
+            ignored_events=ignored,
+            looked={what: window},
+        )
+        return SegmentationError(rec.name, reason, partial)
 
-    descent = need(
-        _run(before, P, -1, at_grasp, cfg, True),
-        f"no vertical descent before the gripper closed at {close.t0:.2f} s",
+    def last(run: list[Stroke], n: int = 2) -> str:
+        return "; ".join(s.describe() for s in run[-n:][::-1]) or "none"
+
+    def first(run: list[Stroke], n: int = 2) -> str:
+        return "; ".join(s.describe() for s in run[:n]) or "none"
+
+    rule = (
+        f"a vertical stroke (sideways ≤ {cfg.vertical_ratio:g} × {{}}) within "
+        f"{_mm(cfg.over_radius)} of the {{}} point"
     )
-    approach = need(
-        before[: len(before) - len(descent)],
-        f"no approach before the descent at {descent[0].t0:.2f} s",
-    )
-    lift = need(
-        _run(between, P, +1, at_grasp, cfg, False),
-        f"no vertical lift after the gripper closed at {close.t1:.2f} s",
-    )
-    place = need(
-        _run(between[len(lift) :], P, -1, at_release, cfg, True),
-        f"no vertical place descent before the gripper opened at {open_.t0:.2f} s",
-    )
-    transport = need(
-        between[len(lift) : len(between) - len(place)],
-        "no transport between the lift and the place descent",
-    )
-    retreat = need(
-        _run(after, P, +1, at_release, cfg, False),
-        f"no vertical retreat after the gripper opened at {open_.t1:.2f} s",
-    )
-    runs = (approach, descent, lift, transport, place, retreat)
-    bounds = {name: (run[0].t0, run[-1].t1) for name, run in zip(SEGMENTS, runs, strict=True)}
-    return Segmentation(bounds, list(events), strokes, "detected")
+    descent = namer.vertical_run(before, -1, at_grasp, at_end=True)
+    if not descent:
+        raise refuse(
+            "grasp_descent",
+            f"no grasp descent before the gripper closed at {close.t0:.2f} s: the last strokes "
+            f"before it ({last(before)}) are not {rule.format('down', 'grasp')} followed only "
+            "by corrections of it",
+            (before[0].t0 if before else span[0], close.t0),
+        )
+    runs["grasp_descent"] = descent
+    approach = before[: len(before) - len(descent)]
+    k0 = next((k for k, s in enumerate(approach) if s.length >= cfg.correction_length), None)
+    if k0 is None:
+        raise refuse(
+            "approach",
+            f"no approach before the grasp descent at {descent[0].t0:.2f} s: the hand makes no "
+            f"stroke of {_mm(cfg.correction_length)} or more before it",
+            (span[0], descent[0].t0),
+        )
+    jerks, approach = approach[:k0], approach[k0:]
+    runs = {"approach": approach, **runs}
+    lift = namer.vertical_run(between, +1, at_grasp, at_end=False)
+    if not lift:
+        raise refuse(
+            "lift",
+            f"no lift after the gripper closed at {close.t1:.2f} s: the first strokes after it "
+            f"({first(between)}) are not {rule.format('up', 'grasp')}",
+            (close.t1, open_.t0),
+        )
+    runs["lift"] = lift
+    rest = between[len(lift) :]
+    place = namer.vertical_run(rest, -1, at_release, at_end=True)
+    if not place:
+        raise refuse(
+            "place",
+            f"no place descent before the gripper opened at {open_.t0:.2f} s: the last strokes "
+            f"before it ({last(rest)}) are not {rule.format('down', 'release')} followed only "
+            "by corrections of it",
+            (lift[-1].t1, open_.t0),
+        )
+    transport = rest[: len(rest) - len(place)]
+    if not transport:
+        raise refuse(
+            "transport",
+            f"no transport between the lift (ends {lift[-1].t1:.2f} s) and the place descent "
+            f"(starts {place[0].t0:.2f} s): the object is put down where it was picked",
+            (lift[-1].t1, place[0].t0),
+        )
+    runs["transport"] = transport
+    runs["place"] = place
+    retreat = namer.vertical_run(after, +1, at_release, at_end=False)
+    if not retreat:
+        raise refuse(
+            "retreat",
+            f"no retreat after the gripper opened at {open_.t1:.2f} s: the first strokes after "
+            f"it ({first(after)}) are not {rule.format('up', 'release')}",
+            (open_.t1, span[1]),
+        )
+    runs["retreat"] = retreat
+    label = {id(s): name for name, run in runs.items() for s in run}
+    label.update({id(s): "ignored" for s in jerks})
+    named = [out(s, label.get(id(s), "")) for s in strokes]
+    bounds = {name: (runs[name][0].t0, runs[name][-1].t1) for name in SEGMENTS}
+    return Segmentation(bounds, [close, open_], named, "detected", ignored)
 
 
 def _from_marks(rec: Recording, marks: object) -> Segmentation:
