@@ -112,6 +112,10 @@ def test_boundaries_within_a_tenth_of_a_second_of_the_script(recorded, robot):
             got = seg.boundaries[name]
             worst = max(worst, abs(got[0] - a), abs(got[1] - b))
             assert abs(got[0] - a) < 0.1 and abs(got[1] - b) < 0.1, (path.name, name, got, (a, b))
+        P = read_recording(path).tcp_poses(robot)[:, :3, 3]
+        for name, (a, b) in seg.boundaries.items():  # the segment end points
+            for t_, v in zip((a, b), tk.via[name], strict=True):
+                assert np.linalg.norm(P[min(np.searchsorted(tk.t, t_), len(P) - 1)] - v) < 0.01
     assert worst > 0  # detected, not copied
 
 
@@ -135,9 +139,9 @@ def test_every_refusal_has_its_reason(takes):
     n = len(tk.t)
     assert "no gripper event" in _refusal(_rec(tk, gripper_width=np.full(n, 0.08)))
     closed = np.where(tk.t > tk.events["close"], 0.04, 0.08)
-    assert "a single gripper event (close" in _refusal(_rec(tk, gripper_width=closed))
+    assert "no open after the close at" in _refusal(_rec(tk, gripper_width=closed))
     twice = np.where((tk.t > 3.5) & (tk.t < 5) | (tk.t > 6) & (tk.t < 8), 0.04, 0.08)
-    assert "expected one close then one open" in _refusal(_rec(tk, gripper_width=twice))
+    assert "2 closes and 2 opens" in _refusal(_rec(tk, gripper_width=twice))
     k = n // 20
     assert "motion too short: 0." in _refusal(
         _rec(tk, t=tk.t[:k], q=tk.q[:k], gripper_width=tk.width[:k])
@@ -155,9 +159,7 @@ def test_every_refusal_has_its_reason(takes):
     assert "non-monotonic time" in _refusal(_rec(tk, t=t))
     # no descent: the hand never comes down to the object before the fingers close
     early = np.where((tk.t > 1.0) & (tk.t < tk.events["open"]), 0.04, 0.08)
-    assert "no vertical descent before the gripper closed" in _refusal(
-        _rec(tk, gripper_width=early)
-    )
+    assert "no grasp descent before the gripper closed" in _refusal(_rec(tk, gripper_width=early))
 
 
 def test_user_marks_replace_detection(takes):
@@ -259,7 +261,10 @@ def test_cli_teach(recorded, tmp_path, capsys):
     out = capsys.readouterr().out
     assert rc == 0 and "| take0 | marks |" in out and "| take1 | detected |" in out
     assert "gdil demo --demos" in out
-    assert main(["teach", paths[0], "--out", str(tmp_path / "e"), "--no-plots"]) == 1
+    assert main(["teach", paths[0], "--out", str(tmp_path / "e"), "--no-plot"]) == 1
+    assert not (tmp_path / "e" / "plots").exists()
+    assert main(["teach", paths[0], "--out", str(tmp_path / "g"), "--plot"]) == 1
+    assert (tmp_path / "g" / "plots" / f"{recorded[0][0].stem}.png").exists()
     bad = tmp_path / "bad.json"
     bad.write_text("[1, 2")
     assert main(["teach", paths[0], "--out", str(tmp_path / "f"), "--marks", str(bad)]) == 2

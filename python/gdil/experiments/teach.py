@@ -20,9 +20,10 @@ def add_parser(sub: Any) -> None:
         help="segment kinesthetic-teaching recordings into per-segment demonstrations",
         description="Read teaching recordings (ROS 1 .bag, ROS 2 bag directories or .db3/.mcap, "
         "or CSV of t, 7 joint angles, gripper_width), find approach, grasp descent, lift, "
-        "transport, place and retreat in each (gripper events, pauses and vertical strokes), "
-        "and write DIR/<segment>/<recording>.npz, a plot per recording (DIR/plots) and "
-        "DIR/teach.json. A recording that cannot be segmented is refused with the reason; "
+        "transport, place and retreat in each (gripper events, pauses and vertical strokes; "
+        "corrections, blends and hesitations allowed), and write DIR/<segment>/<recording>.npz, "
+        "a plot per recording (DIR/plots) and DIR/teach.json. A recording that lacks a "
+        "segment is refused with the reason, naming it; "
         "the others are still written; an unreadable file is refused the same way. Learn with "
         "gdil demo --demos DIR or gdil "
         "bench --demos DIR. Exit status 0 when at least two recordings were accepted (TS-RIL "
@@ -34,7 +35,8 @@ def add_parser(sub: Any) -> None:
         "--marks",
         default=None,
         help="JSON file of your own segment times: {recording stem: {segment: [start, end]}} "
-        "or {stem: [7 boundary times]} (s from the recording's first sample)",
+        "or {stem: [7 boundary times]} (s from the recording's first sample); a teach.json "
+        "of an earlier run, edited, works too (its boundaries are used)",
     )
     p.add_argument("--joint-topic", default=None, help="arm JointState topic (/joint_states)")
     p.add_argument(
@@ -50,7 +52,16 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--base-frame", default="panda_link0", help="robot base frame in tf")
     p.add_argument("--no-tf", action="store_true", help="TCP from forward kinematics always")
-    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument(
+        "--plot",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="write DIR/plots/<recording>.png (default on): the TCP path by segment, the "
+        "gripper width, the TCP height and speed with every stroke, gripper event and "
+        "boundary marked; for a refused recording too, with where the missing segment was "
+        "searched",
+    )
+    p.add_argument("--no-plots", dest="plot", action="store_false", help=argparse.SUPPRESS)
 
 
 def _marks(path: str | None) -> dict[str, Any] | None:
@@ -77,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         out,
         robot=panda(),
         marks=marks,
-        plots=not args.no_plots,
+        plots=args.plot,
         read_options=read,
     )
     print(res.report())

@@ -10,9 +10,11 @@ transport, place and retreat (:mod:`gdil.learn.segmentation`), and writes
   whole ``{segment: [Demonstration, ...]}`` set for :meth:`gdil.TSRIL.fit` and the
   main job (``gdil demo --demos DIR``);
 * ``DIR/plots/<recording-stem>.png``: the TCP path coloured by segment, the gripper
-  width and the TCP speed with the detected boundaries;
-* ``DIR/teach.json``: per recording the boundaries, the gripper events, or the reason
-  it was refused.
+  width, the TCP height and speed with every stroke, event and boundary marked (for a
+  refused recording too, with where the missing segment was searched);
+* ``DIR/teach.json``: per recording the boundaries, the gripper events (start and end),
+  the strokes with the segment each was given, or the reason it was refused. Edited,
+  it can be passed back as the marks of a rerun (``gdil teach --marks DIR/teach.json``).
 
 A recording that cannot be segmented is refused with its reason and the others are
 still used; a refused recording's demonstrations from an earlier run are removed, so
@@ -127,6 +129,9 @@ class TeachResult:
         written: the demonstration files written.
         plots: the plots written.
         removed: stale demonstration files of refused recordings that were removed.
+        partial: ``{recording name: Segmentation}``: what was found in each recording
+            refused by the segmentation (strokes, events, where the missing segment
+            was searched).
     """
 
     demonstrations: dict[str, list[Demonstration]] = field(default_factory=dict)
@@ -135,6 +140,7 @@ class TeachResult:
     written: list[Path] = field(default_factory=list)
     plots: list[Path] = field(default_factory=list)
     removed: list[Path] = field(default_factory=list)
+    partial: dict[str, Segmentation] = field(default_factory=dict)
 
     @property
     def accepted(self) -> list[str]:
@@ -156,6 +162,40 @@ class TeachResult:
         if 0 < n < 2:
             lines.append("TS-RIL needs at least 2 demonstrations per segment: record more.")
         return "\n".join(lines)
+
+
+def _events_json(seg: Segmentation) -> dict[str, Any]:
+    """The gripper events (used and set aside) and the named strokes, for teach.json."""
+
+    def ev(es: list[Any]) -> list[dict[str, Any]]:
+        return [{"action": e.action, "start": round(e.t0, 4), "end": round(e.t1, 4)} for e in es]
+
+    out: dict[str, Any] = {"gripper_events": ev(seg.events)}
+    if seg.ignored_events:
+        out["ignored_gripper_events"] = ev(seg.ignored_events)
+    if seg.strokes:
+        out["strokes"] = [
+            {
+                "start": round(s.t0, 4),
+                "end": round(s.t1, 4),
+                "segment": s.segment,
+                "length_m": round(s.length, 4),
+            }
+            for s in seg.strokes
+        ]
+    return out
+
+
+def _teach_entry(entry: object) -> bool:
+    """``entry`` is a recording's entry of a teach.json."""
+    return isinstance(entry, Mapping) and ("boundaries" in entry or "refused" in entry)
+
+
+def _marks_of(entry: object) -> object:
+    """Marks for one recording: as given, or the boundaries of its teach.json entry (so
+    that an edited teach.json can be passed back as ``--marks``); None for a refused
+    recording's entry."""
+    return entry.get("boundaries") if _teach_entry(entry) else entry  # type: ignore[union-attr]
 
 
 def _atomic_json(path: Path, obj: object) -> None:
@@ -183,7 +223,9 @@ def teach(
         config: :class:`SegmentationConfig`.
         robot: the robot model for FK (e.g. :func:`gdil.robot.franka.panda`).
         marks: ``{recording name (file stem): marks}``: the user's own segment times
-            for those recordings (see :func:`gdil.learn.segmentation.segment`).
+            for those recordings (see :func:`gdil.learn.segmentation.segment`); an
+            entry may also be the recording's entry of a ``teach.json`` (its
+            ``boundaries`` are used, a refused entry is detected again).
         plots: write one PNG per recording.
         read_options: keyword arguments of :func:`read_recording` (topics, joint names).
         cut_pauses: hesitations inside a segment longer than this (s) are cut out of
@@ -215,7 +257,8 @@ def teach(
             f"recordings: several recordings are named {dup}; the demonstrations are named "
             "after the file stem, so rename the files"
         )
-    unknown = sorted(set(marks) - set(names))
+    # teach.json entries of recordings not given this time are left alone
+    unknown = sorted(k for k in set(marks) - set(names) if not _teach_entry(marks[k]))
     if unknown:
         raise InvalidInputError(f"marks: no recording named {unknown}; recordings: {names}")
     out = None if out_dir is None else Path(out_dir)
@@ -224,21 +267,27 @@ def teach(
             (out / s).mkdir(parents=True, exist_ok=True)
     summary: dict[str, Any] = {}
     for name, rec, read_error in recs:
-        seg = None
+        seg = partial = None
         if rec is None:
             res.refused[name] = read_error or "unreadable"
         else:
             try:
-                seg = segment(rec, cfg, robot=robot, marks=marks.get(name))
+                seg = segment(rec, cfg, robot=robot, marks=_marks_of(marks.get(name)))
                 demos = demonstrations_from(rec, seg, robot, cut_pauses=cut_pauses)
             except SegmentationError as exc:
                 res.refused[name] = exc.reason
-                seg = None
+                seg, partial = None, exc.partial
             except InvalidInputError as exc:  # bad marks
                 res.refused[name] = str(exc)
                 seg = None
         if seg is None:
             summary[name] = {"refused": res.refused[name]}
+            if partial is not None:
+                res.partial[name] = partial
+                summary[name].update(_events_json(partial))
+                summary[name]["searched"] = {
+                    k: [round(a, 4), round(b, 4)] for k, (a, b) in partial.looked.items()
+                }
             if out is not None:
                 for s in SEGMENTS:
                     stale = out / s / f"{name}.npz"
@@ -256,16 +305,18 @@ def teach(
                 "boundaries": {
                     k: [round(a, 4), round(b, 4)] for k, (a, b) in seg.boundaries.items()
                 },
-                "gripper_events": [
-                    {"action": e.action, "start": round(e.t0, 4), "end": round(e.t1, 4)}
-                    for e in seg.events
-                ],
+                **_events_json(seg),
             }
         if out is not None and plots and rec is not None:
             (out / "plots").mkdir(exist_ok=True)
             res.plots.append(
                 plot_recording(
-                    rec, seg, robot, out / "plots" / f"{name}.png", res.refused.get(name)
+                    rec,
+                    seg or partial,
+                    robot,
+                    out / "plots" / f"{name}.png",
+                    res.refused.get(name),
+                    config=cfg,
                 )
             )
     if out is not None:
