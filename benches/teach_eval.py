@@ -16,6 +16,12 @@ at the middle of every pause), to show what trimming them buys.
 and from the synthetic one (``gdil bench`` with and without ``--demos``); prints both
 SR rows and their difference.
 
+``--variants`` (issue 22): the segmentation of the stand-in's quirky takes (overshoots,
+blends, slow gripper, drift, hesitations, 30 Hz / 1 kHz, a jerk), one row each: the
+worst boundary error against the script and the worst distance of a segment end point
+from its via point. ``--random N``: the same over N takes mixing every quirk at random
+(``_teaching.random_script``), and how many are within 0.1 s and 1 cm.
+
 Usage: ``python benches/teach_eval.py --generalise [--trials 20 --processes 2] [--out DIR]``
 """
 
@@ -29,7 +35,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "learn"))
 
-from _teaching import five_scripts, perform, write_csv, write_ros1, write_ros2  # noqa: E402
+from _teaching import (  # noqa: E402
+    five_scripts,
+    perform,
+    random_script,
+    variant_scripts,
+    write_csv,
+    write_ros1,
+    write_ros2,
+)
 from gdil.experiments.trials import bench, load_results  # noqa: E402
 from gdil.learn.demos import SEGMENTS  # noqa: E402
 from gdil.learn.recording import Recording  # noqa: E402
@@ -142,15 +156,54 @@ def generalise(sets: dict[str, dict], robot, start: np.ndarray) -> str:
     return "\n".join(head + rows)
 
 
+def segmentation_errors(takes: dict[str, object], robot) -> tuple[str, int]:
+    """Per take: the worst boundary error (s) and end-point error (mm), or the refusal."""
+    from gdil.learn.segmentation import SegmentationError, segment
+
+    rows, good = [], 0
+    for name, tk in takes.items():
+        rec = Recording(tk.t, tk.q, tk.width, name=name)
+        try:
+            seg = segment(rec, robot=robot)
+        except SegmentationError as exc:
+            rows.append(f"| {name} | {tk.script.rate_hz:g} | refused: {exc.reason} | | |")
+            continue
+        P = rec.tcp_poses(robot)[:, :3, 3]
+        dt, dp, where = 0.0, 0.0, ""
+        for s, (a, b) in tk.truth.items():
+            got = seg.boundaries[s]
+            e = max(abs(got[0] - a), abs(got[1] - b))
+            dt, where = (e, s) if e > dt else (dt, where)
+            for t_, v in zip(got, tk.via[s], strict=True):
+                k = min(int(np.searchsorted(rec.t, t_)), len(P) - 1)
+                dp = max(dp, float(np.linalg.norm(P[k] - v)))
+        good += dt < 0.1 and dp < 0.01
+        rows.append(f"| {name} | {tk.script.rate_hz:g} | {dt:.3f} ({where}) | {1e3 * dp:.1f} | |")
+    head = [
+        "| take | rate (Hz) | worst boundary error (s) | worst end-point error (mm) | |",
+        "|---|---:|---|---:|---|",
+    ]
+    return "\n".join(head + rows), good
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="teach-eval-out")
     ap.add_argument("--generalise", action="store_true")
     ap.add_argument("--trials", type=int, default=0)
     ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--variants", action="store_true")
+    ap.add_argument("--random", type=int, default=0, metavar="N")
     args = ap.parse_args()
     out = Path(args.out)
     robot = panda()
+    if args.variants or args.random:
+        takes = {n: perform(s) for n, s in variant_scripts().items()} if args.variants else {}
+        takes |= {f"random{k}": perform(random_script(k)) for k in range(100, 100 + args.random)}
+        table, good = segmentation_errors(takes, robot)
+        print(table, f"\n\n{good} of {len(takes)} takes within 0.1 s and 1 cm")
+        if not (args.generalise or args.trials):
+            return
     demos_dir, takes = record_and_teach(out, robot)
     if args.generalise:
         scene = build_scene([])

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 from gdil.geometry import min_jerk, slerp_rotations
 from gdil.learn.demos import SEGMENTS
+from gdil.learn.recording import Recording
 from gdil.sim import Executor, SiteIK, box, build_scene, look_pose, top_down
 
 ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
@@ -198,6 +199,12 @@ def perform(script: Script) -> Take:
     via: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     events: dict[str, float] = {}
 
+    def back(name: str, target: np.ndarray) -> None:
+        """A 0.4 s correction back to ``target`` ends the segment ``name``."""
+        _, b = line.to(target, 0.4)
+        truth[name] = (truth[name][0], b)
+        via[name] = (via[name][0], np.asarray(target, float).copy())
+
     def segment(name: str, target: np.ndarray, duration: float, start: float | None = None):
         """The segment's main stroke to ``target``, stopping at its hesitations."""
         p0, stops = line.p.copy(), hes.get(name, ())
@@ -234,10 +241,9 @@ def perform(script: Script) -> Take:
         else:
             line.wait(pauses.get("approach", 0.0))
             segment("grasp_descent", g - script.grasp_overshoot * up, dur["grasp_descent"])
-        if script.grasp_overshoot > 0:
-            _, b = line.to(g, 0.4)
-            truth["grasp_descent"] = (truth["grasp_descent"][0], b)
         via["grasp_descent"] = (pre, g)
+        if script.grasp_overshoot > 0:
+            back("grasp_descent", g)
     line.wait(pauses.get("grasp_descent", 0.0))
     events["close"] = line.t
     line.wait(script.close_time + pauses.get("close", 0.0))
@@ -248,17 +254,13 @@ def perform(script: Script) -> Take:
         d = above - line.p
         d[2] = 0.0
         segment("transport", above + script.overshoot * d / np.linalg.norm(d), dur["transport"])
-        _, b = line.to(above, 0.4)
-        truth["transport"] = (truth["transport"][0], b)
-        via["transport"] = (via["transport"][0], above)
+        back("transport", above)
     else:
         segment("transport", above, dur["transport"])
     line.wait(pauses.get("transport", 0.0))
     segment("place", pl - script.place_overshoot * up, dur["place"])
     if script.place_overshoot > 0:
-        _, b = line.to(pl, 0.4)
-        truth["place"] = (truth["place"][0], b)
-        via["place"] = (above, pl)
+        back("place", pl)
     line.wait(pauses.get("place", 0.0))
     events["open"] = line.t
     line.wait(script.open_time - script.retreat_lead + pauses.get("open", 0.0))
@@ -309,6 +311,12 @@ def perform(script: Script) -> Take:
     return Take(t, q, fingers, tcp, truth, events, via, script)
 
 
+def recording_of(take: Take, **changes) -> Recording:
+    """The take as a :class:`~gdil.learn.recording.Recording` named "r", with ``changes``."""
+    base = {"t": take.t, "q": take.q, "gripper_width": take.width, "name": "r"}
+    return Recording(**{**base, **changes})
+
+
 def _width(t: np.ndarray, events: Mapping[str, float], script: Script) -> np.ndarray:
     """The scripted finger width: open, a min-jerk close onto the object, an opening."""
     w = np.full(len(t), OPEN)
@@ -356,7 +364,8 @@ def five_scripts() -> list[Script]:
 
 
 def variant_scripts() -> dict[str, Script]:
-    """The takes of issue 22, one human quirk each (plus the real takes' combination)."""
+    """The takes of issue 22, one human quirk each (plus the real takes' combination, and
+    an approach from straight above)."""
     base = Script()
     d = dict(base.durations)
     return {
@@ -374,6 +383,11 @@ def variant_scripts() -> dict[str, Script]:
         "rate_30hz": dataclasses.replace(base, rate_hz=30.0, pauses={"approach": 0.3}, seed=16),
         "rate_1khz": dataclasses.replace(base, rate_hz=1000.0, overshoot=0.015, seed=17),
         "jerk": dataclasses.replace(base, jerk=0.015, seed=18),
+        # from straight above the cube: the approach ends in a long vertical leg, stopped
+        # at the pre-grasp point, then the (short) descent in the same direction
+        "from_above": dataclasses.replace(
+            base, grasp=(0.53, -0.02, 0.02), hesitations={"approach": (0.45,)}, seed=20
+        ),
         # what the real takes of issue 22 did: a short hesitation before the descent, a
         # 6 mm overshoot of the grasp height corrected upwards, a slow close
         "real_like": dataclasses.replace(
@@ -386,6 +400,50 @@ def variant_scripts() -> dict[str, Script]:
             seed=19,
         ),
     }
+
+
+def random_script(seed: int) -> Script:
+    """A take with a random mix of every quirk, speed and place (the robustness sweep of
+    ``benches/teach_eval.py --random N``)."""
+    r = np.random.default_rng(seed)
+    base = Script()
+    segs = ("approach", "grasp_descent", "lift", "transport", "place", "open", "close")
+    pauses = {k: float(r.uniform(0.1, 0.6)) for k in segs if r.random() < 0.4}
+    blend = float(r.uniform(0.15, 0.4)) if r.random() < 0.3 else 0.0
+    if blend:
+        pauses.pop("approach", None)
+    open_time = float(r.uniform(0.2, 0.8))
+
+    def maybe(lo: float, hi: float, p: float = 0.5) -> float:
+        return float(r.uniform(lo, hi)) if r.random() < p else 0.0
+
+    return Script(
+        grasp=(float(r.uniform(0.5, 0.68)), float(r.uniform(-0.05, 0.2)), 0.02),
+        place=(
+            float(r.uniform(0.42, 0.5)),
+            float(r.uniform(-0.5, -0.42)),
+            float(r.uniform(0.08, 0.12)),
+        ),
+        durations={k: v * float(r.uniform(0.7, 1.4)) for k, v in base.durations.items()},
+        pauses=pauses,
+        hesitations={
+            k: (float(r.uniform(0.2, 0.6)),) for k in ("approach", "transport") if r.random() < 0.3
+        },
+        grasp_overshoot=maybe(0.003, 0.01),
+        place_overshoot=maybe(0.003, 0.01),
+        overshoot=maybe(0.01, 0.03),
+        drift=maybe(-0.01, 0.01),
+        blend=blend,
+        close_time=float(r.uniform(0.2, 1.0)),
+        open_time=open_time,
+        retreat_lead=maybe(0.0, 0.8 * open_time, 0.3),
+        jerk=maybe(0.005, 0.02, 0.33),
+        rate_hz=float(r.choice([30.0, 100.0, 100.0, 250.0, 1000.0])),
+        width_noise=float(r.uniform(1e-4, 8e-4)),
+        pregrasp=float(r.uniform(0.06, 0.14)),
+        lift=float(r.uniform(0.06, 0.14)),
+        seed=seed,
+    )
 
 
 # ---------------------------------------------------------------- writers

@@ -13,7 +13,14 @@ import pickle
 
 import numpy as np
 import pytest
-from _teaching import five_scripts, perform, write_csv, write_ros1, write_ros2
+from _teaching import (
+    five_scripts,
+    perform,
+    recording_of,
+    write_csv,
+    write_ros1,
+    write_ros2,
+)
 from gdil.errors import InvalidInputError
 from gdil.learn.demos import SEGMENTS, load_dir
 from gdil.learn.fit_cache import cache_key, fit_cached
@@ -51,11 +58,6 @@ def recorded(takes, tmp_path_factory):
 @pytest.fixture(scope="session")
 def robot():
     return panda()
-
-
-def _rec(tk, **changes) -> Recording:
-    base = {"t": tk.t, "q": tk.q, "gripper_width": tk.width, "name": "r"}
-    return Recording(**{**base, **changes})
 
 
 # ----------------------------------------------------------------- readers
@@ -137,34 +139,36 @@ def _refusal(rec: Recording) -> str:
 def test_every_refusal_has_its_reason(takes):
     tk = takes[0]
     n = len(tk.t)
-    assert "no gripper event" in _refusal(_rec(tk, gripper_width=np.full(n, 0.08)))
+    assert "no gripper event" in _refusal(recording_of(tk, gripper_width=np.full(n, 0.08)))
     closed = np.where(tk.t > tk.events["close"], 0.04, 0.08)
-    assert "no open after the close at" in _refusal(_rec(tk, gripper_width=closed))
+    assert "no open after the close at" in _refusal(recording_of(tk, gripper_width=closed))
     twice = np.where((tk.t > 3.5) & (tk.t < 5) | (tk.t > 6) & (tk.t < 8), 0.04, 0.08)
-    assert "2 closes and 2 opens" in _refusal(_rec(tk, gripper_width=twice))
+    assert "2 closes and 2 opens" in _refusal(recording_of(tk, gripper_width=twice))
     k = n // 20
     assert "motion too short: 0." in _refusal(
-        _rec(tk, t=tk.t[:k], q=tk.q[:k], gripper_width=tk.width[:k])
+        recording_of(tk, t=tk.t[:k], q=tk.q[:k], gripper_width=tk.width[:k])
     )
     still = np.repeat(tk.q[:1], n, axis=0)
-    assert "motion too short: the TCP travels" in _refusal(_rec(tk, q=still))
+    assert "motion too short: the TCP travels" in _refusal(recording_of(tk, q=still))
     keep = np.r_[0:400, 440:n]
-    gap = _rec(tk, t=tk.t[keep], q=tk.q[keep], gripper_width=tk.width[keep])
+    gap = recording_of(tk, t=tk.t[keep], q=tk.q[keep], gripper_width=tk.width[keep])
     assert "gap in the stamps: 0.41" in _refusal(gap)
     t = tk.t.copy()
     t[[300, 301]] = t[[301, 300]]
-    assert "non-monotonic time: stamp 301" in _refusal(_rec(tk, t=t))
+    assert "non-monotonic time: stamp 301" in _refusal(recording_of(tk, t=t))
     t = tk.t.copy()
     t[500] = t[499]
-    assert "non-monotonic time" in _refusal(_rec(tk, t=t))
+    assert "non-monotonic time" in _refusal(recording_of(tk, t=t))
     # no descent: the hand never comes down to the object before the fingers close
     early = np.where((tk.t > 1.0) & (tk.t < tk.events["open"]), 0.04, 0.08)
-    assert "no grasp descent before the gripper closed" in _refusal(_rec(tk, gripper_width=early))
+    assert "no grasp descent before the gripper closed" in _refusal(
+        recording_of(tk, gripper_width=early)
+    )
 
 
 def test_user_marks_replace_detection(takes):
     tk = takes[1]
-    rec = _rec(tk)
+    rec = recording_of(tk)
     with pytest.raises(InvalidInputError, match="no tool-frame poses; pass the robot"):
         segment(rec)
     seg = segment(rec, marks=tk.truth)
@@ -180,7 +184,7 @@ def test_user_marks_replace_detection(takes):
     t = tk.t.copy()
     t[10] = t[9]
     with pytest.raises(SegmentationError, match="non-monotonic"):
-        segment(_rec(tk, t=t), marks=edges)
+        segment(recording_of(tk, t=t), marks=edges)
 
 
 def test_config_validates():

@@ -4,7 +4,8 @@ Each take of :func:`_teaching.variant_scripts` has one human quirk: overshoot an
 correct at the grasp and the place, an approach blended into the descent, slow gripper
 ramps (the hand already retreating while the fingers open), lateral drift on the
 descent, two hesitations, 30 Hz and 1 kHz recordings, a jerk of the operator's hand at
-the start, and the combination the real takes of the issue had. Every one is segmented
+the start, the combination the real takes of the issue had, and an approach from
+straight above that stops at the pre-grasp point. Every one is segmented
 with every boundary within 0.1 s of the script and every segment end point within 1 cm
 of the scripted via point; the refusals are only for takes that truly lack a segment,
 and name it.
@@ -17,7 +18,7 @@ import json
 
 import numpy as np
 import pytest
-from _teaching import OPEN, Script, perform, variant_scripts, write_csv
+from _teaching import OPEN, Script, perform, recording_of, variant_scripts, write_csv
 from gdil.learn.demos import SEGMENTS
 from gdil.learn.recording import Recording
 from gdil.learn.segmentation import SegmentationError, segment
@@ -40,11 +41,6 @@ def robot():
     return panda()
 
 
-def _rec(tk, **changes) -> Recording:
-    base = {"t": tk.t, "q": tk.q, "gripper_width": tk.width, "name": "r"}
-    return Recording(**{**base, **changes})
-
-
 def _check(tk, seg, robot, *, tol_t: float = 0.1, tol_p: float = 0.01) -> None:
     """Every boundary within ``tol_t`` of the script, every end point within ``tol_p``."""
     assert list(seg.boundaries) == list(SEGMENTS) and seg.source == "detected"
@@ -62,7 +58,7 @@ def _check(tk, seg, robot, *, tol_t: float = 0.1, tol_p: float = 0.01) -> None:
 def test_every_variant_is_segmented_within_a_tenth_of_a_second_and_a_centimetre(name, robot):
     tk = _take(name)
     script = VARIANTS[name]
-    seg = segment(_rec(tk, name=name), robot=robot)
+    seg = segment(recording_of(tk, name=name), robot=robot)
     _check(tk, seg, robot)
     # one close and one open, each from the start of its ramp to its end
     close, open_ = seg.events
@@ -79,6 +75,8 @@ def test_every_variant_is_segmented_within_a_tenth_of_a_second_and_a_centimetre(
     if name in ("overshoots", "real_like"):  # the way back up ends the descent
         last = [s for s in seg.strokes if s.segment == "grasp_descent"][-1]
         assert last.vertical(0.5) == +1 and last.length < 0.01
+    if name == "from_above":  # the approach's vertical leg is not the descent
+        assert [s.segment for s in seg.strokes][:3] == ["approach", "approach", "grasp_descent"]
     if name == "blended":  # no pause between approach and descent: split at the turn
         assert seg.boundaries["approach"][1] == seg.boundaries["grasp_descent"][0]
 
@@ -93,7 +91,7 @@ def test_irregular_stamps_are_resampled(robot):
     idx = np.unique(np.clip(np.searchsorted(tk.t, np.sort(want)), 0, len(tk.t) - 1))
     assert np.ptp(np.diff(tk.t[idx])) > 0.01  # irregular indeed
     thin = dataclasses.replace(tk, t=tk.t[idx], q=tk.q[idx], fingers=tk.fingers[idx])
-    seg = segment(_rec(thin), robot=robot)
+    seg = segment(recording_of(thin), robot=robot)
     _check(thin, seg, robot)
     assert all(0 <= s.i0 <= s.i1 < len(idx) for s in seg.strokes)
 
@@ -106,7 +104,7 @@ def test_gripper_actions_outside_the_task_are_set_aside(robot):
     w[(tk.t >= 0.2) & (tk.t < 0.4)] = np.linspace(0.0, OPEN, np.sum((tk.t >= 0.2) & (tk.t < 0.4)))
     end = tk.t > tk.t[-1] - 0.2
     w[end] = np.linspace(OPEN, 0.0, end.sum())
-    seg = segment(_rec(tk, gripper_width=w), robot=robot)
+    seg = segment(recording_of(tk, gripper_width=w), robot=robot)
     _check(tk, seg, robot)
     assert [e.action for e in seg.ignored_events] == ["open", "close"]
 
@@ -124,7 +122,7 @@ def _refusal(rec: Recording) -> SegmentationError:
 def test_a_take_without_a_close_names_what_it_lacks():
     tk = _take("overshoots")
     held = np.where(tk.t < tk.events["open"], 0.04, OPEN)  # already holding the object
-    err = _refusal(_rec(tk, gripper_width=held))
+    err = _refusal(recording_of(tk, gripper_width=held))
     assert err.reason.startswith("no close: the gripper only opens (open at")
     assert "no grasp descent, lift or transport" in err.reason
     assert err.partial is not None and err.partial.strokes  # what was found, for the plot
@@ -134,14 +132,14 @@ def test_a_take_with_two_closes_is_refused():
     tk = _take("overshoots")
     c, o = tk.events["close"], tk.events["open"]
     regrasp = np.where((tk.t > c) & (tk.t < c + 0.8) | (tk.t > c + 1.2) & (tk.t < o), 0.04, OPEN)
-    err = _refusal(_rec(tk, gripper_width=regrasp))
+    err = _refusal(recording_of(tk, gripper_width=regrasp))
     assert err.reason.startswith("2 closes and 2 opens")
     assert "which lift and transport belong to the grasp is ambiguous" in err.reason
 
 
 def test_a_take_without_a_descent_names_it_and_shows_where_it_looked(tmp_path, robot):
     tk = perform(Script(descent=False, seed=21))  # the hand goes straight onto the cube
-    err = _refusal(_rec(tk, name="straight"))
+    err = _refusal(recording_of(tk, name="straight"))
     assert err.reason.startswith("no grasp descent before the gripper closed at")
     assert "sideways" in err.reason  # the stroke it found instead, described
     a, b = err.partial.looked["grasp_descent"]

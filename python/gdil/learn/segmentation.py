@@ -34,7 +34,8 @@ strokes and names the six segments of spec §4.1:
    downward stroke over the grasp point before the close after which the hand makes only
    corrections of it (a 6 mm overshoot and its way back up, say), with the vertical
    downward strokes over the grasp point just before it (a descent in several strokes,
-   with corrections between them); everything earlier is the **approach** (small strokes
+   with corrections between them, but not a much longer one: the vertical end of an
+   approach from straight above); everything earlier is the **approach** (small strokes
    before its first real one, a jerk of the operator's hand, are left out). The **lift**
    mirrors the descent after the close (vertical upward, over the grasp point, with any
    corrections before it and after it); the **place** and the **retreat** are the same
@@ -91,6 +92,10 @@ class SegmentationConfig:
             distance (m) of the TCP at the gripper event.
         correction_length, correction_fraction: a stroke shorter than this (m), or than
             this fraction of the stroke it follows, is a correction of that stroke.
+        leg_length, leg_ratio: a vertical stroke longer than ``leg_length`` (m) and than
+            ``leg_ratio`` × the vertical segment next to it (descent, lift, place,
+            retreat) is not part of it: the vertical end of an approach from straight
+            above, stopped at the pre-grasp point, or a transport that starts straight up.
         width_speed: the fingers move when the width changes faster (m/s).
         event_width: a gripper event changes the width by at least this (m).
         event_merge: width changes in one direction less than this apart (s) are one
@@ -113,6 +118,8 @@ class SegmentationConfig:
     over_radius: float = 0.03
     correction_length: float = 0.02
     correction_fraction: float = 0.25
+    leg_length: float = 0.10
+    leg_ratio: float = 2.0
     width_speed: float = 0.02
     event_width: float = 0.005
     event_merge: float = 0.3
@@ -131,6 +138,8 @@ class SegmentationConfig:
             "vertical_ratio",
             "over_radius",
             "correction_length",
+            "leg_length",
+            "leg_ratio",
             "width_speed",
             "event_width",
             "event_merge",
@@ -543,7 +552,8 @@ class _Namer:
         Walking away from the event: the main stroke is the first vertical one over
         ``at`` before which (nearer the event) there are only corrections of it; the
         vertical strokes over ``at`` beyond it, and corrections between two of them,
-        join it. After the segment in time (lift, retreat), its corrections join it too.
+        join it (a long one only if it is not much longer than the segment so far).
+        After the segment in time (lift, retreat), its corrections join it too.
         """
         seq = strokes[::-1] if at_end else strokes
 
@@ -557,10 +567,18 @@ class _Namer:
         if main is None:
             return []
         ref, j = seq[main], main + 1
+
+        def joins(s: Stroke) -> bool:
+            """A vertical stroke over ``at`` joins the segment unless it is the vertical
+            end of an approach from above (or the start of a transport straight up):
+            longer than ``leg_length`` and ``leg_ratio`` × the segment so far."""
+            so_far = sum(x.length for x in seq[:j])
+            return ok(s) and s.length <= max(self.cfg.leg_length, self.cfg.leg_ratio * so_far)
+
         while j < len(seq):
-            if ok(seq[j]):
+            if joins(seq[j]):
                 j += 1
-            elif self.small(seq[j], ref) and j + 1 < len(seq) and ok(seq[j + 1]):
+            elif self.small(seq[j], ref) and j + 1 < len(seq) and joins(seq[j + 1]):
                 j += 2
             elif not at_end and self.small(seq[j], ref):
                 j += 1  # a correction after the lift (retreat) is the lift's
@@ -639,26 +657,49 @@ def _detect(rec: Recording, P_rec: np.ndarray, cfg: SegmentationConfig) -> Segme
         )
         return SegmentationError(rec.name, reason, partial)
 
-    def last(run: list[Stroke], n: int = 2) -> str:
-        return "; ".join(s.describe() for s in run[-n:][::-1]) or "none"
-
-    def first(run: list[Stroke], n: int = 2) -> str:
-        return "; ".join(s.describe() for s in run[:n]) or "none"
-
-    rule = (
-        f"a vertical stroke (sideways ≤ {cfg.vertical_ratio:g} × {{}}) within "
-        f"{_mm(cfg.over_radius)} of the {{}} point"
-    )
-    descent = namer.vertical_run(before, -1, at_grasp, at_end=True)
-    if not descent:
-        raise refuse(
-            "grasp_descent",
-            f"no grasp descent before the gripper closed at {close.t0:.2f} s: the last strokes "
-            f"before it ({last(before)}) are not {rule.format('down', 'grasp')} followed only "
-            "by corrections of it",
-            (before[0].t0 if before else span[0], close.t0),
+    def vertical(
+        name: str,
+        strokes: list[Stroke],
+        sign: int,
+        at: np.ndarray,
+        event: GripperAction,
+        window: tuple[float, float],
+    ) -> list[Stroke]:
+        """The vertical segment ``name`` next to ``event`` (the descent and the place end
+        at their event, the lift and the retreat start at theirs), or the refusal."""
+        at_end = name in ("grasp_descent", "place")
+        run = namer.vertical_run(strokes, sign, at, at_end=at_end)
+        if run:
+            return run
+        what = {"grasp_descent": "grasp descent", "place": "place descent"}.get(name, name)
+        verb = "closed" if event.action == "close" else "opened"
+        seen = strokes[-2:][::-1] if at_end else strokes[:2]
+        near = "; ".join(s.describe() for s in seen) or "none"
+        point = "grasp" if event.action == "close" else "release"
+        rule = (
+            f"a vertical stroke (sideways ≤ {cfg.vertical_ratio:g} × "
+            f"{'down' if sign < 0 else 'up'}) within {_mm(cfg.over_radius)} of the {point} point"
         )
-    runs["grasp_descent"] = descent
+        if at_end:
+            reason = (
+                f"no {what} before the gripper {verb} at {event.t0:.2f} s: the last strokes "
+                f"before it ({near}) are not {rule} followed only by corrections of it"
+            )
+        else:
+            reason = (
+                f"no {what} after the gripper {verb} at {event.t1:.2f} s: the first strokes "
+                f"after it ({near}) are not {rule}"
+            )
+        raise refuse(name, reason, window)
+
+    runs["grasp_descent"] = descent = vertical(
+        "grasp_descent",
+        before,
+        -1,
+        at_grasp,
+        close,
+        (before[0].t0 if before else span[0], close.t0),
+    )
     approach = before[: len(before) - len(descent)]
     k0 = next((k for k, s in enumerate(approach) if s.length >= cfg.correction_length), None)
     if k0 is None:
@@ -670,25 +711,9 @@ def _detect(rec: Recording, P_rec: np.ndarray, cfg: SegmentationConfig) -> Segme
         )
     jerks, approach = approach[:k0], approach[k0:]
     runs = {"approach": approach, **runs}
-    lift = namer.vertical_run(between, +1, at_grasp, at_end=False)
-    if not lift:
-        raise refuse(
-            "lift",
-            f"no lift after the gripper closed at {close.t1:.2f} s: the first strokes after it "
-            f"({first(between)}) are not {rule.format('up', 'grasp')}",
-            (close.t1, open_.t0),
-        )
-    runs["lift"] = lift
+    runs["lift"] = lift = vertical("lift", between, +1, at_grasp, close, (close.t1, open_.t0))
     rest = between[len(lift) :]
-    place = namer.vertical_run(rest, -1, at_release, at_end=True)
-    if not place:
-        raise refuse(
-            "place",
-            f"no place descent before the gripper opened at {open_.t0:.2f} s: the last strokes "
-            f"before it ({last(rest)}) are not {rule.format('down', 'release')} followed only "
-            "by corrections of it",
-            (lift[-1].t1, open_.t0),
-        )
+    place = vertical("place", rest, -1, at_release, open_, (lift[-1].t1, open_.t0))
     transport = rest[: len(rest) - len(place)]
     if not transport:
         raise refuse(
@@ -699,14 +724,7 @@ def _detect(rec: Recording, P_rec: np.ndarray, cfg: SegmentationConfig) -> Segme
         )
     runs["transport"] = transport
     runs["place"] = place
-    retreat = namer.vertical_run(after, +1, at_release, at_end=False)
-    if not retreat:
-        raise refuse(
-            "retreat",
-            f"no retreat after the gripper opened at {open_.t1:.2f} s: the first strokes after "
-            f"it ({first(after)}) are not {rule.format('up', 'release')}",
-            (open_.t1, span[1]),
-        )
+    retreat = vertical("retreat", after, +1, at_release, open_, (open_.t1, span[1]))
     runs["retreat"] = retreat
     label = {id(s): name for name, run in runs.items() for s in run}
     label.update({id(s): "ignored" for s in jerks})
