@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import time
 
 import numpy as np
 import pytest
@@ -337,12 +338,21 @@ def test_trajectory_round_trip(tmp_path, plan, fmt, name):
     from gdil.robot import panda
 
     traj = plan[1].trajectory
+    before = time.time()
     out = write_trajectory(tmp_path / name, traj, fmt)
     back = read_trajectory(out)
     assert back.joint_names == panda().joint_names
     np.testing.assert_array_equal(back.q, traj.q)
     np.testing.assert_array_equal(back.qd, traj.qd)
     np.testing.assert_allclose(back.times, traj.times, atol=1e-9, rtol=0)
+    # every point carries the quintic curve's acceleration (zero at the rests)
+    _, _, _, qdd = traj.points()
+    np.testing.assert_array_equal(back.qdd, qdd)
+    assert np.abs(qdd).max() > 0.1 and np.abs(qdd[list(traj.joint_curve.rests)]).max() < 1e-9
+    # a real stamp: the write time (header and bag time alike), or the one given
+    assert before - 1e-3 <= back.stamp <= time.time()
+    at = write_trajectory(tmp_path / f"at-{name}", traj, fmt, stamp=1_700_000_000.25)
+    assert read_trajectory(at).stamp == pytest.approx(1_700_000_000.25, abs=1e-6)
     if fmt == "json":
         assert [e["action"] for e in back.gripper_events] == ["close", "open"]
     else:
@@ -350,6 +360,8 @@ def test_trajectory_round_trip(tmp_path, plan, fmt, name):
             (t,) = bag.topics_of_type("trajectory_msgs/msg/JointTrajectory")
             assert t.name == "/joint_trajectory" and t.count == 1
             assert bag.ros_version == (1 if fmt == "ros1" else 2)
+            (m,) = bag.messages(t.name)
+            assert m.log_time == m.stamp and abs(m.stamp - back.stamp * 1e9) < 1e3
 
 
 def test_trajectory_csv_1khz(tmp_path, plan):
@@ -359,8 +371,8 @@ def test_trajectory_csv_1khz(tmp_path, plan):
     # the plan's own timing, on its joint curve: passes through every waypoint
     raw = read_trajectory(write_trajectory(tmp_path / "raw.csv", traj, limits=None))
     assert raw.joint_names == [f"panda_joint{i}" for i in range(1, 8)]
-    np.testing.assert_allclose(np.diff(raw.times), 1e-3, atol=1e-12)
-    assert raw.times[-1] == pytest.approx(traj.duration, abs=1e-3)
+    np.testing.assert_allclose(np.diff(raw.times), 1e-3, atol=1e-12)  # no short last step
+    assert traj.duration <= raw.times[-1] < traj.duration + 1e-3
     np.testing.assert_array_equal(raw.q, sample_trajectory(traj)[1])
     k = np.rint((traj.times - traj.times[0]) * 1000).astype(int)
     on_grid = np.abs(k / 1000 - (traj.times - traj.times[0])) < 1e-9

@@ -21,6 +21,7 @@ from gdil.errors import InvalidInputError, NumericalError
 from gdil.plan import (
     GDIL,
     Environment,
+    EnvironmentFault,
     ExecutionLog,
     GDILConfig,
     Judge,
@@ -45,6 +46,7 @@ class Item:
     visible: bool = True
     fates: list[str] = field(default_factory=lambda: ["basket"])  # per pick: a location
     failures: list[str | None] = field(default_factory=list)  # per pick: execution failure
+    kind: str = "box"
     moves_to: tuple[float, float] | None = None  # where it lies after a failed pick
 
 
@@ -60,6 +62,10 @@ class FakeWorld:
         self.moves: list[np.ndarray] = []
         self.guards: list[PlaceGuard | None] = []
         self.picked: list[str] = []
+        self.timeouts: list[float | None] = []
+        self.placing: list[tuple[int, str | None, str | None]] = []
+        self.fault_at_look: int | None = None  # the look that raises an EnvironmentFault
+        self.cancel_on_pick = None  # an Event the next execute sets (a Ctrl-C meanwhile)
 
     # Environment
     @property
@@ -81,6 +87,8 @@ class FakeWorld:
 
     def observe(self):
         self.looks += 1
+        if self.fault_at_look == self.looks:
+            raise EnvironmentFault("stale camera frame", "no depth frame for 2.0 s")
         rng = np.random.default_rng(self.looks)
         objects = []
         for n, it in self.items.items():
@@ -94,8 +102,11 @@ class FakeWorld:
         self.q = np.asarray(q, float).copy()
         self.clock += duration
 
-    def execute(self, trajectory, guard=None) -> ExecutionLog:
+    def execute(self, trajectory, guard=None, *, timeout=None, cancel=None) -> ExecutionLog:
         self.guards.append(guard)
+        self.timeouts.append(timeout)
+        if self.cancel_on_pick is not None:
+            self.cancel_on_pick.set()
         name = guard.held
         self.picked.append(name)
         it = self.items[name]
@@ -121,12 +132,13 @@ class FakeWorld:
     def wait(self, duration: float) -> None:
         self.clock += duration
 
-    def place_point(self, k: int) -> np.ndarray:
+    def place_point(self, k: int, name=None, kind=None) -> np.ndarray:
+        self.placing.append((k, name, kind))
         return np.array([0.45 + 0.05 * k, -0.46, 0.0])
 
     # Judge
     def objects(self):
-        return {n: "box" for n in self.items}
+        return {n: it.kind for n, it in self.items.items()}
 
     def attribute(self, points, candidates):
         out = []
@@ -340,3 +352,72 @@ def test_moves_respect_the_robot_limits():
     far[0] += 2.5  # 2.5 rad in 2 s would exceed joint 1's 2.175 rad/s
     T = loop.move_duration(LOOK_Q, far)
     assert T == pytest.approx(1.875 * 2.5 / (0.9 * 2.175))
+
+
+def test_place_points_know_the_object_and_older_environments_still_work():
+    def items():
+        return {"a": Item(0.5, 0.1, d=0.5, kind="cylinder"), "b": Item(0.6, -0.1, d=0.3)}
+
+    log, world = _run(items())
+    assert world.placing == [(0, "a", "cylinder"), (1, "b", "box")]
+
+    class OldWorld(FakeWorld):
+        """An environment written before the seam grew place_point(name, kind),
+        execute(timeout, cancel)."""
+
+        def place_point(self, k):  # type: ignore[override]
+            return super().place_point(k)
+
+        def execute(self, trajectory, guard=None):  # type: ignore[override]
+            return super().execute(trajectory, guard)
+
+    old = OldWorld(items())
+    log = GDIL(ROBOT, FakeDetector(old), FakePlanner()).run(old, old)
+    assert all(o.success for o in log.outcomes)
+    assert old.placing == [(0, None, None), (1, None, None)] and old.timeouts == [None, None]
+
+
+def test_executions_get_the_trajectory_duration_plus_the_timeout():
+    log, world = _run({"a": Item(0.5, 0.1)}, GDILConfig(execute_timeout=4.0))
+    assert world.timeouts == [pytest.approx(2.0 + 4.0)]  # FakePlanner plans 2 s
+
+
+def test_an_environment_fault_ends_the_task_with_its_outcome():
+    world = FakeWorld({"a": Item(0.5, 0.1, d=0.9), "b": Item(0.6, -0.1, d=0.5)})
+    world.fault_at_look = 2  # the camera stops after the first pick
+    log = GDIL(ROBOT, FakeDetector(world), FakePlanner()).run(world, world)
+    assert [o.reason or "basket" for o in log.outcomes] == ["basket", "stale camera frame"]
+    assert log.stopped.startswith("stale camera frame: no depth frame")
+
+
+@pytest.mark.parametrize("failure", ["aborted", "timeout", "cancelled"])
+def test_an_aborted_timed_out_or_cancelled_goal_ends_the_task(failure):
+    items = {
+        "a": Item(0.5, 0.1, d=0.9, fates=["table"], failures=[failure]),
+        "b": Item(0.6, -0.1, d=0.5),
+    }
+    log, world = _run(items)
+    assert [o.reason for o in log.outcomes] == [failure, failure]
+    assert world.picked == ["a"] and log.stopped == failure
+
+
+def test_a_rejected_goal_is_retried_then_given_up_and_the_task_goes_on():
+    items = {
+        "a": Item(0.5, 0.1, d=0.9, fates=["table", "table"], failures=["rejected", "rejected"]),
+        "b": Item(0.6, -0.1, d=0.5),
+    }
+    log, world = _run(items)
+    assert [o.reason or "basket" for o in log.outcomes] == ["rejected", "basket"]
+    assert world.picked == ["a", "a", "b"] and log.stopped == ""
+
+
+def test_a_cancel_during_an_execution_ends_the_task_before_the_next_pick():
+    import threading
+
+    world = FakeWorld({"a": Item(0.5, 0.1, d=0.9), "b": Item(0.6, -0.1, d=0.5)})
+    cancel = threading.Event()
+    world.cancel_on_pick = cancel
+    log = GDIL(ROBOT, FakeDetector(world), FakePlanner()).run(world, world, cancel=cancel)
+    # the fake finishes its execution: the first object is placed, the second never tried
+    assert [o.reason or "basket" for o in log.outcomes] == ["basket", "cancelled"]
+    assert world.picked == ["a"] and log.stopped == "cancelled"

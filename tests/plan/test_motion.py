@@ -219,6 +219,37 @@ def test_planned_trajectories_pass_the_check(robot, plans):
         assert {e.index for e in tr.gripper_events} <= set(tr.joint_curve.rests)
 
 
+def test_streams_end_on_the_rate_grid_at_rest(robot, plans):
+    """Issue 21: a 1 kHz stream has no short last step (the plans' durations are
+    not whole milliseconds); it ends at rest on the last waypoint."""
+    off_grid = 0
+    for tr in plans.values():
+        for rate in (1000.0, 500.0, 30.0):
+            off_grid += abs(tr.duration * rate - round(tr.duration * rate)) > 1e-6
+            ts, qs, qd, qdd = tr.sample(rate)
+            np.testing.assert_allclose(np.diff(ts), 1.0 / rate, rtol=1e-9)
+            assert tr.times[-1] <= ts[-1] < tr.times[-1] + 1.0 / rate
+            np.testing.assert_allclose(qs[-1], tr.q[-1], rtol=0, atol=1e-12)
+            assert np.abs(qd[-1]).max() < 1e-9 and np.abs(qdd[-1]).max() < 1e-9
+    assert off_grid >= 3  # durations that are not whole steps of the rate were tested
+
+
+def test_points_carry_the_curve_state_at_every_waypoint(robot, plans):
+    tr = plans[True]
+    t, q, qd, qdd = tr.points()
+    np.testing.assert_array_equal(t, tr.times - tr.times[0])
+    np.testing.assert_array_equal(q, tr.q)
+    np.testing.assert_array_equal(qd, tr.qd)
+    # the accelerations are the quintic curve's: central differences of its velocity
+    h, rests = 1e-5, list(tr.joint_curve.rests)
+    inner = np.setdiff1d(np.arange(len(tr)), rests)  # (a rest joins two pieces)
+    _, v_hi = tr.joint_curve.evaluate(tr.times[inner] + h, order=1)
+    _, v_lo = tr.joint_curve.evaluate(tr.times[inner] - h, order=1)
+    np.testing.assert_allclose(qdd[inner], (v_hi - v_lo) / (2 * h), atol=1e-4)
+    assert np.abs(qd[rests]).max() < 1e-9 and np.abs(qdd[rests]).max() < 1e-9
+    assert np.abs(qdd).max() > 0.1
+
+
 def test_segment_stage2_is_about_as_smooth_as_dls_and_more_manipulable(robot, plans):
     """Issue 13's targets on one plan: joint path ≤ 1.3× and reversals ≤ 2× the
     DLS IK continuation's, mean D above it, every waypoint on its target."""

@@ -71,6 +71,28 @@ def test_execute_a_trajectory_with_its_gripper_events(world):
     env.open_gripper()
 
 
+def test_execute_stops_on_a_timeout_or_a_cancel_between_parts(world):
+    import threading
+
+    from gdil.plan.trajectory import GripperEvent
+
+    _, env, _ = world
+    q0 = env.arm_q()
+    t = np.linspace(0.0, 1.0, 21)
+    Q = q0 + np.outer(np.sin(np.pi * t / 2), [0.05, 0.0, 0.0, 0.05, 0.0, 0.0, 0.0])
+    traj = _Traj(t, Q, [GripperEvent(0.5, "close", 0.02, "grasp", 10)])
+    cancel = threading.Event()
+    cancel.set()
+    log = env.execute(traj, cancel=cancel)
+    assert log.failure == "cancelled" and not log.reached.any() and len(log.t) == 0
+    # a timeout shorter than the first part: that part runs, the second does not
+    log = env.execute(traj, timeout=0.3)
+    assert log.failure == "timeout"
+    assert log.reached[:11].all() and not log.reached[11:].any()
+    env.open_gripper()
+    env.move_to(q0, 1.0)
+
+
 def test_the_judge_needs_the_scene(world):
     with pytest.raises(InvalidInputError, match="env"):
         SceneJudge(object())

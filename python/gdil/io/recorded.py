@@ -161,7 +161,7 @@ class RecordedEnvironment:
             )
         return obs
 
-    def place_point(self, k: int) -> np.ndarray:
+    def place_point(self, k: int, name: str | None = None, kind: str | None = None) -> np.ndarray:
         """The place surface (3,) for every object."""
         return self._place.copy()
 
@@ -175,7 +175,14 @@ class RecordedEnvironment:
     def move_to(self, q: np.ndarray, duration: float) -> None:
         self._cannot("move the arm")
 
-    def execute(self, trajectory: JointTrajectory, guard: PlaceGuard | None = None) -> ExecutionLog:
+    def execute(
+        self,
+        trajectory: JointTrajectory,
+        guard: PlaceGuard | None = None,
+        *,
+        timeout: float | None = None,
+        cancel: object = None,
+    ) -> ExecutionLog:
         return self._cannot("execute a trajectory")
 
     def open_gripper(self, width: float | None = None) -> None:

@@ -18,16 +18,19 @@ TS-RIL plan: waypoint times, positions, velocities, gripper events) as
   (:func:`limit_time_scale`; the bags and the JSON keep the plan's timing).
 
 The JointTrajectory message's ``joint_names`` are the robot model's; each
-point carries positions, velocities and ``time_from_start`` (ns). Header
-stamp 0 means "start on receipt". Every file is written to a temporary path and
-renamed, so a failure leaves nothing half-written. :func:`read_trajectory`
-reads all four back.
+point carries the planned joint curve's positions, velocities and
+accelerations at the waypoint (:meth:`gdil.plan.JointTrajectory.points`) and
+``time_from_start`` (ns), as a controller takes them. The header stamp and the
+bag time are real: the write time, or the ``stamp`` given (the planned start).
+Every file is written to a temporary path and renamed, so a failure leaves
+nothing half-written. :func:`read_trajectory` reads all four back.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,7 +39,9 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import InvalidInputError
-from ..robot.franka import panda
+from ..plan.trajectory import rate_grid_steps
+from ..robot.franka import PANDA_ACCELERATION, PANDA_JERK, PANDA_VELOCITY, panda
+from ..robot.limits import RobotLimits
 from ..sim.execution import _hermite
 from .bag import BagError, BagWriter, open_bag
 
@@ -67,6 +72,8 @@ class TrajectoryFile:
         q, qd: arrays, shape (n, dof): positions and velocities (qd is None for CSV).
         joint_names: list of dof names.
         gripper_events: list of dicts (JSON only).
+        qdd: array, shape (n, dof): accelerations, or None (CSV, or written without).
+        stamp: the header stamp / start time (s since the epoch), or None (CSV).
     """
 
     times: np.ndarray
@@ -74,6 +81,8 @@ class TrajectoryFile:
     qd: np.ndarray | None
     joint_names: list[str]
     gripper_events: list[dict[str, Any]] = field(default_factory=list)
+    qdd: np.ndarray | None = None
+    stamp: float | None = None
 
 
 def _format_of(path: Path, format: str | None) -> str:
@@ -90,16 +99,31 @@ def _format_of(path: Path, format: str | None) -> str:
     return inferred[ext]
 
 
-def _arrays(traj: Any, joint_names: Sequence[str] | None) -> tuple[np.ndarray, ...]:
-    t = np.asarray(traj.times, dtype=float)
-    q = np.asarray(traj.q, dtype=float)
-    qd = np.asarray(getattr(traj, "qd", np.zeros_like(q)), dtype=float)
+def _arrays(
+    traj: Any, joint_names: Sequence[str] | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """(t, q, qd, qdd or None) of every waypoint: a planned trajectory's joint curve
+    (:meth:`~gdil.plan.JointTrajectory.points`), else what ``traj`` carries."""
+    points = getattr(traj, "points", None)
+    if callable(points) and getattr(traj, "joint_curve", None) is not None:
+        t, q, qd, qdd = (np.asarray(x, dtype=float) for x in points())
+        t = t + float(traj.times[0])
+    else:
+        t = np.asarray(traj.times, dtype=float)
+        q = np.asarray(traj.q, dtype=float)
+        qd = getattr(traj, "qd", None)
+        qd = np.zeros_like(q) if qd is None else np.asarray(qd, dtype=float)
+        qdd = getattr(traj, "qdd", None)
+        qdd = None if qdd is None else np.asarray(qdd, dtype=float)
     if t.ndim != 1 or q.shape[0] != t.shape[0] or qd.shape != q.shape or len(t) < 1:
         raise InvalidInputError(
             f"traj: times {t.shape}, q {q.shape} and qd {qd.shape} do not describe one trajectory"
         )
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-        raise InvalidInputError("traj: times, q and qd must be finite")
+    if qdd is not None and qdd.shape != q.shape:
+        raise InvalidInputError(f"traj: qdd {qdd.shape} does not match q {q.shape}")
+    arrays = (t, q, qd) if qdd is None else (t, q, qd, qdd)
+    if not all(np.all(np.isfinite(a)) for a in arrays):
+        raise InvalidInputError("traj: times, q, qd and qdd must be finite")
     if np.any(np.diff(t) <= 0):
         raise InvalidInputError("traj: times must be strictly increasing")
     if joint_names is None or len(joint_names) != q.shape[1]:
@@ -107,17 +131,13 @@ def _arrays(traj: Any, joint_names: Sequence[str] | None) -> tuple[np.ndarray, .
             f"joint_names: need {q.shape[1]} names (the robot model's), got "
             f"{None if joint_names is None else list(joint_names)}"
         )
-    return t, q, qd
+    return t, q, qd, qdd
 
 
-#: The Panda's joint-space limits that libfranka enforces on commanded positions
-#: (Franka's robot and interface specifications; libfranka ``rate_limiting.h``):
-#: velocity (rad/s), acceleration (rad/s²), jerk (rad/s³).
-PANDA_LIMITS = (
-    np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]),
-    np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]),
-    np.array([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0]),
-)
+#: The Panda's joint-space limits that libfranka enforces on commanded positions:
+#: velocity (rad/s), acceleration (rad/s²), jerk (rad/s³), the robot model's data
+#: (:data:`gdil.robot.franka.PANDA_LIMIT_PROFILES`, Franka's published limits).
+PANDA_LIMITS = (PANDA_VELOCITY, PANDA_ACCELERATION, PANDA_JERK)
 
 
 def sample_trajectory(
@@ -131,13 +151,15 @@ def sample_trajectory(
     simulated; waypoints without a curve (read back from a file) are joined by
     a cubic Hermite.
     ``time_scale`` ≥ 1 plays it that many times slower (times × s, qd / s).
+    Every step is 1/``rate``: the last sample is the first at or after the end,
+    at rest at the last waypoint.
     """
     if not (np.isfinite(rate) and rate > 0):
         raise InvalidInputError(f"rate: must be positive Hz, got {rate!r}")
     if not (np.isfinite(time_scale) and time_scale > 0):
         raise InvalidInputError(f"time_scale: must be positive, got {time_scale!r}")
     t = (np.asarray(traj.times, dtype=float) - float(traj.times[0])) * time_scale
-    n = int(np.floor(t[-1] * rate + 1e-9)) + 1
+    n = rate_grid_steps(t[-1], rate) + 1
     ts = np.arange(n) / rate
     Q = np.asarray(traj.q, float)
     if len(t) < 2:
@@ -174,6 +196,8 @@ def limit_time_scale(
     s² and jerks by s³ (by s² at the Hermite knots, where the acceleration
     jumps), so s is grown until every ratio is within ``margin``.
     """
+    if isinstance(limits, RobotLimits):
+        limits = (limits.velocity, limits.acceleration, limits.jerk)
     lims = [np.asarray(x, float) for x in limits]
     s = 1.0
     for _ in range(60):
@@ -205,6 +229,7 @@ def write_trajectory(
     limits: Any = PANDA_LIMITS,
     time_scale: float | None = None,
     frame_id: str = "panda_link0",
+    stamp: float | None = None,
     overwrite: bool = True,
 ) -> Path:
     """Write ``traj`` to ``path`` as a ROS 2 / ROS 1 JointTrajectory bag, JSON or 1 kHz CSV.
@@ -218,12 +243,15 @@ def write_trajectory(
         topic: the bag topic of the JointTrajectory message.
         storage: ROS 2 storage, ``"mcap"`` or ``"sqlite3"``.
         rate: CSV sample rate (Hz), 1000 for libfranka.
-        limits: CSV only: (velocity, acceleration, jerk) limits per joint the
-            samples must respect (default the Panda's, as libfranka enforces
-            them): the trajectory is slowed down uniformly by
-            :func:`limit_time_scale` when needed. None: write the plan's timing.
+        limits: CSV only: a :class:`gdil.RobotLimits` (``robot.limits``) or
+            (velocity, acceleration, jerk) limits per joint the samples must
+            respect (default the Panda's, as libfranka enforces them): the
+            trajectory is slowed down uniformly by :func:`limit_time_scale`
+            when needed. None: write the plan's timing.
         time_scale: CSV only: this slow-down instead of the one ``limits`` need.
         frame_id: header frame of the message (the base frame of the plan).
+        stamp: the header stamp and bag time (s since the epoch): when the
+            trajectory is to start; default now. JSON records it too.
         overwrite: replace an existing file.
 
     Returns:
@@ -236,13 +264,17 @@ def write_trajectory(
     if joint_names is None:
         joint_names = panda().joint_names
     names = [str(n) for n in joint_names]
-    t, q, qd = _arrays(traj, names)
+    t, q, qd, qdd = _arrays(traj, names)
+    stamp_ns = time.time_ns() if stamp is None else round(float(stamp) * 1e9)
+    if stamp_ns < 0:
+        raise InvalidInputError(f"stamp: must be a time since the epoch (s, ≥ 0), got {stamp!r}")
     if p.exists() and not overwrite:
         raise InvalidInputError(f"path: {p} exists; pass overwrite=True to replace it")
     if fmt in ("ros1", "ros2"):
         if fmt == "ros2" and p.suffix == ".mcap":
             p = p.with_suffix("")
-        _write_bag(p, 1 if fmt == "ros1" else 2, storage, topic, names, t, q, qd, frame_id)
+        ros = 1 if fmt == "ros1" else 2
+        _write_bag(p, ros, storage, topic, names, (t, q, qd, qdd), frame_id, stamp_ns)
     elif fmt == "json":
         events = [
             {
@@ -261,6 +293,8 @@ def write_trajectory(
             "times": t.tolist(),
             "positions": q.tolist(),
             "velocities": qd.tolist(),
+            **({} if qdd is None else {"accelerations": qdd.tolist()}),
+            "stamp": stamp_ns * 1e-9,
             "segments": segments,
             "gripper_events": events,
         }
@@ -277,7 +311,8 @@ def write_trajectory(
     return p
 
 
-def _write_bag(p, ros, storage, topic, names, t, q, qd, frame_id) -> None:
+def _write_bag(p, ros, storage, topic, names, arrays, frame_id, stamp_ns: int) -> None:
+    t, q, qd, qdd = arrays
     with BagWriter(p, ros=ros, storage=storage, overwrite=True) as w:
         ty = w.types
         Point = ty["trajectory_msgs/msg/JointTrajectoryPoint"]
@@ -286,14 +321,16 @@ def _write_bag(p, ros, storage, topic, names, t, q, qd, frame_id) -> None:
             Point(
                 positions=q[i].copy(),
                 velocities=qd[i].copy(),
-                accelerations=empty,
+                accelerations=empty if qdd is None else qdd[i].copy(),
                 effort=empty,
                 time_from_start=w.duration(round((t[i] - t[0]) * 1e9)),
             )
             for i in range(len(t))
         ]
-        msg = ty[JOINT_TRAJECTORY](header=w.header(0, frame_id), joint_names=names, points=points)
-        w.write(topic, 0, msg)
+        header = w.header(stamp_ns, frame_id)
+        w.write(
+            topic, stamp_ns, ty[JOINT_TRAJECTORY](header=header, joint_names=names, points=points)
+        )
 
 
 def read_trajectory(path: str | Path, format: Format | None = None, *, topic: str | None = None):
@@ -305,12 +342,15 @@ def read_trajectory(path: str | Path, format: Format | None = None, *, topic: st
     fmt = _format_of(p, format)
     if fmt == "json":
         doc = json.loads(p.read_text())
+        acc = doc.get("accelerations")
         return TrajectoryFile(
             np.asarray(doc["times"], float),
             np.asarray(doc["positions"], float),
             np.asarray(doc["velocities"], float),
             list(doc["joint_names"]),
             list(doc.get("gripper_events", [])),
+            None if acc is None else np.asarray(acc, float),
+            doc.get("stamp"),
         )
     if fmt == "csv":
         with p.open() as f:
@@ -327,9 +367,13 @@ def read_trajectory(path: str | Path, format: Format | None = None, *, topic: st
         msg = next(iter(bag.messages(topic))).msg
     pts = msg.points
     times = np.array([x.time_from_start.sec + x.time_from_start.nanosec * 1e-9 for x in pts])
+    acc = [x.accelerations for x in pts]
+    st = msg.header.stamp
     return TrajectoryFile(
         times,
         np.array([x.positions for x in pts], float),
         np.array([x.velocities for x in pts], float),
         list(msg.joint_names),
+        qdd=np.array(acc, float) if all(len(a) for a in acc) else None,
+        stamp=st.sec + st.nanosec * 1e-9,
     )

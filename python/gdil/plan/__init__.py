@@ -7,18 +7,40 @@ here imports a simulator.
 
 from __future__ import annotations
 
-from .environment import LOCATIONS, Environment, ExecutionLog, Frame, Judge, Location, PlaceGuard
-from .loop import FAILURE_REASONS, GDIL, GDILConfig, ObjectOutcome, PickLog, TaskLog, TrialLog
+from .environment import (
+    FAULTS,
+    LOCATIONS,
+    Environment,
+    EnvironmentFault,
+    ExecutionLog,
+    Frame,
+    Judge,
+    Location,
+    PlaceGuard,
+)
+from .loop import (
+    ENDS_TASK,
+    FAILURE_REASONS,
+    GDIL,
+    GDILConfig,
+    ObjectOutcome,
+    PickLog,
+    TaskLog,
+    TrialLog,
+)
 from .timing import JointCurve, TimingConfig
 from .trajectory import GripperEvent, JointTrajectory, LimitReport
 from .tsril import DEFAULT_SEGMENTS, TSRIL, GraspTarget, Segment, TSRILConfig, default_segments
 
 __all__ = [
     "DEFAULT_SEGMENTS",
+    "ENDS_TASK",
     "FAILURE_REASONS",
+    "FAULTS",
     "GDIL",
     "LOCATIONS",
     "Environment",
+    "EnvironmentFault",
     "ExecutionLog",
     "Frame",
     "GDILConfig",

@@ -6,8 +6,9 @@
   configuration and TCP pose, a look at the workspace (base-frame points per
   object, plus the raw frame for plots), a joint-space move, the execution of
   a planned :class:`~gdil.plan.trajectory.JointTrajectory` (its gripper
-  events included, with an optional :class:`PlaceGuard`), the gripper, and
-  where the k-th object is put down;
+  events included, with an optional :class:`PlaceGuard`, a timeout and a
+  cancellation), the gripper, and where the k-th object (of a name and kind)
+  is put down;
 - a :class:`Judge` keeps the books of the task: which detection is which
   object, and where an object ended up after a pick (in the basket, still in
   the gripper, on the table, or lost).
@@ -21,6 +22,13 @@ MuJoCo, and nothing in :mod:`gdil.plan` imports it.
 Frames: every pose and point is in the robot base frame {B} (z up), in metres
 and radians; times are seconds of the environment's own clock (simulated time
 in MuJoCo, wall time on a robot).
+
+A live environment can fail in ways a simulator does not: a goal the
+controller rejects or aborts, a controller that does not answer in time, a
+camera that stops, missing tf or joint states. Each is a named outcome
+(:data:`FAULTS`): an execution that stops carries it in
+:attr:`ExecutionLog.failure`, a sensing method raises :class:`EnvironmentFault`
+with it, and the loop ends the task with that outcome instead of hanging.
 """
 
 from __future__ import annotations
@@ -31,18 +39,59 @@ from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 
+from ..errors import GdilError
 from ..perception.camera import Intrinsics
 from .trajectory import JointTrajectory
 
 __all__ = [
+    "FAULTS",
     "LOCATIONS",
+    "Cancel",
     "Environment",
+    "EnvironmentFault",
     "ExecutionLog",
     "Frame",
     "Judge",
     "Location",
     "PlaceGuard",
 ]
+
+#: The named outcomes of a live environment that cannot go on (see the module docstring):
+#: the controller refused the goal, aborted it, or did not finish it in time; the task
+#: was cancelled; no fresh camera frame, no camera pose in tf, no joint states; the
+#: gripper did not answer.
+FAULTS = (
+    "rejected",
+    "aborted",
+    "timeout",
+    "cancelled",
+    "stale camera frame",
+    "tf missing",
+    "joint states missing",
+    "gripper failed",
+)
+
+
+class EnvironmentFault(GdilError, RuntimeError):
+    """The environment cannot sense or act: ``outcome`` (one of :data:`FAULTS`) says why.
+
+    The loop ends the task on it, every object without an outcome getting
+    ``outcome``; the message says what to check.
+    """
+
+    def __init__(self, outcome: str, message: str) -> None:
+        self.outcome = str(outcome)
+        super().__init__(f"{outcome}: {message}")
+
+    def __reduce__(self):  # picklable across worker processes
+        return (type(self), (self.outcome, str(self).partition(": ")[2]))
+
+
+class Cancel(Protocol):
+    """What :meth:`Environment.execute` polls to stop early: a :class:`threading.Event`."""
+
+    def is_set(self) -> bool: ...
+
 
 #: Where an object can be after a pick (:meth:`Judge.locate`).
 Location = Literal["basket", "gripper", "table", "outside"]
@@ -106,7 +155,11 @@ class ExecutionLog:
             the trajectory was due (gripper actions take time between the
             parts of a trajectory); NaN = never executed (an early stop).
         failure: why the execution stopped early (``"collision"``,
-            ``"physics unstable"``), or None. A guarded stop is no failure.
+            ``"physics unstable"``, or one of :data:`FAULTS`: ``"rejected"``,
+            ``"aborted"``, ``"timeout"``, ``"cancelled"``, ...), or None. A
+            guarded stop is no failure.
+        message: what the environment said about the failure (a
+            controller's error string), or "".
     """
 
     t: np.ndarray
@@ -115,6 +168,7 @@ class ExecutionLog:
     tcp: np.ndarray
     due: np.ndarray
     failure: str | None = None
+    message: str = ""
 
     @property
     def reached(self) -> np.ndarray:
@@ -178,8 +232,24 @@ class Environment(Protocol):
         """Move the arm to ``q`` (dof,) in ``duration`` s and come to rest there."""
         ...
 
-    def execute(self, trajectory: JointTrajectory, guard: PlaceGuard | None = None) -> ExecutionLog:
-        """Track ``trajectory`` from the current configuration, firing its gripper events."""
+    def execute(
+        self,
+        trajectory: JointTrajectory,
+        guard: PlaceGuard | None = None,
+        *,
+        timeout: float | None = None,
+        cancel: Cancel | None = None,
+    ) -> ExecutionLog:
+        """Track ``trajectory`` from the current configuration, firing its gripper events.
+
+        ``timeout``: the most time (s, the environment's clock) the whole
+        execution may take, gripper actions included (None = no limit); past
+        it the motion is stopped and the log's failure is ``"timeout"``.
+        ``cancel``: when it is set, the motion is stopped (the active goal
+        cancelled on a robot) and the failure is ``"cancelled"``. An
+        environment that cannot stop mid-motion checks both between the parts
+        of the trajectory (the gripper events).
+        """
         ...
 
     def open_gripper(self, width: float | None = None) -> None:
@@ -194,8 +264,14 @@ class Environment(Protocol):
         """Let ``duration`` s pass with the arm held still (a released object settles)."""
         ...
 
-    def place_point(self, k: int) -> np.ndarray:
-        """Where the k-th placed object goes (k = 0, 1, …): (x, y, z of the place surface), (3,)."""
+    def place_point(self, k: int, name: str | None = None, kind: str | None = None) -> np.ndarray:
+        """Where the k-th placed object goes (k = 0, 1, …): (x, y, z of the place surface), (3,).
+
+        ``name`` and ``kind`` are the :class:`Judge`'s object being placed
+        (None when unknown), so that a sorting task can give every kind its
+        own bin. The loop also calls an environment whose ``place_point``
+        takes ``k`` only.
+        """
         ...
 
 

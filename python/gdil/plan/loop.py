@@ -24,8 +24,9 @@ due times of the planned waypoints (for D, Eq. 26, and RMSE, Eq. 55).
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -41,7 +42,15 @@ from ..learn.fit_cache import fit_cached
 from ..learn.teaching import load_demonstration_set
 from ..robot.model import Robot
 from ..robot.self_motion import self_motion_grid
-from .environment import Environment, ExecutionLog, Judge, PlaceGuard
+from .environment import (
+    FAULTS,
+    Cancel,
+    Environment,
+    EnvironmentFault,
+    ExecutionLog,
+    Judge,
+    PlaceGuard,
+)
 from .timing import rest_to_rest_duration
 from .trajectory import JointTrajectory
 from .tsril import TSRIL, GraspTarget
@@ -55,7 +64,8 @@ __all__ = [
     "TaskLog",
 ]
 
-#: Failure reasons recorded per object ("planning failed" carries the exception type).
+#: Failure reasons recorded per object ("planning failed" carries the exception type);
+#: the last ones are a live environment's :data:`~gdil.plan.environment.FAULTS`.
 FAILURE_REASONS = (
     "not detected",
     "ungraspable",
@@ -65,7 +75,11 @@ FAILURE_REASONS = (
     "dropped outside",
     "physics unstable",
     "error",
+    *FAULTS,
 )
+#: Execution failures after which the task ends (the arm's state is unknown, or the
+#: user asked to stop): every object without an outcome gets the failure.
+ENDS_TASK = ("physics unstable", "aborted", "timeout", "cancelled")
 
 
 @dataclass
@@ -132,6 +146,9 @@ class GDILConfig:
         max_attempts: picks tried per object before it is given up.
         release_settle: time after the trajectory for a released object to
             come to rest before the judge looks (s).
+        execute_timeout: an execution may take the trajectory's duration
+            plus this long (s of the environment's clock, gripper actions
+            included) before it is stopped as ``"timeout"``.
         demos: a directory of taught demonstrations (``DIR/<segment>/*.npz``, as
             ``gdil teach`` writes them) to fit TS-RIL on instead of the synthetic
             ones (None). Fitted at construction, once per content (``demo_cache``).
@@ -155,6 +172,7 @@ class GDILConfig:
     guarded_place: bool = True
     max_attempts: int = 2
     release_settle: float = 0.8
+    execute_timeout: float = 10.0
     demos: str | None = None
     demo_cache: str | None = None
 
@@ -172,6 +190,7 @@ class GDILConfig:
                 "place_clearance",
                 "pile_margin",
                 "release_settle",
+                "execute_timeout",
                 "look_range",
                 "look_yaw_turn",
             ),
@@ -242,6 +261,9 @@ class TaskLog:
             optimisation; the environment's motions excluded).
         et_s: execution time on the environment's clock, from the start of
             the task to its end.
+        stopped: why the task ended before every object had its own outcome
+            (an :class:`~gdil.plan.environment.EnvironmentFault`'s message, or
+            an :data:`ENDS_TASK` failure of an execution), or "".
     """
 
     outcomes: list[ObjectOutcome] = field(default_factory=list)
@@ -249,6 +271,7 @@ class TaskLog:
     picks: list[PickLog] = field(default_factory=list)
     ct_s: float = 0.0
     et_s: float = 0.0
+    stopped: str = ""
 
 
 def _fitted(tsril: TSRIL) -> bool:
@@ -259,6 +282,26 @@ def _grasp_of(obj: ObjectDetection) -> Grasp:
     if obj.grasp is None:
         raise InvalidInputError(f"obj: object {obj.key!r} is not graspable ({obj.reason})")
     return obj.grasp
+
+
+def _accepts(method: Callable[..., object], *names: str) -> bool:
+    """``method`` takes every keyword of ``names`` (or ``**kwargs``): environments written
+    before a protocol method grew an argument keep working."""
+    try:
+        params = inspect.signature(method).parameters.values()
+    except (TypeError, ValueError):  # a builtin without a signature: assume the protocol's
+        return True
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+        return True
+    have = {p.name for p in params}
+    return all(n in have for n in names)
+
+
+def _place_surface(env: Environment, k: int, name: str | None, kind: str | None) -> np.ndarray:
+    """``env.place_point(k, name, kind)``, or ``env.place_point(k)`` of an older environment."""
+    if name is None and kind is None or not _accepts(env.place_point, "name", "kind"):
+        return np.asarray(env.place_point(k), dtype=float)
+    return np.asarray(env.place_point(k, name=name, kind=kind), dtype=float)
 
 
 def _next_pick(
@@ -402,29 +445,60 @@ class GDIL:
         return det, time.perf_counter() - t0
 
     def place_point(
-        self, env: Environment, obj: ObjectDetection, placed: int = 0, pile: float = 0.0
+        self,
+        env: Environment,
+        obj: ObjectDetection,
+        placed: int = 0,
+        pile: float = 0.0,
+        name: str | None = None,
+        kind: str | None = None,
     ) -> np.ndarray:
         """Release point (3,) of the ``placed``-th object; ``pile`` = tallest object placed so far.
 
-        The TCP is released as high above the place surface as the grasp is
-        above the table, plus ``place_clearance`` (or the pile plus
-        ``pile_margin``, whichever is higher).
+        The place surface is the environment's for that object (``name``,
+        ``kind``: the judge's, when known). The TCP is released as high above
+        it as the grasp is above the table, plus ``place_clearance`` (or the
+        pile plus ``pile_margin``, whichever is higher).
         """
         cfg = self.config
-        p = np.asarray(env.place_point(placed), dtype=float).copy()
+        p = _place_surface(env, placed, name, kind).copy()
         above_table = max(0.0, float(_grasp_of(obj).z) - env.table_height)
         clearance = max(cfg.place_clearance, pile + cfg.pile_margin if pile > 0 else 0.0)
         p[2] = p[2] + above_table + clearance
         return p
 
     def plan_pick(
-        self, env: Environment, obj: ObjectDetection, placed: int = 0, pile: float = 0.0
+        self,
+        env: Environment,
+        obj: ObjectDetection,
+        placed: int = 0,
+        pile: float = 0.0,
+        name: str | None = None,
+        kind: str | None = None,
     ) -> JointTrajectory:
         """The TS-RIL plan of picking ``obj`` from the current configuration and placing it
         at :meth:`place_point` (raises what the planners raise)."""
         self._ensure_fitted(env.arm_q())
-        place_at = self.place_point(env, obj, placed, pile)
+        place_at = self.place_point(env, obj, placed, pile, name, kind)
         return self.tsril.plan(env.tcp_pose(), _grasp_of(obj), place_at, env.arm_q())
+
+    def execute(
+        self,
+        env: Environment,
+        traj: JointTrajectory,
+        guard: PlaceGuard | None = None,
+        cancel: Cancel | None = None,
+    ) -> ExecutionLog:
+        """``env.execute`` with the timeout of :attr:`GDILConfig.execute_timeout` and
+        ``cancel``; an environment whose ``execute`` takes neither is called
+        without them, and a cancel set meanwhile is reported after it returns."""
+        timeout = float(traj.times[-1] - traj.times[0]) + self.config.execute_timeout
+        if _accepts(env.execute, "timeout", "cancel"):
+            return env.execute(traj, guard, timeout=timeout, cancel=cancel)
+        ex = env.execute(traj, guard)
+        if cancel is not None and cancel.is_set() and ex.failure is None:
+            ex.failure = "cancelled"
+        return ex
 
     def _executed(self, traj: JointTrajectory, log: ExecutionLog):
         """(q, tcp, D) at the reached waypoints (empty when none was reached)."""
@@ -438,11 +512,18 @@ class GDIL:
         return q_wp, tcp_wp, d_wp
 
     # ------------------------------------------------------------------ run
-    def run(self, env: Environment, judge: Judge, *, record: bool = True) -> TaskLog:
+    def run(
+        self, env: Environment, judge: Judge, *, record: bool = True, cancel: Cancel | None = None
+    ) -> TaskLog:
         """Run the whole task on ``env``, with ``judge`` keeping the books.
 
         ``record``: keep every look's detection result in the log (the
-        picks are always kept: the metrics need them).
+        picks are always kept: the metrics need them). ``cancel`` (a
+        :class:`threading.Event`): when set, the active execution is stopped
+        and the task ends, every object without an outcome ``"cancelled"``.
+        An :class:`~gdil.plan.environment.EnvironmentFault` (a camera that
+        stopped, tf or joint states missing, ...) also ends the task, with the
+        fault's outcome; :attr:`TaskLog.stopped` says why.
         """
         if not isinstance(env, Environment) or not isinstance(judge, Judge):
             raise InvalidInputError(
@@ -451,13 +532,35 @@ class GDIL:
                 "gdil.experiments.run_on_scene(loop, scene) (or gdil.sim.MujocoEnvironment "
                 "and gdil.sim.SceneJudge)"
             )
-        cfg = self.config
         log = TaskLog()
         kinds = dict(judge.objects())
         names = list(kinds)
         outcomes: dict[str, ObjectOutcome] = {}
-        attempts = {n: 0 for n in names}
         et0 = env.time
+        try:
+            self._run(env, judge, log, kinds, outcomes, record, cancel)
+        except EnvironmentFault as fault:
+            log.stopped = str(fault)
+            for n in names:
+                outcomes.setdefault(n, ObjectOutcome(n, kinds[n], False, fault.outcome))
+        log.outcomes = [outcomes[n] for n in names]
+        log.et_s = env.time - et0
+        return log
+
+    def _run(
+        self,
+        env: Environment,
+        judge: Judge,
+        log: TaskLog,
+        kinds: dict[str, str],
+        outcomes: dict[str, ObjectOutcome],
+        record: bool,
+        cancel: Cancel | None,
+    ) -> None:
+        """The task's looks and picks; fills ``log`` and ``outcomes``."""
+        cfg = self.config
+        names = list(kinds)
+        attempts = {n: 0 for n in names}
         look_q = env.look_configuration()  # solved once: every look uses the same view
         self._ensure_fitted(look_q)
         t0 = time.perf_counter()
@@ -468,6 +571,11 @@ class GDIL:
         while True:
             remaining = [n for n in names if n not in outcomes]
             if not remaining:
+                break
+            if cancel is not None and cancel.is_set():
+                for n in remaining:
+                    outcomes[n] = ObjectOutcome(n, kinds[n], False, "cancelled")
+                log.stopped = "cancelled"
                 break
             det, ct_det = self.detect(env)
             owners = judge.attribute([o.points for o in det.objects], remaining)
@@ -489,7 +597,9 @@ class GDIL:
             ct_obj = ct_det / max(1, len(det.objects))
             t0 = time.perf_counter()
             try:
-                traj = self.plan_pick(env, obj, placed, pile)
+                traj = self.plan_pick(env, obj, placed, pile, name, kinds[name])
+            except EnvironmentFault:
+                raise
             except Exception as exc:  # noqa: BLE001 - a planning failure is an outcome
                 reason = f"planning failed ({type(exc).__name__})"
                 outcomes[name] = ObjectOutcome(name, kinds[name], False, reason, grasp.d, ct_obj)
@@ -499,9 +609,10 @@ class GDIL:
             ct_obj += plan_s
             env.open_gripper(grasp.approach_opening)  # pre-shape (GraspConfig)
             guard = PlaceGuard(name) if cfg.guarded_place else None
-            ex = env.execute(traj, guard)
+            ex = self.execute(env, traj, guard, cancel)
             q_wp, tcp_wp, d_wp = self._executed(traj, ex)
-            env.wait(cfg.release_settle)
+            if ex.failure not in FAULTS:  # (a live stop: do not wait on a robot in trouble)
+                env.wait(cfg.release_settle)
             where = judge.locate(name)
             if where == "basket":
                 reason = ""
@@ -523,17 +634,15 @@ class GDIL:
             log.picks.append(
                 PickLog(name, traj, ex, q_wp, tcp_wp, d_wp, reason or "basket", plan_s)
             )
-            if ex.failure == "physics unstable":
+            if ex.failure in ENDS_TASK:
                 for n in names:
                     outcomes.setdefault(n, ObjectOutcome(n, kinds[n], False, ex.failure))
+                log.stopped = f"{ex.failure}: {ex.message}" if ex.message else ex.failure
                 break
             if where == "gripper":
                 env.open_gripper()
             if cfg.relook:
                 env.move_to(look_q, self.move_duration(env.arm_q(), look_q))
-        log.outcomes = [outcomes[n] for n in names]
-        log.et_s = env.time - et0
-        return log
 
 
 #: The name of :class:`TaskLog` before the environment seam (issue 12).

@@ -28,6 +28,13 @@ from .timing import JointCurve, peak_ratios
 REVERSAL_DEADBAND = 1e-3
 
 
+def rate_grid_steps(duration: float, rate_hz: float) -> int:
+    """Steps of 1/``rate_hz`` that cover ``duration`` (s): the last sample of a
+    stream at that rate is at or after the end (a step shorter than 1/rate by
+    less than a nanosecond's rounding counts as a whole one)."""
+    return int(np.ceil(float(duration) * float(rate_hz) - 1e-6))
+
+
 def path_length(q: np.ndarray) -> float:
     """Σ‖Δq‖ over consecutive waypoints (rad) of ``q`` (n, dof)."""
     q = np.asarray(q, dtype=float)
@@ -118,8 +125,9 @@ class JointTrajectory:
     Attributes:
         times: array, shape (n,): time stamps (s), strictly increasing.
         q: array, shape (n, dof): joint positions at the waypoints.
-        qd: array, shape (n, dof): joint velocities (central differences,
-            zero at both ends).
+        qd: array, shape (n, dof): joint velocities at the waypoints (the
+            joint curve's, zero at the rests; :meth:`points` adds the
+            accelerations).
         labels: list of n segment names.
         segments: ``{name: slice}`` of each segment's waypoints.
         target_poses: array, shape (n, 4, 4): waypoint targets (p*, R*).
@@ -212,15 +220,32 @@ class JointTrajectory:
         (built once; make a new trajectory rather than editing ``q``)."""
         return JointCurve(self.times, self.q, self.rests, self.curve)
 
+    def points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The joint curve's state at every waypoint: what a controller's trajectory
+        message carries (``trajectory_msgs/JointTrajectoryPoint``: positions,
+        velocities, accelerations at ``time_from_start``).
+
+        Returns:
+            (t (n,), q (n, dof), qd (n, dof), qdd (n, dof)): the waypoint
+            times (s, from ``times[0]``), the waypoints, and the curve's
+            velocities and accelerations there (zero at the rests of the
+            quintic curve).
+        """
+        _, qd, qdd = self.joint_curve.evaluate(self.times, order=2)
+        return self.times - self.times[0], self.q.copy(), qd, qdd
+
     def sample(
         self, rate_hz: float = 1000.0
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The reference the executor tracks, sampled every 1/``rate_hz`` s.
 
         Returns:
-            (t (m,), q (m, dof), qd (m, dof), qdd (m, dof)): from
-            ``times[0]`` to ``times[-1]`` inclusive; q passes through every
-            waypoint (the spline interpolates them).
+            (t (m,), q (m, dof), qd (m, dof), qdd (m, dof)): ``t`` is the
+            rate's grid from ``times[0]`` on, every step exactly 1/``rate_hz``
+            (a 1 kHz stream has no shorter last step): it ends at the first
+            grid time at or after ``times[-1]``, where the arm is at rest at
+            the last waypoint. q passes through every waypoint (the spline
+            interpolates them).
         """
         t = self._grid(rate_hz)
         q, qd, qdd = self.joint_curve.evaluate(t, order=2)
@@ -231,8 +256,9 @@ class JointTrajectory:
         if not (np.isfinite(r) and r > 0):
             raise InvalidInputError(f"rate_hz: must be finite and > 0, got {rate_hz!r}")
         t0, t1 = float(self.times[0]), float(self.times[-1])
-        t = t0 + np.arange(int(np.floor((t1 - t0) * r + 1e-9)) + 1) / r
-        return np.append(t, t1) if t[-1] < t1 - 1e-12 else t
+        t = t0 + np.arange(rate_grid_steps(t1 - t0, r) + 1) / r
+        t[-1] = max(t[-1], t1)  # (a duration a rounding error off the grid)
+        return t
 
     def check(self, limits: RobotLimits, rate_hz: float = 1000.0) -> LimitReport:
         """Compare the joint curve with ``limits`` at ``rate_hz``.
@@ -254,8 +280,10 @@ class JointTrajectory:
             )
         t = self._grid(rate_hz)
         q, qd, qdd, qddd = self.joint_curve.evaluate(t, order=3)
-        # Steps of q̈ at the rests (0 on either side of a quintic piece).
-        jumps = [np.abs(qdd[0]), np.abs(qdd[-1])]
+        # Steps of q̈ at the rests (0 on either side of a quintic piece); the
+        # stream's last sample may lie past the end, at rest.
+        ends = self.joint_curve.evaluate(self.times[[0, -1]], order=2)[2]
+        jumps = [np.abs(ends[0]), np.abs(ends[1])]
         for i in self.joint_curve.rests[1:-1]:
             k = int(np.searchsorted(t, self.times[i]))
             lo, hi = max(k - 1, 0), min(k + 1, len(t) - 1)
@@ -353,5 +381,6 @@ __all__ = [
     "JointTrajectory",
     "LimitReport",
     "path_length",
+    "rate_grid_steps",
     "reversals_per_100",
 ]

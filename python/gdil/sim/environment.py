@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import InvalidInputError
 from ..perception.camera import DepthNoise
 from ..perception.segmentation import Observation, PerceptionConfig
-from ..plan.environment import ExecutionLog, PlaceGuard
+from ..plan.environment import Cancel, ExecutionLog, PlaceGuard
 from ..plan.trajectory import JointTrajectory
 from ..robot.franka import panda
 from ..robot.model import Robot
@@ -131,12 +131,20 @@ class MujocoEnvironment:
     def wait(self, duration: float) -> None:
         self.executor.settle(duration)
 
-    def place_point(self, k: int) -> np.ndarray:
+    def place_point(self, k: int, name: str | None = None, kind: str | None = None) -> np.ndarray:
+        """The k-th of the basket's drop points (on its floor), whatever the object."""
         b = self.scene.basket
         x, y = b.drop_points(k + 1)[k]
         return np.array([x, y, b.floor_z])
 
-    def execute(self, trajectory: JointTrajectory, guard: PlaceGuard | None = None) -> ExecutionLog:
+    def execute(
+        self,
+        trajectory: JointTrajectory,
+        guard: PlaceGuard | None = None,
+        *,
+        timeout: float | None = None,
+        cancel: Cancel | None = None,
+    ) -> ExecutionLog:
         """Track ``trajectory`` part by part between its gripper events.
 
         Each gripper event closes or opens the jaws and waits
@@ -144,8 +152,10 @@ class MujocoEnvironment:
         waypoint of ``guard.segment`` stops as soon as ``guard.held`` touches
         anything but the fingers (from that waypoint's time on); the release
         then fires there and the next part starts where the arm stopped.
+        ``timeout`` (simulated s) and ``cancel`` are checked before each part.
         """
         ex, traj = self.executor, trajectory
+        t_start = ex.time
         logs: list[TrackLog] = []
         start = 0
         due = np.full(len(traj.times), np.nan)
@@ -155,6 +165,12 @@ class MujocoEnvironment:
         failure = None
         for ev in [*events, None]:
             stop = len(traj.times) - 1 if ev is None else ev.index
+            if cancel is not None and cancel.is_set():
+                failure = "cancelled"
+                break
+            if timeout is not None and ex.time - t_start > timeout:
+                failure = "timeout"
+                break
             if stop > start:
                 sl = slice(start, stop + 1)
                 t_sl = traj.times[sl] - traj.times[start]
