@@ -23,6 +23,7 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from gdil.experiments.metrics import without_wall_clock
 from gdil.experiments.trials import (
     ProcessBackend,
     RayBackend,
@@ -31,12 +32,6 @@ from gdil.experiments.trials import (
     init_ray,
     run_trials,
 )
-
-
-def _deterministic(row: dict) -> dict:
-    out = {k: v for k, v in row.items() if k not in ("ct_s", "wall_s", "host")}
-    out["objects"] = [{k: v for k, v in o.items() if k != "ct_s"} for o in row["objects"]]
-    return out
 
 
 def _rows(path: Path) -> dict[str, dict]:
@@ -86,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
             ref = rows_by["serial"]
             same = (
                 "yes"
-                if all(_deterministic(rows[k]) == _deterministic(ref[k]) for k in ref)
+                if all(without_wall_clock(rows[k]) == without_wall_clock(ref[k]) for k in ref)
                 and rows.keys() == ref.keys()
                 else "NO"
             )

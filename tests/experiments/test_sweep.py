@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 from gdil import cli
-from gdil.experiments.metrics import ObjectOutcome, TrialResult
+from gdil.experiments.metrics import ObjectOutcome, TrialResult, without_wall_clock
 from gdil.experiments.sweep import (
     SweepConfigError,
     apply_settings,
@@ -76,13 +76,6 @@ def dying_runner(marker_dir: str, victim: int, always: bool, spec: TrialSpec) ->
 
 def _specs(n: int = 6) -> list[TrialSpec]:
     return [TrialSpec(s, "gdil", 1, 1, "a", {"pso.n_particles": 8}) for s in range(n)]
-
-
-def _deterministic(row: dict) -> dict:
-    """A row without its wall-clock fields (CT, wall time, host)."""
-    out = {k: v for k, v in row.items() if k not in ("ct_s", "wall_s", "host")}
-    out["objects"] = [{k: v for k, v in o.items() if k != "ct_s"} for o in row["objects"]]
-    return out
 
 
 def _rows(path: Path) -> dict[str, dict]:
@@ -322,7 +315,7 @@ def test_backends_give_the_serial_rows(backend, serial_rows, tmp_path, request):
     assert len(rows) == 6 and rows.keys() == serial_rows.keys()
     for key, row in rows.items():
         assert not row["error"], row["error"]
-        assert _deterministic(row) == _deterministic(serial_rows[key]), key
+        assert without_wall_clock(row) == without_wall_clock(serial_rows[key]), key
     assert {r["settings"]["pso.n_particles"] for r in rows.values()} == {16, 24}
 
 

@@ -11,6 +11,7 @@ from gdil.experiments.factory import make_gdil
 from gdil.experiments.plots import write_trial_plots
 from gdil.experiments.trial import run_on_scene
 from gdil.grasp import GraspConfig, GraspDetector
+from gdil.plan.phases import PHASES, planning_time
 from gdil.robot.franka import panda
 from gdil.sim import build_scene
 from gdil.sim.objects import bar, box
@@ -31,6 +32,11 @@ def test_small_trial_places_everything_and_reports_metrics(gdil_loop, tmp_path):
     assert [o.reason for o in result.objects if not o.success] == []
     assert result.success
     assert result.ct_s > 0 and result.et_s > 0
+    # CT is the planning phases' sum; the render is timed apart (gdil.plan.phases)
+    assert set(result.phases_s) == set(PHASES) and result.phases_s["sensing"] > 0
+    assert result.ct_s == pytest.approx(planning_time(result.phases_s))
+    assert all(result.phases_s[p] > 0 for p in ("detection", "look_posture", "tsril"))
+    assert result.phases_s["time_scaling"] > 0
     assert math.isfinite(result.manipulability) and result.manipulability > 0
     assert math.isfinite(result.rmse_m)
     assert len(log.picks) == 2 and log.detections

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
@@ -26,6 +27,7 @@ from gdil.plan import (
     Judge,
     PlaceGuard,
 )
+from gdil.plan.phases import PHASES, PhaseTimer, planning_time
 from gdil.plan.tsril import TSRIL, GraspTarget
 from gdil.robot.franka import panda
 
@@ -286,6 +288,55 @@ def test_a_planning_exception_is_an_outcome_and_the_task_goes_on():
     assert not bad.success and bad.reason == "planning failed (NumericalError)"
     assert bad.d_max == pytest.approx(0.9)
     assert good.success and world.picked == ["good"]
+
+
+class RenderingWorld(FakeWorld):
+    """A world whose frames report a capture time, like a simulator's render."""
+
+    render_s = 0.02
+
+    def observe(self):
+        time.sleep(self.render_s)
+        frame = super().observe()
+        frame.sensing_s = self.render_s
+        return frame
+
+
+class ScaledPlanner(FakePlanner):
+    """A plan that reports its time-scaling share, as TSRIL.plan does."""
+
+    def plan(self, start_pose, grasp, place, q):
+        traj = super().plan(start_pose, grasp, place, q)
+        traj.planning_s = {"tsril": 0.0, "time_scaling": 1e9}  # clamped to the plan's wall time
+        return traj
+
+
+def test_ct_is_the_planning_phases_and_leaves_the_render_out():
+    items = {"a": Item(0.5, 0.1, d=0.3), "b": Item(0.6, -0.1, d=0.5)}
+    world = RenderingWorld(items)
+    log = GDIL(ROBOT, FakeDetector(world), ScaledPlanner()).run(world, world)
+    ph = log.phases_s
+    assert set(ph) == set(PHASES)
+    assert ph["sensing"] == pytest.approx(world.looks * world.render_s)
+    assert log.ct_s == pytest.approx(planning_time(ph))
+    assert ph["tsril"] == 0.0 and ph["time_scaling"] > 0.0
+    assert ph["detection"] > 0.0 and ph["look_posture"] >= 0.0
+    # a frame without sensing_s: all of observe() is perception (a camera's frame)
+    log, world = _run(items)
+    assert log.phases_s["sensing"] == 0.0 and log.phases_s["time_scaling"] == 0.0
+    assert log.ct_s == pytest.approx(planning_time(log.phases_s))
+
+
+def test_phase_timer():
+    timer = PhaseTimer()
+    timer.add("sensing", 1.0)
+    timer.add("detection", 0.25)
+    with pytest.raises(RuntimeError), timer.phase("tsril"):
+        raise RuntimeError("timed anyway")
+    assert timer.seconds["tsril"] > 0.0
+    assert timer.planning == pytest.approx(0.25 + timer.seconds["tsril"])
+    with pytest.raises(KeyError, match="the phases are"):
+        timer.add("render", 1.0)
 
 
 def test_the_plan_package_does_not_import_mujoco():

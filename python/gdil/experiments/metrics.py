@@ -10,13 +10,14 @@ the metrics of one trial, :func:`summarize` aggregates trials.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from ..geometry import rmse
 from ..plan.loop import FAILURE_REASONS, ObjectOutcome, TaskLog
+from ..plan.phases import PHASE_LABELS, PHASES, PLANNING_PHASES
 
 
 @dataclass
@@ -27,7 +28,7 @@ class TrialResult:
     variant: str
     n_objects: int
     objects: list[ObjectOutcome] = field(default_factory=list)
-    ct_s: float = 0.0  # wall-clock planning time of the whole task
+    ct_s: float = 0.0  # wall-clock planning time of the whole task (the render excluded)
     et_s: float = 0.0  # simulated execution time of the whole task
     manipulability: float = 0.0  # mean D along the executed path
     rmse_m: float = 0.0  # Eq. 55 over every executed vs planned waypoint
@@ -36,6 +37,7 @@ class TrialResult:
     setting: str = ""  # setting id of a sweep ("" = defaults)
     settings: dict = field(default_factory=dict)  # its dotted config overrides
     host: str = ""  # machine that ran the trial
+    phases_s: dict = field(default_factory=dict)  # the task's wall time by phase (plan.phases)
 
     @property
     def failure(self) -> str:
@@ -67,6 +69,18 @@ class TrialResult:
         return cls(objects=objs, **keep)
 
 
+#: The fields of a results row that depend on the machine and the moment; a
+#: seeded trial repeats every other field bit for bit (objects: their ``ct_s``).
+WALL_CLOCK_FIELDS = ("ct_s", "wall_s", "host", "phases_s")
+
+
+def without_wall_clock(row: dict) -> dict:
+    """A results row (:meth:`TrialResult.to_dict`) without its :data:`WALL_CLOCK_FIELDS`."""
+    out = {k: v for k, v in row.items() if k not in WALL_CLOCK_FIELDS}
+    out["objects"] = [{k: v for k, v in o.items() if k != "ct_s"} for o in row.get("objects", [])]
+    return out
+
+
 def trial_result(log: TaskLog, *, seed: int = 0, variant: str = "") -> TrialResult:
     """The metrics of one task: CT and ET as recorded, mean D (Eq. 26) over the
     executed waypoints of every pick, RMSE (Eq. 55) of their TCP positions
@@ -91,6 +105,7 @@ def trial_result(log: TaskLog, *, seed: int = 0, variant: str = "") -> TrialResu
         et_s=log.et_s,
         manipulability=float(np.mean(d)) if len(d) else 0.0,
         rmse_m=err,
+        phases_s=dict(log.phases_s),
     )
 
 
@@ -125,6 +140,9 @@ class Summary:
     # Medians over planned picks of ObjectOutcome's motion measures, and the
     # share of picks within the limits.
     motion: dict[str, float] = field(default_factory=dict)
+    # Mean seconds per task of each phase of gdil.plan.phases.PHASES (over the
+    # trials that recorded them; empty when none did).
+    phases_s: dict[str, float] = field(default_factory=dict)
 
 
 MOTION_MEASURES = (
@@ -157,6 +175,11 @@ def _mean(xs: Sequence[float]) -> float:
     return float(np.mean(xs)) if len(xs) else float("nan")
 
 
+def _phases(trials: Sequence[TrialResult]) -> dict[str, float]:
+    timed = [t.phases_s for t in trials if t.phases_s]
+    return {p: _mean([ph.get(p, 0.0) for ph in timed]) for p in PHASES} if timed else {}
+
+
 def summarize(variant: str, trials: Iterable[TrialResult]) -> Summary:
     """Average the metrics of ``trials`` (crashed trials count as failures)."""
     ts = list(trials)
@@ -187,54 +210,126 @@ def summarize(variant: str, trials: Iterable[TrialResult]) -> Summary:
         sr_task_ci=wilson_interval(n_task_ok, len(ts)),
         failures=failures,
         motion=_motion([o for t in ok for o in t.objects]),
+        phases_s=_phases(ok),
     )
 
 
-def table_markdown(summaries: Sequence[Summary]) -> str:
-    """A Markdown table in the layout of the paper's Table 1, plus SR detail."""
+@dataclass(frozen=True)
+class Column:
+    """One column of a report table: its header, its cell of a :class:`Summary`, its alignment."""
+
+    header: str
+    cell: Callable[[Summary], str]
+    align: str = "---:"
+
+
+def _ci(p: float, ci: tuple[float, float]) -> str:
+    return f"{100 * p:.1f} [{100 * ci[0]:.0f}–{100 * ci[1]:.0f}]"
+
+
+def _failures(s: Summary) -> str:
+    return ", ".join(f"{k}: {v}" for k, v in sorted(s.failures.items())) or "—"
+
+
+#: The main table, in the layout of the paper's Table 1 (append a Column to extend it).
+RESULT_COLUMNS: list[Column] = [
+    Column("Variant", lambda s: s.variant, "---"),
+    Column("Trials", lambda s: str(s.n_trials)),
+    Column("CT/task (s)", lambda s: f"{s.ct_task_s:.4f}"),
+    Column("CT/object (s)", lambda s: f"{s.ct_object_s:.4f}"),
+    Column("ET (s)", lambda s: f"{s.et_s:.2f}"),
+    Column("Manipulability", lambda s: f"{s.manipulability:.4f}"),
+    Column("RMSE (mm)", lambda s: f"{s.rmse_m * 1e3:.3f}"),
+    Column("SR object (%) [95% CI]", lambda s: _ci(s.sr_object, s.sr_object_ci)),
+    Column("SR task (%) [95% CI]", lambda s: _ci(s.sr_task, s.sr_task_ci)),
+    Column("failures", _failures, "---"),
+]
+
+#: The planned joint curves: medians per pick of ObjectOutcome's motion measures.
+MOTION_COLUMNS: list[Column] = [
+    Column("Variant", lambda s: s.variant, "---"),
+    Column("peak v ratio", lambda s: f"{s.motion['peak_velocity']:.2f}"),
+    Column("peak a ratio", lambda s: f"{s.motion['peak_acceleration']:.2f}"),
+    Column("peak j ratio", lambda s: f"{s.motion['peak_jerk']:.2f}"),
+    Column("within v, a, j limits (%)", lambda s: f"{100 * s.motion['within_limits']:.0f}"),
+    Column(
+        "inside position limits (%)",
+        lambda s: f"{100 * s.motion.get('inside_position_limits', float('nan')):.0f}",
+    ),
+    Column("joint path (rad)", lambda s: f"{s.motion['path_length']:.2f}"),
+    Column("reversals / 100 wp", lambda s: f"{s.motion['reversals']:.0f}"),
+]
+
+
+def _phase_cell(phase: str) -> Callable[[Summary], str]:
+    def cell(s: Summary) -> str:
+        v = s.phases_s.get(phase, float("nan"))
+        if phase not in PLANNING_PHASES:
+            return f"{v:.3f}"
+        ct = sum(s.phases_s.get(p, 0.0) for p in PLANNING_PHASES)
+        return f"{v:.3f} ({100 * v / ct:.0f} %)" if ct > 0 else f"{v:.3f}"
+
+    return cell
+
+
+#: Where the time of a task goes (gdil.plan.phases): seconds per task, share of CT.
+PHASE_COLUMNS: list[Column] = [
+    Column("Variant", lambda s: s.variant, "---"),
+    Column("CT/task (s)", lambda s: f"{s.ct_task_s:.3f}"),
+    *(Column(PHASE_LABELS[p], _phase_cell(p)) for p in PHASES),
+]
+
+
+def markdown_table(
+    columns: Sequence[Column],
+    summaries: Sequence[Summary],
+    keep: Callable[[Summary], bool] = lambda s: True,
+) -> list[str]:
+    """The lines of a Markdown table with one row per kept summary."""
     lines = [
-        "| Variant | Trials | CT/task (s) | CT/object (s) | ET (s) | Manipulability "
-        "| RMSE (mm) | SR object (%) [95% CI] | SR task (%) [95% CI] | failures |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|",
+        "| " + " | ".join(c.header for c in columns) + " |",
+        "|" + "|".join(c.align for c in columns) + "|",
     ]
-    for s in summaries:
-        fails = ", ".join(f"{k}: {v}" for k, v in sorted(s.failures.items())) or "—"
-        lo, hi = s.sr_object_ci
-        tlo, thi = s.sr_task_ci
-        lines.append(
-            f"| {s.variant} | {s.n_trials} | {s.ct_task_s:.4f} | {s.ct_object_s:.4f} "
-            f"| {s.et_s:.2f} | {s.manipulability:.4f} | {s.rmse_m * 1e3:.3f} "
-            f"| {100 * s.sr_object:.1f} [{100 * lo:.0f}–{100 * hi:.0f}] "
-            f"| {100 * s.sr_task:.1f} [{100 * tlo:.0f}–{100 * thi:.0f}] | {fails} |"
-        )
+    lines += ["| " + " | ".join(c.cell(s) for c in columns) + " |" for s in summaries if keep(s)]
+    return lines
+
+
+def table_markdown(summaries: Sequence[Summary]) -> str:
+    """A Markdown table in the layout of the paper's Table 1, plus SR detail, the
+    planned joint curves and where the planning time goes."""
+    lines = markdown_table(RESULT_COLUMNS, summaries)
     lines += [
         "",
         "Planned joint curves, medians per pick (ratios to Franka's limits at 1 kHz):",
         "",
-        "| Variant | peak v ratio | peak a ratio | peak j ratio | within v, a, j limits (%) "
-        "| inside position limits (%) | joint path (rad) | reversals / 100 wp |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        *markdown_table(MOTION_COLUMNS, summaries, lambda s: bool(s.motion)),
     ]
-    for s in summaries:
-        m = s.motion
-        if not m:
-            continue
-        lines.append(
-            f"| {s.variant} | {m['peak_velocity']:.2f} | {m['peak_acceleration']:.2f} "
-            f"| {m['peak_jerk']:.2f} | {100 * m['within_limits']:.0f} "
-            f"| {100 * m.get('inside_position_limits', float('nan')):.0f} "
-            f"| {m['path_length']:.2f} | {m['reversals']:.0f} |"
-        )
+    if any(s.phases_s for s in summaries):
+        lines += [
+            "",
+            "Where the time goes, mean s per task (share of CT). CT = detection + look posture "
+            "+ TS-RIL and pose optimisation + time scaling; sensing (the simulator's render "
+            "of the camera images) is not planning and is not in CT:",
+            "",
+            *markdown_table(PHASE_COLUMNS, summaries, lambda s: bool(s.phases_s)),
+        ]
     return "\n".join(lines)
 
 
 __all__ = [
     "FAILURE_REASONS",
+    "MOTION_COLUMNS",
+    "PHASE_COLUMNS",
+    "RESULT_COLUMNS",
+    "Column",
     "ObjectOutcome",
     "Summary",
+    "WALL_CLOCK_FIELDS",
     "TrialResult",
+    "markdown_table",
     "summarize",
     "table_markdown",
     "trial_result",
     "wilson_interval",
+    "without_wall_clock",
 ]

@@ -607,6 +607,8 @@ class Observation:
     Attributes:
         robot_pixels: mask (h, w) of the pixels dropped as the robot's own
             (``exclude`` of :func:`segment_depth`), or None.
+        sensing_s: wall time (s) spent capturing the depth (a simulator's
+            render); 0 for a frame a camera delivered (:mod:`gdil.plan.phases`).
     """
 
     depth: np.ndarray
@@ -614,6 +616,7 @@ class Observation:
     T_base_cam: np.ndarray
     segmentation: Segmentation
     robot_pixels: np.ndarray | None = None
+    sensing_s: float = 0.0
 
     @property
     def objects(self) -> list[np.ndarray]:
@@ -633,11 +636,13 @@ class Observation:
         config: PerceptionConfig | None = None,
         *,
         exclude: np.ndarray | None = None,
+        sensing_s: float = 0.0,
     ) -> Observation:
         """Segment a depth image (h, w) seen with ``intrinsics`` from ``T_base_cam`` (4, 4);
-        ``exclude``: optional mask (h, w) of the robot's own pixels."""
+        ``exclude``: optional mask (h, w) of the robot's own pixels; ``sensing_s``:
+        the time its capture took (s)."""
         seg = segment_depth(depth, intrinsics, T_base_cam, config, exclude=exclude)
-        return cls(depth, intrinsics, T_base_cam, seg, exclude)
+        return cls(depth, intrinsics, T_base_cam, seg, exclude, sensing_s)
 
 
 @dataclass

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from .environment import LOCATIONS, Environment, ExecutionLog, Frame, Judge, Location, PlaceGuard
 from .loop import FAILURE_REASONS, GDIL, GDILConfig, ObjectOutcome, PickLog, TaskLog, TrialLog
+from .phases import PHASES, PhaseTimer
 from .timing import JointCurve, TimingConfig
 from .trajectory import GripperEvent, JointTrajectory, LimitReport
 from .tsril import DEFAULT_SEGMENTS, TSRIL, GraspTarget, Segment, TSRILConfig, default_segments
@@ -18,6 +19,7 @@ __all__ = [
     "FAILURE_REASONS",
     "GDIL",
     "LOCATIONS",
+    "PHASES",
     "Environment",
     "ExecutionLog",
     "Frame",
@@ -30,6 +32,7 @@ __all__ = [
     "Judge",
     "Location",
     "ObjectOutcome",
+    "PhaseTimer",
     "PickLog",
     "PlaceGuard",
     "Segment",

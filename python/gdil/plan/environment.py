@@ -56,7 +56,11 @@ class Frame(Protocol):
     ``objects`` is what the loop uses; the raw frame (depth image, pinhole
     intrinsics, camera pose) is kept for plots and may be ``None`` when the
     points did not come from a depth camera. :class:`gdil.perception.Observation`
-    is a ``Frame``.
+    is a ``Frame``. A frame may also carry ``sensing_s``, the seconds of
+    :meth:`Environment.observe` spent capturing it (a simulator's render), which
+    the loop keeps out of CT (:mod:`gdil.plan.phases`); without it, capture
+    counts as 0 (a camera's frame arrives ready) and all of ``observe()`` is
+    perception.
 
     Attributes:
         objects: per-object point sets, each an array of shape (n_i, 3) in {B}.

@@ -16,9 +16,11 @@ and its judge live in :mod:`gdil.sim`, the metrics of a trial (spec §6) in
 :mod:`gdil.experiments.metrics`.
 
 It records what the metrics need: the wall-clock planning time CT
-(detection + TS-RIL + pose optimisation), the environment-clock execution
-time ET, and per pick the executed configurations and TCP positions at the
-due times of the planned waypoints (for D, Eq. 26, and RMSE, Eq. 55).
+(detection + look posture + TS-RIL and pose optimisation + time scaling; the
+camera's capture or render is timed apart, :mod:`gdil.plan.phases`), the
+environment-clock execution time ET, and per pick the executed
+configurations and TCP positions at the due times of the planned waypoints
+(for D, Eq. 26, and RMSE, Eq. 55).
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from ..learn.teaching import load_demonstration_set
 from ..robot.model import Robot
 from ..robot.self_motion import self_motion_grid
 from .environment import Environment, ExecutionLog, Judge, PlaceGuard
+from .phases import PhaseTimer
 from .timing import rest_to_rest_duration
 from .trajectory import JointTrajectory
 from .tsril import TSRIL, GraspTarget
@@ -77,7 +80,7 @@ class ObjectOutcome:
     success: bool
     reason: str = ""  # one of FAILURE_REASONS when not successful
     d_max: float = 0.0  # D of the chosen grasp (Eq. 26)
-    ct_s: float = 0.0  # planning wall time for this object (detection share + TS-RIL + PSO)
+    ct_s: float = 0.0  # planning wall time for this object (detection share + its plans)
     # The planned joint curve (JointTrajectory.measures; NaN = not planned):
     peak_velocity: float = float("nan")  # peak |q̇| / limit at 1 kHz
     peak_acceleration: float = float("nan")  # peak |q̈| / limit
@@ -238,10 +241,14 @@ class TaskLog:
         outcomes: one :class:`ObjectOutcome` per object of the judge, in its order.
         detections: the :class:`~gdil.grasp.detector.DetectionResult` of every look.
         picks: one :class:`PickLog` per executed pick.
-        ct_s: wall-clock planning time of the task (detection + TS-RIL + pose
-            optimisation; the environment's motions excluded).
+        ct_s: wall-clock planning time of the task, the sum of the planning
+            phases of ``phases_s`` (the environment's motions and the
+            camera's capture or render excluded).
         et_s: execution time on the environment's clock, from the start of
             the task to its end.
+        phases_s: the task's wall time by phase, ``{phase: s}`` over
+            :data:`gdil.plan.phases.PHASES` (sensing, detection, look posture,
+            TS-RIL + pose optimisation, time scaling).
     """
 
     outcomes: list[ObjectOutcome] = field(default_factory=list)
@@ -249,6 +256,7 @@ class TaskLog:
     picks: list[PickLog] = field(default_factory=list)
     ct_s: float = 0.0
     et_s: float = 0.0
+    phases_s: dict[str, float] = field(default_factory=dict)
 
 
 def _fitted(tsril: TSRIL) -> bool:
@@ -391,15 +399,30 @@ class GDIL:
         return max(self.config.look_duration, need)
 
     # ------------------------------------------------------------ the steps
-    def detect(self, env: Environment) -> tuple[DetectionResult, float]:
-        """Look from the current configuration and detect; returns (result, CT in s)."""
-        frame = env.observe()
+    def detect(
+        self, env: Environment, timer: PhaseTimer | None = None
+    ) -> tuple[DetectionResult, float]:
+        """Look from the current configuration and detect; returns (result, CT in s).
+
+        The CT is the detection's: the frame's perception (the part of
+        ``env.observe()`` the frame does not report as its capture,
+        ``sensing_s``, :mod:`gdil.plan.phases`) and the grasp detector.
+        ``timer``: also add the sensing and the detection time to it.
+        """
         t0 = time.perf_counter()
+        frame = env.observe()
+        observed = time.perf_counter() - t0
+        sensing = min(observed, max(0.0, float(getattr(frame, "sensing_s", 0.0))))
+        t1 = time.perf_counter()
         # the perception's table estimate, when the frame has one (gdil.perception's Observation)
         table_z = getattr(frame, "table_height", None)
         kw = {} if table_z is None else {"table_z": table_z}
         det = self.detector.detect(frame.objects, env.arm_q(), **kw)
-        return det, time.perf_counter() - t0
+        ct = observed - sensing + time.perf_counter() - t1
+        if timer is not None:
+            timer.add("sensing", sensing)
+            timer.add("detection", ct)
+        return det, ct
 
     def place_point(
         self, env: Environment, obj: ObjectDetection, placed: int = 0, pile: float = 0.0
@@ -457,21 +480,20 @@ class GDIL:
         names = list(kinds)
         outcomes: dict[str, ObjectOutcome] = {}
         attempts = {n: 0 for n in names}
+        timer = PhaseTimer()
         et0 = env.time
         look_q = env.look_configuration()  # solved once: every look uses the same view
         self._ensure_fitted(look_q)
-        t0 = time.perf_counter()
-        look_q = self.look_posture(look_q)
-        log.ct_s += time.perf_counter() - t0
+        with timer.phase("look_posture"):
+            look_q = self.look_posture(look_q)
         env.move_to(look_q, self.move_duration(env.arm_q(), look_q))
         placed, pile = 0, 0.0
         while True:
             remaining = [n for n in names if n not in outcomes]
             if not remaining:
                 break
-            det, ct_det = self.detect(env)
+            det, ct_det = self.detect(env, timer)
             owners = judge.attribute([o.points for o in det.objects], remaining)
-            log.ct_s += ct_det
             if record:
                 log.detections.append(det)
             pick = _next_pick(det, owners, attempts, cfg.max_attempts)
@@ -491,11 +513,18 @@ class GDIL:
             try:
                 traj = self.plan_pick(env, obj, placed, pile)
             except Exception as exc:  # noqa: BLE001 - a planning failure is an outcome
+                failed_s = time.perf_counter() - t0
+                timer.add("tsril", failed_s)
                 reason = f"planning failed ({type(exc).__name__})"
-                outcomes[name] = ObjectOutcome(name, kinds[name], False, reason, grasp.d, ct_obj)
+                outcomes[name] = ObjectOutcome(
+                    name, kinds[name], False, reason, grasp.d, ct_obj + failed_s
+                )
                 continue
             plan_s = time.perf_counter() - t0
-            log.ct_s += plan_s
+            # TS-RIL's own split (test doubles' plans have none: all TS-RIL)
+            scaling = min(plan_s, getattr(traj, "planning_s", {}).get("time_scaling", 0.0))
+            timer.add("time_scaling", scaling)
+            timer.add("tsril", plan_s - scaling)
             ct_obj += plan_s
             env.open_gripper(grasp.approach_opening)  # pre-shape (GraspConfig)
             guard = PlaceGuard(name) if cfg.guarded_place else None
@@ -533,6 +562,8 @@ class GDIL:
                 env.move_to(look_q, self.move_duration(env.arm_q(), look_q))
         log.outcomes = [outcomes[n] for n in names]
         log.et_s = env.time - et0
+        log.phases_s = dict(timer.seconds)
+        log.ct_s = timer.planning
         return log
 
 

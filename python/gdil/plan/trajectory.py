@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Literal
@@ -138,6 +138,9 @@ class JointTrajectory:
             end); the joint curve is at rest there.
         curve: the joint curve through the waypoints, ``"quintic"`` or
             ``"cubic"`` (:mod:`gdil.plan.timing`).
+        planning_s: wall time (s) spent making it, by phase of
+            :data:`gdil.plan.phases.PHASES` (TS-RIL's ``"tsril"`` and
+            ``"time_scaling"``); empty for a trajectory not planned here.
     """
 
     times: np.ndarray
@@ -160,6 +163,7 @@ class JointTrajectory:
     max_joint_step: float
     rests: tuple[int, ...] = ()
     curve: Literal["quintic", "cubic"] = "quintic"
+    planning_s: dict[str, float] = field(default_factory=dict, compare=False, repr=False)
 
     def __len__(self) -> int:
         return int(self.times.shape[0])

@@ -32,6 +32,7 @@ learn from one).
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -707,6 +708,7 @@ class TSRIL:
         Returns:
             :class:`JointTrajectory`.
         """
+        t_start = time.perf_counter()
         cfg = self.config
         robot = self.robot
         dof = int(robot.dof)
@@ -743,9 +745,11 @@ class TSRIL:
         # Time parameterisation: stretch a segment uniformly until the joint
         # curve fits margin × limits at 1 kHz (gdil.plan.timing).
         limits = cfg.limits if cfg.limits is not None else robot.limits
+        t_scale = time.perf_counter()
         times, scale = time_scale(times, Q, slices, limits, rests, cfg.timing)
         curve = JointCurve(times, Q, rests, cfg.timing.curve)
         qd = curve.evaluate(times, order=1)[1]
+        scaling_s = time.perf_counter() - t_scale
         dq = np.abs(np.diff(Q, axis=0))
         events = [
             GripperEvent(float(times[last]), action, width, name, int(last))  # type: ignore[arg-type]
@@ -774,6 +778,10 @@ class TSRIL:
             max_joint_step=float(dq.max()) if len(dq) else 0.0,
             rests=rests,
             curve=cfg.timing.curve,
+            planning_s={
+                "tsril": time.perf_counter() - t_start - scaling_s,
+                "time_scaling": scaling_s,
+            },
         )
 
     def __repr__(self) -> str:

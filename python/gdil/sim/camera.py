@@ -346,8 +346,11 @@ def observe(
     the pixels of the robot's bodies (the base's subtree), which are dropped.
     ``noise`` is an optional callable on the depth image (e.g.
     :class:`gdil.perception.camera.DepthNoise`). ``data`` must be forward-evaluated
-    (``mj_forward``) for the current state.
+    (``mj_forward``) for the current state. The observation's ``sensing_s`` is
+    the time spent rendering (and corrupting) the images, the simulator's share
+    of the look (:mod:`gdil.plan.phases`); the segmentation is not in it.
     """
+    t0 = time.perf_counter()
     model, data = unwrap(model, data)
     cfg = PerceptionConfig() if config is None else config
     if renderer is not None:
@@ -367,7 +370,8 @@ def observe(
     if base is None and arm is not None:
         base = arm.base
     T = camera_pose(model, data, camera, base=base)
-    return Observation.from_depth(depth, K, T, cfg, exclude=robot)
+    sensing = time.perf_counter() - t0
+    return Observation.from_depth(depth, K, T, cfg, exclude=robot, sensing_s=sensing)
 
 
 def arm_qpos(model: Any, data: Any, joint_names: list[str] | tuple[str, ...]) -> np.ndarray:

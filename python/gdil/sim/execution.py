@@ -14,6 +14,7 @@ Time is simulated time (``data.time``), never wall-clock.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import mujoco
@@ -486,18 +487,23 @@ class Executor:
     def observe(self, config=None, *, noise=None):
         """Render the wrist camera in the current state and extract the objects.
 
-        Returns a :class:`gdil.perception.Observation` (base-frame point sets).
+        Returns a :class:`gdil.perception.Observation` (base-frame point sets;
+        its ``sensing_s`` counts the renderer's creation too).
         The renderer is created once per executor and reused.
         """
         if self.scene.camera is None:
             raise InvalidInputError("the scene has no wrist camera")
+        t0 = time.perf_counter()
         if self._renderer is None:
             K = intrinsics(self.model, self.scene.camera)
             self._renderer = make_renderer(self.model, K)
         mujoco.mj_forward(self.model, self.data)
-        return observe(
+        setup = time.perf_counter() - t0
+        obs = observe(
             self.model, self.data, self.scene.camera, config, renderer=self._renderer, noise=noise
         )
+        obs.sensing_s += setup
+        return obs
 
     def close(self) -> None:
         """Release the renderer (GL context), if one was made."""
