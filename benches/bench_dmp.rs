@@ -9,6 +9,7 @@ use std::hint::black_box;
 use criterion::Criterion;
 use gdil_core::dmp::{Dmp, DmpConfig, ForcingModel, RolloutOptions};
 use gdil_core::interrupt::Never;
+use gdil_core::lwr::{Basis, fit_lstsq, fit_lwr};
 
 /// One minimum-jerk reach with a lateral arc: t (1000,), y (1000 × 3), 2 s.
 pub fn demo(n: usize) -> (Vec<f64>, Vec<f64>) {
@@ -68,4 +69,18 @@ pub fn benches(c: &mut Criterion) {
             b.iter(|| dmp.rollout(black_box(&start), black_box(&goal), &opts))
         });
     }
+    // The two weight fits alone (Eq. 50 and the least-squares option, the
+    // core's one QR): 1,000 phase samples, 50 kernels, 3 dimensions.
+    let Ok(basis) = Basis::new(50, 100f64.ln()) else {
+        return;
+    };
+    let phase: Vec<f64> = (0..1000).map(|k| (-4.6 * k as f64 / 999.0).exp()).collect();
+    let amp = [0.15, 0.35, -0.23];
+    let f: Vec<f64> = y.iter().map(|v| 40.0 * v).collect();
+    c.bench_function("lwr/fit_lwr/T1000_d3_nb50", |b| {
+        b.iter(|| fit_lwr(&basis, black_box(&phase), black_box(&f), &amp))
+    });
+    c.bench_function("lwr/fit_lstsq/T1000_d3_nb50", |b| {
+        b.iter(|| fit_lstsq(&basis, black_box(&phase), black_box(&f), &amp, 1e-10))
+    });
 }

@@ -19,6 +19,7 @@ import numpy as np
 from compare import Row, median_time
 from gdil.robot.franka import panda
 from gdil.robot.pose_optimizer import PoseOptimizer, PoseOptimizerConfig
+from gdil.robot.swarm import SwarmConfig
 
 Q0 = np.array([0.1, -0.3, 0.05, -2.2, 0.05, 1.9, 0.7])
 
@@ -83,7 +84,7 @@ def run(quick: bool) -> list[Row]:
     s = default.solve(target, direction, q_prev)
     t_def = median_time(lambda: default.solve(target, direction, q_prev), repeat=repeat)
 
-    fixed = PoseOptimizer(robot, PoseOptimizerConfig.paper_literal(n_stall=0))
+    fixed = PoseOptimizer(robot, PoseOptimizerConfig.paper_literal(swarm=SwarmConfig(n_stall=0)))
     t_fix = median_time(lambda: fixed.solve(target, direction, q_prev), repeat=repeat)
 
     peer_t, peer_name = None, "pyswarms + pinocchio"

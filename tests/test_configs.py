@@ -13,9 +13,17 @@ from gdil.grasp import GraspConfig
 from gdil.learn import DMPConfig
 from gdil.perception import PerceptionConfig
 from gdil.plan import GDILConfig, TSRILConfig
-from gdil.robot import IkConfig, PoseOptimizerConfig
+from gdil.robot import IkConfig, PoseOptimizerConfig, SelfMotionConfig, SwarmConfig
 
-CONFIGS = (GDILConfig, GraspConfig, TSRILConfig, PoseOptimizerConfig, PerceptionConfig)
+CONFIGS = (
+    GDILConfig,
+    GraspConfig,
+    TSRILConfig,
+    PoseOptimizerConfig,
+    SelfMotionConfig,
+    SwarmConfig,
+    PerceptionConfig,
+)
 
 
 @pytest.mark.parametrize("cls", CONFIGS + (DMPConfig, IkConfig), ids=lambda c: c.__name__)
@@ -38,8 +46,9 @@ def test_every_config_is_a_frozen_dataclass(cls):
         (TSRILConfig, "n_wp", 1),
         (TSRILConfig, "forcing", "spline"),
         (TSRILConfig, "posture_retry", (-1.0,)),
-        (PoseOptimizerConfig, "n_particles", 0),
-        (PoseOptimizerConfig, "inertia", "cubic"),
+        (SwarmConfig, "n_particles", 0),
+        (SwarmConfig, "inertia", "cubic"),
+        (PoseOptimizerConfig, "swarm", {"n_particles": 8}),
         (PoseOptimizerConfig, "w_pose", -1.0),
         (PerceptionConfig, "plane", "magic"),
         (PerceptionConfig, "max_points", 0),
@@ -77,10 +86,10 @@ def test_dotted_overrides_are_the_one_way_to_change_a_setting():
         },
     )
     assert gdil.nominal_grasp == (0.6, 0.1, 0.02)  # a YAML list becomes the field's tuple
-    assert tsril.forcing == "lwr" and tsril.dmp.n_basis == 12 and tsril.optimizer.seed == 3
+    assert tsril.forcing == "lwr" and tsril.dmp.n_basis == 12 and tsril.optimizer.swarm.seed == 3
     assert tsril.ik.rest == (0.0,) * 7
     assert tsril.self_motion.path_weight == 0.5
-    with pytest.raises(SweepConfigError, match="PoseOptimizerConfig.n_particles"):
+    with pytest.raises(SweepConfigError, match="SwarmConfig.n_particles"):
         apply_settings("gdil", {"pso.n_particles": 0})
     with pytest.raises(SweepConfigError, match="unknown 'nope'"):
         apply_settings("nope")

@@ -68,7 +68,7 @@ def routines(panda) -> dict:
         qs = panda.random_configurations(3, seed=1)
         T = np.stack([panda.fk(q) for q in qs])
         dirs = np.tile([0.0, 0.0, 1.0], (3, 1))
-        cfg = gdil.PoseOptimizerConfig(n_particles=24, max_iter=15, seed=11)
+        cfg = gdil.PoseOptimizerConfig(swarm=gdil.SwarmConfig(n_particles=24, max_iter=15, seed=11))
         s = gdil.PoseOptimizer(panda, cfg).solve_path(T, dirs, qs[0])
         return _digest(s.q, s.manipulability)
 
@@ -181,7 +181,9 @@ def kernels(panda) -> dict:
     t = np.linspace(0, 1, 100)
     Y = np.cumsum(rng.normal(size=(2, 100, 3)), axis=1) * 0.01
     dmp = gdil.DMP(n_dims=3, n_gmm_components=4).imitate(t, Y)
-    opt = gdil.PoseOptimizer(panda, gdil.PoseOptimizerConfig(n_particles=16, max_iter=8))
+    opt = gdil.PoseOptimizer(
+        panda, gdil.PoseOptimizerConfig(swarm=gdil.SwarmConfig(n_particles=16, max_iter=8))
+    )
     return {
         "gmm_fit": lambda: gdil.GaussianMixture(3, random_state=1).fit(X).means_,
         "gmm_score": lambda: gm.score_samples(X),
@@ -296,7 +298,8 @@ _SIGINT = textwrap.dedent(
         qs = panda.random_configurations(400, seed=0)
         T = np.stack([panda.fk(q) for q in qs])
         dirs = np.tile([0.0, 0.0, 1.0], (400, 1))
-        opt = gdil.PoseOptimizer(panda, gdil.PoseOptimizerConfig(n_particles=200, max_iter=400))
+        swarm = gdil.SwarmConfig(n_particles=200, max_iter=400)
+        opt = gdil.PoseOptimizer(panda, gdil.PoseOptimizerConfig(swarm=swarm))
         dt = interrupted(lambda: opt.solve_path(T, dirs, qs[0]), delay=0.5)
         s = opt.solve(T[0], dirs[0], qs[0])
         assert np.isfinite(s.q).all()

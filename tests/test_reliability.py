@@ -411,7 +411,7 @@ def test_pso_rejects_bad_dtypes():
 
 @pytest.fixture(scope="module")
 def optimizer(panda):
-    cfg = gdil.PoseOptimizerConfig(n_particles=8, max_iter=5)
+    cfg = gdil.PoseOptimizerConfig(swarm=gdil.SwarmConfig(n_particles=8, max_iter=5))
     return gdil.PoseOptimizer(panda, cfg)
 
 

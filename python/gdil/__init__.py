@@ -61,6 +61,7 @@ from .robot import (  # noqa: E402  # noqa: E402
     SelfMotionConfig,
     SelfMotionOptimizer,
     Solution,
+    SwarmConfig,
 )
 from .robot import franka as _franka  # noqa: E402
 from .robot import pose_optimizer as pso  # noqa: E402
@@ -87,7 +88,7 @@ __all__ += [
     "plot_detection",
 ]
 __all__ += ["PathSolution", "PoseOptimizer", "PoseOptimizerConfig", "Solution", "pso"]
-__all__ += ["SelfMotionConfig", "SelfMotionOptimizer"]
+__all__ += ["SelfMotionConfig", "SelfMotionOptimizer", "SwarmConfig"]
 __all__ += ["Environment", "GDIL", "GDILConfig", "GraspTarget", "JointTrajectory", "Judge"]
 __all__ += ["LimitReport", "RobotLimits", "Segment"]
 __all__ += ["TSRIL", "TSRILConfig"]

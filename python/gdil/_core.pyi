@@ -270,7 +270,7 @@ def pose_solve_path(
     """Waypoint pose optimiser (Eqs. 52-54) along a path, GIL released.
 
     targets (n, 4, 4) rigid poses, directions (n, 3) non-zero, q0 (dof,);
-    config: dataclasses.asdict(PoseOptimizerConfig) plus velocity_limits /
+    config: gdil.robot.swarm.core_config(PoseOptimizerConfig) plus velocity_limits /
     acceleration_limits (dof floats, for search_box="dynamic"); times (n,)
     strictly increasing waypoint times or None (fixed box). Returns (q (n, dof),
     manipulability, pose_error, position_error, orientation_error,
@@ -292,7 +292,7 @@ def self_motion_path(
 
     targets (n, 4, 4) rigid poses, directions (n, 3) non-zero (p_ee of D),
     q0 (7,), phase (n,) in [0, 1], segment_starts (k,) strictly increasing
-    waypoint indices starting at 0; config: dataclasses.asdict(SelfMotionConfig)
+    waypoint indices starting at 0; config: gdil.robot.swarm.core_config(SelfMotionConfig)
     (an unknown key raises InvalidInputError). Returns (q (n, 7),
     manipulability (n,), position_error (n,), orientation_error (n,),
     converged (n,) bool, nominal (n, 7) DLS-continuation path,

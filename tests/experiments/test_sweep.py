@@ -129,7 +129,7 @@ def test_setting_keys_map_onto_the_real_config_fields():
         },
     )
     assert gc.f_s == 1.5 and gc.workspace == (0.1, 0.9, -0.3, 0.3)
-    assert tc.optimizer.n_particles == 40 and tc.dmp.n_basis == 15 and tc.n_wp == 12
+    assert tc.optimizer.swarm.n_particles == 40 and tc.dmp.n_basis == 15 and tc.n_wp == 12
     assert tc.use_dtw is False  # the variant's own change survives the overrides
     assert gcfg.max_attempts == 1
 

@@ -20,6 +20,7 @@ from gdil.robot.pose_optimizer import (
     Solution,
     minimize,
 )
+from gdil.robot.swarm import SwarmConfig
 
 
 @pytest.fixture(scope="module")
@@ -228,11 +229,13 @@ def test_limit_margin_keeps_waypoints_inside_the_joint_limits(robot):
 
 def test_seeded_runs_are_bit_for_bit_repeatable(robot):
     T, dirs, q0 = _line_path(robot, 8)
-    a = PoseOptimizer(robot, PoseOptimizerConfig(seed=5)).solve_path(T, dirs, q0)
-    b = PoseOptimizer(robot, PoseOptimizerConfig(seed=5)).solve_path(T, dirs, q0)
+    a = PoseOptimizer(robot, PoseOptimizerConfig(swarm=SwarmConfig(seed=5))).solve_path(T, dirs, q0)
+    b = PoseOptimizer(robot, PoseOptimizerConfig(swarm=SwarmConfig(seed=5))).solve_path(T, dirs, q0)
     assert a.q.tobytes() == b.q.tobytes()
     np.testing.assert_array_equal(a.iterations, b.iterations)
-    c = PoseOptimizer(robot, PoseOptimizerConfig(seed=6, refine_steps=0)).solve_path(T, dirs, q0)
+    c = PoseOptimizer(
+        robot, PoseOptimizerConfig(swarm=SwarmConfig(seed=6), refine_steps=0)
+    ).solve_path(T, dirs, q0)
     assert a.q.tobytes() != c.q.tobytes()
 
 
@@ -241,12 +244,14 @@ _SCRIPT = textwrap.dedent(
     import hashlib, numpy as np
     from gdil.robots import panda
     from gdil.pso import PoseOptimizer, PoseOptimizerConfig
+    from gdil import SwarmConfig
     r = panda()
     rng = np.random.default_rng(1)
     q0 = np.array([0.1, -0.3, 0.05, -2.2, 0.05, 1.9, 0.7])
     T = np.repeat(r.fk(q0)[None], 6, axis=0)
     T[:, :3, 3] += np.linspace(0, 1, 6)[:, None] * [0.05, 0.0, -0.05]
-    out = PoseOptimizer(r, PoseOptimizerConfig(seed=3)).solve_path(T, rng.normal(size=(6, 3)), q0)
+    cfg = PoseOptimizerConfig(swarm=SwarmConfig(seed=3))
+    out = PoseOptimizer(r, cfg).solve_path(T, rng.normal(size=(6, 3)), q0)
     print(hashlib.sha256(out.q.tobytes() + out.manipulability.tobytes()).hexdigest())
     """
 )
@@ -292,8 +297,8 @@ def test_solution_fields_and_path_indexing(robot, opt):
 @pytest.mark.parametrize(
     "cfg",
     [
-        PoseOptimizerConfig(inertia="adaptive"),
-        PoseOptimizerConfig(coefficients="time_varying"),
+        PoseOptimizerConfig(swarm=SwarmConfig(inertia="adaptive")),
+        PoseOptimizerConfig(swarm=SwarmConfig(coefficients="time_varying")),
         PoseOptimizerConfig(normalisation="fixed", fixed_samples=64),
         PoseOptimizerConfig(pose_guard=0.005, pose_guard_mode="fallback"),
         PoseOptimizerConfig(manipulability="chiacchio"),
@@ -341,7 +346,7 @@ def test_bad_input(robot, opt):
     with pytest.raises(errors.ShapeError, match="q0"):
         opt.solve_path(T, dirs, np.zeros(8))
     for kw in (
-        {"inertia": "cubic"},
+        {"swarm": {"inertia": "cubic"}},  # a swarm is a SwarmConfig
         {"normalisation": "none"},
         {"search_halfwidth": 0.0},
         {"pose_guard_mode": "sometimes"},

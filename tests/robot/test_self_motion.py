@@ -15,6 +15,7 @@ from gdil.geometry import top_down_rotation
 from gdil.plan.trajectory import path_length, reversals_per_100
 from gdil.robot.franka import panda
 from gdil.robot.self_motion import SelfMotionConfig, SelfMotionOptimizer, self_motion_grid
+from gdil.robot.swarm import SwarmConfig
 
 ROBOT = panda()
 
@@ -110,7 +111,9 @@ def test_segments_chain_and_runs_repeat_bit_for_bit():
     b = SelfMotionOptimizer(ROBOT).solve_path(T, dirs, q0, phase, [0, 12])
     np.testing.assert_array_equal(a.q, b.q)
     assert a.all_converged
-    c = SelfMotionOptimizer(ROBOT, SelfMotionConfig(seed=7)).solve_path(T, dirs, q0, phase, [0, 12])
+    c = SelfMotionOptimizer(ROBOT, SelfMotionConfig(swarm=SwarmConfig(seed=7))).solve_path(
+        T, dirs, q0, phase, [0, 12]
+    )
     assert c.all_converged
 
 

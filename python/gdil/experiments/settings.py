@@ -12,6 +12,11 @@ A setting key is ``NAMESPACE.FIELD`` on the real, frozen configuration objects:
 - ``sm.*``    :class:`gdil.SelfMotionConfig`, ``TSRILConfig.self_motion`` (path_weight,
   basis, step, …)
 
+The swarm of both stage-2 optimisers is a nested :class:`gdil.SwarmConfig`
+(``PoseOptimizerConfig.swarm``, ``SelfMotionConfig.swarm``); its fields are
+named in their optimiser's namespace: ``pso.n_particles`` sets
+``optimizer.swarm.n_particles``, ``sm.seed`` ``self_motion.swarm.seed``.
+
 :func:`apply_settings` turns a variant (:mod:`gdil.experiments.variants`, itself
 a set of such overrides) and a setting's overrides into the :class:`Configs`
 the factory assembles. Unknown keys raise :class:`SweepConfigError` naming the
@@ -29,6 +34,7 @@ from ..errors import InvalidInputError
 from ..grasp import GraspConfig
 from ..plan.loop import GDILConfig
 from ..plan.tsril import TSRILConfig
+from ..robot.swarm import SWARM_FIELDS
 from .variants import variant as _variant
 
 __all__ = [
@@ -72,15 +78,23 @@ def _config(configs: Configs, ns: str) -> Any:
     return getattr(configs, ns)
 
 
+def _fields(cfg: Any) -> list[str]:
+    """A config's setting fields; a nested swarm's fields stand for ``swarm`` itself."""
+    names = [f.name for f in dataclasses.fields(cfg)]
+    if "swarm" in names:
+        names = [*SWARM_FIELDS, *(n for n in names if n != "swarm")]
+    return names
+
+
 @cache
 def valid_keys() -> dict[str, tuple[str, ...]]:
     """The valid fields of every setting namespace (``{"grasp": ("f_s", …), …}``)."""
     base = _defaults()
     return {
         ns: tuple(
-            f.name
-            for f in dataclasses.fields(_config(base, ns))
-            if not (ns == "tsril" and f.name in NESTED.values())
+            name
+            for name in _fields(_config(base, ns))
+            if not (ns == "tsril" and name in NESTED.values())
         )
         for ns in NAMESPACES
     }
@@ -110,6 +124,11 @@ def _replace(cfg, changes: dict[str, Any]):
     """``dataclasses.replace`` with YAML lists as tuples where the field holds a tuple."""
     if not changes:
         return cfg
+    if hasattr(cfg, "swarm"):  # pso.n_particles → optimizer.swarm.n_particles
+        swarm = {k: v for k, v in changes.items() if k in SWARM_FIELDS}
+        changes = {k: v for k, v in changes.items() if k not in SWARM_FIELDS}
+        if swarm:
+            changes["swarm"] = _replace(cfg.swarm, swarm)
     changes = {
         k: tuple(v) if isinstance(v, list) and isinstance(getattr(cfg, k), tuple) else v
         for k, v in changes.items()

@@ -13,6 +13,7 @@ from .limits import RobotLimits
 from .model import IkConfig, IkSolution, Robot, RobotModelError, RobotState
 from .pose_optimizer import PathSolution, PoseOptimizer, PoseOptimizerConfig, Solution
 from .self_motion import SelfMotionConfig, SelfMotionGrid, SelfMotionOptimizer, self_motion_grid
+from .swarm import SwarmConfig
 
 __all__ = [
     "PANDA_GRIPPER_MAX_OPENING",
@@ -31,6 +32,7 @@ __all__ = [
     "SelfMotionGrid",
     "SelfMotionOptimizer",
     "Solution",
+    "SwarmConfig",
     "panda",
     "panda_limits",
     "self_motion_grid",

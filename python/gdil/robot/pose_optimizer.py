@@ -75,7 +75,6 @@ maximises the pose error).
 
 from __future__ import annotations
 
-import dataclasses
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -86,6 +85,7 @@ import numpy as np
 from .. import _core
 from .._validation import as_float_array, check_config
 from ..errors import InvalidInputError, ShapeError, UnreachedTargetWarning
+from .swarm import SwarmConfig, check_swarm, core_config
 
 __all__ = [
     "DEFAULT_POSE_GUARD",
@@ -212,11 +212,23 @@ def minimize(
         warm = as_float_array("x0", x0, ndim=(1, 2))
         if warm.shape[-1] != d:
             raise ShapeError(f"x0 must have shape ({d},) or (k, {d}), got {warm.shape}")
-    for name, v in (("n_particles", n_particles), ("max_iter", max_iter), ("n_stall", n_stall)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
-            raise InvalidInputError(f"{name}: must be a non-negative int, got {v!r}")
-    if n_particles < 1:
-        raise InvalidInputError("n_particles: must be at least 1")
+    SwarmConfig(  # the one validation of a swarm
+        n_particles=n_particles,
+        omega_max=omega_max,
+        omega_min=omega_min,
+        c1=c1,
+        c2=c2,
+        delta=delta,
+        n_stall=n_stall,
+        max_iter=max_iter,
+        v_max_frac=v_max_frac,
+        v_init_frac=v_init_frac,
+        inertia=inertia,
+        coefficients=coefficients,
+        c1_final=c1_final,
+        c2_final=c2_final,
+        seed=seed,
+    )
 
     def batch(X: np.ndarray) -> np.ndarray:
         if vectorized:
@@ -259,22 +271,6 @@ def minimize(
 # --------------------------------------------------------------------------
 
 
-def check_inertia_range(config: object) -> None:
-    """The A-PSO rule of every swarm config: ω_min ≤ ω_max."""
-    lo, hi = config.omega_min, config.omega_max  # type: ignore[attr-defined]
-    if lo > hi:
-        raise InvalidInputError(
-            f"{type(config).__name__}.omega_min: must not exceed omega_max ({lo} > {hi})"
-        )
-
-
-def core_config(config: object) -> dict:
-    """A swarm config as the core's dict: its fields, the seed as a u64."""
-    d = dataclasses.asdict(config)  # type: ignore[call-overload]
-    d["seed"] = int(d["seed"]) & 0xFFFF_FFFF_FFFF_FFFF
-    return d
-
-
 def path_directions(directions: object, n: int) -> np.ndarray:
     """Directions p of D for ``n`` waypoints: (n, 3), or one (3,) for every waypoint."""
     p = as_float_array("directions", directions, ndim=(1, 2))
@@ -291,12 +287,8 @@ def path_directions(directions: object, n: int) -> np.ndarray:
 class PoseOptimizerConfig:
     """Configuration of :class:`PoseOptimizer` (spec §4.8 and §10).
 
-    A-PSO (PAPER unless marked): ``n_particles=80``, ``omega_max=0.3``,
-    ``omega_min=0.1`` (ASSUMED), ``c1=c2=1.5``, ``delta=1e-3`` (stall tolerance,
-    RESOLVED), ``n_stall=10``, ``max_iter=100`` (ASSUMED), ``v_max_frac=0.2``
-    (ASSUMED), ``inertia="linear"`` or ``"adaptive"`` (fitness-adaptive ω),
-    ``coefficients="constant"`` or ``"time_varying"`` (c1 → ``c1_final``,
-    c2 → ``c2_final``), ``seed``.
+    A-PSO: ``swarm``, a :class:`gdil.robot.swarm.SwarmConfig` (the paper's
+    80 particles, ω 0.3 → 0.1, c1 = c2 = 1.5, the stall rule, ``seed``).
 
     Objective: ``w_manipulability=w_pose=0.5`` (PAPER), ``rotation_weight=1``
     (A26), ``normalisation="running"`` (A25; ``"fixed"`` uses F_min = 0 and
@@ -361,27 +353,14 @@ class PoseOptimizerConfig:
     ``paper_literal()`` uses the fixed box without the continuity term.
     """
 
-    n_particles: int = 80
-    omega_max: float = 0.3
-    omega_min: float = 0.1
-    c1: float = 1.5
-    c2: float = 1.5
-    delta: float = 1e-3
-    n_stall: int = 10
-    max_iter: int = 100
+    swarm: SwarmConfig = field(default_factory=SwarmConfig)
     search_halfwidth: float = 0.3
-    v_max_frac: float = 0.2
-    v_init_frac: float = 0.1
     w_manipulability: float = 0.5
     w_pose: float = 0.5
     rotation_weight: float = 1.0
     normalisation: Literal["running", "fixed"] = "running"
     fixed_samples: int = 256
     paper_literal_norm: bool = False
-    inertia: Literal["linear", "adaptive"] = "linear"
-    coefficients: Literal["constant", "time_varying"] = "constant"
-    c1_final: float = 0.5
-    c2_final: float = 2.5
     manipulability: Literal["dynamic", "chiacchio", "yoshikawa"] = "dynamic"
     rcond: float = 1e-6
     pose_guard: float | None = DEFAULT_POSE_GUARD
@@ -399,7 +378,6 @@ class PoseOptimizerConfig:
     refine_orientation_tol: float = 1e-7
     position_tol: float = POSITION_TOL
     orientation_tol: float = ORIENTATION_TOL
-    seed: int = 0
     seed_per_waypoint: bool = True
     stop_at_unconverged: bool = False
     hold_position: float = 1e-2
@@ -436,32 +414,22 @@ class PoseOptimizerConfig:
     def __post_init__(self) -> None:
         # The same rules as the core's (pso.rs, pso/pose.rs), so that a bad
         # config fails where it is made rather than at the first solve.
+        check_swarm(self)
         check_config(
             self,
             choices={
                 "normalisation": ("running", "fixed"),
-                "inertia": ("linear", "adaptive", "fitness_adaptive"),
-                "coefficients": ("constant", "time_varying"),
                 "manipulability": ("dynamic", "chiacchio", "yoshikawa"),
                 "pose_guard_mode": ("constraint", "fallback"),
                 "search_box": ("fixed", "dynamic"),
                 "search_box_centre": ("extrapolation", "projection"),
             },
             positive=(
-                "v_max_frac",
                 "search_halfwidth",
                 "search_box_margin",
                 "search_box_min_halfwidth",
             ),
             nonneg=(
-                "omega_max",
-                "omega_min",
-                "c1",
-                "c2",
-                "c1_final",
-                "c2_final",
-                "v_init_frac",
-                "delta",
                 "w_manipulability",
                 "w_pose",
                 "rotation_weight",
@@ -480,9 +448,6 @@ class PoseOptimizerConfig:
                 "pose_guard",
             ),
             ints={
-                "n_particles": 1,
-                "n_stall": 0,
-                "max_iter": 0,
                 "fixed_samples": 1,
                 "refine_steps": 0,
                 "null_space_steps": 0,
@@ -495,7 +460,6 @@ class PoseOptimizerConfig:
                 "PoseOptimizerConfig.extrapolation_damping: must be in [0, 1], "
                 f"got {self.extrapolation_damping!r}"
             )
-        check_inertia_range(self)
 
     def _as_dict(self) -> dict:
         return core_config(self)
@@ -699,7 +663,7 @@ class PoseOptimizer:
         home = getattr(self.robot, "q_home", None)
         if home is not None:
             seeds.append(np.asarray(home, float))
-        seeds += list(self.robot.random_configurations(8, seed=self.config.seed))
+        seeds += list(self.robot.random_configurations(8, seed=self.config.swarm.seed))
         best, best_err = q_prev, np.inf
         for q0 in seeds:
             res = ik(T, q0, max_iter=500)

@@ -40,7 +40,7 @@ choose the look-out posture (:class:`gdil.plan.GDILConfig.look_posture`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -48,15 +48,8 @@ import numpy as np
 from .. import _core
 from .._validation import as_float_array, check_config
 from ..errors import InvalidInputError, ShapeError
-from .pose_optimizer import (
-    ORIENTATION_TOL,
-    POSITION_TOL,
-    PathSolution,
-    chain_of,
-    check_inertia_range,
-    core_config,
-    path_directions,
-)
+from .pose_optimizer import ORIENTATION_TOL, POSITION_TOL, PathSolution, chain_of, path_directions
+from .swarm import SwarmConfig, check_swarm, core_config
 
 __all__ = ["SelfMotionConfig", "SelfMotionGrid", "SelfMotionOptimizer", "self_motion_grid"]
 
@@ -81,11 +74,9 @@ class SelfMotionConfig:
     long), ``manipulability`` (``"dynamic"``, Eq. 26; ``"chiacchio"``,
     ``"yoshikawa"``) and ``rcond``.
 
-    A-PSO (the paper's, spec §10): ``n_particles=80``, ``omega_max=0.3``,
-    ``omega_min=0.1``, ``c1=c2=1.5``, ``delta=1e-3``, ``n_stall=10``,
-    ``max_iter=100``, ``v_max_frac=0.2``, ``v_init_frac=0.1``, ``inertia``,
-    ``coefficients``, ``c1_final``, ``c2_final``, ``seed`` (segment j uses
-    ``seed + j``).
+    A-PSO: ``swarm``, a :class:`gdil.robot.swarm.SwarmConfig` (the paper's,
+    spec §10: 80 particles, ω 0.3 → 0.1, c1 = c2 = 1.5, the stall rule;
+    segment j uses ``swarm.seed + j``).
 
     Nominal path: ``ik_*``, the :meth:`gdil.Robot.ik` settings of the DLS
     continuation (its defaults: the no-optimizer ablation's path).
@@ -104,21 +95,7 @@ class SelfMotionConfig:
     energy_weight: float = 0.3
     manipulability: Literal["dynamic", "chiacchio", "yoshikawa"] = "dynamic"
     rcond: float = 1e-6
-    n_particles: int = 80
-    omega_max: float = 0.3
-    omega_min: float = 0.1
-    c1: float = 1.5
-    c2: float = 1.5
-    delta: float = 1e-3
-    n_stall: int = 10
-    max_iter: int = 100
-    v_max_frac: float = 0.2
-    v_init_frac: float = 0.1
-    inertia: Literal["linear", "adaptive"] = "linear"
-    coefficients: Literal["constant", "time_varying"] = "constant"
-    c1_final: float = 0.5
-    c2_final: float = 2.5
-    seed: int = 0
+    swarm: SwarmConfig = field(default_factory=SwarmConfig)
     ik_damping: float = 0.05
     ik_max_iter: int = 300
     ik_pos_tol: float = 1e-4
@@ -134,18 +111,14 @@ class SelfMotionConfig:
     orientation_tol: float = ORIENTATION_TOL
 
     def __post_init__(self) -> None:
+        check_swarm(self)
         check_config(
             self,
-            choices={
-                "manipulability": ("dynamic", "chiacchio", "yoshikawa"),
-                "inertia": ("linear", "adaptive", "fitness_adaptive"),
-                "coefficients": ("constant", "time_varying"),
-            },
+            choices={"manipulability": ("dynamic", "chiacchio", "yoshikawa")},
             positive=(
                 "step",
                 "path_floor",
                 "coefficient_bound",
-                "v_max_frac",
                 "ik_pos_tol",
                 "ik_rot_tol",
                 "ik_max_step",
@@ -161,28 +134,16 @@ class SelfMotionConfig:
                 "path_weight",
                 "energy_weight",
                 "rcond",
-                "omega_max",
-                "omega_min",
-                "c1",
-                "c2",
-                "c1_final",
-                "c2_final",
-                "delta",
-                "v_init_frac",
                 "ik_damping",
                 "ik_rotation_weight",
             ),
             ints={
                 "steps": 1,
                 "basis": 1,
-                "n_particles": 1,
-                "n_stall": 0,
-                "max_iter": 0,
                 "ik_max_iter": 0,
                 "project_iters": 1,
             },
         )
-        check_inertia_range(self)
 
     def _as_dict(self) -> dict:
         return core_config(self)
