@@ -10,8 +10,11 @@ here) are also rendered, so the depth camera sees what the physics collides with
 Settings are those measured in ``shared/notes/mujoco-panda-grasping.md`` (FINAL):
 position servos with kv = 0.03 kp, joint armature 0.1 and damping 1, gravity
 compensation on every robot body, a stiffened mimic equality between the fingers,
-a ``grip`` tendon (q1 + q2 = finger gap in metres) driven by a 20 N position
-actuator, finger armature 0.1, and stiff elliptic-cone finger contacts.
+a 20 N position actuator on the first finger joint whose length is the finger gap in
+metres (gear 2: the mimic equality moves the second finger), finger armature 0.1, and
+stiff elliptic-cone finger contacts. (A ``q1 + q2`` tendon drove the gripper before:
+from mujoco 4.2 on, its damping no longer enters implicitfast's implicit part, and the
+force-limited servo chattered, stopping the fingers at 0.065 m open.)
 """
 
 from __future__ import annotations
@@ -27,7 +30,6 @@ ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 ARM_ACTUATORS = tuple(f"panda_act{i}" for i in range(1, 8))
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 GRIPPER_ACTUATOR = "panda_gripper"
-GRIPPER_TENDON = "panda_grip"
 TCP_SITE = "panda_hand_tcp"
 HAND_BODY = "panda_hand"
 BASE_BODY = "panda_link0"
@@ -137,12 +139,10 @@ def panda_spec() -> mujoco.MjSpec:
         act.forcerange = (-frc, frc)
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
-    tendon = spec.add_tendon(name=GRIPPER_TENDON)
-    for jname in FINGER_JOINTS:
-        tendon.wrap_joint(jname, 1.0)
     grip = spec.add_actuator(
-        name=GRIPPER_ACTUATOR, target=GRIPPER_TENDON, trntype=mujoco.mjtTrn.mjTRN_TENDON
+        name=GRIPPER_ACTUATOR, target=FINGER_JOINTS[0], trntype=mujoco.mjtTrn.mjTRN_JOINT
     )
+    grip.gear = [2.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # actuator length = 2 q1 = the finger gap
     grip.set_to_position(kp=GRIP_KP, kv=GRIP_KV)
     grip.ctrlrange = (0.0, GRIP_MAX)
     grip.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
