@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 from gdil import cli
-from gdil.experiments.metrics import ObjectOutcome, TrialResult
+from gdil.experiments.metrics import ObjectOutcome, TrialResult, without_wall_clock
 from gdil.experiments.sweep import (
     SweepConfigError,
     apply_settings,
@@ -78,13 +78,6 @@ def _specs(n: int = 6) -> list[TrialSpec]:
     return [TrialSpec(s, "gdil", 1, 1, "a", {"pso.n_particles": 8}) for s in range(n)]
 
 
-def _deterministic(row: dict) -> dict:
-    """A row without its wall-clock fields (CT, wall time, host)."""
-    out = {k: v for k, v in row.items() if k not in ("ct_s", "wall_s", "host")}
-    out["objects"] = [{k: v for k, v in o.items() if k != "ct_s"} for o in row["objects"]]
-    return out
-
-
 def _rows(path: Path) -> dict[str, dict]:
     rows = []
     for line in path.read_text().splitlines():
@@ -136,7 +129,7 @@ def test_setting_keys_map_onto_the_real_config_fields():
         },
     )
     assert gc.f_s == 1.5 and gc.workspace == (0.1, 0.9, -0.3, 0.3)
-    assert tc.optimizer.n_particles == 40 and tc.dmp.n_basis == 15 and tc.n_wp == 12
+    assert tc.optimizer.swarm.n_particles == 40 and tc.dmp.n_basis == 15 and tc.n_wp == 12
     assert tc.use_dtw is False  # the variant's own change survives the overrides
     assert gcfg.max_attempts == 1
 
@@ -322,7 +315,7 @@ def test_backends_give_the_serial_rows(backend, serial_rows, tmp_path, request):
     assert len(rows) == 6 and rows.keys() == serial_rows.keys()
     for key, row in rows.items():
         assert not row["error"], row["error"]
-        assert _deterministic(row) == _deterministic(serial_rows[key]), key
+        assert without_wall_clock(row) == without_wall_clock(serial_rows[key]), key
     assert {r["settings"]["pso.n_particles"] for r in rows.values()} == {16, 24}
 
 
