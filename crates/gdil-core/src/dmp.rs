@@ -64,7 +64,7 @@ pub enum ForcingModel {
 pub enum WeightFit {
     /// One closed-form weight per kernel (Eq. 50), the default.
     Lwr,
-    /// Global least squares over the normalised basis (faer QR), option.
+    /// Global least squares over the normalised basis (nalgebra QR), option.
     LeastSquares,
 }
 

@@ -7,9 +7,9 @@
 //! `h_i = [0.55 (c_{i+1} − c_i)]⁻²`, `h_{N_b} = h_{N_b−1}` (spec §4.3 item 3).
 //! Weights are fitted either kernel by kernel with locally weighted
 //! regression (Eq. 50, the default) or globally by least squares over the
-//! normalised basis (the spec's option, solved with faer's column-pivoted QR).
+//! normalised basis (the spec's option, solved by nalgebra's Householder QR).
 
-use faer::prelude::*;
+use nalgebra::DMatrix;
 
 use crate::error::{GdilError, Result};
 use crate::gmm::exp_neg;
@@ -142,6 +142,11 @@ pub fn fit_lwr(basis: &Basis, phase: &[f64], targets: &[f64], amp: &[f64]) -> Ve
 /// `min_w Σ_t (f_t − Φ(s_t)·w · ξ_t)²`, with a tiny ridge `λ = ridge ·
 /// mean(diag AᵀA)` so that kernels with little support stay bounded.
 /// Same arguments and output layout as [`fit_lwr`].
+///
+/// Solved as the stacked system `[A; √λ I] w = [f; 0]` by Householder QR
+/// (`w = R⁻¹ Qᵀ b`): the ridge rows give `A` full column rank, so no
+/// pivoting is needed; a kernel without support and no ridge leaves `R`
+/// singular, which is an error.
 pub fn fit_lstsq(
     basis: &Basis,
     phase: &[f64],
@@ -172,7 +177,7 @@ pub fn fit_lstsq(
     let lambda = ridge.max(0.0) * diag / nb as f64;
     let sq = lambda.sqrt();
     let rows = n + nb;
-    let a = Mat::<f64>::from_fn(rows, nb, |r, c| {
+    let a = DMatrix::<f64>::from_fn(rows, nb, |r, c| {
         if r < n {
             design[r * nb + c]
         } else if r - n == c {
@@ -181,12 +186,24 @@ pub fn fit_lstsq(
             0.0
         }
     });
-    let b = Mat::<f64>::from_fn(
+    let mut b = DMatrix::<f64>::from_fn(
         rows,
         dim,
         |r, j| if r < n { targets[r * dim + j] } else { 0.0 },
     );
-    let x = a.col_piv_qr().solve_lstsq(&b);
+    let singular = || {
+        GdilError::Numerical(
+            "least-squares DMP weight fit: the kernel design is rank deficient (a kernel \
+             without support); use lstsq_ridge > 0, weight_fit=\"lwr\" or more samples"
+                .into(),
+        )
+    };
+    let qr = a.qr();
+    qr.q_tr_mul(&mut b);
+    let x = qr
+        .r()
+        .solve_upper_triangular(&b.rows(0, nb))
+        .ok_or_else(singular)?;
     let mut w = vec![0.0; dim * nb];
     for j in 0..dim {
         for i in 0..nb {
@@ -219,6 +236,55 @@ mod tests {
         assert_eq!(b.widths[4], b.widths[3]);
         assert!(Basis::new(1, 1.0).is_err());
         assert!(Basis::new(3, -1.0).is_err());
+    }
+
+    #[test]
+    fn lstsq_matches_the_normal_equations() {
+        // A reference by another route: (AᵀA + λI) w = Aᵀ f, solved by LU.
+        let b = Basis::new(12, 100f64.ln()).unwrap();
+        let n = 300;
+        let phase: Vec<f64> = (0..n)
+            .map(|k| (-4.6 * k as f64 / (n - 1) as f64).exp())
+            .collect();
+        let amp = [1.0, 0.5];
+        let targets: Vec<f64> = (0..n)
+            .flat_map(|t| {
+                let x = t as f64 / n as f64;
+                [(7.0 * x).sin() * phase[t], (3.0 * x).cos() * x]
+            })
+            .collect();
+        let ridge = 1e-3;
+        let w = fit_lstsq(&b, &phase, &targets, &amp, ridge).unwrap();
+        let nb = b.len();
+        let mut psi = vec![0.0; nb];
+        let a = DMatrix::<f64>::from_fn(n, nb, |t, i| {
+            let sum = b.activations(phase[t], &mut psi);
+            psi[i] * phase[t] / sum
+        });
+        let lambda = ridge * a.map(|v| v * v).row_sum().sum() / nb as f64;
+        let normal = a.transpose() * &a + DMatrix::<f64>::identity(nb, nb) * lambda;
+        let lu = normal.lu();
+        for j in 0..2 {
+            let f = nalgebra::DVector::from_fn(n, |t, _| targets[t * 2 + j]);
+            let x = lu.solve(&(a.transpose() * f)).unwrap();
+            for i in 0..nb {
+                let (got, want) = (w[j * nb + i], x[i] / amp[j]);
+                assert!(
+                    (got - want).abs() < 1e-8 * (1.0 + want.abs()),
+                    "{got} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn lstsq_without_ridge_refuses_a_kernel_without_support() {
+        let b = Basis::new(30, 100f64.ln()).unwrap();
+        // All samples at the start of the phase: the late kernels see nothing.
+        let phase = vec![1.0; 50];
+        let targets = vec![0.5; 50];
+        assert!(fit_lstsq(&b, &phase, &targets, &[1.0], 0.0).is_err());
+        assert!(fit_lstsq(&b, &phase, &targets, &[1.0], 1e-10).is_ok());
     }
 
     #[test]
