@@ -7,8 +7,27 @@ here imports a simulator.
 
 from __future__ import annotations
 
-from .environment import LOCATIONS, Environment, ExecutionLog, Frame, Judge, Location, PlaceGuard
-from .loop import FAILURE_REASONS, GDIL, GDILConfig, ObjectOutcome, PickLog, TaskLog, TrialLog
+from .environment import (
+    FAULTS,
+    LOCATIONS,
+    Environment,
+    EnvironmentFault,
+    ExecutionLog,
+    Frame,
+    Judge,
+    Location,
+    PlaceGuard,
+)
+from .loop import (
+    ENDS_TASK,
+    FAILURE_REASONS,
+    GDIL,
+    GDILConfig,
+    ObjectOutcome,
+    PickLog,
+    TaskLog,
+    TrialLog,
+)
 from .phases import PHASES, PhaseTimer
 from .timing import JointCurve, TimingConfig
 from .trajectory import GripperEvent, JointTrajectory, LimitReport
@@ -16,11 +35,14 @@ from .tsril import DEFAULT_SEGMENTS, TSRIL, GraspTarget, Segment, TSRILConfig, d
 
 __all__ = [
     "DEFAULT_SEGMENTS",
+    "ENDS_TASK",
     "FAILURE_REASONS",
+    "FAULTS",
     "GDIL",
     "LOCATIONS",
     "PHASES",
     "Environment",
+    "EnvironmentFault",
     "ExecutionLog",
     "Frame",
     "GDILConfig",
