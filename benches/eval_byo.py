@@ -9,7 +9,14 @@ nothing else given. Reported: objects found separately / present, grasp centre
 error (to the true footprint centre) and yaw error modulo 90° (a rectangle's
 faces).
 
-    python benches/eval_byo.py [--layouts 10] [--noise]
+``--loop`` runs the whole GD-IL loop (a fresh :func:`gdil.experiments.build_gdil` per
+layout, as the bench's trials do) on each layout through the environment seam
+(``_foreign_scene.ForeignEnvironment``: the camera is real, the motions kinematic) and
+reports each task's planning CT, split into the look-posture search and the rest, with
+the search's IK solves (issue 23). ``--no-cache`` forgets the look posture before each
+layout (every task pays the search).
+
+    python benches/eval_byo.py [--layouts 10] [--noise] [--loop [--no-cache]]
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -60,12 +68,60 @@ def _layout(rng: np.random.Generator) -> list[fs.ForeignObject]:
     return objs
 
 
+def run_loops(layouts: int, seed: int, cache: bool = True) -> None:
+    """The GD-IL loop on ``layouts`` foreign layouts: per-task CT and the look posture's share."""
+    from gdil.experiments.factory import build_gdil
+    from gdil.plan.look_posture import clear_look_posture_cache
+
+    rows = []
+    for k in range(layouts):
+        if not cache:
+            clear_look_posture_cache()
+        s = fs.build_foreign_scene(_layout(np.random.default_rng(seed + k)), look_at=(0.54, 0.0))
+        loop = build_gdil("gdil")
+        spent: list[float] = []
+        search = loop.look_posture
+
+        def timed(q, search=search, spent=spent):
+            t0 = time.perf_counter()
+            out = search(q)
+            spent.append(time.perf_counter() - t0)
+            return out
+
+        loop.look_posture = timed  # type: ignore[method-assign]
+        env = fs.ForeignEnvironment(s, loop.robot)
+        try:
+            log = loop.run(env, fs.ForeignJudge(env), record=False)
+        finally:
+            env.close()
+        lp = loop.look_posture_
+        solves = int(lp.starts.solves.sum()) if lp is not None else 0
+        plans = sum(p.plan_s for p in log.picks)
+        placed = sum(o.success for o in log.outcomes)
+        rows.append((log.ct_s, sum(spent), plans))
+        print(
+            f"  layout {k}: CT {log.ct_s:.3f} s (look posture {sum(spent):.3f} s, "
+            f"{solves} IK solves; {len(log.picks)} plans {plans:.3f} s), "
+            f"{placed}/{len(log.outcomes)} placed"
+        )
+    ct = np.array([r[0] for r in rows])
+    look = np.array([r[1] for r in rows])
+    print(f"{layouts} layouts, look posture {'cached' if cache else 'searched every task'}:")
+    print(f"  per-task CT mean {ct.mean():.3f} s, worst {ct.max():.3f} s")
+    print(f"  look posture {look.sum():.3f} s = {100 * look.sum() / ct.sum():.1f} % of CT")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--layouts", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--noise", action="store_true", help="D435-like depth noise")
+    ap.add_argument("--loop", action="store_true", help="run the GD-IL loop (per-task CT)")
+    ap.add_argument("--no-cache", action="store_true", help="with --loop: search every task")
     args = ap.parse_args()
+    if args.loop:
+        run_loops(args.layouts, args.seed, cache=not args.no_cache)
+        return
     det = gdil.GraspDetector(gdil.robots.panda())
     found = present = 0
     centre, yaw_box, yaw_carton, table = [], [], [], []

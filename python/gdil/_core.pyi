@@ -26,6 +26,7 @@ __all__ = [
     "pose_errors",
     "self_motion_path",
     "self_motion_grid",
+    "score_starts",
 ]
 
 __version__: str
@@ -319,3 +320,38 @@ def pose_errors(
 ) -> tuple[_Array, _Array, _Array]:
     """(F2 of Eq. 52c, position error (m), orientation error (rad)), each (n,),
     of configurations q (n, dof) against rigid targets (n, 4, 4)."""
+
+# --- start postures (crates/gdil-py/src/posture.rs): the loop's look posture ---
+
+def score_starts(
+    chain: Chain,
+    targets: list[_Array],
+    directions: list[_Array],
+    starts: _Array,
+    *,
+    limit_margin: float = 0.05,
+    kind: str = "dynamic",
+    rcond: float = 1e-6,
+    damping: float = 0.05,
+    max_iter: int = 300,
+    pos_tol: float = 1e-4,
+    rot_tol: float = 1e-3,
+    max_step: float = 0.2,
+    rotation_weight: float = 1.0,
+    rest: _Array | None = None,
+    null_gain: float = 0.0,
+) -> tuple[
+    _Array,
+    npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+]:
+    """DLS continuations of every task (targets[k] (n_k, 4, 4), directions[k]
+    (n_k, 3)) from every start (c, dof), each start stopped at its first
+    refusal, GIL released. Returns (manipulability (c, n_0): D along the first
+    task, NaN rows where refused; refused (c,): 0 scored, 1 not converged
+    within max_iter, 2 within limit_margin of a joint limit, 3 D = 0 along a
+    task; task, waypoint (c,): where (-1 when scored); iterations, solves (c,)).
+    """

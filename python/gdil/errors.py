@@ -35,6 +35,10 @@ class UnreachedTargetWarning(UserWarning):
     """A solve ended without reaching its target (the result is the best found)."""
 
 
+class LookPostureWarning(UserWarning):
+    """Look-out posture candidates were refused: their IK did not converge in time."""
+
+
 class CommandLineError(InvalidInputError):
     """A bad command-line argument, input file or output folder.
 
@@ -66,6 +70,7 @@ __all__ = [
     "GdilError",
     "InputFileError",
     "InvalidInputError",
+    "LookPostureWarning",
     "NonFiniteError",
     "NotFittedError",
     "NumericalError",

@@ -264,3 +264,142 @@ def yaw_error_mod90(a: float, b: float) -> float:
     """|a - b| modulo 90° (a square's yaw is defined mod 90°), radians in [0, π/4]."""
     d = (a - b) % (math.pi / 2)
     return min(d, math.pi / 2 - d)
+
+
+# ------------------------------------------------------- the loop behind the seam
+#: Where placed objects go (base frame): beside the table, out of the camera's view.
+PLACE_AT = (0.30, -0.32)
+
+
+class ForeignEnvironment:
+    """The foreign scene as a :class:`gdil.plan.Environment`, kinematically.
+
+    What the loop senses is real (the wrist camera's depth, segmented by
+    :func:`gdil.sim.camera.observe`); its motions are not simulated: the arm is
+    set to each configuration it is sent to, and the object nearest the TCP
+    when the jaws close is taken off the table when they open (the judge then
+    finds it placed). The clock advances by the planned durations. It measures
+    the loop's planning on a scene gdil did not build (issue 23), not physics.
+    """
+
+    def __init__(self, scene: ForeignScene, robot) -> None:
+        self.scene, self.robot = scene, robot
+        m = scene.model
+        self._qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in ARM_JOINTS])
+        self._clock = 0.0
+        self._renderer = None
+        self.held: str | None = None
+        self.placed: list[str] = []
+
+    @property
+    def time(self) -> float:
+        return self._clock
+
+    @property
+    def table_height(self) -> float:
+        return self.scene.table_z_base
+
+    def arm_q(self) -> np.ndarray:
+        return self.scene.data.qpos[self._qadr].copy()
+
+    def tcp_pose(self) -> np.ndarray:
+        return np.asarray(self.robot.fk(self.arm_q()))
+
+    def look_configuration(self) -> np.ndarray:
+        return self.scene.q.copy()
+
+    def observe(self):
+        from gdil.sim import camera as cam
+
+        m, d = self.scene.model, self.scene.data
+        if self._renderer is None:
+            self._renderer = cam.make_renderer(m, cam.intrinsics(m, self.scene.camera))
+        return cam.observe(m, d, self.scene.camera, renderer=self._renderer)
+
+    def _set_arm(self, q) -> None:
+        self.scene.data.qpos[self._qadr] = q
+        mujoco.mj_forward(self.scene.model, self.scene.data)
+
+    def move_to(self, q, duration: float) -> None:
+        self._set_arm(q)
+        self._clock += float(duration)
+
+    def _nearest_object(self) -> str | None:
+        p = self.tcp_pose()[:3, 3]
+        best, dist = None, 0.04
+        for o in self.scene.objects:
+            if o.name in self.placed:
+                continue
+            r = math.hypot(p[0] - o.center[0], p[1] - o.center[1])
+            if r < dist:
+                best, dist = o.name, r
+        return best
+
+    def _take_away(self, name: str) -> None:
+        m, d = self.scene.model, self.scene.data
+        adr = m.jnt_qposadr[m.body_jntadr[m.body(name).id]]
+        d.qpos[adr : adr + 3] = (0.0, -3.0 - len(self.placed), 0.05)  # far off the table
+        self.placed.append(name)
+        mujoco.mj_forward(m, d)
+
+    def execute(self, trajectory, guard=None):
+        from gdil.plan import ExecutionLog
+
+        traj = trajectory
+        t = self._clock + traj.times - traj.times[0]
+        for ev in sorted(traj.gripper_events, key=lambda e: e.index):
+            self._set_arm(traj.q[ev.index])
+            if ev.action == "close":
+                self.held = self._nearest_object()
+            elif self.held is not None:
+                self._take_away(self.held)
+                self.held = None
+        self._set_arm(traj.q[-1])
+        self._clock = float(t[-1])
+        tcp = np.asarray(self.robot.fk(traj.q))[:, :3, 3]
+        return ExecutionLog(t, traj.q.copy(), traj.qd.copy(), tcp, t.copy())
+
+    def open_gripper(self, width: float | None = None) -> None:
+        pass
+
+    def close_gripper(self, width: float | None = None) -> None:
+        pass
+
+    def wait(self, duration: float) -> None:
+        self._clock += float(duration)
+
+    def place_point(self, k: int) -> np.ndarray:
+        return np.array([PLACE_AT[0], PLACE_AT[1] + 0.06 * (k % 3), self.table_height])
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+class ForeignJudge:
+    """The books of a :class:`ForeignEnvironment`: a detection is the object whose
+    true footprint centre is nearest its centroid (within 35 mm); an object the
+    environment took away is placed, every other one is still on the table."""
+
+    def __init__(self, env: ForeignEnvironment) -> None:
+        self.env = env
+
+    def objects(self) -> dict[str, str]:
+        return {o.name: o.kind for o in self.env.scene.objects}
+
+    def attribute(self, points, candidates) -> list[str | None]:
+        centers = {o.name: o.center for o in self.env.scene.objects if o.name in candidates}
+        out: list[str | None] = []
+        for p in points:
+            c = np.nanmean(np.asarray(p)[:, :2], axis=0) if len(p) else None
+            best, dist = None, 0.035
+            for name, xy in centers.items():
+                r = math.hypot(c[0] - xy[0], c[1] - xy[1]) if c is not None else math.inf
+                if r < dist:
+                    best, dist = name, r
+            out.append(best)
+        return out
+
+    def locate(self, name: str) -> str:
+        return "basket" if name in self.env.placed else "table"

@@ -221,6 +221,23 @@ def test_scripted_grasp_and_lift_holds(obj, width):
     assert 0.03 < ex.gripper_width() < width
 
 
+def test_pressing_the_fingers_into_the_table_is_a_collision():
+    """The TCP sent 3 cm below the table top: the fingers hit the table (a robot
+    collision), and the run stops there with stop_on_collision."""
+    s = build_scene([])
+    ex = Executor(s)
+    ik = SiteIK(s.model, s.tcp_site, s.arm_joints, q_rest=s.home)
+    t1, q1 = cartesian_segment(ik, ik.fk(s.home), top_down(0.5, 0.0, 0.1), 1.0, s.home, dt=0.02)
+    assert ex.track(t1, q1).collision is None
+    t2, q2 = cartesian_segment(ik, top_down(0.5, 0.0, 0.1), top_down(0.5, 0.0, -0.03), 1.0, q1[-1])
+    log = ex.track(t2, q2, stop_on_collision=True)
+    assert log.collision is not None and not log.completed
+    when, g1, g2 = log.collision
+    assert {g1, g2} & {"table"} and any("finger" in g for g in (g1, g2))
+    assert when == log.t[-1]
+    assert ex.robot_collision() is not None
+
+
 def test_executor_look_and_observe():
     s = random_scene(3, 5)
     ex = Executor(s)

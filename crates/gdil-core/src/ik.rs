@@ -16,7 +16,7 @@ use rayon::prelude::*;
 use crate::check;
 use crate::error::{GdilError, Result};
 use crate::interrupt::{Interrupt, Never};
-use crate::kinematics::{Chain, ChainState, PAR_THRESHOLD};
+use crate::kinematics::{Chain, PAR_THRESHOLD};
 
 /// DLS options (spec §10 defaults).
 #[derive(Debug, Clone, PartialEq)]
@@ -85,7 +85,7 @@ pub fn log_rotation(r: &Matrix3<f64>) -> Vector3<f64> {
 }
 
 impl IkOptions {
-    fn validate(&self, dof: usize) -> Result<()> {
+    pub(crate) fn validate(&self, dof: usize) -> Result<()> {
         let pos = |name: &'static str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
@@ -126,7 +126,7 @@ impl IkOptions {
     }
 }
 
-fn check_target(r: &Matrix3<f64>, p: &Vector3<f64>) -> Result<()> {
+pub(crate) fn check_target(r: &Matrix3<f64>, p: &Vector3<f64>) -> Result<()> {
     if !r.iter().chain(p.iter()).all(|v| v.is_finite()) {
         return Err(GdilError::invalid("target", "contains NaN or inf"));
     }
@@ -165,7 +165,10 @@ pub fn ik_dls_parts(
     Ok(solve(chain, target_rot, target_pos, q0, opts))
 }
 
-fn solve(
+/// One DLS solve without argument checks (callers validate `chain`, the
+/// target and `o` first); shared by [`ik_batch_with`] and the path
+/// continuations of [`crate::posture`].
+pub(crate) fn solve(
     chain: &Chain,
     rt: &Matrix3<f64>,
     pt: &Vector3<f64>,
@@ -179,7 +182,7 @@ fn solve(
         .enumerate()
         .map(|(i, &v)| v.clamp(lo[i], hi[i]))
         .collect();
-    let mut st = ChainState::zeros(n);
+    let mut jac = DMatrix::<f64>::zeros(6, n);
     let w = o.rotation_weight;
     let lam2 = o.damping * o.damping;
     let mut best = IkResult {
@@ -192,11 +195,12 @@ fn solve(
     let mut best_score = f64::INFINITY;
     let mut jw = DMatrix::<f64>::zeros(6, n);
     for it in 0..=o.max_iter {
-        if chain.evaluate_into(&q, &mut st).is_err() {
+        // Pose and Jacobian only: the mass matrix is no part of the DLS step.
+        let Ok(pose) = chain.pose_jacobian_into(&q, &mut jac) else {
             break;
-        }
-        let r = st.pose.rotation.to_rotation_matrix().into_inner();
-        let ep = pt - st.pose.translation.vector;
+        };
+        let r = pose.rotation.to_rotation_matrix().into_inner();
+        let ep = pt - pose.translation.vector;
         let er = log_rotation(&(rt * r.transpose()));
         let (pe, oe) = (ep.norm(), er.norm());
         let ok = pe < o.pos_tol && (w == 0.0 || oe < o.rot_tol);
@@ -214,7 +218,7 @@ fn solve(
         if ok || it == o.max_iter {
             break;
         }
-        jw.copy_from(&st.jacobian);
+        jw.copy_from(&jac);
         for c in 0..n {
             for rr in 3..6 {
                 jw[(rr, c)] *= w;
@@ -259,6 +263,43 @@ fn solve(
     best
 }
 
+/// The number of row-major 4 × 4 poses in `targets` (n × 16 values).
+fn n_targets(targets: &[f64]) -> Result<usize> {
+    if !targets.len().is_multiple_of(16) {
+        return Err(GdilError::Shape {
+            arg: "target",
+            expected: "(n, 4, 4)".into(),
+            got: format!("{} values", targets.len()),
+        });
+    }
+    Ok(targets.len() / 16)
+}
+
+/// Row-major n × 4 × 4 homogeneous poses as (rotation, position) pairs, each
+/// checked to be finite and rigid (the error names the pose index).
+pub(crate) fn parse_targets(targets: &[f64]) -> Result<Vec<(Matrix3<f64>, Vector3<f64>)>> {
+    n_targets(targets)?;
+    let parts: Vec<(Matrix3<f64>, Vector3<f64>)> = targets
+        .chunks(16)
+        .map(|t| {
+            (
+                Matrix3::new(t[0], t[1], t[2], t[4], t[5], t[6], t[8], t[9], t[10]),
+                Vector3::new(t[3], t[7], t[11]),
+            )
+        })
+        .collect();
+    for (i, (r, p)) in parts.iter().enumerate() {
+        check_target(r, p).map_err(|e| match e {
+            GdilError::InvalidInput { arg, msg } => GdilError::InvalidInput {
+                arg,
+                msg: format!("pose {i}: {msg}"),
+            },
+            other => other,
+        })?;
+    }
+    Ok(parts)
+}
+
 /// Batched IK: `targets` n × 4 × 4 row-major homogeneous poses, `q0` either
 /// one configuration (dof values, shared) or n × dof; parallel above
 /// [`PAR_THRESHOLD`] targets.
@@ -280,14 +321,7 @@ pub fn ik_batch_with(
     intr: &dyn Interrupt,
 ) -> Result<Vec<IkResult>> {
     let d = chain.dof();
-    if !targets.len().is_multiple_of(16) {
-        return Err(GdilError::Shape {
-            arg: "target",
-            expected: "(n, 4, 4)".into(),
-            got: format!("{} values", targets.len()),
-        });
-    }
-    let n = targets.len() / 16;
+    let n = n_targets(targets)?;
     if q0.len() != d && q0.len() != n * d {
         return Err(GdilError::Shape {
             arg: "q0",
@@ -297,24 +331,7 @@ pub fn ik_batch_with(
     }
     check::finite("q0", q0)?;
     opts.validate(d)?;
-    let parts: Vec<(Matrix3<f64>, Vector3<f64>)> = targets
-        .chunks(16)
-        .map(|t| {
-            (
-                Matrix3::new(t[0], t[1], t[2], t[4], t[5], t[6], t[8], t[9], t[10]),
-                Vector3::new(t[3], t[7], t[11]),
-            )
-        })
-        .collect();
-    for (i, (r, p)) in parts.iter().enumerate() {
-        check_target(r, p).map_err(|e| match e {
-            GdilError::InvalidInput { arg, msg } => GdilError::InvalidInput {
-                arg,
-                msg: format!("pose {i}: {msg}"),
-            },
-            other => other,
-        })?;
-    }
+    let parts = parse_targets(targets)?;
     let seed = |i: usize| {
         if q0.len() == d {
             q0

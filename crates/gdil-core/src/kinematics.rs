@@ -633,6 +633,23 @@ impl Chain {
         Ok(())
     }
 
+    /// The pose and the Jacobian of [`Chain::evaluate_into`] without the mass
+    /// matrix (the inner loop of the DLS IK), the Jacobian into a reused 6×n
+    /// buffer (resized if needed).
+    pub(crate) fn pose_jacobian_into(
+        &self,
+        q: &[f64],
+        jac: &mut DMatrix<f64>,
+    ) -> Result<Isometry3<f64>> {
+        self.check_q(q)?;
+        let n = self.dof();
+        if jac.shape() != (6, n) {
+            *jac = DMatrix::zeros(6, n);
+        }
+        let (r, p) = self.eval_any(q, Some(jac), None);
+        Ok(isometry(&r, &p))
+    }
+
     /// Row-major (n × dof) batch → validated count.
     pub(crate) fn check_batch(&self, qs: &[f64]) -> Result<usize> {
         let d = self.dof();

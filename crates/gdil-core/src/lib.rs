@@ -13,6 +13,8 @@
 //! - [`ik`]: damped-least-squares inverse kinematics (spec §3.5, §10)
 //! - [`manipulability`]: dynamic manipulability D (spec §3.5, Eq. 26) and variants
 //! - [`panda`]: built-in Franka Panda chain for Rust tests and benches
+//! - [`posture`]: start postures scored by DLS continuations of nominal tasks (the loop's
+//!   look posture; early exit of refused starts)
 //! - [`pso`]: adaptive PSO and the waypoint pose optimiser (spec §4.8, Eqs. 52–54)
 //! - [`self_motion`]: segment self-motion Stage-2 optimisation of a 7-DoF arm (A-PSO over a
 //!   Bernstein offset along the self-motion manifold; D of Eq. 26)
@@ -30,6 +32,7 @@ pub mod kinematics;
 pub mod lwr;
 pub mod manipulability;
 pub mod panda;
+pub mod posture;
 pub mod pso;
 pub mod self_motion;
 

@@ -10,6 +10,7 @@ mod dmp;
 mod dtw;
 mod gmm;
 mod gmr;
+mod posture;
 mod pso;
 mod robot;
 mod self_motion;
@@ -25,6 +26,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     dmp::register(m)?;
     robot::register(m)?;
     pso::register(m)?;
+    posture::register(m)?;
     self_motion::register(m)?;
     Ok(())
 }

@@ -33,18 +33,17 @@ import numpy as np
 
 from .._validation import check_config, check_vector
 from ..errors import InvalidInputError
-from ..geometry import hand_yaw
 from ..grasp import GraspDetector
 from ..grasp.detector import DetectionResult, Grasp, ObjectDetection
 from ..learn.demos import Demonstration, pick_and_place_demos
 from ..learn.fit_cache import fit_cached
 from ..learn.teaching import load_demonstration_set
 from ..robot.model import Robot
-from ..robot.self_motion import self_motion_grid
 from .environment import Environment, ExecutionLog, Judge, PlaceGuard
+from .look_posture import LookPosture, choose_look_posture
 from .timing import rest_to_rest_duration
 from .trajectory import JointTrajectory
-from .tsril import TSRIL, GraspTarget
+from .tsril import TSRIL
 
 __all__ = [
     "FAILURE_REASONS",
@@ -115,6 +114,12 @@ class GDILConfig:
             environment's own IK solution; the no-optimizer ablation's).
         look_range, look_spacing: the arc length (rad) searched either side
             of the environment's solution, and the spacing of the candidates.
+        look_ik_iters: a candidate whose DLS IK along the nominal task needs
+            more than this many iterations at a waypoint is refused, with a
+            :class:`~gdil.errors.LookPostureWarning` (a continuation converges
+            in 2-5; one that does not is running into a limit or a
+            singularity). The search runs once per look configuration and
+            nominal task (:mod:`gdil.plan.look_posture`).
         look_yaw_turn: the chosen posture must also carry out the nominal
             task with the grasp turned by ± this yaw (rad) inside the limits
             (π/2: a top-down grasp turns the hand by up to a quarter turn
@@ -149,6 +154,7 @@ class GDILConfig:
     look_posture: Literal["manipulability", "ik"] = "manipulability"
     look_range: float = 3.0
     look_spacing: float = 0.2
+    look_ik_iters: int = 30
     look_yaw_turn: float = float(np.pi / 2)
     place_clearance: float = 0.08
     pile_margin: float = 0.02
@@ -175,7 +181,7 @@ class GDILConfig:
                 "look_range",
                 "look_yaw_turn",
             ),
-            ints={"n_demos": 1, "demo_seed": 0, "max_attempts": 1},
+            ints={"n_demos": 1, "demo_seed": 0, "max_attempts": 1, "look_ik_iters": 1},
         )
         check_vector(self, "nominal_grasp", 3)
         check_vector(self, "nominal_place", 3)
@@ -313,6 +319,8 @@ class GDIL:
             )
         #: True when the taught set's DMPs came from the cache (None: not taught).
         self.fit_from_cache_: bool | None = None
+        #: The last look-posture search (:meth:`look_posture`; None: none ran).
+        self.look_posture_: LookPosture | None = None
         if demonstrations is None and self.config.demos is not None:
             demonstrations = load_demonstration_set(self.config.demos)
         if not _fitted(self.tsril):
@@ -352,36 +360,26 @@ class GDIL:
 
     def look_posture(self, look_q: np.ndarray) -> np.ndarray:
         """The configuration of the look-out pose of ``look_q`` (dof,) that
-        :attr:`GDILConfig.look_posture` asks for (module docstring of
-        :mod:`gdil.robot.self_motion`; ``look_q`` itself when no candidate
-        scores higher)."""
+        :attr:`GDILConfig.look_posture` asks for (:mod:`gdil.plan.look_posture`;
+        ``look_q`` itself when no candidate scores higher). The search is kept
+        as :attr:`look_posture_` (None for ``"ik"``)."""
         cfg = self.config
         q = np.asarray(look_q, dtype=float)
+        self.look_posture_ = None
         if cfg.look_posture == "ik" or cfg.look_range == 0.0 or not isinstance(self.tsril, TSRIL):
             return q
-        robot, tsril = self.robot, self.tsril
-        sm = tsril.config.self_motion
-        steps = max(1, int(np.ceil(cfg.look_range / sm.step)))
-        T = np.asarray(robot.fk(q))
-        grid = self_motion_grid(robot, T, q, config=dataclasses.replace(sm, steps=steps))
-        every = max(1, int(round(cfg.look_spacing / sm.step)))
-        cols = [j for j in range(0, 2 * steps + 1) if (j - steps) % every == 0]
-        yaw = hand_yaw(T[:3, :3])
-        tasks = [
-            tsril.waypoints(
-                T, GraspTarget(np.asarray(cfg.nominal_grasp), yaw + turn), cfg.nominal_place
-            )
-            for turn in (0.0, cfg.look_yaw_turn, -cfg.look_yaw_turn)
-        ]
-        candidates = np.stack([q] + [grid.q[0, j] for j in cols if grid.valid[0, j] and j != steps])
-        scores = tsril.nominal_manipulability(tasks[0], candidates)
-        turned = np.min([tsril.nominal_manipulability(w, candidates) for w in tasks[1:]], axis=0)
-        # The best whose turned-grasp tasks are feasible too (a tie keeps the
-        # environment's own, candidate 0).
-        feasible = (scores > 0.0) & (turned > 0.0)
-        if feasible.any():
-            return np.array(candidates[int(np.argmax(np.where(feasible, scores, -np.inf)))])
-        return q
+        self.look_posture_ = choose_look_posture(
+            self.robot,
+            self.tsril,
+            q,
+            cfg.nominal_grasp,
+            cfg.nominal_place,
+            search_range=cfg.look_range,
+            spacing=cfg.look_spacing,
+            yaw_turn=cfg.look_yaw_turn,
+            max_iter=cfg.look_ik_iters,
+        )
+        return np.array(self.look_posture_.q)
 
     def move_duration(self, q_from: np.ndarray, q_to: np.ndarray) -> float:
         """Duration (s) of a joint move: ``look_duration``, or longer if the

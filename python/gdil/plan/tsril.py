@@ -47,6 +47,7 @@ from ..learn.dtw import align
 from ..robot.limits import RobotLimits
 from ..robot.model import IkConfig
 from ..robot.pose_optimizer import PoseOptimizer, PoseOptimizerConfig
+from ..robot.posture import score_starts
 from ..robot.self_motion import SelfMotionConfig, SelfMotionOptimizer
 from .timing import JointCurve, TimingConfig, time_scale
 from .trajectory import GripperEvent, JointTrajectory
@@ -663,12 +664,13 @@ class TSRIL:
         Q = np.atleast_2d(q0)
         if Q.shape[1] != dof:
             raise ShapeError(f"q_start must have shape (c, {dof}) or ({dof},), got {q0.shape}")
-        Qs, (_, _, conv) = self._ik_path(waypoints.poses, Q)
-        ok = np.array([self._clean(q, cv) for q, cv in zip(Qs, conv, strict=True)])
-        n = len(waypoints.poses)
-        dirs = np.broadcast_to(waypoints.directions, (len(Q), n, 3)).reshape(-1, 3)
-        d = np.asarray(self.robot.manipulability(Qs.reshape(-1, dof), dirs)).reshape(-1, n)
-        out = np.where(ok, d.mean(axis=1), 0.0)
+        out = score_starts(
+            self.robot,
+            [(waypoints.poses, waypoints.directions)],
+            Q,
+            ik=self.config.ik.kwargs(),
+            limit_margin=self.config.self_motion.limit_margin,
+        ).mean()
         return out[0] if single else out
 
     def _stages(self, start_pose: object, grasp: Any, place_pose: object, q0: np.ndarray):

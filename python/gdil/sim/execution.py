@@ -14,6 +14,7 @@ Time is simulated time (``data.time``), never wall-clock.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import mujoco
@@ -36,6 +37,16 @@ _BAD = (
 def _n_bad(d: mujoco.MjData) -> int:
     """Divergence warnings so far (MuJoCo resets the state when it raises them)."""
     return sum(int(d.warning[w].number) for w in _BAD)
+
+
+def _live(arr: np.ndarray, idx: np.ndarray) -> np.ndarray | None:
+    """A view of ``arr[idx]`` that follows ``arr`` (None unless ``idx`` is a
+    contiguous ascending run): the tracking loop reads and writes it every step
+    without fancy indexing."""
+    idx = np.asarray(idx)
+    if idx.ndim != 1 or len(idx) == 0 or np.any(np.diff(idx) != 1):
+        return None
+    return arr[int(idx[0]) : int(idx[0]) + len(idx)]
 
 
 @dataclass
@@ -161,6 +172,21 @@ class Executor:
             obj_body[m.body(n).id] = True
         gb = m.geom_bodyid
         self._masks = _Masks(robot_body[gb], finger_body[gb], obj_body[gb])
+        # robot_collision's rule as a table over geom pairs (one lookup per contact):
+        # an arm/hand geom touching something that is not the robot, or a finger
+        # touching anything but the robot or an object.
+        r, f, o = self._masks.robot, self._masks.finger, self._masks.obj
+        arm = r & ~f
+        self._hit = (
+            (arm[:, None] & ~r[None, :])
+            | (arm[None, :] & ~r[:, None])
+            | (f[:, None] & ~r[None, :] & ~o[None, :])
+            | (f[None, :] & ~r[:, None] & ~o[:, None])
+        )
+        # With MuJoCo's auto-reset (the default) every divergence warning resets
+        # the state, time included: a step whose time does not advance has
+        # diverged, and the warning counters need reading only when it cannot show.
+        self._autoreset = not (m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_AUTORESET)
 
     # ------------------------------------------------------------------ state
     @property
@@ -272,13 +298,7 @@ class Executor:
         if ncon == 0:
             return None
         g = self.data.contact.geom[:ncon]
-        mk = self._masks
-        r1, r2 = mk.robot[g[:, 0]], mk.robot[g[:, 1]]
-        f1, f2 = mk.finger[g[:, 0]], mk.finger[g[:, 1]]
-        o1, o2 = mk.obj[g[:, 0]], mk.obj[g[:, 1]]
-        arm_hit = (r1 & ~f1 & ~r2) | (r2 & ~f2 & ~r1)
-        finger_hit = (f1 & ~r2 & ~o2) | (f2 & ~r1 & ~o1)
-        bad = np.flatnonzero(arm_hit | finger_hit)
+        bad = np.flatnonzero(self._hit[g[:, 0], g[:, 1]])
         if bad.size == 0:
             return None
         i = bad[0]
@@ -393,7 +413,7 @@ class Executor:
         out_q = np.empty((n_steps, 7))
         out_qd = np.empty((n_steps, 7))
         out_p = np.empty((n_steps, 3))
-        out_R = np.empty((n_steps, 3, 3))
+        out_R = np.empty((n_steps, 9))
         completed, unstable, collision = True, False, None
         check = self.collision_check_every
         n_bad = _n_bad(d)  # warnings accumulate: compare to the count at the start
@@ -401,28 +421,42 @@ class Executor:
         if place_guard is not None:
             guard_body = m.body(place_guard[0]).id
             guard_step = int(place_guard[1] / self.dt)
+        # Live views of what every step writes and reads (no per-step allocation).
+        ctrl_v = _live(d.ctrl, self.act)
+        q_v, qd_v = _live(d.qpos, self.qadr), _live(d.qvel, self.vadr)
+        p_v, R_v = d.site_xpos[self.tcp], d.site_xmat[self.tcp]
+        hook, every = self.frame_hook, max(check, 1)
+        half_dt, zero = 0.5 * self.dt, np.zeros(7)
         t_prev = d.time
         k = 0
         for k in range(n_steps):
-            d.ctrl[self.act] = ctrl[k]
+            if ctrl_v is None:
+                d.ctrl[self.act] = ctrl[k]
+            else:
+                ctrl_v[:] = ctrl[k]
             mujoco.mj_step(m, d)
-            if self.frame_hook is not None:
-                self.frame_hook(d)
-            out_t[k] = d.time
-            out_q[k] = d.qpos[self.qadr]
-            out_qd[k] = d.qvel[self.vadr]
-            out_p[k] = d.site_xpos[self.tcp]
-            out_R[k] = d.site_xmat[self.tcp].reshape(3, 3)
+            if hook is not None:
+                hook(d)
+            t_now = d.time
+            out_t[k] = t_now
+            out_q[k] = d.qpos[self.qadr] if q_v is None else q_v
+            out_qd[k] = d.qvel[self.vadr] if qd_v is None else qd_v
+            out_p[k] = p_v
+            out_R[k] = R_v
             # MuJoCo resets the state (time back to 0, warnings cleared) on divergence
-            diverged = d.time < t_prev + 0.5 * self.dt or _n_bad(d) != n_bad
-            t_prev = d.time
-            if diverged or not np.isfinite(out_q[k]).all():
+            diverged = t_now < t_prev + half_dt
+            if not diverged and (t_prev <= half_dt or not self._autoreset):
+                diverged = _n_bad(d) != n_bad
+            t_prev = t_now
+            if diverged or not math.isfinite(out_q[k].dot(zero)):  # NaN/inf give NaN
                 unstable, completed = True, False
                 break
-            if k >= guard_step and k % max(check, 1) == 0 and self._touches(guard_body):
+            if k % every:
+                continue
+            if k >= guard_step and self._touches(guard_body):
                 touched, completed = True, False
                 break
-            if check and collision is None and k % check == 0:
+            if check and collision is None:
                 hit = self.robot_collision()
                 if hit is not None:
                     collision = (float(d.time), hit[0], hit[1])
@@ -436,7 +470,7 @@ class Executor:
             out_qd[:n],
             qref[:n],
             out_p[:n],
-            out_R[:n],
+            out_R[:n].reshape(n, 3, 3),
             completed=completed,
             unstable=unstable,
             collision=collision,
@@ -510,12 +544,15 @@ class Executor:
         d.ctrl[self.grip] = float(np.clip(target, 0.0, _panda.GRIP_MAX))
         n_max = max(1, round(timeout / self.dt))
         n_min = round(min_time / self.dt)
+        fingers = _live(d.qvel, self.finger_vadr)
         for k in range(n_max):
             mujoco.mj_step(self.model, d)
             if self.frame_hook is not None:
                 self.frame_hook(d)
-            if k >= n_min and np.abs(d.qvel[self.finger_vadr]).max() < 1e-3:
-                break
+            if k >= n_min:
+                v = d.qvel[self.finger_vadr] if fingers is None else fingers
+                if all(abs(x) < 1e-3 for x in v):  # (NaN: never at rest)
+                    break
         return self.gripper_width()
 
     def close_gripper(
