@@ -16,7 +16,7 @@ reports each task's planning CT, split into the look-posture search and the rest
 the search's IK solves (issue 23). ``--no-cache`` forgets the look posture before each
 layout (every task pays the search).
 
-    python benches/eval_byo.py [--layouts 10] [--noise] [--loop [--no-cache]]
+    python benches/eval_byo.py [--layouts 10] [--noise] [--loop [--no-cache] [--objects N]]
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ def _layout(rng: np.random.Generator) -> list[fs.ForeignObject]:
     return objs
 
 
-def run_loops(layouts: int, seed: int, cache: bool = True) -> None:
+def run_loops(layouts: int, seed: int, cache: bool = True, objects: int | None = None) -> None:
     """The GD-IL loop on ``layouts`` foreign layouts: per-task CT and the look posture's share."""
     from gdil.experiments.factory import build_gdil
     from gdil.plan.look_posture import clear_look_posture_cache
@@ -77,7 +77,8 @@ def run_loops(layouts: int, seed: int, cache: bool = True) -> None:
     for k in range(layouts):
         if not cache:
             clear_look_posture_cache()
-        s = fs.build_foreign_scene(_layout(np.random.default_rng(seed + k)), look_at=(0.54, 0.0))
+        objs = _layout(np.random.default_rng(seed + k))[:objects]
+        s = fs.build_foreign_scene(objs, look_at=(0.54, 0.0))
         loop = build_gdil("gdil")
         spent: list[float] = []
         search = loop.look_posture
@@ -98,7 +99,7 @@ def run_loops(layouts: int, seed: int, cache: bool = True) -> None:
         solves = int(lp.starts.solves.sum()) if lp is not None else 0
         plans = sum(p.plan_s for p in log.picks)
         placed = sum(o.success for o in log.outcomes)
-        rows.append((log.ct_s, sum(spent), plans))
+        rows.append((log.ct_s, sum(spent), plans, len(log.picks)))
         print(
             f"  layout {k}: CT {log.ct_s:.3f} s (look posture {sum(spent):.3f} s, "
             f"{solves} IK solves; {len(log.picks)} plans {plans:.3f} s), "
@@ -107,7 +108,9 @@ def run_loops(layouts: int, seed: int, cache: bool = True) -> None:
     ct = np.array([r[0] for r in rows])
     look = np.array([r[1] for r in rows])
     print(f"{layouts} layouts, look posture {'cached' if cache else 'searched every task'}:")
+    per_pick = (ct - look) / np.maximum(1, [r[3] for r in rows])
     print(f"  per-task CT mean {ct.mean():.3f} s, worst {ct.max():.3f} s")
+    print(f"  per-pick CT without the look posture mean {per_pick.mean():.3f} s")
     print(f"  look posture {look.sum():.3f} s = {100 * look.sum() / ct.sum():.1f} % of CT")
 
 
@@ -118,9 +121,10 @@ def main() -> None:
     ap.add_argument("--noise", action="store_true", help="D435-like depth noise")
     ap.add_argument("--loop", action="store_true", help="run the GD-IL loop (per-task CT)")
     ap.add_argument("--no-cache", action="store_true", help="with --loop: search every task")
+    ap.add_argument("--objects", type=int, default=None, help="with --loop: first N objects")
     args = ap.parse_args()
     if args.loop:
-        run_loops(args.layouts, args.seed, cache=not args.no_cache)
+        run_loops(args.layouts, args.seed, cache=not args.no_cache, objects=args.objects)
         return
     det = gdil.GraspDetector(gdil.robots.panda())
     found = present = 0

@@ -64,7 +64,7 @@ def _former_search(loop: GDIL) -> np.ndarray:
 def test_the_search_chooses_what_the_former_one_chose(loop):
     clear_look_posture_cache()
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", LookPostureWarning)
+        warnings.simplefilter("error", LookPostureWarning)  # a few refusals: no warning
         q = loop.look_posture(LOOK_Q)
     np.testing.assert_array_equal(q, _former_search(loop))
     lp = loop.look_posture_

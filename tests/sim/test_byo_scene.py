@@ -384,3 +384,29 @@ def test_footprint_rectangle_and_holes(rng):
         assert len(filled) >= 0.95 * len(g)  # the whole outline
     u = g[(g[:, 0] < 0.004) | (g[:, 0] > 0.054) | (g[:, 1] < 0.004)]
     assert len(fill_holes(u, 0.004, 0.002, close=1)) == len(u)  # an open U stays open
+
+
+def test_the_loop_runs_through_the_seam_on_the_foreign_scene():
+    """The whole GD-IL loop on the foreign scene (the camera real, the motions
+    kinematic): every object is placed, and the next task's loop reuses the look
+    posture searched for the first (issue 23)."""
+    from gdil.experiments.factory import build_gdil
+    from gdil.plan.look_posture import clear_look_posture_cache
+
+    clear_look_posture_cache()
+    s = fs.build_foreign_scene(fs.default_objects()[:2])
+    loop = build_gdil("gdil")
+    env = fs.ForeignEnvironment(s, loop.robot)
+    try:
+        log = loop.run(env, fs.ForeignJudge(env))
+    finally:
+        env.close()
+    assert [o.success for o in log.outcomes] == [True, True]
+    assert sorted(env.placed) == ["cube_a", "cube_b"]
+    first = loop.look_posture_
+    assert first is not None and first.feasible.any()
+    np.testing.assert_allclose(loop.robot.fk(first.q), loop.robot.fk(s.q), atol=1e-5)
+    again = build_gdil("gdil")
+    again._ensure_fitted(s.q)
+    again.look_posture(s.q)
+    assert again.look_posture_ is first

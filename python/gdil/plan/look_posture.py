@@ -16,7 +16,8 @@ far to find manipulability when they start well. :func:`choose_look_posture`
    (:func:`gdil.robot.posture.score_starts`): a candidate is **refused** at
    the first waypoint where the IK does not converge within ``max_iter``
    iterations (it is diverging into a limit or a singularity; a
-   :class:`~gdil.errors.LookPostureWarning` says how many), comes within
+   :class:`~gdil.errors.LookPostureWarning` says how many when they are half
+   of the candidates or more, or when no candidate passes), comes within
    the self-motion ``limit_margin`` of a joint limit, or where a task has
    no manipulability;
 4. returns the candidate with the largest mean D (Eq. 26) along the
@@ -212,8 +213,11 @@ def choose_look_posture(
 
 
 def _warn_refused(lp: LookPosture, n_waypoints: int) -> None:
+    """Warn when the refusals are more than the fringe of the manifold that runs
+    into the joint limits (a few on the built-in scene): at least half of the
+    candidates, or every candidate that would have passed otherwise."""
     k = lp.n_not_converged
-    if k == 0:
+    if k == 0 or (2 * k < len(lp.candidates) and lp.feasible.any()):
         return
     names = ("the nominal task", "the grasp turned +yaw_turn", "the grasp turned -yaw_turn")
     bad = lp.starts.refused == 1

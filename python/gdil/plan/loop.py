@@ -118,11 +118,12 @@ class GDILConfig:
         look_range, look_spacing: the arc length (rad) searched either side
             of the environment's solution, and the spacing of the candidates.
         look_ik_iters: a candidate whose DLS IK along the nominal task needs
-            more than this many iterations at a waypoint is refused, with a
-            :class:`~gdil.errors.LookPostureWarning` (a continuation converges
-            in 2-5; one that does not is running into a limit or a
-            singularity). The search runs once per look configuration and
-            nominal task (:mod:`gdil.plan.look_posture`).
+            more than this many iterations at a waypoint is refused (a
+            continuation converges in 2-5; one that does not is running into a
+            limit or a singularity), with a
+            :class:`~gdil.errors.LookPostureWarning` when half of the
+            candidates or more are, or when none passes. The search runs once
+            per look configuration and nominal task (:mod:`gdil.plan.look_posture`).
         look_yaw_turn: the chosen posture must also carry out the nominal
             task with the grasp turned by ± this yaw (rad) inside the limits
             (π/2: a top-down grasp turns the hand by up to a quarter turn
