@@ -10,11 +10,13 @@ mod bench_posture;
 mod bench_pso;
 mod bench_robot;
 mod bench_self_motion;
+mod bench_timing;
 
 criterion_group! {
     name = kernels;
     config = criterion::Criterion::default().sample_size(20);
     targets = bench_gmm::benches, bench_dtw::benches, bench_dmp::benches, bench_robot::benches,
-        bench_pso::benches, bench_self_motion::benches, bench_posture::benches
+        bench_pso::benches, bench_self_motion::benches, bench_posture::benches,
+        bench_timing::benches
 }
 criterion_main!(kernels);

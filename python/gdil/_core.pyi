@@ -27,6 +27,7 @@ __all__ = [
     "self_motion_path",
     "self_motion_grid",
     "score_starts",
+    "curve_limit_ratios",
 ]
 
 __version__: str
@@ -354,4 +355,23 @@ def score_starts(
     task, NaN rows where refused; refused (c,): 0 scored, 1 not converged
     within max_iter, 2 within limit_margin of a joint limit, 3 D = 0 along a
     task; task, waypoint (c,): where (-1 when scored); iterations, solves (c,)).
+    """
+
+# --- joint curve limit check (crates/gdil-py/src/timing.rs): the time scaling ---
+
+def curve_limit_ratios(
+    knots: list[_Array],
+    coefs: list[_Array],
+    degrees: list[int],
+    starts: _Array,
+    span: tuple[float, float],
+    ts: _Array,
+    velocity: _Array,
+    acceleration: _Array,
+    jerk: _Array,
+) -> tuple[_Array, _Array, _Array]:
+    """Per sample time of ts (m,): max_j |d^nu q_j| / limit_j for nu = 1, 2, 3 of a
+    curve of B-spline pieces (knots[i] (n_i + k_i + 1,), coefs[i] (n_i, dof),
+    degrees[i]; piece i from starts[i]; at rest outside span), evaluated bit for
+    bit as scipy's BSpline; returns (velocity, acceleration, jerk) ratios, each (m,).
     """

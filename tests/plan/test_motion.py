@@ -166,6 +166,27 @@ def test_zigzag_fails_check_until_time_scaled(robot):
     assert t3[-1] > t2[-1]
 
 
+@pytest.mark.parametrize("rests", [(), (4, 9)])
+def test_the_rust_limit_check_is_scipys_evaluation_bit_for_bit(robot, rests):
+    """JointCurve.limit_ratios (Rust, issue 23) against the numpy path from scipy's
+    BSpline evaluation: the same floats, inside, on the knots and outside the curve."""
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(0.05, 0.6, 14))
+    q = robot.q_home + rng.normal(0, 0.3, (14, 7))
+    curve = JointCurve(t, q, rests)
+    ts = np.concatenate([[t[0] - 0.1], np.linspace(t[0], t[-1], 3001), t, [t[-1] + 0.1]])
+    rust = curve.limit_ratios(ts, robot.limits)
+    ref = curve._limit_ratios_numpy(ts, robot.limits)
+    for a, b in zip(rust, ref, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert rust[0][0] == 0.0 and rust[2][-1] == 0.0  # at rest outside
+    # A cubic curve takes the numpy path.
+    cubic = JointCurve(t, q, rests, "cubic")
+    np.testing.assert_array_equal(
+        cubic.limit_ratios(ts, robot.limits)[1], cubic._limit_ratios_numpy(ts, robot.limits)[1]
+    )
+
+
 def test_path_measures():
     q = np.zeros((5, 2))
     q[:, 0] = [0, 1, 0, 1, 0]

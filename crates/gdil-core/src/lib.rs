@@ -18,6 +18,8 @@
 //! - [`pso`]: adaptive PSO and the waypoint pose optimiser (spec §4.8, Eqs. 52–54)
 //! - [`self_motion`]: segment self-motion Stage-2 optimisation of a 7-DoF arm (A-PSO over a
 //!   Bernstein offset along the self-motion manifold; D of Eq. 26)
+//! - [`timing`]: velocity, acceleration and jerk of a piecewise B-spline joint curve against
+//!   the limits (the 1 kHz check of the time scaling), bit for bit scipy's evaluation
 
 pub mod check;
 pub mod error;
@@ -35,6 +37,7 @@ pub mod panda;
 pub mod posture;
 pub mod pso;
 pub mod self_motion;
+pub mod timing;
 
 pub use error::{GdilError, Result};
 pub use interrupt::Interrupt;

@@ -14,6 +14,7 @@ mod posture;
 mod pso;
 mod robot;
 mod self_motion;
+mod timing;
 
 use pyo3::prelude::*;
 
@@ -27,6 +28,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     robot::register(m)?;
     pso::register(m)?;
     posture::register(m)?;
+    timing::register(m)?;
     self_motion::register(m)?;
     Ok(())
 }

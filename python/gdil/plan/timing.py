@@ -26,8 +26,13 @@ online jerk-limited generator (ruckig): the issue asks for a uniform stretch
 per segment that keeps the demonstrated timing, which is closed-form on an
 interpolating spline; toppra would re-time every waypoint (time-optimal, the
 demonstrated profile lost), and ruckig's community edition plans between two
-states only (intermediate waypoints are in its Pro edition). The spline
-evaluation is vectorised numpy (a few ms per task at 1 kHz): no Rust needed.
+states only (intermediate waypoints are in its Pro edition).
+
+The splines are scipy's; their check against the limits, the costly part (every
+round evaluates three derivatives at every sample), is Rust
+(:meth:`JointCurve.limit_ratios`, ``_core.curve_limit_ratios``), which evaluates
+the B-spline pieces exactly as scipy does, so the stretches are bit for bit those
+of the numpy evaluation (issue 23).
 """
 
 from __future__ import annotations
@@ -37,8 +42,9 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy.interpolate import CubicSpline, make_interp_spline
+from scipy.interpolate import BSpline, CubicSpline, make_interp_spline
 
+from .. import _core
 from ..errors import InvalidInputError
 from ..robot.limits import RobotLimits
 
@@ -136,6 +142,48 @@ class JointCurve:
                 out[d][m] = spl(ts[m], d) if d else spl(ts[m])
         return out
 
+    def limit_ratios(
+        self, ts: np.ndarray, limits: RobotLimits
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per sample of ``ts`` (m,): ``max_j |q̇_j|/v_j``, ``max_j |q̈_j|/a_j`` and
+        ``max_j |q⃛_j|/j_j`` (each (m,); 0 outside the curve, where the arm rests).
+
+        Quintic pieces (scipy B-splines) are evaluated by the Rust kernel, bit for
+        bit as scipy evaluates them; other curves by :meth:`evaluate`.
+        """
+        ts = np.ascontiguousarray(ts, dtype=float)
+        splines = [p[2] for p in self.pieces]
+        if not all(
+            isinstance(s, BSpline) and s.extrapolate is True and np.ndim(s.c) == 2 for s in splines
+        ):
+            return self._limit_ratios_numpy(ts, limits)
+        return _core.curve_limit_ratios(
+            [np.ascontiguousarray(s.t, dtype=float) for s in splines],
+            [np.ascontiguousarray(s.c, dtype=float) for s in splines],
+            [int(s.k) for s in splines],
+            np.array([p[0] for p in self.pieces], dtype=float),
+            (float(self.times[0]), float(self.times[-1])),
+            ts,
+            *(np.ascontiguousarray(x, dtype=float) for x in _vaj(limits)),
+        )
+
+    def _limit_ratios_numpy(
+        self, ts: np.ndarray, limits: RobotLimits
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`limit_ratios` from :meth:`evaluate` (any curve)."""
+        _, qd, qdd, qddd = self.evaluate(ts, order=3)
+        v, a, j = _vaj(limits)
+        return (
+            (np.abs(qd) / v).max(axis=1),
+            (np.abs(qdd) / a).max(axis=1),
+            (np.abs(qddd) / j).max(axis=1),
+        )
+
+
+def _vaj(limits: RobotLimits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The velocity, acceleration and jerk limits (each (dof,))."""
+    return limits.velocity, limits.acceleration, limits.jerk
+
 
 def peak_ratios(
     qd: np.ndarray, qdd: np.ndarray, qddd: np.ndarray, limits: RobotLimits
@@ -173,10 +221,10 @@ def rest_to_rest_duration(
 
 def _stretch(curve: JointCurve, ts: np.ndarray, limits: RobotLimits, margin: float) -> np.ndarray:
     """Per sample, the closed-form stretch max(r_v, √r_a, ∛r_j) / margin-wise (m,)."""
-    _, qd, qdd, qddd = curve.evaluate(ts, order=3)
-    rv = (np.abs(qd) / limits.velocity).max(axis=1) / margin
-    ra = np.sqrt((np.abs(qdd) / limits.acceleration).max(axis=1) / margin)
-    rj = np.cbrt((np.abs(qddd) / limits.jerk).max(axis=1) / margin)
+    pv, pa, pj = curve.limit_ratios(ts, limits)
+    rv = pv / margin
+    ra = np.sqrt(pa / margin)
+    rj = np.cbrt(pj / margin)
     return np.maximum(np.maximum(rv, ra), rj)
 
 
