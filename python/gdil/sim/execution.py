@@ -299,10 +299,10 @@ class Executor:
         if ncon == 0:
             return None
         g = self.data.contact.geom[:ncon]
-        bad = np.flatnonzero(self._hit[g[:, 0], g[:, 1]])
-        if bad.size == 0:
+        hit = self._hit[g[:, 0], g[:, 1]]
+        if not hit.any():
             return None
-        i = bad[0]
+        i = int(hit.argmax())  # the first colliding contact
         return self.model.geom(g[i, 0]).name, self.model.geom(g[i, 1]).name
 
     # --------------------------------------------------------------- actions
