@@ -38,6 +38,19 @@ impl GdilError {
             msg: msg.into(),
         }
     }
+
+    /// The error with `where_: ` before an [`GdilError::InvalidInput`] message
+    /// (which row, pose, waypoint or task of a batch it is about); other
+    /// errors unchanged.
+    pub fn within(self, where_: impl std::fmt::Display) -> Self {
+        match self {
+            GdilError::InvalidInput { arg, msg } => GdilError::InvalidInput {
+                arg,
+                msg: format!("{where_}: {msg}"),
+            },
+            other => other,
+        }
+    }
 }
 
 /// Result alias used by every kernel.

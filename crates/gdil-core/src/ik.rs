@@ -289,13 +289,7 @@ pub(crate) fn parse_targets(targets: &[f64]) -> Result<Vec<(Matrix3<f64>, Vector
         })
         .collect();
     for (i, (r, p)) in parts.iter().enumerate() {
-        check_target(r, p).map_err(|e| match e {
-            GdilError::InvalidInput { arg, msg } => GdilError::InvalidInput {
-                arg,
-                msg: format!("pose {i}: {msg}"),
-            },
-            other => other,
-        })?;
+        check_target(r, p).map_err(|e| e.within(format_args!("pose {i}")))?;
     }
     Ok(parts)
 }

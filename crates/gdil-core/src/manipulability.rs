@@ -771,7 +771,7 @@ impl Chain {
             self.eval_rows_any(q, Some(&mut *jb), Some(&mut *mb));
             o[0] = self
                 .row_manip(jb, mb, dir_at(dirs, i).as_ref(), kind, rcond, tau)
-                .map_err(|e| index_err(e, i))?;
+                .map_err(|e| e.within(format_args!("row {i}")))?;
             Ok(())
         })
     }
@@ -804,7 +804,7 @@ impl Chain {
             if let Some(k) = kind {
                 man[0] = self
                     .row_manip(jo, mo, dir_at(dirs, i).as_ref(), k, rcond, None)
-                    .map_err(|e| index_err(e, i))?;
+                    .map_err(|e| e.within(format_args!("row {i}")))?;
             }
             Ok(())
         };
@@ -874,16 +874,6 @@ type RowOut<'a> = (
     (&'a mut [f64], &'a mut [f64]),
     (&'a mut [f64], &'a mut [f64]),
 );
-
-fn index_err(e: GdilError, i: usize) -> GdilError {
-    match e {
-        GdilError::InvalidInput { arg, msg } => GdilError::InvalidInput {
-            arg,
-            msg: format!("row {i}: {msg}"),
-        },
-        other => other,
-    }
-}
 
 /// Validate `directions` (n × 3 or 3 values, finite, non-zero rows).
 fn check_directions(directions: Option<&[f64]>, n: usize, kind: Kind) -> Result<Option<&[f64]>> {

@@ -121,7 +121,7 @@ fn check_tasks(tasks: &[TaskPath<'_>], kind: Kind) -> Result<Vec<Task>> {
         .iter()
         .enumerate()
         .map(|(k, t)| {
-            let poses = parse_targets(t.targets).map_err(|e| in_task(e, k))?;
+            let poses = parse_targets(t.targets).map_err(|e| e.within(format_args!("task {k}")))?;
             let n = poses.len();
             if n == 0 {
                 return Err(GdilError::invalid(
@@ -140,7 +140,7 @@ fn check_tasks(tasks: &[TaskPath<'_>], kind: Kind) -> Result<Vec<Task>> {
             if kind != Kind::Yoshikawa {
                 for (w, p) in t.directions.chunks(3).enumerate() {
                     unit_direction("directions", &Vector3::new(p[0], p[1], p[2]))
-                        .map_err(|e| in_task(in_waypoint(e, w), k))?;
+                        .map_err(|e| at(e, k, w))?;
                 }
             }
             Ok(Task {
@@ -151,24 +151,9 @@ fn check_tasks(tasks: &[TaskPath<'_>], kind: Kind) -> Result<Vec<Task>> {
         .collect()
 }
 
-fn in_waypoint(e: GdilError, w: usize) -> GdilError {
-    match e {
-        GdilError::InvalidInput { arg, msg } => GdilError::InvalidInput {
-            arg,
-            msg: format!("waypoint {w}: {msg}"),
-        },
-        other => other,
-    }
-}
-
-fn in_task(e: GdilError, k: usize) -> GdilError {
-    match e {
-        GdilError::InvalidInput { arg, msg } => GdilError::InvalidInput {
-            arg,
-            msg: format!("task {k}: {msg}"),
-        },
-        other => other,
-    }
+/// `e` about waypoint `w` of task `k`.
+fn at(e: GdilError, k: usize, w: usize) -> GdilError {
+    e.within(format_args!("task {k}, waypoint {w}"))
 }
 
 impl PostureOptions {
@@ -279,7 +264,6 @@ fn score_one(
         iterations: tally.0,
         solves: tally.1,
     };
-    let at = |e: GdilError, k: usize, w: usize| in_task(in_waypoint(e, w), k);
     for (k, task) in tasks.iter().enumerate() {
         intr.check()?;
         let path = match follow(chain, task, q0, opts, &mut tally) {

@@ -450,13 +450,8 @@ fn check_waypoints(targets: &[f64], directions: &[f64]) -> Result<(Vec<Pose>, Ve
         .chunks_exact(16)
         .enumerate()
         .map(|(i, m)| {
-            pose_from_matrix("targets", m, RIGID_TOL).map_err(|e| match e {
-                GdilError::InvalidInput { arg, msg } => GdilError::InvalidInput {
-                    arg,
-                    msg: format!("waypoint {i}: {msg}"),
-                },
-                other => other,
-            })
+            pose_from_matrix("targets", m, RIGID_TOL)
+                .map_err(|e| e.within(format_args!("waypoint {i}")))
         })
         .collect::<Result<Vec<_>>>()?;
     check::finite_matrix("directions", directions, n, 3)?;
@@ -464,15 +459,8 @@ fn check_waypoints(targets: &[f64], directions: &[f64]) -> Result<(Vec<Pose>, Ve
         .chunks_exact(3)
         .enumerate()
         .map(|(i, p)| {
-            manipulability::unit_direction("directions", &Vector3::new(p[0], p[1], p[2])).map_err(
-                |e| match e {
-                    GdilError::InvalidInput { arg, msg } => GdilError::InvalidInput {
-                        arg,
-                        msg: format!("waypoint {i}: {msg}"),
-                    },
-                    other => other,
-                },
-            )
+            manipulability::unit_direction("directions", &Vector3::new(p[0], p[1], p[2]))
+                .map_err(|e| e.within(format_args!("waypoint {i}")))
         })
         .collect::<Result<Vec<_>>>()?;
     Ok((poses, dirs))
