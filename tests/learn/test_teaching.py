@@ -13,7 +13,14 @@ import pickle
 
 import numpy as np
 import pytest
-from _teaching import five_scripts, perform, write_csv, write_ros1, write_ros2
+from _teaching import (
+    five_scripts,
+    perform,
+    recording_of,
+    write_csv,
+    write_ros1,
+    write_ros2,
+)
 from gdil.errors import InvalidInputError
 from gdil.learn.demos import SEGMENTS, load_dir
 from gdil.learn.fit_cache import cache_key, fit_cached
@@ -53,11 +60,6 @@ def robot():
     return panda()
 
 
-def _rec(tk, **changes) -> Recording:
-    base = {"t": tk.t, "q": tk.q, "gripper_width": tk.width, "name": "r"}
-    return Recording(**{**base, **changes})
-
-
 # ----------------------------------------------------------------- readers
 
 
@@ -85,7 +87,7 @@ def test_reader_errors_name_what_to_change(recorded, tmp_path):
         read_recording(recorded[1][0], finger_joints=["left", "right"])
     junk = tmp_path / "junk.bag"
     junk.write_bytes(b"not a bag")
-    with pytest.raises(RecordingReadError, match="cannot be read as a ROS 1 or ROS 2 bag"):
+    with pytest.raises(RecordingReadError, match="junk.bag cannot be read"):
         read_recording(junk)
     bad = tmp_path / "bad.csv"
     bad.write_text("time,a,b\n0,1,2\n")
@@ -112,6 +114,10 @@ def test_boundaries_within_a_tenth_of_a_second_of_the_script(recorded, robot):
             got = seg.boundaries[name]
             worst = max(worst, abs(got[0] - a), abs(got[1] - b))
             assert abs(got[0] - a) < 0.1 and abs(got[1] - b) < 0.1, (path.name, name, got, (a, b))
+        P = read_recording(path).tcp_poses(robot)[:, :3, 3]
+        for name, (a, b) in seg.boundaries.items():  # the segment end points
+            for t_, v in zip((a, b), tk.via[name], strict=True):
+                assert np.linalg.norm(P[min(np.searchsorted(tk.t, t_), len(P) - 1)] - v) < 0.01
     assert worst > 0  # detected, not copied
 
 
@@ -133,36 +139,36 @@ def _refusal(rec: Recording) -> str:
 def test_every_refusal_has_its_reason(takes):
     tk = takes[0]
     n = len(tk.t)
-    assert "no gripper event" in _refusal(_rec(tk, gripper_width=np.full(n, 0.08)))
+    assert "no gripper event" in _refusal(recording_of(tk, gripper_width=np.full(n, 0.08)))
     closed = np.where(tk.t > tk.events["close"], 0.04, 0.08)
-    assert "a single gripper event (close" in _refusal(_rec(tk, gripper_width=closed))
+    assert "no open after the close at" in _refusal(recording_of(tk, gripper_width=closed))
     twice = np.where((tk.t > 3.5) & (tk.t < 5) | (tk.t > 6) & (tk.t < 8), 0.04, 0.08)
-    assert "expected one close then one open" in _refusal(_rec(tk, gripper_width=twice))
+    assert "2 closes and 2 opens" in _refusal(recording_of(tk, gripper_width=twice))
     k = n // 20
     assert "motion too short: 0." in _refusal(
-        _rec(tk, t=tk.t[:k], q=tk.q[:k], gripper_width=tk.width[:k])
+        recording_of(tk, t=tk.t[:k], q=tk.q[:k], gripper_width=tk.width[:k])
     )
     still = np.repeat(tk.q[:1], n, axis=0)
-    assert "motion too short: the TCP travels" in _refusal(_rec(tk, q=still))
+    assert "motion too short: the TCP travels" in _refusal(recording_of(tk, q=still))
     keep = np.r_[0:400, 440:n]
-    gap = _rec(tk, t=tk.t[keep], q=tk.q[keep], gripper_width=tk.width[keep])
+    gap = recording_of(tk, t=tk.t[keep], q=tk.q[keep], gripper_width=tk.width[keep])
     assert "gap in the stamps: 0.41" in _refusal(gap)
     t = tk.t.copy()
     t[[300, 301]] = t[[301, 300]]
-    assert "non-monotonic time: stamp 301" in _refusal(_rec(tk, t=t))
+    assert "non-monotonic time: stamp 301" in _refusal(recording_of(tk, t=t))
     t = tk.t.copy()
     t[500] = t[499]
-    assert "non-monotonic time" in _refusal(_rec(tk, t=t))
+    assert "non-monotonic time" in _refusal(recording_of(tk, t=t))
     # no descent: the hand never comes down to the object before the fingers close
     early = np.where((tk.t > 1.0) & (tk.t < tk.events["open"]), 0.04, 0.08)
-    assert "no vertical descent before the gripper closed" in _refusal(
-        _rec(tk, gripper_width=early)
+    assert "no grasp descent before the gripper closed" in _refusal(
+        recording_of(tk, gripper_width=early)
     )
 
 
 def test_user_marks_replace_detection(takes):
     tk = takes[1]
-    rec = _rec(tk)
+    rec = recording_of(tk)
     with pytest.raises(InvalidInputError, match="no tool-frame poses; pass the robot"):
         segment(rec)
     seg = segment(rec, marks=tk.truth)
@@ -178,7 +184,7 @@ def test_user_marks_replace_detection(takes):
     t = tk.t.copy()
     t[10] = t[9]
     with pytest.raises(SegmentationError, match="non-monotonic"):
-        segment(_rec(tk, t=t), marks=edges)
+        segment(recording_of(tk, t=t), marks=edges)
 
 
 def test_config_validates():
@@ -259,7 +265,10 @@ def test_cli_teach(recorded, tmp_path, capsys):
     out = capsys.readouterr().out
     assert rc == 0 and "| take0 | marks |" in out and "| take1 | detected |" in out
     assert "gdil demo --demos" in out
-    assert main(["teach", paths[0], "--out", str(tmp_path / "e"), "--no-plots"]) == 1
+    assert main(["teach", paths[0], "--out", str(tmp_path / "e"), "--no-plot"]) == 1
+    assert not (tmp_path / "e" / "plots").exists()
+    assert main(["teach", paths[0], "--out", str(tmp_path / "g"), "--plot"]) == 1
+    assert (tmp_path / "g" / "plots" / f"{recorded[0][0].stem}.png").exists()
     bad = tmp_path / "bad.json"
     bad.write_text("[1, 2")
     assert main(["teach", paths[0], "--out", str(tmp_path / "f"), "--marks", str(bad)]) == 2
