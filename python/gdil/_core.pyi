@@ -26,6 +26,8 @@ __all__ = [
     "pose_errors",
     "self_motion_path",
     "self_motion_grid",
+    "score_starts",
+    "curve_limit_ratios",
 ]
 
 __version__: str
@@ -319,3 +321,57 @@ def pose_errors(
 ) -> tuple[_Array, _Array, _Array]:
     """(F2 of Eq. 52c, position error (m), orientation error (rad)), each (n,),
     of configurations q (n, dof) against rigid targets (n, 4, 4)."""
+
+# --- start postures (crates/gdil-py/src/posture.rs): the loop's look posture ---
+
+def score_starts(
+    chain: Chain,
+    targets: list[_Array],
+    directions: list[_Array],
+    starts: _Array,
+    *,
+    limit_margin: float = 0.05,
+    kind: str = "dynamic",
+    rcond: float = 1e-6,
+    damping: float = 0.05,
+    max_iter: int = 300,
+    pos_tol: float = 1e-4,
+    rot_tol: float = 1e-3,
+    max_step: float = 0.2,
+    rotation_weight: float = 1.0,
+    rest: _Array | None = None,
+    null_gain: float = 0.0,
+) -> tuple[
+    _Array,
+    npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+    npt.NDArray[np.int64],
+]:
+    """DLS continuations of every task (targets[k] (n_k, 4, 4), directions[k]
+    (n_k, 3)) from every start (c, dof), each start stopped at its first
+    refusal, GIL released. Returns (manipulability (c, n_0): D along the first
+    task, NaN rows where refused; refused (c,): 0 scored, 1 not converged
+    within max_iter, 2 within limit_margin of a joint limit, 3 D = 0 along a
+    task; task, waypoint (c,): where (-1 when scored); iterations, solves (c,)).
+    """
+
+# --- joint curve limit check (crates/gdil-py/src/timing.rs): the time scaling ---
+
+def curve_limit_ratios(
+    knots: list[_Array],
+    coefs: list[_Array],
+    degrees: list[int],
+    starts: _Array,
+    span: tuple[float, float],
+    ts: _Array,
+    velocity: _Array,
+    acceleration: _Array,
+    jerk: _Array,
+) -> tuple[_Array, _Array, _Array]:
+    """Per sample time of ts (m,): max_j |d^nu q_j| / limit_j for nu = 1, 2, 3 of a
+    curve of B-spline pieces (knots[i] (n_i + k_i + 1,), coefs[i] (n_i, dof),
+    degrees[i]; piece i from starts[i]; at rest outside span), evaluated bit for
+    bit as scipy's BSpline; returns (velocity, acceleration, jerk) ratios, each (m,).
+    """

@@ -10,9 +10,11 @@ mod dmp;
 mod dtw;
 mod gmm;
 mod gmr;
+mod posture;
 mod pso;
 mod robot;
 mod self_motion;
+mod timing;
 
 use pyo3::prelude::*;
 
@@ -25,6 +27,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     dmp::register(m)?;
     robot::register(m)?;
     pso::register(m)?;
+    posture::register(m)?;
+    timing::register(m)?;
     self_motion::register(m)?;
     Ok(())
 }
