@@ -3,7 +3,8 @@
 Stages, lowest first: the foundation (``geometry``, ``errors``, ``_validation``,
 ``inputs``, ``_core``), then ``learn``, ``robot`` and ``perception``, then ``grasp``, then
 ``plan``, then ``sim`` (it implements the plan's environment protocol), then
-``experiments``, then the command line and the package itself. A module may
+``experiments``, then ``io`` and ``live`` (recorded and live robots), the command line
+and the package itself. A module may
 import its own stage or a lower one, never a higher one; inside a function it
 may import only the optional extras.
 """
@@ -33,6 +34,7 @@ STAGE = {
     "experiments": 6,
     "viz": 6,
     "io": 7,
+    "live": 7,
     "cli": 7,
     "__main__": 8,
     "__init__": 8,
@@ -46,7 +48,7 @@ LAZY_OK = {"ray", "yaml", "imageio", "matplotlib", "mpl_toolkits", "pinocchio", 
 LAZY_OK_MODULES = {"mujoco.egl", "mujoco.rendering.classic"}
 #: the command line imports a subcommand's stack when it runs, so that
 #: ``gdil --help`` answers at once
-LAZY_GDIL_OK = {"gdil.cli"}
+LAZY_GDIL_OK = {"gdil.cli", "gdil.live.cli"}
 
 
 def _modules() -> list[tuple[str, Path]]:

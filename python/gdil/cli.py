@@ -1,4 +1,4 @@
-"""The ``gdil`` command line: demo, detect, plan, bench, sweep, summary and teach.
+"""The ``gdil`` command line: demo, detect, plan, bench, sweep, summary, teach and ros.
 
 Bad input never ends in a traceback: a bad argument, input file or output
 folder is one line on stderr naming it, and exit status 2 (checks in
@@ -304,6 +304,9 @@ def _parser() -> argparse.ArgumentParser:
     from .experiments.teach import add_parser as add_teach
 
     add_teach(sub)  # gdil teach: teaching recordings in, demonstrations out
+    from .live.cli import add_parser as add_ros
+
+    add_ros(sub, _objects)  # gdil ros sim / node / rviz: the live loop on ROS 1
     return ap
 
 
@@ -323,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     except (InvalidInputError, BackendUnavailableError, GdilError) as exc:
         if isinstance(exc, GdilError) and not isinstance(exc, InvalidInputError):
-            if args.command not in ("detect", "plan"):  # a recording's fault, not gdil's
+            if args.command not in ("detect", "plan", "ros"):  # the input's fault, not gdil's
                 raise
         if args.debug:
             traceback.print_exc()
@@ -369,6 +372,10 @@ def _run(args: argparse.Namespace) -> int:
         from .experiments.teach import run
 
         return run(args)
+    if args.command == "ros":
+        from .live.cli import run as run_ros
+
+        return run_ros(args)
     if args.command in ("detect", "plan"):
         from .io.commands import run_detect, run_plan
 

@@ -47,6 +47,7 @@ from .robot.assets import example_robot_data_dir, panda_urdf_path
 
 __all__ = [
     "RobotModel",
+    "criterion_colour",
     "log_detection",
     "log_frame",
     "log_plan",
@@ -64,6 +65,14 @@ NO_IK = (140, 140, 140)
 GRASP = (250, 200, 20)
 PLANNED = (60, 120, 250)
 EXECUTED = (250, 90, 40)
+
+
+def criterion_colour(width_fits: bool, no_overlap: bool) -> tuple[int, int, int]:
+    """The colour of a K-loop box: :data:`PASS`, :data:`FAIL_C1` (Criterion 1
+    fails: W does not fit the gripper) or :data:`FAIL_C2` (only Criterion 2 fails)."""
+    return PASS if (width_fits and no_overlap) else (FAIL_C1 if not width_fits else FAIL_C2)
+
+
 #: Per-object point colours (tab10).
 PALETTE = [
     (31, 119, 180),
@@ -248,7 +257,7 @@ def log_detection(
                     continue
                 path = f"{base}/kloop/K{s.K}" + (f"_{s.attempt}" if s.attempt else "")
                 _in_base(rec, path)
-                cols = [PASS if (w and s.s_o) else (FAIL_C1 if not w else FAIL_C2) for w in s.s_w]
+                cols = [criterion_colour(w, s.s_o) for w in s.s_w]
                 labels = [
                     f"K={s.K} C1={'ok' if w else 'fail'} C2={'ok' if s.s_o else 'fail'}"
                     for w in s.s_w

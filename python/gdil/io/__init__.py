@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from .bag import Bag, BagError, BagWriter, Message, Topic, open_bag
 from .frames import RecordedFrame, load_hand_eye, read_frame, read_frames
+from .messages import camera_model, depth_image
 from .recorded import RecordedEnvironment, detect_frame, grasps_json, plan_frame
 from .trajectory import read_trajectory, sample_trajectory, write_trajectory
 
@@ -26,6 +27,8 @@ __all__ = [
     "RecordedEnvironment",
     "RecordedFrame",
     "Topic",
+    "camera_model",
+    "depth_image",
     "detect_frame",
     "grasps_json",
     "load_hand_eye",

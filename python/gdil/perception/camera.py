@@ -120,6 +120,18 @@ def to_base(points: np.ndarray, T_base_cam: np.ndarray) -> np.ndarray:
     return out
 
 
+def looking_down(x: float, y: float, z: float) -> np.ndarray:
+    """^B T_C (4, 4) of an optical frame at (x, y, z) looking straight down.
+
+    The optical axis (camera +z) points along base −z, the image x axis along
+    base +x (so image y along base −y): the look-out view of a hand camera.
+    """
+    T = np.eye(4)
+    T[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    T[:3, 3] = (x, y, z)
+    return T
+
+
 @dataclass
 class DepthNoise:
     """D435i-like depth corruption for robustness tests.
@@ -168,4 +180,4 @@ class DepthNoise:
         return d
 
 
-__all__ = ["DepthNoise", "Intrinsics", "backproject", "to_base"]
+__all__ = ["DepthNoise", "Intrinsics", "backproject", "looking_down", "to_base"]

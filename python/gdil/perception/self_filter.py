@@ -17,7 +17,7 @@ import numpy as np
 
 from .._validation import as_float_array
 from ..errors import InvalidInputError
-from .camera import Intrinsics, backproject, to_base
+from .camera import Intrinsics, to_base
 
 
 @dataclass(frozen=True)
@@ -51,9 +51,13 @@ def skeleton(robot, q) -> np.ndarray:
 
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # Column arithmetic: a BLAS product with an inner size of 3 is slow for the
+    # ~300k points of a depth image (as in perception.camera.to_base).
     ab = b - a
-    t = np.clip(((p - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+    d = [p[:, i] - a[i] for i in range(3)]
+    t = (d[0] * ab[0] + d[1] * ab[1] + d[2] * ab[2]) / max(float(ab @ ab), 1e-12)
+    np.clip(t, 0.0, 1.0, out=t)
+    return np.sqrt(sum((d[i] - t * ab[i]) ** 2 for i in range(3)))
 
 
 def robot_points(
@@ -72,7 +76,13 @@ def robot_points(
     hit = np.zeros(len(p), bool)
     for i in range(len(s) - 1):
         r = cfg.hand_radius if i == len(s) - 2 else cfg.link_radius
-        hit |= _segment_distance(p, s[i], s[i + 1]) < r
+        # only the points in the capsule's bounding box (few: the table is far from the arm)
+        lo, hi = np.minimum(s[i], s[i + 1]) - r, np.maximum(s[i], s[i + 1]) + r
+        near = (p[:, 0] >= lo[0]) & (p[:, 0] <= hi[0]) & (p[:, 1] >= lo[1]) & (p[:, 1] <= hi[1])
+        near &= (p[:, 2] >= lo[2]) & (p[:, 2] <= hi[2])
+        idx = np.flatnonzero(near)
+        if idx.size:
+            hit[idx[_segment_distance(p[idx], s[i], s[i + 1]) < r]] = True
     return hit
 
 
@@ -88,11 +98,48 @@ def robot_pixels(
     Args:
         depth: planar depth (H, W), metres. intrinsics: the camera's :class:`Intrinsics`.
         T_base_cam: ^B T_C (4, 4). joints: the arm skeleton (m, 3) (:func:`skeleton`).
+
+    Each capsule is tested only on the pixels its bounding box projects to
+    (none when it is behind the camera) at the box's depths, so
+    a look down at a table costs little; the mask equals :func:`robot_points`
+    of the whole back-projected image.
     """
-    pts, idx = backproject(depth, intrinsics, return_index=True)
-    mask = np.zeros(intrinsics.height * intrinsics.width, dtype=bool)
-    mask[idx[robot_points(to_base(pts, T_base_cam), joints, config)]] = True
-    return mask.reshape(intrinsics.height, intrinsics.width)
+    cfg = SelfFilter() if config is None else config
+    K = intrinsics
+    d = np.asarray(depth)
+    if d.shape != (K.height, K.width):
+        raise InvalidInputError(f"depth is {d.shape} but the intrinsics are {K.width} x {K.height}")
+    s = as_float_array("joints", joints, ndim=2, shape=(None, 3))
+    T = as_float_array("T_base_cam", T_base_cam, shape=(4, 4))
+    R_cb, t_cb = T[:3, :3].T, -T[:3, :3].T @ T[:3, 3]
+    mask = np.zeros((K.height, K.width), dtype=bool)
+    for i in range(len(s) - 1):
+        r = cfg.hand_radius if i == len(s) - 2 else cfg.link_radius
+        lo, hi = np.minimum(s[i], s[i + 1]) - r, np.maximum(s[i], s[i + 1]) + r
+        box = np.array(
+            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        )
+        c = box @ R_cb.T + t_cb
+        if np.all(c[:, 2] <= 0):  # behind the camera
+            continue
+        if np.any(c[:, 2] <= 1e-3):  # around the camera: every pixel may see it
+            u0, u1, v0, v1 = 0, K.width, 0, K.height
+        else:
+            u, v = K.fx * c[:, 0] / c[:, 2] + K.cx, K.fy * c[:, 1] / c[:, 2] + K.cy
+            u0, u1 = max(0, int(np.floor(u.min()))), min(K.width, int(np.ceil(u.max())) + 1)
+            v0, v1 = max(0, int(np.floor(v.min()))), min(K.height, int(np.ceil(v.max())) + 1)
+            if u0 >= u1 or v0 >= v1:
+                continue
+        sub = d[v0:v1, u0:u1]
+        # a point inside the box has a depth between its corners' (planar depth = z)
+        z_lo, z_hi = max(float(c[:, 2].min()), 0.0), float(c[:, 2].max())
+        vv, uu = np.nonzero((sub > 0) & (sub >= z_lo) & (sub <= z_hi))
+        z = sub[vv, uu].astype(float)
+        uu, vv = uu + u0, vv + v0
+        pts = np.column_stack([(uu - K.cx) / K.fx * z, (vv - K.cy) / K.fy * z, z])
+        inside = _segment_distance(to_base(pts, T), s[i], s[i + 1]) < r
+        mask[vv[inside], uu[inside]] = True
+    return mask
 
 
 __all__ = ["SelfFilter", "robot_pixels", "robot_points", "skeleton"]

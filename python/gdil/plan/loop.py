@@ -58,6 +58,7 @@ from .tsril import TSRIL, GraspTarget
 __all__ = [
     "FAILURE_REASONS",
     "GDIL",
+    "Observer",
     "GDILConfig",
     "ObjectOutcome",
     "PickLog",
@@ -272,6 +273,16 @@ class TaskLog:
     ct_s: float = 0.0
     et_s: float = 0.0
     stopped: str = ""
+
+
+#: A live view of :meth:`GDIL.run`: called with ``("detection", DetectionResult, CT s)``
+#: after every look, ``("plan", JointTrajectory, s)`` after every plan and
+#: ``("pick", PickLog, 0.0)`` after every execution.
+Observer = Callable[[str, object, float], None]
+
+
+def _ignore(kind: str, item: object, seconds: float) -> None:
+    """The default :data:`Observer`."""
 
 
 def _fitted(tsril: TSRIL) -> bool:
@@ -513,7 +524,13 @@ class GDIL:
 
     # ------------------------------------------------------------------ run
     def run(
-        self, env: Environment, judge: Judge, *, record: bool = True, cancel: Cancel | None = None
+        self,
+        env: Environment,
+        judge: Judge,
+        *,
+        record: bool = True,
+        cancel: Cancel | None = None,
+        observer: Observer | None = None,
     ) -> TaskLog:
         """Run the whole task on ``env``, with ``judge`` keeping the books.
 
@@ -523,7 +540,8 @@ class GDIL:
         and the task ends, every object without an outcome ``"cancelled"``.
         An :class:`~gdil.plan.environment.EnvironmentFault` (a camera that
         stopped, tf or joint states missing, ...) also ends the task, with the
-        fault's outcome; :attr:`TaskLog.stopped` says why.
+        fault's outcome; :attr:`TaskLog.stopped` says why. ``observer``
+        is told every step as it happens (:data:`Observer`: a live view).
         """
         if not isinstance(env, Environment) or not isinstance(judge, Judge):
             raise InvalidInputError(
@@ -538,7 +556,7 @@ class GDIL:
         outcomes: dict[str, ObjectOutcome] = {}
         et0 = env.time
         try:
-            self._run(env, judge, log, kinds, outcomes, record, cancel)
+            self._run(env, judge, log, kinds, outcomes, record, cancel, observer or _ignore)
         except EnvironmentFault as fault:
             log.stopped = str(fault)
             for n in names:
@@ -556,6 +574,7 @@ class GDIL:
         outcomes: dict[str, ObjectOutcome],
         record: bool,
         cancel: Cancel | None,
+        observer: Observer,
     ) -> None:
         """The task's looks and picks; fills ``log`` and ``outcomes``."""
         cfg = self.config
@@ -580,6 +599,7 @@ class GDIL:
             det, ct_det = self.detect(env)
             owners = judge.attribute([o.points for o in det.objects], remaining)
             log.ct_s += ct_det
+            observer("detection", det, ct_det)
             if record:
                 log.detections.append(det)
             pick = _next_pick(det, owners, attempts, cfg.max_attempts)
@@ -605,6 +625,7 @@ class GDIL:
                 outcomes[name] = ObjectOutcome(name, kinds[name], False, reason, grasp.d, ct_obj)
                 continue
             plan_s = time.perf_counter() - t0
+            observer("plan", traj, plan_s)
             log.ct_s += plan_s
             ct_obj += plan_s
             env.open_gripper(grasp.approach_opening)  # pre-shape (GraspConfig)
@@ -634,6 +655,7 @@ class GDIL:
             log.picks.append(
                 PickLog(name, traj, ex, q_wp, tcp_wp, d_wp, reason or "basket", plan_s)
             )
+            observer("pick", log.picks[-1], 0.0)
             if ex.failure in ENDS_TASK:
                 for n in names:
                     outcomes.setdefault(n, ObjectOutcome(n, kinds[n], False, ex.failure))

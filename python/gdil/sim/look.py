@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 
 from ..errors import NumericalError
+from ..perception.camera import looking_down
 from ..robot.franka import panda
 from ..robot.model import Robot
 from .camera import camera_pose, intrinsics
@@ -45,11 +46,7 @@ def look_target(
     T_w_cam = camera_pose(m, d, scene.camera, base=None)
     T_cam_tcp = np.linalg.inv(T_w_cam) @ site_pose(m, d, scene.tcp_site)
     cx, cy = scene.table.center if center is None else center
-    # Desired optical frame: z down, x = world +x, y = world -y.
-    T_des = np.eye(4)
-    T_des[:3, :3] = np.diag([1.0, -1.0, -1.0])
-    T_des[:3, 3] = (cx, cy, scene.table.height + height)
-    return T_des @ T_cam_tcp
+    return looking_down(cx, cy, scene.table.height + height) @ T_cam_tcp
 
 
 def look_pose(

@@ -1,0 +1,169 @@
+"""Joint-trajectory goals as a controller sees them: the interpolation, and libfranka's checks.
+
+A ``FollowJointTrajectory`` goal is a list of points (positions, velocities,
+accelerations at ``time_from_start``). ros_control's
+``joint_trajectory_controller`` joins consecutive points by the quintic
+polynomial that matches all three at both ends; :func:`controller_reference`
+samples the same (scipy's ``BPoly.from_derivatives``) at a control rate.
+
+libfranka differentiates the commanded joint positions at 1 kHz and stops
+the arm with a named error when the stream leaves the robot's limits.
+:func:`check_goal` applies those checks before a goal is accepted, with the
+robot model's limits (:class:`gdil.RobotLimits`, ``robot.limits``): the start
+must be the current configuration, positions inside the position limits,
+and velocity, acceleration and jerk of the 1 kHz stream within their limits
+(libfranka's ``joint_motion_generator_velocity_discontinuity`` is an
+acceleration above its limit, ``..._acceleration_discontinuity`` a jerk).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import BPoly
+
+from ..errors import InvalidInputError
+from ..geometry import min_jerk
+from ..plan.trajectory import rate_grid_steps
+from ..robot.limits import RobotLimits
+from .link import TrajectoryGoal
+
+__all__ = ["FRANKA_RATE", "check_goal", "controller_reference", "min_jerk_goal"]
+
+#: libfranka's control rate (Hz).
+FRANKA_RATE = 1000.0
+
+
+def _points(goal: TrajectoryGoal) -> tuple[np.ndarray, ...]:
+    t = np.asarray(goal.t, dtype=float)
+    q, qd, qdd = (np.asarray(a, dtype=float) for a in (goal.q, goal.qd, goal.qdd))
+    n = len(t)
+    if n == 0 or q.ndim != 2 or q.shape[0] != n or qd.shape != q.shape or qdd.shape != q.shape:
+        raise InvalidInputError(
+            f"goal: t {t.shape}, q {q.shape}, qd {qd.shape}, qdd {qdd.shape} do not describe "
+            "one trajectory (positions, velocities and accelerations at every point)"
+        )
+    if not all(np.all(np.isfinite(a)) for a in (t, q, qd, qdd)):
+        raise InvalidInputError("goal: non-finite times, positions, velocities or accelerations")
+    if t[0] < 0 or np.any(np.diff(t) <= 0):
+        raise InvalidInputError("goal: time_from_start must start at >= 0 and increase")
+    return t, q, qd, qdd
+
+
+def controller_reference(
+    goal: TrajectoryGoal, rate_hz: float, q_start: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(t (m,), q, qd, qdd (m, dof)) a trajectory controller tracks, every 1/``rate_hz`` s.
+
+    From t = 0 (the goal's start) at ``q_start`` (default: the first point)
+    to the last point, quintic between points; a first point later than 0 is
+    reached from ``q_start`` at rest. The grid ends at the first sample at or
+    after the last point, held there.
+    """
+    t, q, qd, qdd = _points(goal)
+    if t[0] > 0 or q_start is not None:
+        q0 = q[0] if q_start is None else np.asarray(q_start, dtype=float)
+        if t[0] > 0:
+            t = np.concatenate([[0.0], t])
+            q, qd, qdd = (np.vstack([b, a]) for a, b in ((q, q0), (qd, 0 * q0), (qdd, 0 * q0)))
+        else:
+            q = np.vstack([q0, q[1:]])
+    ts = np.arange(rate_grid_steps(t[-1], rate_hz) + 1) / float(rate_hz)
+    if len(t) == 1:
+        z = np.zeros((len(ts), q.shape[1]))
+        return ts, np.repeat(q, len(ts), axis=0), z, z.copy()
+    poly = BPoly.from_derivatives(t, np.stack([q, qd, qdd], axis=1), extrapolate=False)
+    tc = np.minimum(ts, t[-1])
+    out_q, out_qd, out_qdd = poly(tc), poly.derivative(1)(tc), poly.derivative(2)(tc)
+    past = ts > t[-1]
+    out_qd[past] = qd[-1]
+    out_qdd[past] = qdd[-1]
+    return ts, out_q, out_qd, out_qdd
+
+
+def check_goal(
+    goal: TrajectoryGoal,
+    limits: RobotLimits,
+    q_now: np.ndarray,
+    *,
+    start_tolerance: float = 0.02,
+    rate_hz: float = FRANKA_RATE,
+) -> str | None:
+    """Why libfranka would stop the arm on ``goal`` from ``q_now``, or None.
+
+    Returns ``"<libfranka error>: <details>"`` naming the first check that
+    fails (see the module docstring): the first point more than
+    ``start_tolerance`` (rad) from ``q_now``, a position outside the limits,
+    a velocity, acceleration or jerk of the ``rate_hz`` stream above its
+    limit (rest before and after, as libfranka sees a motion start and end).
+    """
+    try:
+        t, q, qd, _ = _points(goal)
+    except InvalidInputError as exc:
+        return f"invalid_goal: {exc}"
+    if q.shape[1] != limits.dof:
+        return f"invalid_joints: the goal has {q.shape[1]} joints, the arm {limits.dof}"
+    q_now = np.asarray(q_now, dtype=float)
+    off = np.abs(q[0] - q_now)
+    if t[0] == 0.0 and off.max() > start_tolerance:
+        j = int(np.argmax(off))
+        return (
+            f"joint_position_motion_generator_start_pose_invalid: the first point is "
+            f"{off[j]:.3f} rad from joint {j + 1}'s position (tolerance {start_tolerance} rad)"
+        )
+    _, qs, _, _ = controller_reference(goal, rate_hz, q_start=q_now)
+    lo, hi = qs.min(axis=0) - limits.lower, limits.upper - qs.max(axis=0)
+    margin = np.minimum(lo, hi)
+    if margin.min() < 0:
+        j = int(np.argmin(margin))
+        return (
+            f"joint_motion_generator_position_limits_violation: joint {j + 1} leaves "
+            f"[{limits.lower[j]:.4f}, {limits.upper[j]:.4f}] rad by {-margin[j]:.4f} rad"
+        )
+    dt = 1.0 / rate_hz
+    stream = np.vstack([qs[:1], qs[:1], qs, qs[-1:], qs[-1:]])  # at rest before and after
+    v = np.diff(stream, axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    jerk = np.diff(a, axis=0) / dt
+    for name, x, lim, unit in (
+        ("velocity_limits_violation", v, limits.velocity, "rad/s"),
+        ("velocity_discontinuity", a, limits.acceleration, "rad/s^2"),
+        ("acceleration_discontinuity", jerk, limits.jerk, "rad/s^3"),
+    ):
+        ratio = np.abs(x).max(axis=0) / lim
+        if ratio.max() > 1.0:
+            j = int(np.argmax(ratio))
+            what = {"rad/s": "velocity", "rad/s^2": "acceleration", "rad/s^3": "jerk"}[unit]
+            return (
+                f"joint_motion_generator_{name}: joint {j + 1}'s {what} reaches "
+                f"{np.abs(x[:, j]).max():.4g} {unit}, its limit is {lim[j]:.4g} {unit} "
+                f"({limits.name!r} limits)"
+            )
+    return None
+
+
+def min_jerk_goal(
+    joint_names: tuple[str, ...],
+    q_from: np.ndarray,
+    q_to: np.ndarray,
+    duration: float,
+    start: float,
+    n: int = 51,
+) -> TrajectoryGoal:
+    """A rest-to-rest joint move along the min-jerk profile (the look-out moves), ``n`` points."""
+    q0, q1 = np.asarray(q_from, dtype=float), np.asarray(q_to, dtype=float)
+    if not duration > 0:
+        raise InvalidInputError(f"duration: must be > 0, got {duration!r}")
+    t = np.linspace(0.0, duration, n)
+    s = t / duration
+    dq = q1 - q0
+    p = min_jerk(s)
+    dp = 30 * s**2 * (1 - s) ** 2 / duration
+    ddp = 60 * s * (1 - s) * (1 - 2 * s) / duration**2
+    return TrajectoryGoal(
+        tuple(joint_names),
+        t,
+        q0 + p[:, None] * dq,
+        dp[:, None] * dq,
+        ddp[:, None] * dq,
+        float(start),
+    )

@@ -1,0 +1,3 @@
+# franka_gripper/GraspEpsilon
+float64 inner  # [m]
+float64 outer  # [m]

@@ -1,0 +1,213 @@
+"""The live task: the GD-IL loop on a robot, with its status and what it shows.
+
+:class:`LiveTask` is what ``gdil ros node`` serves: :meth:`LiveTask.pick_all`
+(the ``~pick_all`` service) takes stock with a :class:`~gdil.live.judge.LiveJudge`
+and runs :meth:`gdil.plan.GDIL.run` on a :class:`~gdil.live.environment.LiveEnvironment`;
+:meth:`LiveTask.detect` (``~detect``) looks and detects only. While it runs it
+publishes, through the link, the markers of the latest detection, the TCP
+paths of the task's picks, the object cloud, the planned trajectory and a
+:class:`Status`; :meth:`LiveTask.stop`
+(a Ctrl-C, ``~cancel``) cancels the active goal and ends the task with the
+outcome ``"cancelled"``. One task at a time.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+
+from ..grasp.detector import DetectionResult
+from ..plan.environment import EnvironmentFault
+from ..plan.loop import GDIL, PickLog, TaskLog
+from ..plan.trajectory import JointTrajectory
+from .environment import LiveEnvironment
+from .judge import LiveJudge
+from .link import TrajectoryGoal
+from .markers import Marker, clear, detection_markers, path_markers
+
+__all__ = ["BusyError", "LiveTask", "Status", "summary"]
+
+
+class BusyError(RuntimeError):
+    """A task is already running."""
+
+
+@dataclass
+class Status:
+    """What the node is doing, as plain data (the ``~status`` topic carries its JSON).
+
+    Attributes:
+        state: ``idle``, ``taking stock``, ``looking``, ``planning``,
+            ``executing``, ``done`` (every object has an outcome) or
+            ``stopped`` (a fault or a cancel ended the task; ``message`` says why).
+        task: how many tasks were started.
+        outcomes: ``{object: "basket" or the failure reason}`` so far.
+        message: a one-line summary or the fault.
+        ct_s, et_s: planning wall time and execution time (robot clock) of the task.
+        latency_ms: per pick, the wall time the live loop added on top of CT
+            (tf, self filter, segmentation, publishing, the goal's dispatch), ms.
+        stamp: the robot's clock at this status (s).
+    """
+
+    state: str = "idle"
+    task: int = 0
+    outcomes: dict[str, str] = field(default_factory=dict)
+    message: str = ""
+    ct_s: float = 0.0
+    et_s: float = 0.0
+    latency_ms: list[float] = field(default_factory=list)
+    stamp: float = 0.0
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), sort_keys=True)
+
+
+def summary(log: TaskLog) -> str:
+    """One line: how many objects were placed, each outcome, CT, ET, and why it stopped."""
+    placed = sum(o.success for o in log.outcomes)
+    each = ", ".join(f"{o.name}: {o.reason or 'basket'}" for o in log.outcomes)
+    text = f"placed {placed} of {len(log.outcomes)} objects ({each}); "
+    text += f"CT {log.ct_s:.2f} s, ET {log.et_s:.1f} s"
+    return text + (f"; stopped: {log.stopped}" if log.stopped else "")
+
+
+class LiveTask:
+    """Run the loop on a live environment, one task at a time (module docstring).
+
+    Args:
+        loop: the GD-IL loop (:func:`gdil.experiments.build_gdil`).
+        env: the :class:`LiveEnvironment`; its link publishes what the task shows.
+    """
+
+    def __init__(self, loop: GDIL, env: LiveEnvironment) -> None:
+        self.loop, self.env, self.link = loop, env, env.link
+        self.status = Status()
+        self.cancel = threading.Event()
+        self._busy = threading.Lock()
+        self._pick = 0
+        self._paths: list[Marker] = []
+        self._pending: dict[str, float] = {}
+        self.log: TaskLog | None = None
+
+    # ------------------------------------------------------------ status
+    def _set(self, **changes: object) -> None:
+        for k, v in changes.items():
+            setattr(self.status, k, v)
+        try:
+            self.status.stamp = float(self.link.now())
+        except Exception:  # noqa: BLE001 - a status must never fail the task
+            pass
+        self.link.publish("status", Status(**asdict(self.status)))
+
+    def stop(self) -> None:
+        """Cancel the running task (its active goal first)."""
+        self.cancel.set()
+
+    @property
+    def running(self) -> bool:
+        return self._busy.locked()
+
+    # ------------------------------------------------------------ tasks
+    def pick_all(self) -> TaskLog:
+        """Take stock, then pick and place every object; returns the task's log.
+
+        Raises:
+            BusyError: a task is already running.
+        """
+        if not self._busy.acquire(blocking=False):
+            raise BusyError("a task is running; call ~cancel first")
+        try:
+            self.cancel.clear()
+            self.env.cancel = self.cancel
+            self._set(state="taking stock", task=self.status.task + 1, outcomes={})
+            self._set(message="", latency_ms=[], ct_s=0.0, et_s=0.0)
+            self._pick, self._paths = 0, []
+            self.link.publish("paths", [clear()])
+            judge = LiveJudge(self.env)
+            t0 = self.env.time
+            try:
+                judge.take_stock(self.loop.move_duration)
+            except EnvironmentFault as fault:
+                log = TaskLog(stopped=str(fault), et_s=self.env.time - t0)
+            else:
+                self._set(state="looking")
+                log = self.loop.run(self.env, judge, cancel=self.cancel, observer=self._observe)
+            self.log = log
+            self._set(
+                state="stopped" if log.stopped else "done",
+                outcomes={o.name: o.reason or "basket" for o in log.outcomes},
+                message=summary(log),
+                ct_s=log.ct_s,
+                et_s=log.et_s,
+            )
+            return log
+        finally:
+            self.env.cancel = None
+            self._busy.release()
+
+    def detect(self) -> DetectionResult:
+        """Move to the look-out configuration, look and detect; publishes the markers.
+
+        Raises:
+            BusyError: a task is running. EnvironmentFault: the look failed.
+        """
+        if not self._busy.acquire(blocking=False):
+            raise BusyError("a task is running; call ~cancel first")
+        try:
+            self.cancel.clear()
+            self.env.cancel = self.cancel
+            env, loop = self.env, self.loop
+            q = env.look_configuration()
+            self._set(state="looking")
+            env.move_to(q, loop.move_duration(env.arm_q(), q))
+            det, ct = loop.detect(env)
+            self._observe("detection", det, ct)
+            n = len(det.order)
+            self._set(
+                state="idle", message=f"{len(det.objects)} objects, {n} graspable; CT {ct:.3f} s"
+            )
+            return det
+        except EnvironmentFault as fault:
+            self._set(state="idle", message=str(fault))
+            raise
+        finally:
+            self.env.cancel = None
+            self._busy.release()
+
+    # ------------------------------------------------------------ the live view
+    def _observe(self, kind: str, item: object, seconds: float) -> None:
+        """The loop's observer: publish each step; note the latency each pick adds."""
+        t0 = time.perf_counter()
+        lat = self.env.latency
+        if kind == "detection" and isinstance(item, DetectionResult):
+            self.link.publish("markers", detection_markers(item))
+            self._pending = {"publish": 0.0}
+            self._set(state="planning")
+        elif kind == "plan" and isinstance(item, JointTrajectory):
+            self._pick += 1
+            self._pending["goal"] = len(lat.dispatch)  # this pick's first goal comes next
+            self._paths += path_markers(self._pick, planned=item.ee_path)
+            self.link.publish("paths", [clear(), *self._paths])  # (latched: all of them)
+            t, q, qd, qdd = item.points()
+            start = self.env.time  # (the first goal starts about now)
+            self.link.publish("plan", TrajectoryGoal(self.env.joint_names, t, q, qd, qdd, start))
+            self._set(state="executing")
+        elif kind == "pick" and isinstance(item, PickLog):
+            self._paths += path_markers(self._pick, executed=item.execution.tcp)
+            self.link.publish("paths", [clear(), *self._paths])
+            first = int(self._pending.get("goal", len(lat.dispatch)))
+            added = (
+                (lat.perception[-1] if lat.perception else 0.0)
+                + (lat.dispatch[first] if first < len(lat.dispatch) else 0.0)
+                + self._pending.get("publish", 0.0)
+            )
+            outcomes = {**self.status.outcomes, item.object: item.outcome}
+            self._set(
+                state="looking",
+                outcomes=outcomes,
+                latency_ms=[*self.status.latency_ms, round(1e3 * added, 3)],
+            )
+            return
+        self._pending["publish"] = self._pending.get("publish", 0.0) + time.perf_counter() - t0
