@@ -56,6 +56,20 @@ def test_a_planned_move_passes_libfrankas_checks_and_violations_are_named():
     )
 
 
+def test_the_quintic_pieces_are_scipys_hermite_quintics():
+    from gdil.live.goals import quintic_pieces
+    from scipy.interpolate import BPoly
+
+    rng = np.random.default_rng(1)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.05, 0.2, 29))])
+    q, qd, qdd = rng.normal(size=(3, 30, 7))
+    ts = np.linspace(0, t[-1], 3001)
+    ref = BPoly.from_derivatives(t, np.stack([q, qd, qdd], axis=1))
+    got = quintic_pieces(t, q, qd, qdd)(ts)
+    for k, tol in enumerate((1e-12, 1e-10, 1e-8)):
+        np.testing.assert_allclose(got[k], ref.derivative(k)(ts), atol=tol * 100)
+
+
 def test_the_controller_interpolates_the_points_quintically_and_ends_on_the_grid():
     t = np.linspace(0.0, 1.2345, 14)
     q = Q0 + np.outer(np.sin(np.pi * t / t[-1]) ** 2, np.linspace(0.1, 0.3, 7))
@@ -191,8 +205,8 @@ FAST = LiveConfig(
 )
 
 
-def _traj(n=21, events=()):
-    t = np.linspace(0.0, 1.0, n)
+def _traj(n=21, events=(), duration=1.0):
+    t = np.linspace(0.0, duration, n)
     q = Q0 + np.outer(t, [0.1, 0, 0, 0.1, 0, 0, 0])
     from types import SimpleNamespace
 
@@ -261,8 +275,9 @@ def test_a_cancel_stops_the_active_goal_and_gripper_events_run_between_parts():
     link.script = [(["active", "succeeded"], ""), (["active"] * 1000, "")]
     env = LiveEnvironment(link, ROBOT, FAST)
     cancel = threading.Event()
-    threading.Timer(0.3, cancel.set).start()
-    traj = _traj(events=[GripperEvent(0.5, "close", 0.03, "grasp", 10)])
+    threading.Timer(0.8, cancel.set).start()  # (part 2 is under way by then)
+    traj = _traj(events=[GripperEvent(5.0, "close", 0.03, "grasp", 10)], duration=10.0)
+    link.script[0] = (["active", "succeeded"], "")  # the first part is quick here
     log = env.execute(traj, cancel=cancel)
     assert log.failure == "cancelled" and link.goals[1][1].cancelled
     assert env.grasp is not None and not env.released
@@ -316,3 +331,15 @@ def test_markers_show_the_clusters_the_k_loop_and_the_grasps():
     assert lines and all(len(m.colors) == len(m.points) for m in lines)
     paths = path_markers(1, planned=np.zeros((5, 3)), executed=np.ones((7, 3)))
     assert [m.ns for m in paths] == ["planned", "executed"]
+
+
+def test_ci_installs_the_packages_the_error_message_names():
+    import re
+    from pathlib import Path
+
+    from gdil.live.ros_install import APT_INSTALL, APT_INSTALL_RVIZ
+
+    ci = (Path(__file__).resolve().parents[2] / ".ci" / "run").read_text()
+    listed = set(re.search(r'ROS_PACKAGES="([^"]+)"', ci).group(1).split())
+    wanted = {w for w in (APT_INSTALL + " " + APT_INSTALL_RVIZ).split() if not w.startswith("-")}
+    assert wanted - {"apt-get", "install"} <= listed

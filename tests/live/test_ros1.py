@@ -252,8 +252,10 @@ def test_the_live_loop_places_every_object_with_accepted_goals(live, tmp_path_fa
     after = live.goals()
     assert after["rejected"] == before["rejected"], live.truth  # every goal within the limits
     assert after["aborted"] == before["aborted"]
-    assert after["succeeded"] - before["succeeded"] == after["accepted"] - before["accepted"]
-    assert after["accepted"] - before["accepted"] >= 1 + 3 * OBJECTS  # look + 3 parts per pick
+    d = {k: after[k] - before[k] for k in after}
+    assert d["accepted"] >= 1 + 3 * OBJECTS  # the look-out move, then 3 parts per pick
+    # every accepted goal ran to its end, but the guarded places: cancelled on contact
+    assert d["succeeded"] + d["cancelled"] == d["accepted"] and d["cancelled"] <= OBJECTS
     _wait_for(lambda: live.status.get("state") == "done", 5, "the final status")
     st = live.status
     assert list(st["outcomes"].values()) == ["basket"] * OBJECTS

@@ -108,7 +108,7 @@ class LiveConfig:
     gripper_settle: float = 0.2
     gripper_speed: float = 0.1
     grasp_force: float = 20.0
-    grasp_outer: float = 0.01
+    grasp_outer: float = 0.02
     min_held_width: float = 0.007
     look_configuration: tuple[float, ...] | None = None
     look_center: tuple[float, float] = (0.55, 0.0)
@@ -157,12 +157,14 @@ class Latency:
 
     Attributes:
         frame_wait: from a look's request to a depth frame taken after it.
-        perception: tf, the self filter and the segmentation of that frame.
+        self_filter: the camera pose from tf and the robot's own pixels of that frame.
+        segmentation: the objects' points (the simulator's looks segment too).
         dispatch: from sending a goal to the controller's accepting it.
     """
 
     frame_wait: list[float] = field(default_factory=list)
-    perception: list[float] = field(default_factory=list)
+    self_filter: list[float] = field(default_factory=list)
+    segmentation: list[float] = field(default_factory=list)
     dispatch: list[float] = field(default_factory=list)
 
 
@@ -388,9 +390,12 @@ class LiveEnvironment:
         exclude = None
         if cfg.self_filter:
             exclude = robot_pixels(d.depth, d.intrinsics, T, skeleton(self.robot, q))
+        t_seg = time.monotonic()
         obs = Observation.from_depth(d.depth, d.intrinsics, T, cfg.perception, exclude=exclude)
-        self.latency.frame_wait.append(t_frame - t_call)
-        self.latency.perception.append(time.monotonic() - t_frame)
+        lat = self.latency
+        lat.frame_wait.append(t_frame - t_call)
+        lat.self_filter.append(t_seg - t_frame)
+        lat.segmentation.append(time.monotonic() - t_seg)
         self._publish_cloud(obs, d.stamp)
         return obs
 
@@ -543,7 +548,9 @@ class LiveEnvironment:
                     handle, deadline=deadline, cancel=cancel, guard=guard_fn, log=samples
                 )
                 self._note_dispatch(t_sent, handle)
-                t_due = goal.start + goal.t
+                # the controller's time base: when it says it began (a late goal starts late)
+                started = getattr(handle, "started", None)
+                t_due = (goal.start if started is None else float(started)) + goal.t
                 due[start : stop + 1] = t_due
                 if st.state == "guarded":
                     t_stop = samples[-1].stamp if samples else self.link.now()
@@ -595,6 +602,16 @@ class LiveEnvironment:
                     for s in samples
                 ]
             )
+            # the states at the waypoints' due times, between the received ones (a robot
+            # publishes joint states at 30-1000 Hz: the metrics read the log there)
+            at = due[np.isfinite(due) & (due > t[0]) & (due < t[-1])]
+            at = at[~np.isin(at, t)]
+            if len(at):
+                q = np.vstack([q, np.stack([np.interp(at, t, q[:, j]) for j in range(dof)], 1)])
+                qd = np.vstack([qd, np.stack([np.interp(at, t, qd[:, j]) for j in range(dof)], 1)])
+                t = np.concatenate([t, at])
+                order = np.argsort(t, kind="stable")
+                t, q, qd = t[order], q[order], qd[order]
             tcp = np.asarray(self.robot.fk(q))[:, :3, 3]
         else:
             t, q, qd, tcp = np.zeros(0), np.zeros((0, dof)), np.zeros((0, dof)), np.zeros((0, 3))

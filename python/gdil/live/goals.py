@@ -4,7 +4,9 @@ A ``FollowJointTrajectory`` goal is a list of points (positions, velocities,
 accelerations at ``time_from_start``). ros_control's
 ``joint_trajectory_controller`` joins consecutive points by the quintic
 polynomial that matches all three at both ends; :func:`controller_reference`
-samples the same (scipy's ``BPoly.from_derivatives``) at a control rate.
+samples the same at a control rate (the closed-form quintic Hermite pieces,
+vectorised: equal to scipy's ``BPoly.from_derivatives`` to rounding, 100×
+faster, the tests check both).
 
 libfranka differentiates the commanded joint positions at 1 kHz and stops
 the arm with a named error when the stream leaves the robot's limits.
@@ -19,7 +21,6 @@ acceleration above its limit, ``..._acceleration_discontinuity`` a jerk).
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import BPoly
 
 from ..errors import InvalidInputError
 from ..geometry import min_jerk
@@ -27,7 +28,7 @@ from ..plan.trajectory import rate_grid_steps
 from ..robot.limits import RobotLimits
 from .link import TrajectoryGoal
 
-__all__ = ["FRANKA_RATE", "check_goal", "controller_reference", "min_jerk_goal"]
+__all__ = ["FRANKA_RATE", "check_goal", "controller_reference", "min_jerk_goal", "quintic_pieces"]
 
 #: libfranka's control rate (Hz).
 FRANKA_RATE = 1000.0
@@ -47,6 +48,37 @@ def _points(goal: TrajectoryGoal) -> tuple[np.ndarray, ...]:
     if t[0] < 0 or np.any(np.diff(t) <= 0):
         raise InvalidInputError("goal: time_from_start must start at >= 0 and increase")
     return t, q, qd, qdd
+
+
+def quintic_pieces(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray):
+    """The quintic between each two points matching q, q̇, q̈ at both ends.
+
+    Returns a callable ``(ts) -> (q, qd, qdd)`` at times ``ts`` inside [t[0], t[-1]].
+    """
+    h = np.diff(t)[:, None]
+    p0, p1, v0, v1, a0, a1 = q[:-1], q[1:], qd[:-1] * h, qd[1:] * h, qdd[:-1] * h**2, qdd[1:] * h**2
+    d = p1 - p0
+    c = np.stack(
+        [
+            p0,
+            v0,
+            a0 / 2,
+            10 * d - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1,
+            -15 * d + 8 * v0 + 7 * v1 + 1.5 * a0 - a1,
+            6 * d - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1,
+        ]
+    )  # (6, n - 1, dof): the coefficients in the piece's phase u in [0, 1]
+
+    def evaluate(ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        i = np.clip(np.searchsorted(t, ts, side="right") - 1, 0, len(t) - 2)
+        u = ((ts - t[i]) / h[i, 0])[:, None]
+        k = c[:, i]
+        pos = k[0] + u * (k[1] + u * (k[2] + u * (k[3] + u * (k[4] + u * k[5]))))
+        vel = k[1] + u * (2 * k[2] + u * (3 * k[3] + u * (4 * k[4] + u * 5 * k[5])))
+        acc = 2 * k[2] + u * (6 * k[3] + u * (12 * k[4] + u * 20 * k[5]))
+        return pos, vel / h[i], acc / h[i] ** 2
+
+    return evaluate
 
 
 def controller_reference(
@@ -71,9 +103,7 @@ def controller_reference(
     if len(t) == 1:
         z = np.zeros((len(ts), q.shape[1]))
         return ts, np.repeat(q, len(ts), axis=0), z, z.copy()
-    poly = BPoly.from_derivatives(t, np.stack([q, qd, qdd], axis=1), extrapolate=False)
-    tc = np.minimum(ts, t[-1])
-    out_q, out_qd, out_qdd = poly(tc), poly.derivative(1)(tc), poly.derivative(2)(tc)
+    out_q, out_qd, out_qdd = quintic_pieces(t, q, qd, qdd)(np.minimum(ts, t[-1]))
     past = ts > t[-1]
     out_qd[past] = qd[-1]
     out_qdd[past] = qdd[-1]
@@ -87,6 +117,7 @@ def check_goal(
     *,
     start_tolerance: float = 0.02,
     rate_hz: float = FRANKA_RATE,
+    reference: tuple[np.ndarray, ...] | None = None,
 ) -> str | None:
     """Why libfranka would stop the arm on ``goal`` from ``q_now``, or None.
 
@@ -95,6 +126,8 @@ def check_goal(
     ``start_tolerance`` (rad) from ``q_now``, a position outside the limits,
     a velocity, acceleration or jerk of the ``rate_hz`` stream above its
     limit (rest before and after, as libfranka sees a motion start and end).
+    ``reference``: the goal's :func:`controller_reference` from ``q_now`` at
+    ``rate_hz``, when the caller has it already.
     """
     try:
         t, q, qd, _ = _points(goal)
@@ -110,7 +143,8 @@ def check_goal(
             f"joint_position_motion_generator_start_pose_invalid: the first point is "
             f"{off[j]:.3f} rad from joint {j + 1}'s position (tolerance {start_tolerance} rad)"
         )
-    _, qs, _, _ = controller_reference(goal, rate_hz, q_start=q_now)
+    ref = reference if reference is not None else controller_reference(goal, rate_hz, q_now)
+    qs = ref[1]
     lo, hi = qs.min(axis=0) - limits.lower, limits.upper - qs.max(axis=0)
     margin = np.minimum(lo, hi)
     if margin.min() < 0:

@@ -32,7 +32,7 @@ from ..sim import panda as sim_panda
 from ..sim.builder import Scene
 from ..sim.camera import hand_eye, intrinsics, make_renderer, render_depth
 from ..sim.environment import MujocoEnvironment
-from .goals import check_goal, controller_reference
+from .goals import FRANKA_RATE, check_goal, controller_reference
 from .link import TrajectoryGoal
 from .markers import Marker
 
@@ -85,6 +85,7 @@ class SimRobot:
         self.joint_names = tuple(self.robot.joint_names)
         self.finger_names = tuple(scene.finger_joints)
         self.goal: ActiveGoal | None = None
+        self._checked: tuple[TrajectoryGoal, tuple[np.ndarray, ...]] | None = None
         #: fault injection for tests: abort every goal after this fraction of its duration
         self.abort_fraction: float | None = None
         self._renderer = None
@@ -194,7 +195,10 @@ class SimRobot:
                 f"invalid_joints: the goal names {list(goal.joint_names)}, the arm's "
                 f"joints are {list(self.joint_names)}"
             )
-        return check_goal(self._in_arm_order(goal), self.limits, self.ex.arm_q())
+        goal, q_now = self._in_arm_order(goal), self.ex.arm_q()
+        ref = controller_reference(goal, FRANKA_RATE, q_start=q_now)
+        self._checked = (goal, ref)  # accept() tracks the same reference
+        return check_goal(goal, self.limits, q_now, reference=ref)
 
     def _in_arm_order(self, goal: TrajectoryGoal) -> TrajectoryGoal:
         """``goal`` with its columns in the arm's joint order."""
@@ -207,12 +211,33 @@ class SimRobot:
     def accept(self, goal: TrajectoryGoal) -> None:
         """Start tracking ``goal`` (checked by :meth:`check`) at its start time."""
         goal = self._in_arm_order(goal)
-        t, q, qd, qdd = controller_reference(goal, 1.0 / self.ex.dt, q_start=self.ex.arm_q())
+        stride = FRANKA_RATE * self.ex.dt
+        checked = self._checked
+        if checked is not None and checked[0] is goal and abs(stride - round(stride)) < 1e-9:
+            n = len(checked[1][0])
+            idx = np.arange(0, n, round(stride))  # the same grid, coarser (and its end)
+            idx = idx if idx[-1] == n - 1 else np.append(idx, n - 1)
+            t, q, qd, qdd = (x[idx] for x in checked[1])
+        else:
+            t, q, qd, qdd = controller_reference(goal, 1.0 / self.ex.dt, self.ex.arm_q())
+        self._checked = None
         start = max(float(goal.start), self.time)
         abort_at = None
         if self.abort_fraction is not None:
             abort_at = start + self.abort_fraction * float(t[-1])
         self.goal = ActiveGoal(goal, t, q, qd, qdd, start, abort_at=abort_at)
+
+    def feedback(self) -> tuple[float, float, np.ndarray, np.ndarray] | None:
+        """(start, time from start, desired q, actual q) of the active goal, or None.
+
+        ``start`` is when tracking began on the robot's clock: the goal's own
+        start, or later when it arrived late (the controller starts it then).
+        """
+        g = self.goal
+        if g is None:
+            return None
+        i = min(g.index, len(g.t) - 1)
+        return g.start, float(g.t[i]), g.q[i], self.ex.arm_q()
 
     def cancel(self) -> None:
         """Stop the active goal where the arm is (it is held there)."""

@@ -47,7 +47,9 @@ class Status:
         message: a one-line summary or the fault.
         ct_s, et_s: planning wall time and execution time (robot clock) of the task.
         latency_ms: per pick, the wall time the live loop added on top of CT
-            (tf, self filter, segmentation, publishing, the goal's dispatch), ms.
+            and of what the simulator's looks also do (the segmentation): tf and
+            the self filter, publishing, the first goal's dispatch (sent →
+            accepted), ms.
         stamp: the robot's clock at this status (s).
     """
 
@@ -199,7 +201,7 @@ class LiveTask:
             self.link.publish("paths", [clear(), *self._paths])
             first = int(self._pending.get("goal", len(lat.dispatch)))
             added = (
-                (lat.perception[-1] if lat.perception else 0.0)
+                (lat.self_filter[-1] if lat.self_filter else 0.0)
                 + (lat.dispatch[first] if first < len(lat.dispatch) else 0.0)
                 + self._pending.get("publish", 0.0)
             )

@@ -47,6 +47,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ...errors import GdilError, InvalidInputError
 from ...experiments.factory import build_gdil
+from ...experiments.metrics import trial_result
 from ...plan.environment import EnvironmentFault
 from ..environment import LiveConfig, LiveEnvironment, kind_places, places_from
 from ..link import Cloud, DepthSample, GoalStatus, JointSample, TrajectoryGoal
@@ -89,13 +90,20 @@ class _Goal:
     def __init__(self, client: actionlib.SimpleActionClient, goal: Any, server: str) -> None:
         self.client, self.server = client, server
         self.accepted_at: float | None = None
+        #: when the controller began tracking (robot clock), from its first feedback
+        self.started: float | None = None
         self.sent = False
         if client.wait_for_server(rospy.Duration(0.001)):
-            client.send_goal(goal, active_cb=self._active)
+            client.send_goal(goal, active_cb=self._active, feedback_cb=self._feedback)
             self.sent = True
 
     def _active(self) -> None:
         self.accepted_at = time.monotonic()
+
+    def _feedback(self, fb: Any) -> None:
+        desired = getattr(fb, "desired", None)
+        if self.started is None and desired is not None:
+            self.started = fb.header.stamp.to_sec() - desired.time_from_start.to_sec()
 
     def status(self) -> GoalStatus:
         if not self.sent:
@@ -397,6 +405,7 @@ def main(argv: list[str] | None = None, *, pick_all: bool = False) -> int:
 def _report(task: LiveTask, log) -> dict[str, Any]:
     """The machine-readable result of ``--pick-all`` (one JSON line on stdout)."""
     lat = task.env.latency
+    metrics = trial_result(log) if log.outcomes else None
     return {
         "outcomes": {o.name: o.reason or "basket" for o in log.outcomes},
         "placed": sum(o.success for o in log.outcomes),
@@ -407,7 +416,10 @@ def _report(task: LiveTask, log) -> dict[str, Any]:
         "picks": len(log.picks),
         "latency_ms": task.status.latency_ms,
         "frame_wait_ms": [round(1e3 * x, 3) for x in lat.frame_wait],
-        "perception_ms": [round(1e3 * x, 3) for x in lat.perception],
+        "self_filter_ms": [round(1e3 * x, 3) for x in lat.self_filter],
+        "segmentation_ms": [round(1e3 * x, 3) for x in lat.segmentation],
         "dispatch_ms": [round(1e3 * x, 3) for x in lat.dispatch],
         "within_limits": [o.within_limits for o in log.outcomes],
+        "manipulability": metrics.manipulability if metrics else float("nan"),
+        "rmse_mm": 1e3 * metrics.rmse_m if metrics else float("nan"),
     }

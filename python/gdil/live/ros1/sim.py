@@ -41,7 +41,11 @@ from typing import Any
 import actionlib
 import rosgraph
 import rospy
-from control_msgs.msg import FollowJointTrajectoryAction, FollowJointTrajectoryResult
+from control_msgs.msg import (
+    FollowJointTrajectoryAction,
+    FollowJointTrajectoryFeedback,
+    FollowJointTrajectoryResult,
+)
 from franka_gripper.msg import (
     GraspAction,
     GraspResult,
@@ -54,8 +58,9 @@ from franka_gripper.msg import (
 )
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
-from std_msgs.msg import Bool, String
+from std_msgs.msg import Bool, Header, String
 from tf2_msgs.msg import TFMessage
+from trajectory_msgs.msg import JointTrajectoryPoint
 from visualization_msgs.msg import MarkerArray
 
 from ...experiments.trial import trial_scene
@@ -238,6 +243,30 @@ class Ros1Sim:
             self.tf.publish(TFMessage(tfs))
         self.contact.publish(Bool(data=self.robot.held_contact()))
 
+    def _feedback(self, t: float) -> None:
+        """FollowJointTrajectory feedback: the desired point (its time from the start) and
+        the actual one, stamped now, so a client knows when tracking began."""
+        fb = self.robot.feedback()
+        if fb is None:
+            return
+        _, t_ref, q_ref, q = fb
+        names = list(self.robot.joint_names)
+        self.active.publish_feedback(
+            FollowJointTrajectoryFeedback(
+                header=Header(stamp=convert.stamp(t)),
+                joint_names=names,
+                desired=JointTrajectoryPoint(
+                    positions=list(q_ref), time_from_start=rospy.Duration.from_sec(t_ref)
+                ),
+                actual=JointTrajectoryPoint(
+                    positions=list(q), time_from_start=rospy.Duration.from_sec(t_ref)
+                ),
+                error=JointTrajectoryPoint(
+                    positions=list(q - q_ref), time_from_start=rospy.Duration.from_sec(t_ref)
+                ),
+            )
+        )
+
     def _publish_camera(self, t: float) -> None:
         frame = self.robot.camera_mount()[1]
         depth = self.robot.render_depth()
@@ -247,7 +276,7 @@ class Ros1Sim:
     def run(self) -> None:
         r = self.robot
         self._anchor = None
-        next_state = next_camera = r.time
+        next_state = next_camera = next_feedback = r.time
         last_render = next_params = next_truth = 0.0
         while not self.stop.is_set() and not rospy.is_shutdown():
             wall = time.monotonic()
@@ -275,6 +304,9 @@ class Ros1Sim:
             if t >= next_state:
                 self._publish_state(t)
                 next_state = t + self.state_period
+            if self.active is not None and t >= next_feedback:
+                self._feedback(t)
+                next_feedback = t + 0.1
             if (
                 t >= next_camera
                 and wall - last_render >= self.render_period
@@ -284,9 +316,7 @@ class Ros1Sim:
                 self._publish_camera(t)
                 next_camera, last_render = t + self.camera_period, wall
             if wall >= next_truth:
-                truth = {"time": t, "objects": r.objects(), "goals": self.goals}
-                truth["rejections"] = self.rejections[-5:]
-                self.objects.publish(String(data=json.dumps(truth)))
+                self.objects.publish(String(data=json.dumps(self.truth())))
                 next_truth = wall + 0.5
             if self.speed > 0:  # keep simulated time at speed x wall time
                 if self._anchor is None:
@@ -294,6 +324,15 @@ class Ros1Sim:
                 ahead = (t - self._anchor[1]) / self.speed - (time.monotonic() - self._anchor[0])
                 if ahead > 0:
                     time.sleep(min(ahead, 0.05))
+
+    def truth(self) -> dict[str, Any]:
+        """Where every object is and what became of the goals (evaluation only)."""
+        return {
+            "time": self.robot.time,
+            "objects": self.robot.objects(),
+            "goals": dict(self.goals),
+            "rejections": self.rejections[-5:],
+        }
 
     def close(self) -> None:
         if self.active is not None:
@@ -344,6 +383,7 @@ def main(
     )
     try:
         sim.run()
+        print(json.dumps(sim.truth()), flush=True)  # the final truth, for evaluations
     finally:
         sim.close()
         rospy.signal_shutdown("done")
