@@ -48,8 +48,12 @@ def _stop(p: subprocess.Popen, timeout: float = 20.0) -> None:
         p.wait(5)
 
 
+#: the processes started here, stopped on the way out whatever happens (a Ctrl-C too)
+RUNNING: list[subprocess.Popen] = []
+
+
 def _gdil(args: list[str], env: dict, log: Path, out=subprocess.PIPE) -> subprocess.Popen:
-    return subprocess.Popen(
+    p = subprocess.Popen(
         [sys.executable, "-m", "gdil", *args],
         env=env,
         stdout=out,
@@ -57,6 +61,8 @@ def _gdil(args: list[str], env: dict, log: Path, out=subprocess.PIPE) -> subproc
         text=True,
         start_new_session=True,
     )
+    RUNNING.append(p)
+    return p
 
 
 def live_trial(seed: int, env: dict, out: Path, speed: float) -> dict:
@@ -227,7 +233,9 @@ def main() -> int:
                 flush=True,
             )
     finally:
-        _stop(core)
+        for p in [*RUNNING, core]:
+            if p.poll() is None:
+                _stop(p)
     rows = [done[s] for s in sorted(done) if args.first_seed <= s < args.first_seed + args.seeds]
     text = report(rows)
     (out / "report.md").write_text(text)
