@@ -343,3 +343,26 @@ def test_ci_installs_the_packages_the_error_message_names():
     listed = set(re.search(r'ROS_PACKAGES="([^"]+)"', ci).group(1).split())
     wanted = {w for w in (APT_INSTALL + " " + APT_INSTALL_RVIZ).split() if not w.startswith("-")}
     assert wanted - {"apt-get", "install"} <= listed
+
+
+def test_the_ros_commands_refuse_bad_arguments_in_one_line(capsys):
+    from gdil import cli
+    from gdil.live.cli import RVIZ_CONFIG
+
+    assert cli.main(["ros", "node", "camera_timeout=5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "ROS arguments are NAME:=VALUE" in err[0]
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["ros", "sim", "--speed", "-1"])
+    assert exit_.value.code == 2
+    assert cli.main(["ros", "rviz", "--print-config"]) == 0
+    assert capsys.readouterr().out.strip() == str(RVIZ_CONFIG) and RVIZ_CONFIG.is_file()
+
+
+def test_a_missing_ros_package_is_named_with_the_install_line(monkeypatch):
+    from gdil.live import ros_install
+
+    monkeypatch.setitem(ros_install._MODULES, "no_such_ros_module", "python3-no-such")
+    reason = ros_install.ros1_unavailable()
+    assert "no_such_ros_module (python3-no-such" in reason
+    assert ros_install.APT_INSTALL in reason

@@ -82,8 +82,7 @@ class LiveConfig:
             of a trajectory (the simulator's ``GRIPPER_SETTLE``).
         gripper_speed: jaw speed (m/s). grasp_force: grasp force (N).
         grasp_outer: a grasp succeeds up to this much wider than commanded (m).
-        min_held_width: a grasp that ends narrower than this holds nothing (m; the
-            simulated fingers meet at 5 mm).
+        min_held_width: a grasp that ends narrower than this holds nothing (m).
         look_configuration: a taught look-out configuration (rad), or None: solve it.
         look_center: (x, y) the camera looks down at (base frame, m).
         look_height: camera height above the table for the look (m).
@@ -109,7 +108,7 @@ class LiveConfig:
     gripper_speed: float = 0.1
     grasp_force: float = 20.0
     grasp_outer: float = 0.02
-    min_held_width: float = 0.007
+    min_held_width: float = 0.003
     look_configuration: tuple[float, ...] | None = None
     look_center: tuple[float, float] = (0.55, 0.0)
     look_height: float = LOOK_HEIGHT
