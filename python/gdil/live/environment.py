@@ -33,6 +33,7 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -50,7 +51,15 @@ from ..sim.builder import Basket
 from ..sim.look import LOOK_HEIGHT
 from ..viz import PALETTE
 from .goals import min_jerk_goal
-from .link import Cloud, GoalHandle, GoalStatus, JointSample, RobotLink, TrajectoryGoal
+from .link import (
+    Cloud,
+    DepthSample,
+    GoalHandle,
+    GoalStatus,
+    JointSample,
+    RobotLink,
+    TrajectoryGoal,
+)
 
 __all__ = ["DEFAULT_PLACES", "LiveConfig", "LiveEnvironment"]
 
@@ -204,26 +213,45 @@ class LiveEnvironment:
     def _sleep(self) -> None:
         time.sleep(self.config.poll)
 
-    def _joints(self) -> JointSample:
-        cfg, t0 = self.config, time.monotonic()
+    def _poll(self, get, timeout: float, fault) -> Any:
+        """``get()`` until it is not None, for ``timeout`` wall s; then ``raise fault()``.
+
+        A cancel of the task ends the wait as ``"cancelled"``.
+        """
+        t0 = time.monotonic()
         while True:
-            s = self.link.joints()
-            if s is not None and time.monotonic() - s.received <= cfg.joint_timeout:
-                return s
-            if time.monotonic() - t0 > cfg.joint_timeout:
-                age = (
-                    "none received"
-                    if s is None
-                    else f"the last is {time.monotonic() - s.received:.1f} s old"
-                )
-                raise EnvironmentFault(
-                    "joint states missing",
-                    f"no joint state of the arm within {cfg.joint_timeout} s ({age}); is the "
-                    "robot's joint_states topic published?",
-                )
+            value = get()
+            if value is not None:
+                return value
+            if time.monotonic() - t0 > timeout:
+                raise fault()
             if self._cancelled():
                 raise EnvironmentFault("cancelled", "the task was cancelled")
             self._sleep()
+
+    def _joints(self) -> JointSample:
+        cfg = self.config
+
+        def fresh() -> JointSample | None:
+            s = self.link.joints()
+            return (
+                s if s is not None and time.monotonic() - s.received <= cfg.joint_timeout else None
+            )
+
+        def missing() -> EnvironmentFault:
+            s = self.link.joints()
+            age = (
+                "none received"
+                if s is None
+                else f"the last is {time.monotonic() - s.received:.1f} s old"
+            )
+            return EnvironmentFault(
+                "joint states missing",
+                f"no joint state of the arm within {cfg.joint_timeout} s ({age}); is the "
+                "robot's joint_states topic published?",
+            )
+
+        return self._poll(fresh, cfg.joint_timeout, missing)
 
     def _q_of(self, s: JointSample) -> np.ndarray:
         index = {n: i for i, n in enumerate(s.names)}
@@ -323,40 +351,42 @@ class LiveEnvironment:
         return np.asarray(self.robot.fk(self.arm_q()))
 
     def _transform(self, target: str, source: str, stamp: float) -> np.ndarray:
-        cfg, t0 = self.config, time.monotonic()
-        while True:
-            T = self.link.transform(target, source, stamp)
-            if T is not None:
-                return np.asarray(T, dtype=float)
-            if time.monotonic() - t0 > cfg.tf_timeout:
-                raise EnvironmentFault(
+        cfg = self.config
+        return np.asarray(
+            self._poll(
+                lambda: self.link.transform(target, source, stamp),
+                cfg.tf_timeout,
+                lambda: EnvironmentFault(
                     "tf missing",
                     f"no transform from {target!r} to {source!r} at {stamp:.3f} s within "
                     f"{cfg.tf_timeout} s; is the camera's mount (hand-eye) and the arm's tf "
                     "published?",
-                )
-            self._sleep()
+                ),
+            ),
+            dtype=float,
+        )
 
-    def _fresh_depth(self, after: float):
-        cfg, t0 = self.config, time.monotonic()
-        while True:
+    def _fresh_depth(self, after: float) -> DepthSample:
+        cfg = self.config
+
+        def fresh() -> DepthSample | None:
             d = self.link.depth()
-            if d is not None and d.stamp >= after:
-                return d
-            if time.monotonic() - t0 > cfg.camera_timeout:
-                newest = (
-                    "none arrived"
-                    if d is None
-                    else f"the newest was taken {after - d.stamp:.2f} s earlier"
-                )
-                raise EnvironmentFault(
-                    "stale camera frame",
-                    f"no depth frame taken after {after:.3f} s (the arm at rest) within "
-                    f"{cfg.camera_timeout} s ({newest}); is the camera streaming?",
-                )
-            if self._cancelled():
-                raise EnvironmentFault("cancelled", "the task was cancelled")
-            self._sleep()
+            return d if d is not None and d.stamp >= after else None
+
+        def stale() -> EnvironmentFault:
+            d = self.link.depth()
+            newest = (
+                "none arrived"
+                if d is None
+                else f"the newest was taken {after - d.stamp:.2f} s earlier"
+            )
+            return EnvironmentFault(
+                "stale camera frame",
+                f"no depth frame taken after {after:.3f} s (the arm at rest) within "
+                f"{cfg.camera_timeout} s ({newest}); is the camera streaming?",
+            )
+
+        return self._poll(fresh, cfg.camera_timeout, stale)
 
     def look_configuration(self) -> np.ndarray:
         """The taught configuration, or the one that puts the camera above the table (cached)."""
