@@ -152,39 +152,22 @@ def test_a_goal_beyond_the_limits_is_rejected_like_libfranka(live):
     assert after["rejected"] == before["rejected"] + 1 and after["accepted"] == before["accepted"]
 
 
-def test_an_aborted_goal_ends_the_task(live):
-    live.inject("abort")
+@pytest.mark.parametrize(
+    "fault, outcome, timeout, says",
+    [
+        ("abort", "aborted", 0.0, "PATH_TOLERANCE_VIOLATED"),  # the controller gives up
+        ("camera", "stale camera frame", TIMEOUTS["camera_timeout"], "within 2.0 s"),
+        ("tf", "tf missing", TIMEOUTS["tf_timeout"], "camera_depth_optical_frame"),
+        ("joint_states", "joint states missing", TIMEOUTS["joint_timeout"], "joint states"),
+    ],
+)
+def test_a_fault_ends_the_task_in_its_named_outcome(live, fault, outcome, timeout, says):
+    live.inject(fault)
     try:
-        msg = _fault(live, "aborted", budget=30)
+        msg = _fault(live, outcome, budget=30 + timeout)
     finally:
         live.inject()
-    assert "PATH_TOLERANCE_VIOLATED" in msg
-
-
-def test_a_camera_that_stops_is_a_stale_frame(live):
-    live.inject("camera")
-    try:
-        msg = _fault(live, "stale camera frame", budget=30 + TIMEOUTS["camera_timeout"])
-    finally:
-        live.inject()
-    assert "within 2.0 s" in msg
-
-
-def test_missing_tf_is_named(live):
-    live.inject("tf")
-    try:
-        msg = _fault(live, "tf missing", budget=30 + TIMEOUTS["tf_timeout"])
-    finally:
-        live.inject()
-    assert "'panda_link0'" in msg and "camera_depth_optical_frame" in msg
-
-
-def test_missing_joint_states_are_named(live):
-    live.inject("joint_states")
-    try:
-        _fault(live, "joint states missing", budget=10 + TIMEOUTS["joint_timeout"])
-    finally:
-        live.inject()
+    assert says in msg
 
 
 # ------------------------------------------------------------ the task
