@@ -163,8 +163,10 @@ class FakeLink:
         self.script: list[tuple[list[str], str]] = []  # the next goals' state sequences
         self.published: list[str] = []
 
-    def now(self) -> float:
-        return time.monotonic() - self.t0
+    def now(self) -> float:  # the robot's clock: its joint states' stamp, as Ros1Link's
+        if self.joints_on:
+            self._last = time.monotonic() - self.t0
+        return getattr(self, "_last", 0.0)
 
     def joints(self):
         if not self.joints_on:
@@ -366,3 +368,15 @@ def test_a_missing_ros_package_is_named_with_the_install_line(monkeypatch):
     reason = ros_install.ros1_unavailable()
     assert "no_such_ros_module (python3-no-such" in reason
     assert ros_install.APT_INSTALL in reason
+
+
+def test_a_robot_that_goes_silent_mid_goal_is_named_not_waited_for():
+    link = FakeLink()
+    link.script = [(["active"] * 10_000, "")]  # the controller never answers again
+    env = LiveEnvironment(link, ROBOT, FAST)
+    threading.Timer(0.2, lambda: setattr(link, "joints_on", False)).start()
+    t0 = time.monotonic()
+    log = env.execute(_traj(duration=30.0), timeout=60.0)
+    took = time.monotonic() - t0
+    assert log.failure == "joint states missing" and link.goals[0][1].cancelled
+    assert took < 0.2 + FAST.stall_timeout + 1.0

@@ -84,6 +84,28 @@ _STATES = {
 }
 
 
+def server_up(client: actionlib.SimpleActionClient) -> bool:
+    """The action server answers (actionlib's own test, without waiting).
+
+    ``wait_for_server(timeout)`` measures its timeout on ROS time: on simulated time
+    with a clock that stopped (a simulator that died) it never returns.
+    """
+    ac = getattr(client, "action_client", None)
+    try:
+        status = ac.last_status_msg
+        if not status:
+            return False
+        server = status._connection_header["callerid"]
+        return bool(
+            ac.pub_goal.impl.has_connection(server)
+            and ac.pub_cancel.impl.has_connection(server)
+            and any(c.callerid_pub == server for c in ac.result_sub.impl.connections)
+            and any(c.callerid_pub == server for c in ac.feedback_sub.impl.connections)
+        )
+    except (AttributeError, KeyError):  # another actionlib: its own test (wall-clock ROS only)
+        return bool(client.wait_for_server(rospy.Duration(0.001)))
+
+
 class _Goal:
     """A goal of a SimpleActionClient (one at a time per client) as a GoalHandle."""
 
@@ -93,7 +115,7 @@ class _Goal:
         #: when the controller began tracking (robot clock), from its first feedback
         self.started: float | None = None
         self.sent = False
-        if client.wait_for_server(rospy.Duration(0.001)):
+        if server_up(client):
             client.send_goal(goal, active_cb=self._active, feedback_cb=self._feedback)
             self.sent = True
 
@@ -288,9 +310,7 @@ class Ros1Link:
             if self._depth is None:
                 reason = f" ({self._depth_error})" if self._depth_error else ""
                 missing.append(f"depth on {self.params['depth_topic']}{reason}")
-            missing += [
-                name for name, c in servers.items() if not c.wait_for_server(rospy.Duration(0.001))
-            ]
+            missing += [name for name, c in servers.items() if not server_up(c)]
             if not missing or time.monotonic() - t0 > timeout or rospy.is_shutdown():
                 return missing
             time.sleep(0.05)
