@@ -380,3 +380,27 @@ def test_a_robot_that_goes_silent_mid_goal_is_named_not_waited_for():
     took = time.monotonic() - t0
     assert log.failure == "joint states missing" and link.goals[0][1].cancelled
     assert took < 0.2 + FAST.stall_timeout + 1.0
+
+
+def test_the_self_filter_is_the_capsule_model_and_its_region_only_skips_work(sim):
+    from gdil.perception.camera import backproject, to_base
+    from gdil.perception.segmentation import Observation
+    from gdil.perception.self_filter import robot_pixels, robot_points, skeleton
+    from gdil.sim.camera import camera_pose
+
+    env = sim.env
+    env.move_to(env.look_configuration(), 2.0)
+    d, K = sim.render_depth(), sim.camera_intrinsics
+    T = camera_pose(sim.scene.model, sim.scene.data, sim.scene.camera)
+    s = skeleton(ROBOT, sim.ex.arm_q())
+    pts, idx = backproject(d, K, return_index=True)
+    every = np.zeros(d.size, bool)
+    every[idx[robot_points(to_base(pts, T), s)]] = True
+    mask = robot_pixels(d, K, T, s)
+    assert mask.sum() > 100 and np.array_equal(mask.ravel(), every)  # the hand in view
+    region = LiveEnvironment(FakeLink(), ROBOT)._workspace()
+    inside = robot_pixels(d, K, T, s, region=region)
+    assert not np.any(inside & ~mask)
+    a = Observation.from_depth(d, K, T, exclude=mask).objects
+    b = Observation.from_depth(d, K, T, exclude=inside).objects
+    assert len(a) == len(b) == 1 and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))

@@ -418,7 +418,9 @@ class LiveEnvironment:
         T = self._transform(cfg.base_frame, d.frame_id, d.stamp)
         exclude = None
         if cfg.self_filter:
-            exclude = robot_pixels(d.depth, d.intrinsics, T, skeleton(self.robot, q))
+            exclude = robot_pixels(
+                d.depth, d.intrinsics, T, skeleton(self.robot, q), region=self._workspace()
+            )
         t_seg = time.monotonic()
         obs = Observation.from_depth(d.depth, d.intrinsics, T, cfg.perception, exclude=exclude)
         lat = self.latency
@@ -427,6 +429,14 @@ class LiveEnvironment:
         lat.segmentation.append(time.monotonic() - t_seg)
         self._publish_cloud(obs, d.stamp)
         return obs
+
+    def _workspace(self, margin: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+        """The segmentation's workspace box in the base frame, ``margin`` (m) wider."""
+        pc = self.config.perception or PerceptionConfig()
+        z = self.config.table_height if pc.table_height is None else pc.table_height
+        lo = np.asarray(pc.workspace_min, dtype=float) + (0.0, 0.0, z) - margin
+        hi = np.asarray(pc.workspace_max, dtype=float) + (0.0, 0.0, z) + margin
+        return lo, hi
 
     def _publish_cloud(self, obs: Observation, stamp: float) -> None:
         pts = [np.asarray(p, dtype=np.float32) for p in obs.objects]

@@ -92,12 +92,17 @@ def robot_pixels(
     T_base_cam: np.ndarray,
     joints: np.ndarray,
     config: SelfFilter | None = None,
+    *,
+    region: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Mask (H, W) of the depth pixels that see the robot, for ``segment_depth(exclude=)``.
 
     Args:
         depth: planar depth (H, W), metres. intrinsics: the camera's :class:`Intrinsics`.
         T_base_cam: ^B T_C (4, 4). joints: the arm skeleton (m, 3) (:func:`skeleton`).
+        region: (lower, upper) corners of a base-frame box: only the robot's
+            pixels inside it are looked for (the segmentation's workspace: it
+            drops the rest anyway), which skips the links above it.
 
     Each capsule is tested only on the pixels its bounding box projects to
     (none when it is behind the camera) at the box's depths, so
@@ -116,6 +121,10 @@ def robot_pixels(
     for i in range(len(s) - 1):
         r = cfg.hand_radius if i == len(s) - 2 else cfg.link_radius
         lo, hi = np.minimum(s[i], s[i + 1]) - r, np.maximum(s[i], s[i + 1]) + r
+        if region is not None:
+            lo, hi = np.maximum(lo, region[0]), np.minimum(hi, region[1])
+            if np.any(lo > hi):  # the capsule is outside the region
+                continue
         box = np.array(
             [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
         )
