@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import check_config
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, NumericalError
 from ..perception.camera import looking_down
 from ..perception.segmentation import Observation, PerceptionConfig
 from ..perception.self_filter import robot_pixels, skeleton
@@ -400,10 +400,10 @@ class LiveEnvironment:
             target = looking_down(*cfg.look_center, cfg.table_height + cfg.look_height)
             sol = self.robot.ik(target @ np.linalg.inv(T_tcp_cam), q0)
             if not sol.converged:
-                raise EnvironmentFault(
-                    "aborted",
-                    f"no IK solution for the look-out pose above {cfg.look_center} "
-                    f"({float(sol.position_error) * 1e3:.1f} mm off); set look_configuration",
+                raise NumericalError(
+                    f"look_configuration: no IK solution for the look-out pose above "
+                    f"{cfg.look_center} ({float(sol.position_error) * 1e3:.1f} mm off); teach "
+                    "one (the look_configuration parameter) or move look_center"
                 )
             self._look_q = np.asarray(sol.q, dtype=float)
         return self._look_q.copy()

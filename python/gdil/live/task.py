@@ -18,6 +18,7 @@ import threading
 import time
 from dataclasses import asdict, dataclass, field
 
+from ..errors import GdilError, NumericalError
 from ..grasp.detector import DetectionResult
 from ..plan.environment import EnvironmentFault
 from ..plan.loop import GDIL, PickLog, TaskLog
@@ -94,7 +95,8 @@ class LiveTask:
         self.log: TaskLog | None = None
 
     # ------------------------------------------------------------ status
-    def _set(self, **changes: object) -> None:
+    def set_status(self, **changes: object) -> None:
+        """Change fields of :attr:`status` and publish it."""
         for k, v in changes.items():
             setattr(self.status, k, v)
         try:
@@ -123,21 +125,21 @@ class LiveTask:
         try:
             self.cancel.clear()
             self.env.cancel = self.cancel
-            self._set(state="taking stock", task=self.status.task + 1, outcomes={})
-            self._set(message="", latency_ms=[], ct_s=0.0, et_s=0.0)
+            self.set_status(state="taking stock", task=self.status.task + 1, outcomes={})
+            self.set_status(message="", latency_ms=[], ct_s=0.0, et_s=0.0)
             self._pick, self._paths = 0, []
             self.link.publish("paths", [clear()])
             judge = LiveJudge(self.env)
             t0 = self.env.time
             try:
                 judge.take_stock(self.loop.move_duration)
-            except EnvironmentFault as fault:
+            except (EnvironmentFault, NumericalError) as fault:  # no look at all
                 log = TaskLog(stopped=str(fault), et_s=self.env.time - t0)
             else:
-                self._set(state="looking")
+                self.set_status(state="looking")
                 log = self.loop.run(self.env, judge, cancel=self.cancel, observer=self._observe)
             self.log = log
-            self._set(
+            self.set_status(
                 state="stopped" if log.stopped else "done",
                 outcomes={o.name: o.reason or "basket" for o in log.outcomes},
                 message=summary(log),
@@ -162,17 +164,17 @@ class LiveTask:
             self.env.cancel = self.cancel
             env, loop = self.env, self.loop
             q = env.look_configuration()
-            self._set(state="looking")
+            self.set_status(state="looking")
             env.move_to(q, loop.move_duration(env.arm_q(), q))
             det, ct = loop.detect(env)
             self._observe("detection", det, ct)
             n = len(det.order)
-            self._set(
+            self.set_status(
                 state="idle", message=f"{len(det.objects)} objects, {n} graspable; CT {ct:.3f} s"
             )
             return det
-        except EnvironmentFault as fault:
-            self._set(state="idle", message=str(fault))
+        except GdilError as fault:
+            self.set_status(state="idle", message=str(fault))
             raise
         finally:
             self.env.cancel = None
@@ -186,7 +188,7 @@ class LiveTask:
         if kind == "detection" and isinstance(item, DetectionResult):
             self.link.publish("markers", detection_markers(item))
             self._pending = {"publish": 0.0}
-            self._set(state="planning")
+            self.set_status(state="planning")
         elif kind == "plan" and isinstance(item, JointTrajectory):
             self._pick += 1
             self._pending["goal"] = len(lat.dispatch)  # this pick's first goal comes next
@@ -195,7 +197,7 @@ class LiveTask:
             t, q, qd, qdd = item.points()
             start = self.env.time  # (the first goal starts about now)
             self.link.publish("plan", TrajectoryGoal(self.env.joint_names, t, q, qd, qdd, start))
-            self._set(state="executing")
+            self.set_status(state="executing")
         elif kind == "pick" and isinstance(item, PickLog):
             self._paths += path_markers(self._pick, executed=item.execution.tcp)
             self.link.publish("paths", [clear(), *self._paths])
@@ -206,7 +208,7 @@ class LiveTask:
                 + self._pending.get("publish", 0.0)
             )
             outcomes = {**self.status.outcomes, item.object: item.outcome}
-            self._set(
+            self.set_status(
                 state="looking",
                 outcomes=outcomes,
                 latency_ms=[*self.status.latency_ms, round(1e3 * added, 3)],

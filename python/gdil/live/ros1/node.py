@@ -48,7 +48,6 @@ from visualization_msgs.msg import MarkerArray
 from ...errors import GdilError, InvalidInputError
 from ...experiments.factory import build_gdil
 from ...experiments.metrics import trial_result
-from ...plan.environment import EnvironmentFault
 from ..environment import LiveConfig, LiveEnvironment, kind_places, places_from
 from ..link import Cloud, DepthSample, GoalStatus, JointSample, TrajectoryGoal
 from ..task import BusyError, LiveTask, Status, summary
@@ -337,9 +336,7 @@ def _trigger(fn):
     def handle(_req) -> TriggerResponse:
         try:
             ok, message = fn()
-        except BusyError as exc:
-            return TriggerResponse(success=False, message=str(exc))
-        except EnvironmentFault as exc:
+        except (BusyError, GdilError) as exc:  # a fault, or a look-out pose it cannot reach
             return TriggerResponse(success=False, message=str(exc))
         return TriggerResponse(success=ok, message=message)
 
@@ -400,7 +397,9 @@ def main(argv: list[str] | None = None, *, pick_all: bool = False) -> int:
     missing = link.wait_ready(float(params["wait"]))
     if missing:
         rospy.logwarn(f"gdil: still waiting for {', '.join(missing)}")
-    task._set(state="idle", message="ready" if not missing else f"waiting for {', '.join(missing)}")
+    task.set_status(
+        state="idle", message="ready" if not missing else f"waiting for {', '.join(missing)}"
+    )
     status = 0
     try:
         if pick_all:
