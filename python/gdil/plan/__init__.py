@@ -28,6 +28,7 @@ from .loop import (
     TaskLog,
     TrialLog,
 )
+from .phases import PHASES, PhaseTimer
 from .timing import JointCurve, TimingConfig
 from .trajectory import GripperEvent, JointTrajectory, LimitReport
 from .tsril import DEFAULT_SEGMENTS, TSRIL, GraspTarget, Segment, TSRILConfig, default_segments
@@ -39,6 +40,7 @@ __all__ = [
     "FAULTS",
     "GDIL",
     "LOCATIONS",
+    "PHASES",
     "Environment",
     "EnvironmentFault",
     "ExecutionLog",
@@ -52,6 +54,7 @@ __all__ = [
     "Judge",
     "Location",
     "ObjectOutcome",
+    "PhaseTimer",
     "PickLog",
     "PlaceGuard",
     "Segment",
