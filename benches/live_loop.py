@@ -149,10 +149,11 @@ def report(rows: list[dict]) -> str:
         "Added latency per pick on top of CT (ms): "
         + (
             f"median {np.median(lat):.1f}, p90 {np.percentile(lat, 90):.1f}, max {lat.max():.1f} "
-            f"({len(lat)} picks); of which tf + self filter median {np.median(selff):.1f}, "
-            f"goal dispatch median {np.median(disp):.1f}. Not counted: the segmentation "
-            f"(the simulator's looks do it too) median {np.median(seg):.1f}, the wait for a "
-            f"fresh frame (the camera's period) median {np.median(wait):.1f}"
+            f"({len(lat)} picks; the live view's publishing and the first goal's dispatch, "
+            f"sent → accepted: median {np.median(disp):.1f} over all goals). In CT, as the "
+            f"simulator's: tf + self filter median {np.median(selff):.1f}, segmentation median "
+            f"{np.median(seg):.1f}. Sensing, not CT: the wait for a fresh frame (the camera's "
+            f"period) median {np.median(wait):.1f}"
             if len(lat)
             else "no picks"
         ),

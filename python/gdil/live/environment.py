@@ -422,7 +422,11 @@ class LiveEnvironment:
                 d.depth, d.intrinsics, T, skeleton(self.robot, q), region=self._workspace()
             )
         t_seg = time.monotonic()
-        obs = Observation.from_depth(d.depth, d.intrinsics, T, cfg.perception, exclude=exclude)
+        # the capture is the camera's (sensing); tf, the self filter and the segmentation
+        # are perception, in CT as the simulator's segmentation is (gdil.plan.phases)
+        obs = Observation.from_depth(
+            d.depth, d.intrinsics, T, cfg.perception, exclude=exclude, sensing_s=t_frame - t_call
+        )
         lat = self.latency
         lat.frame_wait.append(t_frame - t_call)
         lat.self_filter.append(t_seg - t_frame)

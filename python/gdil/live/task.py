@@ -48,9 +48,9 @@ class Status:
         message: a one-line summary or the fault.
         ct_s, et_s: planning wall time and execution time (robot clock) of the task.
         latency_ms: per pick, the wall time the live loop added on top of CT
-            and of what the simulator's looks also do (the segmentation): tf and
-            the self filter, publishing, the first goal's dispatch (sent →
-            accepted), ms.
+            (which holds the look's perception: tf, the self filter, the
+            segmentation): publishing the live view and the first goal's
+            dispatch (sent → accepted), ms.
         stamp: the robot's clock at this status (s).
     """
 
@@ -202,10 +202,10 @@ class LiveTask:
             self._paths += path_markers(self._pick, executed=item.execution.tcp)
             self.link.publish("paths", [clear(), *self._paths])
             first = int(self._pending.get("goal", len(lat.dispatch)))
-            added = (
-                (lat.self_filter[-1] if lat.self_filter else 0.0)
-                + (lat.dispatch[first] if first < len(lat.dispatch) else 0.0)
-                + self._pending.get("publish", 0.0)
+            # on top of CT (which holds the look's perception): the live view and the
+            # first goal's way to the controller
+            added = (lat.dispatch[first] if first < len(lat.dispatch) else 0.0) + self._pending.get(
+                "publish", 0.0
             )
             outcomes = {**self.status.outcomes, item.object: item.outcome}
             self.set_status(
