@@ -134,6 +134,7 @@ def _fault(live, expect: str, budget: float):
     assert not res.success
     assert f"stopped: {expect}" in res.message, res.message
     assert took < budget, f"{expect} took {took:.1f} s"
+    print(f"\n{expect}: the task ended {took:.1f} s after ~pick_all was called")
     _wait_for(lambda: live.status.get("state") == "stopped", 5, "the status (published after)")
     assert group_alive(live.node.pid) and group_alive(live.sim.pid)
     return res.message
