@@ -66,17 +66,20 @@ def quintic_pieces(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
             10 * d - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1,
             -15 * d + 8 * v0 + 7 * v1 + 1.5 * a0 - a1,
             6 * d - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1,
-        ]
-    )  # (6, n - 1, dof): the coefficients in the piece's phase u in [0, 1]
+        ],
+        axis=1,
+    )  # (n - 1, 6, dof): each piece's coefficients in its phase u in [0, 1]
 
     def evaluate(ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         i = np.clip(np.searchsorted(t, ts, side="right") - 1, 0, len(t) - 2)
-        u = ((ts - t[i]) / h[i, 0])[:, None]
-        k = c[:, i]
-        pos = k[0] + u * (k[1] + u * (k[2] + u * (k[3] + u * (k[4] + u * k[5]))))
-        vel = k[1] + u * (2 * k[2] + u * (3 * k[3] + u * (4 * k[4] + u * 5 * k[5])))
-        acc = 2 * k[2] + u * (6 * k[3] + u * (12 * k[4] + u * 20 * k[5]))
-        return pos, vel / h[i], acc / h[i] ** 2
+        hi = h[i]
+        u = (ts - t[i])[:, None] / hi
+        k = c[i]  # (m, 6, dof), one contiguous gather
+        k0, k1, k2, k3, k4, k5 = (k[:, j] for j in range(6))
+        pos = k0 + u * (k1 + u * (k2 + u * (k3 + u * (k4 + u * k5))))
+        vel = k1 + u * (2 * k2 + u * (3 * k3 + u * (4 * k4 + u * 5 * k5)))
+        acc = 2 * k2 + u * (6 * k3 + u * (12 * k4 + u * 20 * k5))
+        return pos, vel / hi, acc / hi**2
 
     return evaluate
 
