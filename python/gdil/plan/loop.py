@@ -60,6 +60,7 @@ from .tsril import TSRIL
 __all__ = [
     "FAILURE_REASONS",
     "GDIL",
+    "Observer",
     "GDILConfig",
     "ObjectOutcome",
     "PickLog",
@@ -287,6 +288,16 @@ class TaskLog:
     et_s: float = 0.0
     stopped: str = ""
     phases_s: dict[str, float] = field(default_factory=dict)
+
+
+#: A live view of :meth:`GDIL.run`: called with ``("detection", DetectionResult, CT s)``
+#: after every look, ``("plan", JointTrajectory, s)`` after every plan and
+#: ``("pick", PickLog, 0.0)`` after every execution.
+Observer = Callable[[str, object, float], None]
+
+
+def _ignore(kind: str, item: object, seconds: float) -> None:
+    """The default :data:`Observer`."""
 
 
 def _fitted(tsril: TSRIL) -> bool:
@@ -535,7 +546,13 @@ class GDIL:
 
     # ------------------------------------------------------------------ run
     def run(
-        self, env: Environment, judge: Judge, *, record: bool = True, cancel: Cancel | None = None
+        self,
+        env: Environment,
+        judge: Judge,
+        *,
+        record: bool = True,
+        cancel: Cancel | None = None,
+        observer: Observer | None = None,
     ) -> TaskLog:
         """Run the whole task on ``env``, with ``judge`` keeping the books.
 
@@ -545,7 +562,8 @@ class GDIL:
         and the task ends, every object without an outcome ``"cancelled"``.
         An :class:`~gdil.plan.environment.EnvironmentFault` (a camera that
         stopped, tf or joint states missing, ...) also ends the task, with the
-        fault's outcome; :attr:`TaskLog.stopped` says why.
+        fault's outcome; :attr:`TaskLog.stopped` says why. ``observer``
+        is told every step as it happens (:data:`Observer`: a live view).
         """
         if not isinstance(env, Environment) or not isinstance(judge, Judge):
             raise InvalidInputError(
@@ -561,7 +579,7 @@ class GDIL:
         timer = PhaseTimer()
         et0 = env.time
         try:
-            self._run(env, judge, log, kinds, outcomes, record, cancel, timer)
+            self._run(env, judge, log, kinds, outcomes, record, cancel, timer, observer or _ignore)
         except EnvironmentFault as fault:
             log.stopped = str(fault)
             for n in names:
@@ -582,6 +600,7 @@ class GDIL:
         record: bool,
         cancel: Cancel | None,
         timer: PhaseTimer,
+        observer: Observer,
     ) -> None:
         """The task's looks and picks; fills ``log`` and ``outcomes``."""
         cfg = self.config
@@ -604,6 +623,7 @@ class GDIL:
                 break
             det, ct_det = self.detect(env, timer)
             owners = judge.attribute([o.points for o in det.objects], remaining)
+            observer("detection", det, ct_det)
             if record:
                 log.detections.append(det)
             pick = _next_pick(det, owners, attempts, cfg.max_attempts)
@@ -633,6 +653,7 @@ class GDIL:
                 )
                 continue
             plan_s = time.perf_counter() - t0
+            observer("plan", traj, plan_s)
             # TS-RIL's own split (test doubles' plans have none: all TS-RIL)
             scaling = min(plan_s, getattr(traj, "planning_s", {}).get("time_scaling", 0.0))
             timer.add("time_scaling", scaling)
@@ -665,6 +686,7 @@ class GDIL:
             log.picks.append(
                 PickLog(name, traj, ex, q_wp, tcp_wp, d_wp, reason or "basket", plan_s)
             )
+            observer("pick", log.picks[-1], 0.0)
             if ex.failure in ENDS_TASK:
                 for n in names:
                     outcomes.setdefault(n, ObjectOutcome(n, kinds[n], False, ex.failure))
