@@ -94,11 +94,50 @@ def _floats3(text: str) -> tuple[float, float, float]:
 
 
 def _add_recording_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument(
         "--bag",
-        required=True,
         help="the recording: a ROS 1 .bag (RealSense Viewer's too), a ROS 2 bag directory, "
         "or a .db3 / .mcap file",
+    )
+    src.add_argument(
+        "--depth",
+        metavar="FILE",
+        help="or a depth image: a 16-bit PNG/TIFF (depth units, see --depth-scale), a 32-bit "
+        "float TIFF (m) or a .npy array (integers: depth units, floats: m); needs --intrinsics",
+    )
+    p.add_argument(
+        "--intrinsics",
+        metavar="FILE",
+        help="with --depth: the depth camera's K, as a ROS CameraInfo YAML (camera_calibration "
+        'or a rostopic echo dump), JSON {"K": 3x3, "width": W, "height": H} or a '
+        "text file of the 3 x 3 matrix",
+    )
+    p.add_argument(
+        "--color",
+        metavar="FILE",
+        help="with --depth: a colour image registered to the depth (same size); "
+        "detection.png then draws the objects and grasps on it",
+    )
+    p.add_argument(
+        "--mask",
+        metavar="FILE",
+        help="with --depth: the workspace, an image or .npy of the depth's size "
+        "(non-zero = in the workspace); only its pixels are segmented",
+    )
+    pose = p.add_mutually_exclusive_group()
+    pose.add_argument(
+        "--camera-pose",
+        metavar="FILE",
+        help="with --depth: the camera pose in the robot base frame, ^B T_C (JSON "
+        '{"matrix": 4x4} or {"translation": [...], "rotation": [qx,qy,qz,qw]}, or 16 numbers)',
+    )
+    pose.add_argument(
+        "--table-frame",
+        action="store_true",
+        help="with --depth (the default without --camera-pose): fit the table plane and use "
+        "it as the base frame (z up, origin under the workspace centre); grasps are written "
+        "in it and in the camera frame",
     )
     p.add_argument(
         "--depth-topic",
@@ -122,7 +161,8 @@ def _add_recording_args(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="Q1,...,Q7",
         help="the arm's joint positions (rad) when the bag has no joint states (e.g. a "
-        "RealSense Viewer recording made with the arm at rest)",
+        "RealSense Viewer recording made with the arm at rest); with --depth, default the "
+        "robot's home configuration",
     )
     p.add_argument(
         "--hand-eye",
@@ -148,7 +188,7 @@ def _add_recording_args(p: argparse.ArgumentParser) -> None:
         "--table-height",
         type=inputs.finite,
         default=0.0,
-        help="z of the table top in the base frame, m (default 0)",
+        help="z of the table top in the base frame, m (default 0; 0 in the table frame)",
     )
     p.add_argument(
         "--depth-scale",
@@ -164,11 +204,14 @@ def _add_recording_parsers(sub: Any) -> None:
     """Add the ``detect`` and ``plan`` sub-commands to an argparse sub-parser set."""
     det = sub.add_parser(
         "detect",
-        help="detect grasps on one frame of a recorded ROS bag, write grasps.json + PNG",
+        help="detect grasps on one frame of a recorded ROS bag or a depth image, write "
+        "grasps.json + PNG",
         description="Read one depth frame of a ROS 1 / ROS 2 bag (depth, CameraInfo, joint "
-        "states, tf or a hand-eye transform), segment the objects on the table and run "
-        "manipulability-GMM grasp detection. Writes OUT/grasps.json (base frame: centre, yaw, "
-        "width, height, K, D per object in pick order) and OUT/detection.png.",
+        "states, tf or a hand-eye transform), or a depth image with its intrinsics (--depth, "
+        "--intrinsics; the camera pose from --camera-pose, or the table frame fitted to the "
+        "depth), segment the objects on the table and run manipulability-GMM grasp "
+        "detection. Writes OUT/grasps.json (base frame: centre, yaw, width, height, K, D per "
+        "object in pick order) and OUT/detection.png.",
     )
     _add_recording_args(det)
     plan = sub.add_parser(

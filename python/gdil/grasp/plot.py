@@ -175,3 +175,96 @@ def plot_detection(
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
+
+
+def plot_on_image(
+    result: DetectionResult,
+    path: str | Path,
+    image: np.ndarray,
+    intrinsics,
+    T_base_cam: np.ndarray,
+    *,
+    pixels: list[np.ndarray] | None = None,
+    title: str | None = None,
+    dpi: int = 100,
+) -> Path:
+    """Draw a detection on the camera's colour image (registered to the depth) to a PNG.
+
+    Each object's pixels (``pixels``: flat indices v·W + u per object, e.g.
+    ``Segmentation.pixels``) are tinted in its own colour; the chosen grasp box
+    (thick, at the object's top height) and the jaw closing line are projected
+    into the image with the pinhole ``intrinsics`` from ^B T_C ``T_base_cam``
+    (4, 4), labelled with the pick rank, K and D; an ungraspable object is
+    labelled at its pixels' centre.
+
+    Args:
+        result: the :class:`DetectionResult` (objects in the order of ``pixels``).
+        image: array, shape (H, W, 3), uint8.
+    Returns:
+        The written path.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    img = np.asarray(image)
+    h, w = img.shape[:2]
+    T_cam_base = np.linalg.inv(np.asarray(T_base_cam, dtype=float))
+    cmap = plt.get_cmap("tab10")
+    ranks = {i: r for r, i in enumerate(result.order)}
+    fig = plt.figure(figsize=(w / dpi, h / dpi), dpi=dpi)
+    ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
+    ax.imshow(img)
+    if pixels is not None:
+        tint = np.zeros((h * w, 4))
+        for i, pix in enumerate(pixels):
+            tint[np.asarray(pix, dtype=np.int64)] = (*cmap(i % 10)[:3], 0.5)
+        ax.imshow(tint.reshape(h, w, 4))
+
+    def project(xyz: np.ndarray) -> np.ndarray:
+        p = np.c_[xyz, np.ones(len(xyz))] @ T_cam_base.T
+        return intrinsics.project(p[:, :3])
+
+    for i, o in enumerate(result.objects):
+        colour = cmap(i % 10)
+        if o.grasp is not None:
+            g = o.grasp
+            c = np.vstack([g.box.corners, g.box.corners[:1]])
+            uv = project(np.c_[c, np.full(len(c), g.z_top)])
+            ax.plot(uv[:, 0], uv[:, 1], color=colour, lw=2.5)
+            ax.plot(uv[:, 0], uv[:, 1], color="white", lw=0.8)
+            v = g.box.v_min * 0.5 * g.opening
+            jaw = project(
+                np.array([[g.x - v[0], g.y - v[1], g.z_top], [g.x + v[0], g.y + v[1], g.z_top]])
+            )
+            ax.plot(jaw[:, 0], jaw[:, 1], color="magenta", lw=1.5)
+            ax.annotate(
+                f"#{ranks[i] + 1} K={g.K} D={g.d:.3f}",
+                tuple(uv[:-1].mean(axis=0)),
+                xytext=(6, -8),
+                textcoords="offset points",
+                fontsize=9,
+                color="white",
+                bbox={"boxstyle": "round,pad=0.2", "fc": colour, "ec": "none", "alpha": 0.8},
+            )
+        elif pixels is not None and i < len(pixels) and len(pixels[i]):
+            pix = np.asarray(pixels[i])
+            ax.annotate(
+                "ungraspable",
+                (float(np.mean(pix % w)), float(np.mean(pix // w))),
+                fontsize=9,
+                color="white",
+                ha="center",
+                bbox={"boxstyle": "round,pad=0.2", "fc": "tab:red", "ec": "none", "alpha": 0.8},
+            )
+    ax.set_xlim(-0.5, w - 0.5)
+    ax.set_ylim(h - 0.5, -0.5)
+    ax.axis("off")
+    if title:
+        ax.text(8, 20, title, fontsize=10, color="white", bbox={"fc": "black", "alpha": 0.6})
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path

@@ -4,6 +4,9 @@
   stamped messages; :class:`BagWriter` writes ROS 1 / ROS 2 bags atomically.
 * :mod:`gdil.io.frames`: :func:`read_frames` — depth, CameraInfo, joint states
   and the camera pose (tf or hand–eye) of recorded frames, chosen by time stamp.
+* :mod:`gdil.io.images`: :func:`read_image_frame` — a depth image (16-bit PNG,
+  float TIFF, ``.npy``) with its intrinsics (CameraInfo YAML, JSON, 3 × 3 text),
+  colour, mask and camera pose, or the table frame fitted to it.
 * :mod:`gdil.io.recorded`: :class:`RecordedEnvironment`, a recorded frame behind
   the loop's :class:`gdil.plan.Environment` protocol; detection and TS-RIL
   planning on it (no simulator).
@@ -14,7 +17,8 @@
 from __future__ import annotations
 
 from .bag import Bag, BagError, BagWriter, Message, Topic, open_bag
-from .frames import RecordedFrame, load_hand_eye, read_frame, read_frames
+from .frames import RecordedFrame, load_hand_eye, load_transform, read_frame, read_frames
+from .images import read_color, read_depth, read_image_frame, read_intrinsics, read_mask
 from .recorded import RecordedEnvironment, detect_frame, grasps_json, plan_frame
 from .trajectory import read_trajectory, sample_trajectory, write_trajectory
 
@@ -29,10 +33,16 @@ __all__ = [
     "detect_frame",
     "grasps_json",
     "load_hand_eye",
+    "load_transform",
     "open_bag",
     "plan_frame",
     "read_frame",
+    "read_color",
+    "read_depth",
     "read_frames",
+    "read_image_frame",
+    "read_intrinsics",
+    "read_mask",
     "read_trajectory",
     "sample_trajectory",
     "write_trajectory",

@@ -3,7 +3,9 @@
 The options are defined in :mod:`gdil.cli` (so that ``gdil --help`` loads nothing heavy).
 
 ``gdil detect --bag REC --out DIR`` reads one depth frame (with its CameraInfo,
-the arm's joint states and the camera pose from tf or ``--hand-eye``), runs
+the arm's joint states and the camera pose from tf or ``--hand-eye``; or
+``--depth FILE --intrinsics FILE``, a depth image with its camera model, see
+:mod:`gdil.io.images`), runs
 perception and manipulability–GMM detection, and writes ``DIR/grasps.json``
 (base frame: centre, yaw, width, height, K, D per object, in pick order) and
 ``DIR/detection.png``. ``gdil plan`` does the same, then plans the best-ranked
@@ -29,19 +31,47 @@ from typing import Any
 import numpy as np
 
 from .. import inputs, viz
+from ..errors import CommandLineError
 from ..experiments.factory import build_gdil
-from ..grasp.plot import plot_detection
+from ..grasp.plot import plot_detection, plot_on_image
 from ..perception.segmentation import PerceptionConfig
 from ..plan.loop import GDIL
 from .frames import read_frame
+from .images import read_image_frame
 from .recorded import DEFAULT_PLACE, RecordedEnvironment, detect_frame, grasps_json, plan_frame
 from .trajectory import limit_time_scale, write_trajectory
 
 __all__ = ["run_detect", "run_plan"]
 
 
-def _detect(args: argparse.Namespace, gdil: GDIL | None = None):
-
+def _read(args: argparse.Namespace):
+    """The frame of ``--bag`` or of ``--depth`` (with its intrinsics, colour, mask, pose)."""
+    bag_only = ("hand_eye", "depth_topic", "camera_info_topic", "joint_states_topic")
+    if args.depth is not None:
+        if args.intrinsics is None:
+            raise CommandLineError("--depth needs --intrinsics FILE (the depth camera's K)")
+        given = [f"--{k.replace('_', '-')}" for k in bag_only if getattr(args, k) is not None]
+        if given or args.at:
+            raise CommandLineError(
+                f"{', '.join(given or ['--at'])}: only with --bag (a depth image has no topics, "
+                "stamps or hand-eye camera; give its pose with --camera-pose)"
+            )
+        if args.camera_pose is None and not args.table_frame:
+            args.table_frame = True  # no calibration given: the table is the base frame
+        frame, _ = read_image_frame(
+            args.depth,
+            args.intrinsics,
+            color=args.color,
+            mask=args.mask,
+            camera_pose=args.camera_pose,
+            q=args.q,
+            depth_scale=0.001 if args.depth_scale is None else args.depth_scale,
+        )
+        return frame
+    image_only = ("intrinsics", "color", "mask", "camera_pose")
+    given = [f"--{k.replace('_', '-')}" for k in image_only if getattr(args, k) is not None]
+    if given or args.table_frame:
+        raise CommandLineError(f"{', '.join(given or ['--table-frame'])}: only with --depth")
     hand_eye = args.hand_eye
     if hand_eye is not None:
         inputs.read_text(hand_eye)  # a missing, unreadable or empty file: one line naming it
@@ -56,7 +86,14 @@ def _detect(args: argparse.Namespace, gdil: GDIL | None = None):
         base_frame=args.base_frame,
         depth_scale=args.depth_scale,
     )
-    cfg = PerceptionConfig(table_height=args.table_height)
+    return frame
+
+
+def _detect(args: argparse.Namespace, gdil: GDIL | None = None):
+    frame = _read(args)
+    # the table frame's table is z = 0 by construction
+    height = 0.0 if frame.pose_source == "table_frame" else args.table_height
+    cfg = PerceptionConfig(table_height=height)
     place = getattr(args, "place", None)
     env = RecordedEnvironment(frame, cfg, place=DEFAULT_PLACE if place is None else place)
     return frame, env, detect_frame(env, gdil)
@@ -82,15 +119,45 @@ def _commit(stage: Path, out: Path) -> list[Path]:
 def _write_detection(stage: Path, frame: Any, det: Any) -> None:
 
     (stage / "grasps.json").write_text(json.dumps(grasps_json(det, frame), indent=1) + "\n")
-    title = f"{frame.topics.get('depth', '')} at {frame.time:.3f} s: {len(det.order)} graspable"
-    plot_detection(det, stage / "detection.png", title=title)
+    if frame.source == "image":
+        title = f"{Path(frame.topics['depth']).name}: {len(det.order)} graspable"
+    else:
+        title = f"{frame.topics.get('depth', '')} at {frame.time:.3f} s: {len(det.order)} graspable"
+    if frame.color is None:
+        plot_detection(det, stage / "detection.png", title=title)
+        return
+    obs = det.extras.get("observation")
+    pixels = None if obs is None else obs.segmentation.pixels
+    plot_on_image(
+        det,
+        stage / "detection.png",
+        frame.color,
+        frame.intrinsics,
+        frame.T_base_cam,
+        pixels=pixels,
+        title=title,
+    )
+    plot_detection(det, stage / "detection_plane.png", title=title)
 
 
 def _summary(frame: Any, det: Any) -> list[str]:
     offs = ", ".join(f"{k} {1e3 * v:.1f} ms" for k, v in frame.offsets.items())
+    if frame.source == "image":
+        K = frame.intrinsics
+        where = (
+            "the fitted table frame (grasps in it and in the camera frame; D ranks them for "
+            "the arm 0.55 m behind its origin)"
+            if frame.pose_source == "table_frame"
+            else "--camera-pose"
+        )
+        head = f"frame: {frame.topics['depth']} ({K.width} x {K.height}); base frame: {where}"
+    else:
+        head = (
+            f"frame: {frame.topics['depth']} at {frame.time:.3f} s into the bag "
+            f"(stamp {frame.stamp:.6f}); camera pose from {frame.pose_source}; offsets: {offs}"
+        )
     lines = [
-        f"frame: {frame.topics['depth']} at {frame.time:.3f} s into the bag "
-        f"(stamp {frame.stamp:.6f}); camera pose from {frame.pose_source}; offsets: {offs}",
+        head,
         f"{len(det.objects)} objects, {len(det.order)} graspable (pick order by D_max):",
     ]
     for r, i in enumerate(det.order):

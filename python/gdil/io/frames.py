@@ -49,6 +49,7 @@ __all__ = [
     "read_frame",
     "read_frames",
     "load_hand_eye",
+    "load_transform",
 ]
 
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
@@ -84,6 +85,14 @@ class RecordedFrame:
         camera_frame, base_frame: the tf frame names.
         topics: the topics read, by role (``depth``, ``camera_info``, ``joint_states``).
         distortion_model: the CameraInfo's model (coefficients applied when non-zero).
+        source: ``"bag"``, or ``"image"`` for a frame read from image files
+            (:func:`gdil.io.images.read_image_frame`: no stamps, topics name the files).
+        color: array, shape (H, W, 3), uint8: a colour image registered to the
+            depth (same size), for plots; or None.
+        mask: boolean array, shape (H, W): the workspace; pixels outside it are
+            not segmented (None: every pixel).
+        frames: other frames to give the grasps in, ``{name: ^name T_B (4, 4)}``
+            (e.g. ``"camera"``, ``"table"``; written by :func:`gdil.io.grasps_json`).
     """
 
     depth: np.ndarray
@@ -94,11 +103,15 @@ class RecordedFrame:
     stamp: float
     time: float
     offsets: dict[str, float] = field(default_factory=dict)
-    pose_source: Literal["tf", "hand_eye", "given"] = "tf"
+    pose_source: Literal["tf", "hand_eye", "given", "table_frame"] = "tf"
     camera_frame: str = ""
     base_frame: str = DEFAULT_BASE_FRAME
     topics: dict[str, str] = field(default_factory=dict)
     distortion_model: str = ""
+    source: Literal["bag", "image"] = "bag"
+    color: np.ndarray | None = None
+    mask: np.ndarray | None = None
+    frames: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def valid_fraction(self) -> float:
@@ -115,10 +128,24 @@ def load_hand_eye(path: str | Path) -> np.ndarray:
     Raises:
         BagError: the file is missing, unreadable or not a rigid transform.
     """
+    return load_transform(path, "hand_eye")
+
+
+def load_transform(path: str | Path, what: str = "transform") -> np.ndarray:
+    """A rigid transform (4, 4) from a file, in the formats of :func:`load_hand_eye`.
+
+    ``what`` names the input in the errors (``hand_eye``, ``--camera-pose``).
+
+    Raises:
+        BagError: the file is missing, unreadable or not a rigid transform.
+    """
     p = Path(path)
     if not p.is_file():
-        raise BagError(f"hand_eye: {p} does not exist")
-    text = p.read_text()
+        raise BagError(f"{what}: {p} does not exist")
+    try:
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BagError(f"{what}: {p} cannot be read as text ({exc})") from None
     try:
         if p.suffix.lower() == ".json" or text.lstrip().startswith("{"):
             data = json.loads(text)
@@ -135,12 +162,12 @@ def load_hand_eye(path: str | Path) -> np.ndarray:
             T[: vals.size // 4] = vals.reshape(-1, 4)
             if vals.size not in (12, 16):
                 raise ValueError(f"{vals.size} numbers")
-    except (ValueError, KeyError, TypeError) as exc:
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise BagError(
-            f'hand_eye: {p} is not a transform ({exc}); write JSON {{"matrix": [[...4x4]]}} '
+            f'{what}: {p} is not a transform ({exc}); write JSON {{"matrix": [[...4x4]]}} '
             'or {"translation": [x, y, z], "rotation": [qx, qy, qz, qw]}'
         ) from None
-    return _rigid("hand_eye", T, p)
+    return _rigid(what, T, p)
 
 
 def _rigid(name: str, T: Any, where: object = "") -> np.ndarray:

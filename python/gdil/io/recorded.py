@@ -66,6 +66,8 @@ def table_fraction(frame: RecordedFrame, config: PerceptionConfig) -> float:
     d = frame.depth.astype(np.float64).ravel()
     rx, ry = _rays(K)
     ok = (d > config.min_depth) & (d < config.max_depth)
+    if frame.mask is not None:  # the workspace only
+        ok &= frame.mask.ravel()
     R, t = T[:3, :3], T[:3, 3]
     zb = d[ok] * (rx[ok] * R[2, 0] + ry[ok] * R[2, 1] + R[2, 2]) + t[2]
     if zb.size == 0:
@@ -149,8 +151,9 @@ class RecordedEnvironment:
                     "table; check the camera pose (tf / --hand-eye), --base-frame and "
                     "--table-height"
                 )
+        exclude = None if f.mask is None else ~f.mask
         try:
-            obs = Observation.from_depth(f.depth, f.intrinsics, f.T_base_cam, cfg)
+            obs = Observation.from_depth(f.depth, f.intrinsics, f.T_base_cam, cfg, exclude=exclude)
         except NumericalError as exc:  # the table height could not be estimated
             raise BagError(f"camera pose: the camera sees no table ({exc})") from exc
         if not np.isfinite(obs.table_height):
@@ -295,6 +298,8 @@ def _quat_xyzw(R: np.ndarray) -> list[float]:
 def grasps_json(detection: DetectionResult, frame: RecordedFrame | None = None) -> dict[str, Any]:
     """The detection as a JSON-ready dict: objects in pick order, then the ungraspable ones."""
 
+    others = {} if frame is None else frame.frames
+
     def obj(i: int, o: Any, rank: int | None) -> dict[str, Any]:
         out: dict[str, Any] = {"object": i, "rank": rank, "points": int(len(o.points))}
         if o.grasp is None:
@@ -319,12 +324,27 @@ def grasps_json(detection: DetectionResult, frame: RecordedFrame | None = None) 
                 "orientation_xyzw": _quat_xyzw(g.pose[:3, :3]),
             },
         )
+        if others:  # the same TCP pose in the frame's other frames (camera, table)
+            out["poses"] = {}
+            for name, T in others.items():
+                P = np.asarray(T) @ g.pose
+                out["poses"][name] = {
+                    "position": [float(x) for x in P[:3, 3]],
+                    "orientation_xyzw": _quat_xyzw(P[:3, :3]),
+                }
         return out
 
     ranked = [obj(i, detection.objects[i], r) for r, i in enumerate(detection.order)]
     rest = [obj(i, o, None) for i, o in enumerate(detection.objects) if not o.graspable]
     doc: dict[str, Any] = {"objects": ranked + rest, "q_current": detection.q_current.tolist()}
-    if frame is not None:
+    if frame is not None and frame.source == "image":
+        doc["frame"] = {
+            "base_frame": frame.base_frame,
+            "pose_source": frame.pose_source,
+            "files": frame.topics,
+            "frames": {k: np.asarray(T).tolist() for k, T in others.items()},
+        }
+    elif frame is not None:
         doc["frame"] = {
             "base_frame": frame.base_frame,
             "camera_frame": frame.camera_frame,

@@ -1,4 +1,5 @@
-"""Perception without a simulator: pinhole camera maths and object segmentation (spec §2)."""
+"""Perception without a simulator: pinhole camera maths, object segmentation (spec §2) and
+the table frame of an uncalibrated camera."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from .segmentation import (
     segment_depth,
     voxel_downsample,
 )
+from .table import TableFrame, table_frame
 
 __all__ = [
     "DepthNoise",
@@ -25,6 +27,7 @@ __all__ = [
     "PerceptionConfig",
     "Segmentation",
     "SegmentationScore",
+    "TableFrame",
     "backproject",
     "crop",
     "estimate_table_height",
@@ -33,6 +36,7 @@ __all__ = [
     "fit_plane_ransac",
     "score_segmentation",
     "segment_depth",
+    "table_frame",
     "to_base",
     "voxel_downsample",
 ]
