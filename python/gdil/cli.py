@@ -244,7 +244,7 @@ def _add_recording_parsers(sub: Any) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .experiments.variants import VARIANTS
+    from .experiments.variants import JUDGES, VARIANTS
 
     ap = _Parser(
         prog="gdil",
@@ -311,6 +311,14 @@ def _parser() -> argparse.ArgumentParser:
         type=inputs.names(VARIANTS, "variant"),
         default=list(VARIANTS),
         help=f"comma-separated subset of {','.join(VARIANTS)} (default: all)",
+    )
+    bench.add_argument(
+        "--judge",
+        type=inputs.names(JUDGES, "judge"),
+        default=list(JUDGES),
+        help="who keeps the task's books: truth (the scene's), blind (the robot's own looks "
+        "and gripper readings, scored by the truth), or truth,blind (default: both, their SR "
+        "side by side in the report)",
     )
     bench.add_argument("--out", default="bench-out", help="output folder (default bench-out)")
     bench.add_argument("--demos", default=None, metavar="DIR", help=_DEMOS_HELP)
@@ -436,6 +444,7 @@ def _run(args: argparse.Namespace) -> int:
             address=args.address,
             max_retries=args.max_retries,
             demos=args.demos,
+            judges=args.judge,
         )
         print(text)
         print(f"\nreport: {out / 'report.md'}", file=sys.stderr)

@@ -36,6 +36,13 @@ class TrialResult:
     setting: str = ""  # setting id of a sweep ("" = defaults)
     settings: dict = field(default_factory=dict)  # its dotted config overrides
     host: str = ""  # machine that ran the trial
+    # The loop's judge (issue 24): "truth" (the scene's) or "blind" (gdil.plan.BlindJudge,
+    # scored by the truth: objects are the scene's real ones).
+    judge: str = "truth"
+    false_picks: int = 0  # blind: picks of detections that were no real object
+    blind_objects: int = 0  # blind: objects the blind judge named
+    blind_placed: int = 0  # blind: of those, judged to be in the basket
+    picks: int = 0  # picks executed in the task
 
     @property
     def failure(self) -> str:
@@ -228,8 +235,51 @@ def table_markdown(summaries: Sequence[Summary]) -> str:
     return "\n".join(lines)
 
 
+def blind_markdown(pairs: Sequence[tuple[Summary, Summary, Sequence[TrialResult]]]) -> str:
+    """The blind judge's SR beside the truth judge's, per variant (issue 24).
+
+    ``pairs``: per variant, (summary of the truth-judged trials, summary of the
+    blind-judged ones, the blind-judged trials). Both are scored by the truth:
+    the blind judge only drives the loop, so a false object costs its picks.
+    """
+    lines = [
+        "The loop driven by the blind judge (gdil.plan.BlindJudge: the robot's looks and "
+        "gripper readings), scored by the scene's truth, beside the loop judged by the truth:",
+        "",
+        "| Variant | Trials | SR object, truth judge (%) [95% CI] | SR object, blind judge (%) "
+        "[95% CI] | SR task truth / blind (%) | picks / object (blind) | false picks "
+        "| judged placed / placed (blind) | failures (blind) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---|",
+    ]
+    for truth, blind, trials in pairs:
+        ok = [t for t in trials if not t.error]
+        n_obj = sum(t.n_objects for t in ok)
+        picks = sum(t.picks for t in ok)
+        fails = ", ".join(f"{k}: {v}" for k, v in sorted(blind.failures.items())) or "—"
+
+        def sr(s: Summary) -> str:
+            if not s.n_trials:
+                return "—"
+            lo, hi = s.sr_object_ci
+            return f"{100 * s.sr_object:.1f} [{100 * lo:.0f}–{100 * hi:.0f}]"
+
+        task = (
+            f"{100 * truth.sr_task:.1f} / {100 * blind.sr_task:.1f}"
+            if truth.n_trials
+            else f"— / {100 * blind.sr_task:.1f}"
+        )
+        lines.append(
+            f"| {blind.variant} | {blind.n_trials} | {sr(truth)} | {sr(blind)} | {task} "
+            f"| {picks / n_obj if n_obj else float('nan'):.2f} "
+            f"| {sum(t.false_picks for t in ok)} "
+            f"| {sum(t.blind_placed for t in ok)} / {sum(t.n_success for t in ok)} | {fails} |"
+        )
+    return "\n".join(lines)
+
+
 __all__ = [
     "FAILURE_REASONS",
+    "blind_markdown",
     "ObjectOutcome",
     "Summary",
     "TrialResult",

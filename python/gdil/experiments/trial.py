@@ -6,10 +6,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InvalidInputError
+from ..plan.blind import BlindJudge
 from ..plan.loop import GDIL, TaskLog
 from ..sim import MujocoEnvironment, SceneJudge, random_scene
 from ..sim.builder import Scene
 from .factory import build_gdil
+from .judging import JUDGES, Witness, false_picks, truth_outcomes
 from .metrics import TrialResult, trial_result
 
 __all__ = ["run_on_scene", "run_trial", "trial_scene"]
@@ -29,15 +32,36 @@ def run_on_scene(
     seed: int = 0,
     variant: str = "",
     video: str | Path | None = None,
+    judge: str = "truth",
 ) -> tuple[TrialResult, TaskLog]:
-    """Run ``gdil`` on ``scene`` (a :class:`~gdil.sim.MujocoEnvironment` judged by a
-    :class:`~gdil.sim.SceneJudge`); returns the metrics and the task log.
+    """Run ``gdil`` on ``scene`` (a :class:`~gdil.sim.MujocoEnvironment`); returns the
+    metrics and the task log.
 
+    ``judge``: ``"truth"`` (a :class:`~gdil.sim.SceneJudge` keeps the books) or
+    ``"blind"`` (a :class:`gdil.plan.BlindJudge` drives the loop from the robot's
+    own observations; the truth scores the outcome, :mod:`gdil.experiments.judging`).
     ``video``: also write an MP4 of the trial from the scene's ``view`` camera there.
     """
+    if judge not in JUDGES:
+        raise InvalidInputError(f"judge: must be one of {list(JUDGES)}, got {judge!r}")
     with MujocoEnvironment(scene, robot=gdil.robot, video=video) as env:
-        log = gdil.run(env, SceneJudge(env))
-    return trial_result(log, seed=seed, variant=variant), log
+        truth = SceneJudge(env)
+        if judge == "truth":
+            log = gdil.run(env, truth)
+            result = trial_result(log, seed=seed, variant=variant)
+            result.picks = len(log.picks)
+            return result, log
+        witness = Witness(BlindJudge(env), truth)
+        log = gdil.run(env, witness)
+        result = trial_result(log, seed=seed, variant=variant)
+        result.objects = truth_outcomes(log, witness)
+        result.n_objects = len(result.objects)
+        result.judge = "blind"
+        result.false_picks = false_picks(log, witness)
+        result.blind_objects = len(log.outcomes)
+        result.blind_placed = sum(o.success for o in log.outcomes)
+        result.picks = len(log.picks)
+    return result, log
 
 
 def run_trial(
@@ -48,13 +72,15 @@ def run_trial(
     record: bool = False,
     gdil: GDIL | None = None,
     video: str | Path | None = None,
+    judge: str = "truth",
 ) -> TrialResult | tuple[TrialResult, TaskLog]:
     """One seeded trial: the scene, the number of objects and the planners all follow ``seed``.
 
     ``gdil``: the loop to run (default: :func:`~gdil.experiments.factory.build_gdil`
-    of ``variant``). ``record``: also return the task log.
+    of ``variant``). ``record``: also return the task log. ``judge``: see
+    :func:`run_on_scene`.
     """
     scene = trial_scene(seed, n_objects)
     g = build_gdil(variant) if gdil is None else gdil
-    result, log = run_on_scene(g, scene, seed=seed, variant=variant, video=video)
+    result, log = run_on_scene(g, scene, seed=seed, variant=variant, video=video, judge=judge)
     return (result, log) if record else result

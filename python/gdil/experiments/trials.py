@@ -38,7 +38,8 @@ from typing import Any
 from ..errors import InvalidInputError
 from ..learn.teaching import load_demonstration_set
 from .factory import build_gdil
-from .metrics import TrialResult, summarize, table_markdown
+from .judging import JUDGES
+from .metrics import TrialResult, blind_markdown, summarize, table_markdown
 from .trial import run_trial
 from .variants import VARIANTS
 
@@ -66,6 +67,8 @@ class TrialSpec:
         setting: the setting's id in a sweep ("" = the defaults, ``gdil bench``).
         settings: dotted config overrides of the setting (``{"grasp.f_s": 1.5}``,
             see :mod:`gdil.sweep`); empty = the variant's defaults.
+        judge: who keeps the task's books, ``"truth"`` or ``"blind"``
+            (:func:`gdil.experiments.trial.run_on_scene`).
     """
 
     seed: int
@@ -74,19 +77,23 @@ class TrialSpec:
     max_objects: int = 5
     setting: str = ""
     settings: Mapping[str, Any] = field(default_factory=dict, hash=False, compare=False)
+    judge: str = "truth"
 
     @property
     def key(self) -> str:
-        return trial_key(self.setting, self.variant, self.seed)
+        return trial_key(self.setting, self.variant, self.seed, self.judge)
 
 
-def trial_key(setting: str, variant: str, seed: int) -> str:
-    """The resume key of a trial: ``variant/seed`` (bench) or ``setting/variant/seed``."""
+def trial_key(setting: str, variant: str, seed: int, judge: str = "truth") -> str:
+    """The resume key of a trial: ``variant/seed`` (bench) or ``setting/variant/seed``;
+    a blind-judged trial's variant is ``variant@blind``."""
+    if judge != "truth":
+        variant = f"{variant}@{judge}"
     return f"{setting}/{variant}/{seed}" if setting else f"{variant}/{seed}"
 
 
 def result_key(r: TrialResult) -> str:
-    return trial_key(r.setting, r.variant, r.seed)
+    return trial_key(r.setting, r.variant, r.seed, r.judge)
 
 
 def _failed_row(spec: TrialSpec, error: str, wall_s: float = 0.0) -> dict:
@@ -99,6 +106,7 @@ def _failed_row(spec: TrialSpec, error: str, wall_s: float = 0.0) -> dict:
         settings=dict(spec.settings),
         host=socket.gethostname(),
         wall_s=wall_s,
+        judge=spec.judge,
     )
     return r.to_dict()
 
@@ -117,6 +125,7 @@ def run_spec(spec: TrialSpec) -> dict:
             variant=spec.variant,
             n_objects=(spec.min_objects, spec.max_objects),
             gdil=gdil,
+            judge=spec.judge,
         )
     except Exception as exc:  # noqa: BLE001 - recorded, never lost
         return _failed_row(
@@ -552,6 +561,20 @@ def report(
     """
     if by_setting is None:
         by_setting = any(r.setting for r in results)
+    blind = [r for r in results if r.judge == "blind"]
+    if blind:  # the main table is the truth-judged loop's; the blind judge's SR beside it
+        truth = [r for r in results if r.judge != "blind"]
+        names = list(variants or dict.fromkeys(r.variant for r in results))
+        pairs = [
+            (
+                summarize(v, [r for r in truth if r.variant == v]),
+                summarize(v, [r for r in blind if r.variant == v]),
+                [r for r in blind if r.variant == v],
+            )
+            for v in names
+        ]
+        head = report(truth, variants, by_setting=by_setting) if truth else ""
+        return (head + "\n\n" if head else "") + blind_markdown(pairs)
     if by_setting:
         labs = group_labels(results, True)
         summaries = [
@@ -578,6 +601,7 @@ def bench(
     address: str | None = None,
     max_retries: int = DEFAULT_MAX_RETRIES,
     demos: str | Path | None = None,
+    judges: Sequence[str] = JUDGES,
 ) -> str:
     """Run ``n_trials`` seeded trials of every variant and write ``report.md``.
 
@@ -585,8 +609,13 @@ def bench(
     per-trial rows are in ``out_dir/results.jsonl``). ``demos``: a directory of
     taught demonstrations (``gdil teach --out``) every variant learns from instead
     of the synthetic ones (the ``gdil.demos`` setting; use its own ``out_dir``:
-    the resume key is variant and seed).
+    the resume key is variant and seed). ``judges``: run the loop with the scene's
+    truth keeping the books, with the blind judge (:class:`gdil.plan.BlindJudge`,
+    scored by the truth), or both (the report puts their SR side by side).
     """
+    bad = [j for j in judges if j not in JUDGES]
+    if bad or not judges:
+        raise InvalidInputError(f"judges: unknown {bad}; choose from {list(JUDGES)}")
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
         raise InvalidInputError(f"variants: unknown {unknown}; choose from {list(VARIANTS)}")
@@ -598,9 +627,10 @@ def bench(
         load_demonstration_set(demos)  # a bad directory fails here, not in every trial
         settings["gdil.demos"] = str(Path(demos).resolve())
     specs = [
-        TrialSpec(seed, v, min_objects, max_objects, "", settings)
+        TrialSpec(seed, v, min_objects, max_objects, "", settings, judge)
         for seed in range(first_seed, first_seed + n_trials)
         for v in variants
+        for judge in judges
     ]
     results = run_trials(
         specs,

@@ -15,7 +15,7 @@ from typing import Any
 
 from ..errors import InvalidInputError
 
-__all__ = ["DEFINITIONS", "VARIANTS", "Variant", "variant"]
+__all__ = ["DEFINITIONS", "JUDGES", "VARIANTS", "Variant", "variant"]
 
 
 @dataclass(frozen=True)
@@ -67,6 +67,11 @@ DEFINITIONS: Mapping[str, Variant] = MappingProxyType(
 
 #: The variant names (``gdil bench`` runs them all by default).
 VARIANTS: tuple[str, ...] = tuple(DEFINITIONS)
+
+#: Who keeps a trial's books (``gdil bench --judge``): the scene's truth
+#: (:class:`gdil.sim.SceneJudge`) or the robot's own observations
+#: (:class:`gdil.plan.BlindJudge`, scored by the truth; :mod:`gdil.experiments.judging`).
+JUDGES: tuple[str, ...] = ("truth", "blind")
 
 
 def variant(name: str) -> Variant:

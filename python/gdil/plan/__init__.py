@@ -2,12 +2,23 @@
 
 The loop (:class:`GDIL`) knows the world only through the protocols of
 :mod:`gdil.plan.environment` (:class:`Environment`, :class:`Judge`); nothing
-here imports a simulator.
+here imports a simulator. :class:`BlindJudge` keeps a task's books from the robot's own
+looks and gripper readings, as on a robot (no simulator truth).
 """
 
 from __future__ import annotations
 
-from .environment import LOCATIONS, Environment, ExecutionLog, Frame, Judge, Location, PlaceGuard
+from .blind import BlindJudge, PickEvidence, Track
+from .environment import (
+    LOCATIONS,
+    Environment,
+    ExecutionLog,
+    Frame,
+    GripperReading,
+    Judge,
+    Location,
+    PlaceGuard,
+)
 from .loop import FAILURE_REASONS, GDIL, GDILConfig, ObjectOutcome, PickLog, TaskLog, TrialLog
 from .timing import JointCurve, TimingConfig
 from .trajectory import GripperEvent, JointTrajectory, LimitReport
@@ -18,18 +29,21 @@ __all__ = [
     "FAILURE_REASONS",
     "GDIL",
     "LOCATIONS",
+    "BlindJudge",
     "Environment",
     "ExecutionLog",
     "Frame",
     "GDILConfig",
     "GraspTarget",
     "GripperEvent",
+    "GripperReading",
     "JointCurve",
     "JointTrajectory",
     "LimitReport",
     "Judge",
     "Location",
     "ObjectOutcome",
+    "PickEvidence",
     "PickLog",
     "PlaceGuard",
     "Segment",
@@ -37,6 +51,7 @@ __all__ = [
     "TSRILConfig",
     "TimingConfig",
     "TaskLog",
+    "Track",
     "TrialLog",
     "default_segments",
 ]

@@ -39,6 +39,7 @@ __all__ = [
     "Environment",
     "ExecutionLog",
     "Frame",
+    "GripperReading",
     "Judge",
     "Location",
     "PlaceGuard",
@@ -94,6 +95,31 @@ class PlaceGuard:
     segment: str = "place"
 
 
+@dataclass(frozen=True)
+class GripperReading:
+    """What the gripper measured at one gripper event of an executed trajectory.
+
+    What a real gripper reports (franka_gripper's width; its grasp action's
+    success when the jaws stop short of their goal): the jaw gap just before
+    the event and once it has settled, and the gap the jaws were driven to.
+
+    Attributes:
+        index: the waypoint of the event (``GripperEvent.index``).
+        action: ``"close"`` or ``"open"``.
+        before: the jaw gap just before the event (m): for an ``"open"``, what the
+            jaws held when the arm got to the release.
+        after: the jaw gap once the action settled (m).
+        target: the gap the jaws were driven to (m): jaws that stop more than a
+            few millimetres short of it are blocked by what they hold.
+    """
+
+    index: int
+    action: str
+    before: float
+    after: float
+    target: float
+
+
 @dataclass
 class ExecutionLog:
     """What :meth:`Environment.execute` did, for the metrics and the plots.
@@ -107,6 +133,8 @@ class ExecutionLog:
             parts of a trajectory); NaN = never executed (an early stop).
         failure: why the execution stopped early (``"collision"``,
             ``"physics unstable"``), or None. A guarded stop is no failure.
+        gripper: the :class:`GripperReading` of each gripper event fired, in
+            order (empty when the environment does not measure its jaws).
     """
 
     t: np.ndarray
@@ -115,6 +143,7 @@ class ExecutionLog:
     tcp: np.ndarray
     due: np.ndarray
     failure: str | None = None
+    gripper: tuple[GripperReading, ...] = ()
 
     @property
     def reached(self) -> np.ndarray:
@@ -205,17 +234,26 @@ class Judge(Protocol):
 
     The simulation judges from the true object state
     (:class:`gdil.sim.SceneJudge`); on a robot this is whatever tells a
-    placed object from a dropped one (an operator, a scale, a second look).
+    placed object from a dropped one: :class:`gdil.plan.BlindJudge` judges
+    from what the robot observes (its looks and its gripper).
+
+    A judge that does not know the task's objects beforehand (an open-world
+    judge, ``discovers = True``) names them as it sees them: ``attribute`` may
+    return names that were not among the candidates (a new object), and
+    ``objects()`` grows; the loop then keeps looking until a look shows nothing
+    it can pick. A judge with a ``record_pick(name, detection,
+    trajectory, execution)`` method is told of every executed pick before ``locate``.
     """
 
     def objects(self) -> Mapping[str, str]:
-        """``{name: kind}`` of every object of the task, in task order."""
+        """``{name: kind}`` of every object of the task (known so far), in task order."""
         ...
 
     def attribute(
         self, points: Sequence[np.ndarray], candidates: Sequence[str]
     ) -> list[str | None]:
-        """The name among ``candidates`` of each detected point set, or None (no such object)."""
+        """The name among ``candidates`` of each detected point set, or None (no such
+        object); an open-world judge also names new objects."""
         ...
 
     def locate(self, name: str) -> Location:

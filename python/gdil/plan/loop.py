@@ -465,12 +465,18 @@ class GDIL:
         log.ct_s += time.perf_counter() - t0
         env.move_to(look_q, self.move_duration(env.arm_q(), look_q))
         placed, pile = 0, 0.0
+        discovers = bool(getattr(judge, "discovers", False))  # BlindJudge: names what it sees
         while True:
             remaining = [n for n in names if n not in outcomes]
-            if not remaining:
+            if not remaining and not discovers:
                 break
             det, ct_det = self.detect(env)
             owners = judge.attribute([o.points for o in det.objects], remaining)
+            for n, k in judge.objects().items():  # objects an open-world judge first saw now
+                if n not in kinds:
+                    kinds[n], attempts[n] = k, 0
+                    names.append(n)
+            remaining = [n for n in names if n not in outcomes]
             log.ct_s += ct_det
             if record:
                 log.detections.append(det)
@@ -502,6 +508,9 @@ class GDIL:
             ex = env.execute(traj, guard)
             q_wp, tcp_wp, d_wp = self._executed(traj, ex)
             env.wait(cfg.release_settle)
+            watch = getattr(judge, "record_pick", None)  # a judge that watches picks (blind)
+            if callable(watch):
+                watch(name, obj, traj, ex)
             where = judge.locate(name)
             if where == "basket":
                 reason = ""

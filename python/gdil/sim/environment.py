@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import InvalidInputError
 from ..perception.camera import DepthNoise
 from ..perception.segmentation import Observation, PerceptionConfig
-from ..plan.environment import ExecutionLog, PlaceGuard
+from ..plan.environment import ExecutionLog, GripperReading, PlaceGuard
 from ..plan.trajectory import JointTrajectory
 from ..robot.franka import panda
 from ..robot.model import Robot
@@ -140,10 +140,14 @@ class MujocoEnvironment:
         """Track ``trajectory`` part by part between its gripper events.
 
         Each gripper event closes or opens the jaws and waits
-        :data:`GRIPPER_SETTLE`. With ``guard``, the part that holds the first
-        waypoint of ``guard.segment`` stops as soon as ``guard.held`` touches
-        anything but the fingers (from that waypoint's time on); the release
-        then fires there and the next part starts where the arm stopped.
+        :data:`GRIPPER_SETTLE`; the log's ``gripper`` holds the jaw gap
+        before and after each event and the gap they were driven to. With
+        ``guard``, the part that holds the first waypoint of ``guard.segment``
+        stops as soon as ``guard.held`` touches anything but the fingers (from
+        that waypoint's time on); the release then fires there and the next
+        part starts where the arm stopped. A ``guard.held`` that names no
+        object of the scene (a blind judge's name) guards whatever object both
+        fingers hold when that part starts, as a wrist force sensor would.
         """
         ex, traj = self.executor, trajectory
         logs: list[TrackLog] = []
@@ -153,17 +157,16 @@ class MujocoEnvironment:
         guarded = None if guard is None else traj.segments.get(guard.segment)
         resume = None  # after a guarded stop, the next part starts where the arm is
         failure = None
+        grips: list[GripperReading] = []
         for ev in [*events, None]:
             stop = len(traj.times) - 1 if ev is None else ev.index
             if stop > start:
                 sl = slice(start, stop + 1)
                 t_sl = traj.times[sl] - traj.times[start]
                 place_guard = None
-                if guard is not None and guarded is not None and start < guarded.start <= stop:
-                    place_guard = (
-                        guard.held,
-                        float(traj.times[guarded.start] - traj.times[start]),
-                    )
+                held = None if guard is None else self._held(guard.held)
+                if held is not None and guarded is not None and start < guarded.start <= stop:
+                    place_guard = (held, float(traj.times[guarded.start] - traj.times[start]))
                 t0 = ex.time
                 if self.reference == "curve":
                     # The plan's joint curve (what to_csv exports), at the physics rate.
@@ -184,14 +187,26 @@ class MujocoEnvironment:
                     failure = "physics unstable" if lg.unstable else "collision"
                     break
             if ev is not None:
+                before = ex.gripper_width()
                 if ev.action == "close":
                     ex.close_gripper(ev.width)
                 else:
                     ex.open_gripper()
                 ex.settle(GRIPPER_SETTLE)
+                target = float(ex.data.ctrl[ex.grip])
+                grips.append(
+                    GripperReading(ev.index, ev.action, before, ex.gripper_width(), target)
+                )
             start = stop
         t, q, qd, tcp = _concat(logs, traj.q.shape[1])
-        return ExecutionLog(t, q, qd, tcp, due, failure)
+        return ExecutionLog(t, q, qd, tcp, due, failure, tuple(grips))
+
+    def _held(self, name: str) -> str | None:
+        """``name`` when it is an object of the scene, else the object both fingers hold."""
+        names = self.scene.object_names
+        if name in names:
+            return name
+        return next((n for n in names if self.executor.holding(n)), None)
 
     # ------------------------------------------------------------ lifetime
     def close(self) -> None:
