@@ -191,6 +191,12 @@ class GraspConfig:
             paper grasps at the box centre; W ≤ L_max only bounds the box, so the
             jaw line may sit anywhere along it.
         ik_damping, ik_max_iter, ik_tol_pos, ik_tol_rot: DLS IK (spec A13).
+        singulate: [ADDED, on] an object no grasp box fits whole (a clump the
+            segmentation could not split) is not given up: its part on top is
+            detected instead, the rest of the clump an obstacle for the fingers
+            (:mod:`gdil.grasp.singulation`); the loop picks it and looks again.
+            Objects that are graspable are detected exactly as without it.
+        singulation_layer: the first peeling depth below a clump's top (m).
     """
 
     # box and criteria
@@ -250,6 +256,9 @@ class GraspConfig:
     ik_max_iter: int = 300
     ik_tol_pos: float = 1e-4
     ik_tol_rot: float = 1e-3
+    # clutter
+    singulate: bool = True
+    singulation_layer: float = 0.015
 
     def __post_init__(self) -> None:
         self.validate()
@@ -271,7 +280,7 @@ class GraspConfig:
                 raise InvalidInputError(
                     f"GraspConfig.{name}: must be one of {allowed}, got {getattr(self, name)!r}"
                 )
-        positive = ("f_s", "em_tol", "rcond", "ik_damping")
+        positive = ("f_s", "em_tol", "rcond", "ik_damping", "singulation_layer")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InvalidInputError(f"GraspConfig.{name}: must be > 0")

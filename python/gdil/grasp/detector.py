@@ -30,6 +30,7 @@ from .config import GraspConfig
 from .footprint import fill_holes
 from .geometry import GraspBox, eig_sym2
 from .kloop import GmmFitter, KLoopResult, RetryFitter, run_kloop
+from .singulation import singulation_parts
 
 DEFAULT_L_MAX = 0.08
 
@@ -279,6 +280,15 @@ def _others(planar: list[np.ndarray], i: int, reach: float) -> np.ndarray:
     return np.vstack(rest) if rest else np.zeros((0, 2))
 
 
+def _clumped(obj: ObjectDetection) -> bool:
+    """Not graspable as a whole: no box fits it (the K loop ran), or its grasp's fingers
+    would come down on it or a neighbour."""
+    if obj.grasp is None:
+        return obj.kloop is not None
+    chosen = [c for c in obj.candidates if c.box == obj.grasp.box]
+    return bool(chosen) and not chosen[0].fingers_clear
+
+
 def _attr(obj: Any, name: str, default: Any = None) -> Any:
     v = getattr(obj, name, default)
     return v() if callable(v) else v
@@ -449,6 +459,11 @@ class GraspDetector:
             )
             for i, (key, pts) in enumerate(items)
         )
+        if cfg.singulate:  # a clump not graspable whole: its part on top (grasp.singulation)
+            objs = tuple(
+                self.singulate(o, q0, ee, table_z, _others(planar, i, reach)) if _clumped(o) else o
+                for i, o in enumerate(objs)
+            )
         order = sorted(
             (i for i, o in enumerate(objs) if o.graspable), key=lambda i: (-objs[i].d_max, i)
         )
@@ -638,6 +653,49 @@ class GraspDetector:
         )
         dt = time.perf_counter() - t0
         return ObjectDetection(key, "ok", None, pts, xy, kl, tuple(cands), grasp, tuple(notes), dt)
+
+    def singulate(
+        self,
+        clump: ObjectDetection,
+        q_current: np.ndarray,
+        ee_pose: np.ndarray,
+        table_z: float | None,
+        obstacles: np.ndarray,
+    ) -> ObjectDetection:
+        """The detection of the first graspable part of ``clump``, a detection not
+        graspable as a whole (ungraspable, or only with a finger on it or a neighbour):
+        the parts of :func:`gdil.grasp.singulation.singulation_parts`, the one on top
+        first, each with the rest of the clump an obstacle for the fingers. A part
+        counts when a candidate leaves both fingers clear; ``clump`` itself when none does."""
+        cfg = self.config
+        pts = clump.points
+        parts = singulation_parts(
+            pts, layer=cfg.singulation_layer, min_points=max(cfg.min_points, 30)
+        )
+        # the fingers go down to the grasp height at most this far below a part's top
+        reach = max(cfg.grasp_depth_offset, cfg.max_grasp_depth) + 0.005
+        for k, part in enumerate(parts):
+            rest = np.ones(len(pts), dtype=bool)
+            rest[part] = False
+            # the rest of the clump is in the fingers' way where it rises to their height
+            rest &= pts[:, 2] > np.percentile(pts[part, 2], 99.0) - reach
+            obst = np.vstack([obstacles.reshape(-1, 2), pts[rest, :2]])
+            det = self.detect_object(
+                pts[part],
+                q_current,
+                key=clump.key,
+                ee_pose=ee_pose,
+                table_z=table_z,
+                obstacles=obst,
+            )
+            if det.graspable and det.candidates and any(c.fingers_clear for c in det.candidates):
+                why = clump.reason or "graspable only with a finger blocked"
+                note = (
+                    f"singulation: the clump is {why}; its part {k + 1} of {len(parts)} "
+                    f"on top ({len(part)} of {len(pts)} points) is picked first"
+                )
+                return replace(det, notes=(*det.notes, note), time_s=det.time_s + clump.time_s)
+        return clump
 
     def select(self, cands: Sequence[GraspCandidate]) -> GraspCandidate | None:
         """g_opt among scored candidates (spec §3.6, with the tie-break options).
