@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from scipy import ndimage
 
 from .._validation import as_float_array
 from ..errors import InvalidInputError
@@ -125,11 +126,26 @@ class DepthNoise:
     """D435i-like depth corruption for robustness tests.
 
     Each valid pixel gets Gaussian noise of standard deviation
-    ``sigma * z`` (+ ``sigma_quadratic * z**2``), is quantised to ``quantum``
-    (1 mm, the D435 depth unit) and dropped (set to ``missing``: 0 or NaN) with
-    probability ``dropout``; pixels beside depth edges (jump > ``edge_jump``) are
-    dropped with probability ``edge_dropout``, like the D435's invalid band at
-    object borders.
+    ``sigma * z`` (+ ``sigma_quadratic * z**2``, a stereo camera's disparity
+    noise), is quantised to ``quantum`` (1 mm, the D435 depth unit) and dropped
+    (set to ``missing``: 0 or NaN) with probability ``dropout``; pixels beside
+    depth edges (jump > ``edge_jump``) are dropped with probability
+    ``edge_dropout``, like the D435's invalid band at object borders.
+
+    With the camera's :class:`Intrinsics` (``noise(depth, intrinsics)``), three
+    effects of a real stereo camera can be added (off by default;
+    :meth:`realsense` turns them on):
+
+    - ``shadow``: the stereo baseline (m). The background beside the left edge
+      of a nearer surface is seen by one imager only and has no depth: a band
+      ``fx * shadow * (1/z_far - 1/z_near)`` pixels wide (D435: 50 mm, 2-8 px for
+      objects 4-13 cm tall seen from 0.68 m).
+    - ``flying``: the probability that a pixel on a depth edge takes a depth
+      between the two sides (a mixed pixel floating in the air).
+    - ``tilt``: the standard deviation (rad) of a small rotation of the scene
+      about the optical centre, drawn once per call: a table a little off level
+      in the base frame, or the hand-eye calibration's error. To first order it
+      scales the depth by ``1 + a (v - cy)/fy - b (u - cx)/fx``.
     """
 
     sigma: float = 0.002
@@ -140,13 +156,55 @@ class DepthNoise:
     edge_jump: float = 0.02
     edge_dropout: float = 0.5
     missing: float = 0.0
+    shadow: float = 0.0
+    flying: float = 0.0
+    tilt: float = 0.0
 
     def __post_init__(self) -> None:
         self._rng = np.random.default_rng(self.seed)
 
-    def __call__(self, depth: np.ndarray) -> np.ndarray:
+    @classmethod
+    def realsense(cls, seed: int | None = 0, **overrides) -> DepthNoise:
+        """A D435 at short range: disparity noise 0.08 px RMS over a 50 mm baseline at
+        ~430 px focal length (sigma 0.0037 z^2 m, 1.3 mm at 0.6 m), 1 mm depth
+        units, 0.5 % random holes, half the pixels at depth edges lost, the
+        50 mm stereo shadow, 30 % flying pixels on edges and a 0.5 deg tilt."""
+        kw = dict(
+            sigma=0.0,
+            sigma_quadratic=0.0037,
+            dropout=0.005,
+            edge_jump=0.01,
+            edge_dropout=0.5,
+            shadow=0.05,
+            flying=0.3,
+            tilt=float(np.radians(0.5)),
+        )
+        kw.update(overrides)
+        return cls(seed=seed, **kw)
+
+    def __call__(self, depth: np.ndarray, intrinsics: Intrinsics | None = None) -> np.ndarray:
         d = np.array(depth, dtype=np.float32, copy=True)
         valid = np.isfinite(d) & (d > 0)
+        needs_k = self.shadow > 0 or self.tilt > 0
+        if needs_k and intrinsics is None:
+            raise InvalidInputError(
+                "DepthNoise: shadow and tilt need the camera's intrinsics: call noise(depth, K)"
+            )
+        clean = np.where(valid, d, 0.0).astype(np.float64)
+        edge = _depth_edges(clean, self.edge_jump)
+        if self.tilt > 0 and intrinsics is not None:
+            rx, ry = _rays(intrinsics)
+            a, b = self._rng.normal(0.0, self.tilt, 2)
+            d *= (1.0 + a * ry - b * rx).reshape(d.shape).astype(np.float32)
+        holes = np.zeros(d.shape, dtype=bool)
+        if self.shadow > 0 and intrinsics is not None:
+            holes |= _stereo_shadow(clean, valid, intrinsics.fx * self.shadow)
+        if self.flying > 0:
+            fly = edge & valid & (self._rng.random(d.shape) < self.flying)
+            near = ndimage.minimum_filter(np.where(valid, clean, np.inf), size=3)
+            far = ndimage.maximum_filter(clean, size=3)
+            t = self._rng.uniform(0.2, 0.8, int(fly.sum()))
+            d[fly] = (near[fly] + t * (far[fly] - near[fly])).astype(np.float32)
         z = d[valid].astype(np.float64)
         std = self.sigma * z + self.sigma_quadratic * z * z
         z = z + self._rng.standard_normal(z.size) * std
@@ -155,17 +213,38 @@ class DepthNoise:
         d[valid] = z
         drop = self._rng.random(d.shape) < self.dropout
         if self.edge_dropout > 0:
-            dd = np.where(np.isfinite(depth), depth, 0.0)
-            edge = np.zeros(d.shape, dtype=bool)
-            gx = np.abs(np.diff(dd, axis=1)) > self.edge_jump
-            gy = np.abs(np.diff(dd, axis=0)) > self.edge_jump
-            edge[:, 1:] |= gx
-            edge[:, :-1] |= gx
-            edge[1:, :] |= gy
-            edge[:-1, :] |= gy
             drop |= edge & (self._rng.random(d.shape) < self.edge_dropout)
-        d[drop | ~valid] = self.missing
+        d[drop | holes | ~valid] = self.missing
         return d
+
+
+def _depth_edges(depth: np.ndarray, jump: float) -> np.ndarray:
+    """Pixels (H, W) on either side of a jump larger than ``jump`` between 4-neighbours."""
+    edge = np.zeros(depth.shape, dtype=bool)
+    gx = np.abs(np.diff(depth, axis=1)) > jump
+    gy = np.abs(np.diff(depth, axis=0)) > jump
+    edge[:, 1:] |= gx
+    edge[:, :-1] |= gx
+    edge[1:, :] |= gy
+    edge[:-1, :] |= gy
+    return edge
+
+
+def _stereo_shadow(depth: np.ndarray, valid: np.ndarray, fb: float) -> np.ndarray:
+    """The pixels left of a nearer surface's left edge that one imager of a stereo
+    pair (focal length x baseline ``fb``, px m) cannot see."""
+    out = np.zeros(depth.shape, dtype=bool)
+    left, right = depth[:, :-1], depth[:, 1:]
+    step = valid[:, :-1] & valid[:, 1:] & (right < left)
+    width = np.where(
+        step, fb * (1.0 / np.where(step, right, 1.0) - 1.0 / np.where(step, left, 1.0)), 0.0
+    )
+    width = np.rint(width).astype(np.int64)
+    for k in range(1, int(width.max(initial=0)) + 1):
+        # the band of k pixels left of the edge between columns u and u + 1
+        band = width[:, k - 1 :] >= k
+        out[:, : band.shape[1]] |= band
+    return out
 
 
 __all__ = ["DepthNoise", "Intrinsics", "backproject", "to_base"]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from ..geometry import min_jerk
 from .builder import (
+    ALL_KINDS,
     OVERHEAD,
     PLACEMENT_REGION,
     TABLE_HEIGHT,
@@ -21,8 +22,11 @@ from .builder import (
     random_objects,
     random_scene,
 )
+from .clutter import ClutterConfig, clutter_scene, settle, touching_pairs
 from .environment import MujocoEnvironment
 from .execution import Executor, TrackLog
+from .fixtures import Bin, Mount, Wall
+from .household import HOUSEHOLD_KINDS, book, bottle, bowl, can, cereal_box, make_household, mug
 from .ik import IkResult, SiteIK, cartesian_segment, top_down
 from .judge import MATCH_RADIUS, SceneJudge
 from .look import LOOK_HEIGHT, coverage, look_pose, look_target
@@ -45,6 +49,22 @@ from .objects import (
 from .panda import GRIP_MAX, HOME, KV_RATIO
 
 __all__ = [
+    "ALL_KINDS",
+    "Bin",
+    "ClutterConfig",
+    "HOUSEHOLD_KINDS",
+    "Mount",
+    "Wall",
+    "book",
+    "bottle",
+    "bowl",
+    "can",
+    "cereal_box",
+    "clutter_scene",
+    "make_household",
+    "mug",
+    "settle",
+    "touching_pairs",
     "GRASPABLE_WIDTH",
     "GRIP_MAX",
     "HOME",

@@ -17,6 +17,8 @@ import numpy as np
 
 from ..errors import InvalidInputError
 from . import panda as _panda
+from .fixtures import Fixture, add_box, add_fixture, add_open_box
+from .household import HOUSEHOLD_KINDS, make_household
 from .objects import KINDS, PALETTE, ObjectSpec, footprint_distance, make_object
 
 #: Height of the table top in the base frame (m).
@@ -156,6 +158,8 @@ class Scene:
         true_poses: object name -> 4x4 pose at build time (base frame).
         table, basket: geometry of the table and basket.
         home: the arm configuration of the initial state.
+        fixtures: the static structures on the table (:mod:`gdil.sim.fixtures`:
+            bins, walls, mounts); never objects.
     """
 
     model: mujoco.MjModel
@@ -176,6 +180,7 @@ class Scene:
     basket: Basket
     home: np.ndarray
     view_camera: str = VIEW_CAMERA
+    fixtures: tuple[Fixture, ...] = ()
     _qpos0: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     _ctrl0: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
 
@@ -183,6 +188,11 @@ class Scene:
     def object_names(self) -> tuple[str, ...]:
         """Body names of the objects, in :attr:`objects` order."""
         return tuple(o.name for o in self.objects)
+
+    @property
+    def fixture_names(self) -> tuple[str, ...]:
+        """Body names of the fixtures (bins, walls, mounts)."""
+        return tuple(f.name for f in self.fixtures)
 
     @property
     def arm_qpos_adr(self) -> np.ndarray:
@@ -214,15 +224,35 @@ class Scene:
         mujoco.mj_forward(self.model, self.data)
 
 
-def _add_box(body, name, half, pos, rgba, contact=True):
-    g = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=half, pos=pos, rgba=rgba)
-    if contact:
-        _panda.apply_contact(g)
-    return g
-
-
 def _yaw_quat(yaw: float) -> list[float]:
     return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+
+
+def _body_quat(obj: ObjectSpec, T: np.ndarray) -> list[float]:
+    if not obj.pitch:
+        return _yaw_quat(obj.yaw)
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, T[:3, :3].ravel())
+    return q.tolist()
+
+
+def _add_mesh_geom(spec, body, name: str, g, rgba, mass: float):
+    """A mesh geom; the mesh's vertices are given in the geom frame (at ``g.pos``).
+
+    MuJoCo moves a mesh to its inertial frame and offsets the geom by the same
+    transform, so the mesh is drawn (and collides, as its convex hull) where its
+    vertices say."""
+    mesh = spec.add_mesh(name=f"{name}_mesh")
+    mesh.uservert = np.asarray(g.mesh.vertices, dtype=float).ravel().tolist()
+    mesh.userface = np.asarray(g.mesh.faces, dtype=np.int64).ravel().tolist()
+    return body.add_geom(
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname=mesh.name,
+        pos=g.pos,
+        rgba=rgba,
+        mass=mass,
+    )
 
 
 _GEOM_TYPES = {
@@ -240,6 +270,7 @@ def build_scene(
     table: Table = Table(),
     basket: Basket = Basket(),
     home=None,
+    fixtures=(),
 ) -> Scene:
     """Build and compile the world: Panda, table, basket, cameras and ``objects``.
 
@@ -249,15 +280,23 @@ def build_scene(
         overhead: also add the fixed overhead camera :data:`OVERHEAD`.
         table, basket: geometry.
         home: initial arm configuration (7,); default :data:`gdil.scene.HOME`.
+        fixtures: static structures (:class:`gdil.sim.fixtures.Bin`, ``Wall``,
+            ``Mount``), unique names.
 
     Returns:
         The :class:`Scene`, with ``data`` at the initial state (arm at ``home``, its
         servos holding it, gripper open, objects at rest on the table).
     """
     objects = tuple(objects)
+    fixtures = tuple(fixtures)
     names = [o.name for o in objects]
     if len(set(names)) != len(names):
         raise InvalidInputError("objects: names must be unique")
+    taken = {"table", "floor", "basket", "world", *names}
+    for f in fixtures:
+        if f.name in taken:
+            raise InvalidInputError(f"fixtures: the name {f.name!r} is taken")
+        taken.add(f.name)
     home = _panda.HOME.copy() if home is None else np.asarray(home, dtype=float).copy()
     if home.shape != (7,):
         raise InvalidInputError(f"home must have shape (7,), got {home.shape}")
@@ -280,7 +319,7 @@ def build_scene(
         rgba=(0.5, 0.55, 0.6, 1.0),
     )
     half_h = (table.height - floor_z) / 2
-    _add_box(
+    add_box(
         world,
         "table",
         (table.size[0] / 2, table.size[1] / 2, half_h),
@@ -289,18 +328,21 @@ def build_scene(
     )
 
     bk = spec.worldbody.add_body(name="basket", pos=(basket.center[0], basket.center[1], 0.0))
-    t = basket.wall_thickness
     ix, iy = basket.inner_size[0] / 2, basket.inner_size[1] / 2
     blue = (0.15, 0.3, 0.8, 1.0)
-    _add_box(bk, "basket_floor", (ix + t, iy + t, 0.005), (0, 0, basket.floor_z - 0.005), blue)
-    wz = basket.floor_z + basket.wall_height / 2
-    hw = basket.wall_height / 2
-    _add_box(bk, "basket_wall_xn", (t / 2, iy + t, hw), (-ix - t / 2, 0, wz), blue)
-    _add_box(bk, "basket_wall_xp", (t / 2, iy + t, hw), (ix + t / 2, 0, wz), blue)
-    _add_box(bk, "basket_wall_yn", (ix, t / 2, hw), (0, -iy - t / 2, wz), blue)
-    _add_box(bk, "basket_wall_yp", (ix, t / 2, hw), (0, iy + t / 2, wz), blue)
+    add_open_box(
+        bk,
+        "basket",
+        basket.inner_size,
+        basket.floor_z,
+        basket.wall_height,
+        basket.wall_thickness,
+        blue,
+    )
+    for f in fixtures:
+        add_fixture(world, f, table.height, floor_z)
     stand_h = (basket.floor_z - 0.01 - floor_z) / 2
-    _add_box(
+    add_box(
         bk,
         "basket_stand",
         (ix, iy, stand_h),
@@ -331,19 +373,24 @@ def build_scene(
     for i, obj in enumerate(objects):
         T = obj.pose(table.height)
         poses[obj.name] = T
-        body = world.add_body(name=obj.name, pos=T[:3, 3], quat=_yaw_quat(obj.yaw))
+        body = world.add_body(name=obj.name, pos=T[:3, 3], quat=_body_quat(obj, T))
         body.add_freejoint(name=f"{obj.name}_free")
         vol = sum(g.volume for g in obj.geoms)
         rgba = obj.rgba if obj.rgba is not None else PALETTE[i % len(PALETTE)]
         for k, g in enumerate(obj.geoms):
-            geom = body.add_geom(
-                name=f"{obj.name}_g{k}",
-                type=_GEOM_TYPES[g.type],
-                size=g.mujoco_size(),
-                pos=g.pos,
-                rgba=rgba,
-                mass=obj.mass * g.volume / vol,
-            )
+            name = f"{obj.name}_g{k}"
+            mass = obj.mass * g.volume / vol
+            if g.type == "mesh":
+                geom = _add_mesh_geom(spec, body, name, g, rgba, mass)
+            else:
+                geom = body.add_geom(
+                    name=name,
+                    type=_GEOM_TYPES[g.type],
+                    size=g.mujoco_size(),
+                    pos=g.pos,
+                    rgba=rgba,
+                    mass=mass,
+                )
             _panda.apply_contact(geom)
 
     model = spec.compile()
@@ -366,6 +413,7 @@ def build_scene(
         table=table,
         basket=basket,
         home=home,
+        fixtures=fixtures,
     )
     qpos = data.qpos.copy()
     qpos[scene.arm_qpos_adr] = home
@@ -377,6 +425,29 @@ def build_scene(
     scene._qpos0, scene._ctrl0 = qpos, ctrl
     scene.reset()
     return scene
+
+
+#: Every object kind: the primitives and composites of :mod:`gdil.sim.objects` and the
+#: household objects of :mod:`gdil.sim.household`.
+ALL_KINDS = KINDS + HOUSEHOLD_KINDS
+
+
+def check_kinds(kinds) -> tuple[str, ...]:
+    """``kinds`` as a tuple, each one of :data:`ALL_KINDS` (else InvalidInputError)."""
+    kinds = tuple(kinds)
+    for k in kinds:
+        if k not in ALL_KINDS:
+            raise InvalidInputError(f"kinds: unknown kind {k!r}; expected some of {ALL_KINDS}")
+    if not kinds:
+        raise InvalidInputError("kinds: empty")
+    return kinds
+
+
+def any_object(kind: str, name: str, rng: np.random.Generator, **kw) -> ObjectSpec:
+    """A random object of any kind of :data:`ALL_KINDS` (sizes sampled from ``rng``)."""
+    if kind in HOUSEHOLD_KINDS:
+        return make_household(kind, name, rng, **kw)
+    return make_object(kind, name, rng, **kw)
 
 
 def random_objects(
@@ -396,10 +467,7 @@ def random_objects(
     """
     if not 1 <= int(n_objects) <= 6:
         raise InvalidInputError(f"n_objects must be in 1..6, got {n_objects}")
-    kinds = tuple(KINDS if kinds is None else kinds)
-    for k in kinds:
-        if k not in KINDS:
-            raise InvalidInputError(f"kinds: unknown kind {k!r}; expected some of {KINDS}")
+    kinds = check_kinds(KINDS if kinds is None else kinds)
     rng = np.random.default_rng(seed)
     (x0, x1), (y0, y1) = region
     placed: list[ObjectSpec] = []
@@ -407,7 +475,7 @@ def random_objects(
     while len(placed) < n_objects:
         i = len(placed)
         kind = kinds[int(rng.integers(len(kinds)))]
-        obj = make_object(kind, f"obj{i}_{kind}", rng, rgba=PALETTE[i % len(PALETTE)])
+        obj = any_object(kind, f"obj{i}_{kind}", rng, rgba=PALETTE[i % len(PALETTE)])
         for _ in range(60):
             tries += 1
             cand = obj.at(

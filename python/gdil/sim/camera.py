@@ -43,7 +43,7 @@ import numpy as np
 
 from ..errors import InvalidInputError
 from ..grasp import DetectionResult, GraspDetector
-from ..perception.camera import Intrinsics
+from ..perception.camera import DepthNoise, Intrinsics
 from ..perception.segmentation import Observation, PerceptionConfig
 from .arm import ArmNotFoundError, find_arm, unwrap
 from .gl import ensure_headless_gl, new_renderer
@@ -362,7 +362,9 @@ def observe(
         geoms = render_geoms(model, data, camera, renderer)
         robot_geom = arm.geom_mask(model)
         robot = (geoms >= 0) & robot_geom[np.maximum(geoms, 0)]
-    if noise is not None:
+    if isinstance(noise, DepthNoise):
+        depth = noise(depth, K)  # the stereo shadow and the tilt need the intrinsics
+    elif noise is not None:
         depth = noise(depth)
     if base is None and arm is not None:
         base = arm.base

@@ -1,10 +1,13 @@
-"""Tabletop objects: boxes, cylinders, spheres, long bars and composite parts.
+"""Tabletop objects: boxes, cylinders, spheres, long bars, composite parts and meshes.
 
-Every object is one rigid body with a free joint and one or more primitive geoms.
+Every object is one rigid body with a free joint and one or more geoms.
 Its body frame is the *object frame*: origin at the centre of the bounding box
-of its geoms, z up, yaw ``yaw`` about the table normal. Composite parts (L-, T-
+of its geoms, z up, yaw ``yaw`` about the table normal (then ``pitch`` about the
+turned y axis for a leaning object). Composite parts (L-, T-
 and U-shapes) are several boxes in one body, so they move as one piece but the
 grasp detector sees an irregular footprint (needs K >= 2 GMM components).
+Household objects (:mod:`gdil.sim.household`: mugs, bottles, bowls, cans,
+cereal boxes, books) use procedural triangle meshes (:mod:`gdil.sim.meshes`).
 
 All sizes are in metres and are *full* extents (not MuJoCo half-sizes).
 """
@@ -12,9 +15,12 @@ All sizes are in metres and are *full* extents (not MuJoCo half-sizes).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.spatial import ConvexHull
+
+from .meshes import Mesh
 
 #: Object kinds understood by :func:`make_object` and :func:`gdil.scene.random_scene`.
 KINDS = ("box", "cylinder", "sphere", "bar", "L", "T", "U")
@@ -29,19 +35,62 @@ class GeomSpec:
     """One primitive of an object, in the object frame.
 
     Attributes:
-        type: ``"box"``, ``"cylinder"`` or ``"sphere"``.
+        type: ``"box"``, ``"cylinder"``, ``"sphere"`` or ``"mesh"``.
         size: full extents: box (sx, sy, sz); cylinder (2r, 2r, h) with its axis
-            along z; sphere (2r, 2r, 2r).
-        pos: centre in the object frame (m).
+            along z; sphere (2r, 2r, 2r); mesh: its bounding box.
+        pos: centre in the object frame (m) (a mesh: its bounding box's centre).
+        mesh: the triangle mesh of a ``"mesh"`` geom, its vertices relative to ``pos``.
     """
 
     type: str
     size: tuple[float, float, float]
     pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    mesh: Mesh | None = field(default=None, compare=False, repr=False)
+
+    @classmethod
+    def from_mesh(cls, mesh: Mesh, offset=(0.0, 0.0, 0.0)) -> GeomSpec:
+        """A mesh geom; ``offset`` moves the mesh's own frame in the object frame."""
+        lo, hi = mesh.lower, mesh.upper
+        c = (lo + hi) / 2
+        pos = tuple(float(v) for v in c + np.asarray(offset, dtype=float))
+        return cls("mesh", tuple(float(v) for v in hi - lo), pos, mesh.translated(-c))
+
+    def corners(self, n_circle: int = 16) -> np.ndarray:
+        """Points (k, 3) in the object frame whose convex hull holds the geom
+        (round sides by circumscribed ``n_circle``-gons)."""
+        sx, sy, sz = self.size
+        if self.type == "mesh" and self.mesh is not None:
+            local = self.mesh.vertices
+        elif self.type == "box":
+            local = (
+                np.array([[x, y, z] for x in (-sx, sx) for y in (-sy, sy) for z in (-sz, sz)]) / 2
+            )
+        else:
+            r = sx / 2 / math.cos(math.pi / n_circle)
+            a = np.arange(n_circle) * 2 * math.pi / n_circle
+            ring = r * np.c_[np.cos(a), np.sin(a)]
+            if self.type == "sphere":  # circles about every axis
+                z0 = np.zeros(n_circle)
+                local = np.vstack(
+                    [np.c_[ring, z0], np.c_[ring[:, :1], z0, ring[:, 1:]], np.c_[z0, ring]]
+                )
+            else:
+                local = np.vstack([np.c_[ring, np.full(n_circle, h)] for h in (-sz / 2, sz / 2)])
+        return local + np.asarray(self.pos)
+
+    def outline(self) -> np.ndarray:
+        """The upright geom's footprint (k, 2) in the object frame (a mesh: its hull)."""
+        if self.mesh is None:
+            return convex_hull(self.corners()[:, :2])
+        if "_outline" not in self.__dict__:  # cached: the hull of a mesh is slow to redo
+            object.__setattr__(self, "_outline", convex_hull(self.corners()[:, :2]))
+        return self.__dict__["_outline"]
 
     @property
     def volume(self) -> float:
         sx, sy, sz = self.size
+        if self.type == "mesh" and self.mesh is not None:
+            return self.mesh.volume
         if self.type == "box":
             return sx * sy * sz
         if self.type == "cylinder":
@@ -99,6 +148,8 @@ class ObjectSpec:
         rgba: colour.
         z: height of the object-frame origin; ``None`` = resting on the table
             (half the object's height above the table top).
+        pitch: tilt (rad) about the object's y axis after the yaw (a leaning
+            object); 0 = upright.
     """
 
     name: str
@@ -110,25 +161,41 @@ class ObjectSpec:
     mass: float = 0.1
     rgba: tuple[float, float, float, float] = (0.8, 0.3, 0.2, 1.0)
     z: float | None = None
+    pitch: float = 0.0
+
+    def rotation(self) -> np.ndarray:
+        """Orientation (3, 3) of the object frame: Rz(yaw) Ry(pitch)."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        if self.pitch:
+            cp, sp = math.cos(self.pitch), math.sin(self.pitch)
+            R = R @ np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+        return R
+
+    def _z_range(self) -> tuple[float, float]:
+        """Lowest and highest z of the geoms in the object frame turned by the pitch."""
+        if not self.pitch:
+            lo = min(g.pos[2] - g.size[2] / 2 for g in self.geoms)
+            hi = max(g.pos[2] + g.size[2] / 2 for g in self.geoms)
+            return lo, hi
+        z = np.concatenate([g.corners() @ self.rotation()[2] for g in self.geoms])
+        return float(z.min()), float(z.max())
 
     @property
     def height(self) -> float:
-        """Full height of the object (m)."""
-        lo = min(g.pos[2] - g.size[2] / 2 for g in self.geoms)
-        hi = max(g.pos[2] + g.size[2] / 2 for g in self.geoms)
+        """Full height of the object (m), as it stands (leaning: its tilted extent)."""
+        lo, hi = self._z_range()
         return hi - lo
 
     def resting_z(self, table_height: float = 0.0) -> float:
         """z of the object-frame origin when resting on a table at ``table_height``."""
-        lo = min(g.pos[2] - g.size[2] / 2 for g in self.geoms)
-        return table_height - lo
+        return table_height - self._z_range()[0]
 
     def pose(self, table_height: float = 0.0) -> np.ndarray:
         """The 4x4 pose of the object frame in the base frame as specified."""
         z = self.resting_z(table_height) if self.z is None else self.z
-        c, s = math.cos(self.yaw), math.sin(self.yaw)
         T = np.eye(4)
-        T[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+        T[:3, :3] = self.rotation()
         T[:3, 3] = (self.x, self.y, z)
         return T
 
@@ -145,6 +212,13 @@ class ObjectSpec:
         R, t = T[:2, :2], T[:2, 3]
         polys = []
         for g in self.geoms:
+            if self.pitch:  # the hull of the turned geom's corners
+                pts = g.corners(n_circle) @ T[:3, :3].T
+                polys.append(convex_hull(pts[:, :2]) + t)
+                continue
+            if g.type == "mesh":
+                polys.append(g.outline() @ R.T + t)
+                continue
             if g.type == "box":
                 hx, hy = g.size[0] / 2, g.size[1] / 2
                 local = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
@@ -224,9 +298,7 @@ def _centred(parts: list[GeomSpec]) -> tuple[GeomSpec, ...]:
     lo = np.min([np.subtract(p.pos, np.divide(p.size, 2)) for p in parts], axis=0)
     hi = np.max([np.add(p.pos, np.divide(p.size, 2)) for p in parts], axis=0)
     c = (lo + hi) / 2
-    return tuple(
-        GeomSpec(p.type, p.size, tuple(float(v) for v in np.subtract(p.pos, c))) for p in parts
-    )
+    return tuple(replace(p, pos=tuple(float(v) for v in np.subtract(p.pos, c))) for p in parts)
 
 
 def l_shape(name: str, arm: float = 0.12, width: float = 0.03, height: float = 0.03, **kw):
@@ -300,6 +372,12 @@ def make_object(kind: str, name: str, rng: np.random.Generator, **kw) -> ObjectS
     raise ValueError(f"unknown object kind {kind!r}; expected one of {KINDS}")
 
 
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Convex hull (k, 2) of 2-D points, counter-clockwise (scipy's Qhull)."""
+    p = np.asarray(points, dtype=float)
+    return p[ConvexHull(p).vertices]
+
+
 def polygon_distance(a: np.ndarray, b: np.ndarray) -> float:
     """Distance between two convex polygons (0 when they overlap)."""
     if _overlap(a, b):
@@ -341,6 +419,7 @@ __all__ = [
     "Part",
     "bar",
     "box",
+    "convex_hull",
     "cylinder",
     "footprint_distance",
     "l_shape",
