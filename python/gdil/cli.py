@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from . import inputs
-from .errors import GdilError, InputFileError, InvalidInputError
+from .errors import CommandLineError, GdilError, InputFileError, InvalidInputError
 
 #: Exit statuses: bad input (as argparse) and interrupted (128 + SIGINT).
 EXIT_USAGE = 2
@@ -33,15 +33,19 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _objects(text: str) -> tuple[int, int]:
+def _objects(text: str, most: int = 6) -> tuple[int, int]:
     lo, _, hi = text.partition("-")
     try:
         a, b = int(lo), int(hi or lo)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f"expected N or LO-HI, got {text!r}") from exc
-    if not 1 <= a <= b <= 6:
-        raise argparse.ArgumentTypeError("object counts must satisfy 1 <= LO <= HI <= 6")
+    if not 1 <= a <= b <= most:
+        raise argparse.ArgumentTypeError(f"object counts must satisfy 1 <= LO <= HI <= {most}")
     return a, b
+
+
+def _clutter_objects(text: str) -> tuple[int, int]:
+    return _objects(text, most=10)  # clutter draws up to 10; the tabletop is checked later
 
 
 _DEMOS_HELP = (
@@ -244,7 +248,7 @@ def _add_recording_parsers(sub: Any) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .experiments.variants import JUDGES, VARIANTS
+    from .experiments.variants import JUDGES, SCENES, VARIANTS
 
     ap = _Parser(
         prog="gdil",
@@ -304,7 +308,17 @@ def _parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--first-seed", type=inputs.seed, default=0, help="first seed (default 0)")
     bench.add_argument(
-        "--objects", type=_objects, default=(3, 5), help="objects per scene, N or LO-HI (3-5)"
+        "--objects",
+        type=_clutter_objects,
+        default=None,
+        help="objects per scene, N or LO-HI (default 3-5 on the tabletop, 4-8 in clutter)",
+    )
+    bench.add_argument(
+        "--scenes",
+        choices=SCENES,
+        default="tabletop",
+        help="tabletop (objects standing apart, default) or clutter (touching and leaning "
+        "objects, a bin, a wall, a mount; RealSense-like depth noise)",
     )
     bench.add_argument(
         "--variants",
@@ -429,6 +443,13 @@ def _run(args: argparse.Namespace) -> int:
         from .experiments.trials import bench
 
         inputs.check_seed_range(args.first_seed, args.trials, "--first-seed/--trials")
+        if args.objects is None:
+            args.objects = (4, 8) if args.scenes == "clutter" else (3, 5)
+        elif args.scenes == "tabletop" and args.objects[1] > 6:
+            raise CommandLineError(
+                f"--objects: the tabletop holds at most 6 objects, got {args.objects[1]} "
+                "(--scenes clutter draws up to 10)"
+            )
         out = inputs.output_dir(args.out)
         args.results_path = out / "results.jsonl"
         text = bench(
@@ -445,6 +466,7 @@ def _run(args: argparse.Namespace) -> int:
             max_retries=args.max_retries,
             demos=args.demos,
             judges=args.judge,
+            scenes=args.scenes,
         )
         print(text)
         print(f"\nreport: {out / 'report.md'}", file=sys.stderr)

@@ -181,3 +181,13 @@ def test_the_place_look_tells_basket_from_outside():
     judge.attribute([np.tile([0.7, 0.1, 0.02], (10, 1))], [])
     judge.record_pick("object 3", None, traj, ex)  # the same view again: nothing new arrived
     assert judge.locate("object 3") == "outside"
+
+
+def test_an_object_a_failed_pick_pushed_keeps_its_name_and_attempts():
+    items = {
+        "pushed": Item(0.5, 0.1, d=0.9, fates=["table"] * 9, moves_to=(0.58, 0.12)),
+        "real": Item(0.4, -0.1, d=0.3),
+    }
+    log, world, judge = _run_blind(items, GDILConfig(max_attempts=2))
+    assert world.picked.count("pushed") == 2  # 8 cm away after the first: still itself
+    assert len(judge.tracks) == 2 and world.where["real"] == "basket"

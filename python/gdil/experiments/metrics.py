@@ -43,6 +43,7 @@ class TrialResult:
     blind_objects: int = 0  # blind: objects the blind judge named
     blind_placed: int = 0  # blind: of those, judged to be in the basket
     picks: int = 0  # picks executed in the task
+    scenes: str = "tabletop"  # "tabletop" or "clutter" (gdil.experiments.trial.trial_scene)
 
     @property
     def failure(self) -> str:

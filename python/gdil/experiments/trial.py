@@ -7,22 +7,40 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidInputError
+from ..perception.camera import DepthNoise
 from ..plan.blind import BlindJudge
 from ..plan.loop import GDIL, TaskLog
 from ..sim import MujocoEnvironment, SceneJudge, random_scene
 from ..sim.builder import Scene
+from ..sim.clutter import ClutterConfig, clutter_scene
 from .factory import build_gdil
-from .judging import JUDGES, Witness, false_picks, truth_outcomes
+from .judging import Witness, false_picks, truth_outcomes
 from .metrics import TrialResult, trial_result
+from .variants import JUDGES, SCENES
 
-__all__ = ["run_on_scene", "run_trial", "trial_scene"]
+__all__ = ["run_on_scene", "run_trial", "trial_noise", "trial_scene"]
 
 
-def trial_scene(seed: int, n_objects: int | tuple[int, int] = (3, 5)) -> Scene:
-    """The scene of trial ``seed``: its object count (within ``n_objects``) follows the seed."""
+def trial_scene(
+    seed: int, n_objects: int | tuple[int, int] = (3, 5), scenes: str = "tabletop"
+) -> Scene:
+    """The scene of trial ``seed``: its object count (within ``n_objects``) follows the seed.
+
+    ``scenes``: ``"tabletop"`` (objects standing apart, :func:`gdil.sim.random_scene`) or
+    ``"clutter"`` (touching and leaning objects, fixtures: :func:`gdil.sim.clutter_scene`).
+    """
     lo, hi = (n_objects, n_objects) if isinstance(n_objects, int) else n_objects
+    if scenes == "clutter":
+        return clutter_scene(seed, ClutterConfig(n_objects=(lo, hi)))
+    if scenes != "tabletop":
+        raise InvalidInputError(f"scenes: must be one of {list(SCENES)}, got {scenes!r}")
     n = int(np.random.default_rng(seed).integers(lo, hi + 1))
     return random_scene(n, seed)
+
+
+def trial_noise(seed: int, scenes: str = "tabletop") -> DepthNoise | None:
+    """The depth noise of trial ``seed``: none on the tabletop, a RealSense D435's in clutter."""
+    return DepthNoise.realsense(seed) if scenes == "clutter" else None
 
 
 def run_on_scene(
@@ -33,9 +51,10 @@ def run_on_scene(
     variant: str = "",
     video: str | Path | None = None,
     judge: str = "truth",
+    noise: DepthNoise | None = None,
 ) -> tuple[TrialResult, TaskLog]:
-    """Run ``gdil`` on ``scene`` (a :class:`~gdil.sim.MujocoEnvironment`); returns the
-    metrics and the task log.
+    """Run ``gdil`` on ``scene`` (a :class:`~gdil.sim.MujocoEnvironment`, its looks
+    corrupted by ``noise``); returns the metrics and the task log.
 
     ``judge``: ``"truth"`` (a :class:`~gdil.sim.SceneJudge` keeps the books) or
     ``"blind"`` (a :class:`gdil.plan.BlindJudge` drives the loop from the robot's
@@ -44,7 +63,7 @@ def run_on_scene(
     """
     if judge not in JUDGES:
         raise InvalidInputError(f"judge: must be one of {list(JUDGES)}, got {judge!r}")
-    with MujocoEnvironment(scene, robot=gdil.robot, video=video) as env:
+    with MujocoEnvironment(scene, robot=gdil.robot, video=video, noise=noise) as env:
         truth = SceneJudge(env)
         if judge == "truth":
             log = gdil.run(env, truth)
@@ -73,14 +92,24 @@ def run_trial(
     gdil: GDIL | None = None,
     video: str | Path | None = None,
     judge: str = "truth",
+    scenes: str = "tabletop",
 ) -> TrialResult | tuple[TrialResult, TaskLog]:
     """One seeded trial: the scene, the number of objects and the planners all follow ``seed``.
 
     ``gdil``: the loop to run (default: :func:`~gdil.experiments.factory.build_gdil`
     of ``variant``). ``record``: also return the task log. ``judge``: see
-    :func:`run_on_scene`.
+    :func:`run_on_scene`; ``scenes``: :func:`trial_scene` (and :func:`trial_noise`).
     """
-    scene = trial_scene(seed, n_objects)
+    scene = trial_scene(seed, n_objects, scenes)
     g = build_gdil(variant) if gdil is None else gdil
-    result, log = run_on_scene(g, scene, seed=seed, variant=variant, video=video, judge=judge)
+    result, log = run_on_scene(
+        g,
+        scene,
+        seed=seed,
+        variant=variant,
+        video=video,
+        judge=judge,
+        noise=trial_noise(seed, scenes),
+    )
+    result.scenes = scenes
     return (result, log) if record else result

@@ -38,10 +38,9 @@ from typing import Any
 from ..errors import InvalidInputError
 from ..learn.teaching import load_demonstration_set
 from .factory import build_gdil
-from .judging import JUDGES
 from .metrics import TrialResult, blind_markdown, summarize, table_markdown
 from .trial import run_trial
-from .variants import VARIANTS
+from .variants import JUDGES, SCENES, VARIANTS
 
 #: The schedulers of :func:`run_trials`.
 BACKENDS = ("processes", "serial", "ray")
@@ -69,6 +68,7 @@ class TrialSpec:
             see :mod:`gdil.sweep`); empty = the variant's defaults.
         judge: who keeps the task's books, ``"truth"`` or ``"blind"``
             (:func:`gdil.experiments.trial.run_on_scene`).
+        scenes: ``"tabletop"`` or ``"clutter"`` (:func:`gdil.experiments.trial.trial_scene`).
     """
 
     seed: int
@@ -78,22 +78,27 @@ class TrialSpec:
     setting: str = ""
     settings: Mapping[str, Any] = field(default_factory=dict, hash=False, compare=False)
     judge: str = "truth"
+    scenes: str = "tabletop"
 
     @property
     def key(self) -> str:
-        return trial_key(self.setting, self.variant, self.seed, self.judge)
+        return trial_key(self.setting, self.variant, self.seed, self.judge, self.scenes)
 
 
-def trial_key(setting: str, variant: str, seed: int, judge: str = "truth") -> str:
+def trial_key(
+    setting: str, variant: str, seed: int, judge: str = "truth", scenes: str = "tabletop"
+) -> str:
     """The resume key of a trial: ``variant/seed`` (bench) or ``setting/variant/seed``;
-    a blind-judged trial's variant is ``variant@blind``."""
+    a blind-judged trial's variant is ``variant@blind``, a cluttered scene's seed
+    ``clutter:seed``."""
     if judge != "truth":
         variant = f"{variant}@{judge}"
-    return f"{setting}/{variant}/{seed}" if setting else f"{variant}/{seed}"
+    where = f"{scenes}:{seed}" if scenes != "tabletop" else str(seed)
+    return f"{setting}/{variant}/{where}" if setting else f"{variant}/{where}"
 
 
 def result_key(r: TrialResult) -> str:
-    return trial_key(r.setting, r.variant, r.seed, r.judge)
+    return trial_key(r.setting, r.variant, r.seed, r.judge, r.scenes)
 
 
 def _failed_row(spec: TrialSpec, error: str, wall_s: float = 0.0) -> dict:
@@ -107,6 +112,7 @@ def _failed_row(spec: TrialSpec, error: str, wall_s: float = 0.0) -> dict:
         host=socket.gethostname(),
         wall_s=wall_s,
         judge=spec.judge,
+        scenes=spec.scenes,
     )
     return r.to_dict()
 
@@ -126,6 +132,7 @@ def run_spec(spec: TrialSpec) -> dict:
             n_objects=(spec.min_objects, spec.max_objects),
             gdil=gdil,
             judge=spec.judge,
+            scenes=spec.scenes,
         )
     except Exception as exc:  # noqa: BLE001 - recorded, never lost
         return _failed_row(
@@ -602,6 +609,7 @@ def bench(
     max_retries: int = DEFAULT_MAX_RETRIES,
     demos: str | Path | None = None,
     judges: Sequence[str] = JUDGES,
+    scenes: str = "tabletop",
 ) -> str:
     """Run ``n_trials`` seeded trials of every variant and write ``report.md``.
 
@@ -612,7 +620,11 @@ def bench(
     the resume key is variant and seed). ``judges``: run the loop with the scene's
     truth keeping the books, with the blind judge (:class:`gdil.plan.BlindJudge`,
     scored by the truth), or both (the report puts their SR side by side).
+    ``scenes``: ``"tabletop"`` or ``"clutter"`` (:func:`gdil.experiments.trial.trial_scene`;
+    RealSense-like depth noise in clutter).
     """
+    if scenes not in SCENES:
+        raise InvalidInputError(f"scenes: unknown {scenes!r}; choose from {list(SCENES)}")
     bad = [j for j in judges if j not in JUDGES]
     if bad or not judges:
         raise InvalidInputError(f"judges: unknown {bad}; choose from {list(JUDGES)}")
@@ -627,7 +639,7 @@ def bench(
         load_demonstration_set(demos)  # a bad directory fails here, not in every trial
         settings["gdil.demos"] = str(Path(demos).resolve())
     specs = [
-        TrialSpec(seed, v, min_objects, max_objects, "", settings, judge)
+        TrialSpec(seed, v, min_objects, max_objects, "", settings, judge, scenes)
         for seed in range(first_seed, first_seed + n_trials)
         for v in variants
         for judge in judges
@@ -642,6 +654,8 @@ def bench(
         max_retries=max_retries,
     )
     text = report(results, variants, by_setting=False)
+    if scenes == "clutter":
+        text = f"Cluttered scenes (gdil.sim.clutter_scene, RealSense-like depth).\n\n{text}"
     if demos is not None:
         text = f"Demonstrations taught in {demos}.\n\n{text}"
     (out / "report.md").write_text(text + "\n")

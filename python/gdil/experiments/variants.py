@@ -15,7 +15,7 @@ from typing import Any
 
 from ..errors import InvalidInputError
 
-__all__ = ["DEFINITIONS", "JUDGES", "VARIANTS", "Variant", "variant"]
+__all__ = ["DEFINITIONS", "JUDGES", "SCENES", "VARIANTS", "Variant", "variant"]
 
 
 @dataclass(frozen=True)
@@ -72,6 +72,10 @@ VARIANTS: tuple[str, ...] = tuple(DEFINITIONS)
 #: (:class:`gdil.sim.SceneJudge`) or the robot's own observations
 #: (:class:`gdil.plan.BlindJudge`, scored by the truth; :mod:`gdil.experiments.judging`).
 JUDGES: tuple[str, ...] = ("truth", "blind")
+
+#: The scenes of a trial (``gdil bench --scenes``): objects standing apart on the
+#: tabletop, or clutter (touching and leaning objects, fixtures, RealSense-like depth).
+SCENES: tuple[str, ...] = ("tabletop", "clutter")
 
 
 def variant(name: str) -> Variant:

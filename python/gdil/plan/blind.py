@@ -17,6 +17,8 @@ a robot observes, so that the loop runs the same on a robot and in simulation:
   judged placed is not, so a detection where it stood is something new (what
   was under or behind it). A false object (a fixture, a shadow of the depth
   camera) is proven otherwise by failing its picks: it costs picks, as on a robot.
+  An object a failed pick pushed away keeps its name (and its spent attempts):
+  it is the nearest new detection of a like footprint within ``moved_radius``.
 * **Where a picked object went** (:meth:`locate`), from the pick's evidence
   (:meth:`record_pick`, which the loop calls after every execution):
 
@@ -66,6 +68,7 @@ class Track:
         looks: number of looks it was seen in.
         location: where the judge believes it is (``"table"`` until picked).
         picks: the evidence of every pick of it.
+        area: its footprint's area in the table plane at its last look (m²).
     """
 
     name: str
@@ -74,6 +77,7 @@ class Track:
     looks: int = 1
     location: Location = "table"
     picks: list[PickEvidence] = field(default_factory=list)
+    area: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -100,6 +104,15 @@ class PickEvidence:
     verdict: Location
 
 
+def _area(points: np.ndarray, cell: float) -> float:
+    """Footprint area (m²) of a point set in the table plane, on a ``cell`` grid."""
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or not len(p):
+        return 0.0
+    p = p[np.isfinite(p).all(axis=1)]
+    return float(len(np.unique(np.floor(p[:, :2] / cell).astype(np.int64), axis=0)) * cell**2)
+
+
 def _centroid(points: np.ndarray) -> np.ndarray | None:
     p = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3:
@@ -115,7 +128,10 @@ class BlindJudge:
         env: the environment the loop acts in (for the look at the place spot);
             None: no place look.
         match_radius: a detection is the object whose last centroid lies within
-            this planar distance (m); farther, it is a new object.
+            this planar distance (m); farther, it is a new object, unless:
+        moved_radius: an object a failed pick left on the table that is no
+            longer where it was is the nearest unmatched detection within this
+            distance (m) whose footprint is half to twice its own (it was pushed).
         hold_margin: jaws that stop more than this short of their goal gap (m)
             hold something.
         place_look: look at the place spot after every pick that kept hold.
@@ -135,6 +151,7 @@ class BlindJudge:
         env: Environment | None = None,
         *,
         match_radius: float = 0.04,
+        moved_radius: float = 0.15,
         hold_margin: float = 0.003,
         place_look: bool = True,
         place_radius: float = 0.05,
@@ -145,6 +162,7 @@ class BlindJudge:
     ) -> None:
         for name, v in (
             ("match_radius", match_radius),
+            ("moved_radius", moved_radius),
             ("hold_margin", hold_margin),
             ("place_radius", place_radius),
             ("place_rise", place_rise),
@@ -157,6 +175,7 @@ class BlindJudge:
             raise InvalidInputError(f"max_objects: must be ≥ 1, got {max_objects!r}")
         self.env = env
         self.match_radius = float(match_radius)
+        self.moved_radius = float(moved_radius)
         self.hold_margin = float(hold_margin)
         self.place_look = bool(place_look) and env is not None
         self.place_radius = float(place_radius)
@@ -206,12 +225,37 @@ class BlindJudge:
             t.looks += 1
             if name in cand:
                 out[i] = name
+        # an object a failed pick pushed away: the nearest unmatched detection of a
+        # like footprint within moved_radius is it (its attempts carry on)
+        areas = [_area(p, self.cell) for p in points]
+        pushed = [t for t in live if t.name not in used_track and t.picks and t.location == "table"]
+        pairs = []
+        for i, c in enumerate(cents):
+            if c is None or i in used_det:
+                continue
+            for t in pushed:
+                d = float(np.hypot(*(c[:2] - t.position[:2])))
+                like = t.area > 0 and 0.5 <= areas[i] / t.area <= 2.0
+                if d <= self.moved_radius and like:
+                    pairs.append((d, i, t.name))
+        for _, i, name in sorted(pairs):
+            if i in used_det or name in used_track:
+                continue
+            used_det.add(i)
+            used_track.add(name)
+            t = self.tracks[name]
+            t.position, t.looks = np.asarray(cents[i], dtype=float), t.looks + 1
+            if name in cand:
+                out[i] = name
         for i, c in enumerate(cents):
             if c is None or i in used_det or len(self.tracks) >= self.max_objects:
                 continue
             name = f"object {len(self.tracks) + 1}"
             self.tracks[name] = Track(name, np.asarray(c, float), np.asarray(c, float).copy())
             out[i] = name
+        for i, name in enumerate(out):
+            if name is not None:
+                self.tracks[name].area = areas[i]
         return out
 
     def record_pick(
