@@ -105,3 +105,17 @@ def test_demo_start_option():
     assert home.tsril.dmps_ is not None
     with pytest.raises(InvalidInputError, match="demo_start"):
         GDIL(robot, det, TSRIL(robot, default_segments()), GDILConfig(demo_start="anywhere"))
+
+
+def test_the_blind_judge_drives_the_loop_and_the_truth_scores_it(gdil_loop):
+    """No names known beforehand: every detection is an object; the jaws, the looks and
+    the place look tell where each went; the scene's truth only scores the end."""
+    result, log = run_on_scene(gdil_loop, _scene(), judge="blind")
+    assert result.judge == "blind" and result.n_objects == 2 and result.success
+    assert [o.name for o in result.objects] == ["b0", "bar0"]  # the scene's real objects
+    assert [o.name for o in log.outcomes] == ["object 1", "object 2"]  # what the robot saw
+    assert result.picks == 2 and result.false_picks == 0 and result.blind_placed == 2
+    for p in log.picks:  # the jaws held the object from the close to the release
+        close, opened = p.execution.gripper
+        assert close.action == "close" and close.after > close.target + 0.003
+        assert opened.action == "open" and opened.before > close.target + 0.003
