@@ -36,6 +36,7 @@ __all__ = [
     "non_negative",
     "non_negative_real",
     "output_dir",
+    "parse_document",
     "positive_real",
     "read_text",
     "seed",
@@ -156,7 +157,12 @@ def load_document(path: str | Path) -> Any:
     YAML needs PyYAML (``pip install 'gdil[ray]'`` or ``pyyaml``); JSON does not.
     """
     p = Path(path)
-    text = read_text(p)
+    return parse_document(p, read_text(p))
+
+
+def parse_document(path: str | Path, text: str) -> Any:
+    """Parse ``text``, read from ``path``, as :func:`load_document` does (errors name the file)."""
+    p = Path(path)
     if p.suffix.lower() == ".json":
         try:
             return json.loads(text)

@@ -27,7 +27,6 @@ Camera pose
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -235,8 +234,7 @@ def read_intrinsics(path: str | Path, size: tuple[int, int] | None = None) -> Ca
                 text = inputs.read_text(p)
                 # a `rostopic echo` dump ends with a document separator
                 lines = [ln for ln in text.splitlines() if ln.strip() != "---"]
-                tmp = "\n".join(lines)
-                doc = _load_yaml(p, tmp)
+                doc = inputs.parse_document(p, "\n".join(lines))
             msg = _camera_info_doc(doc)
         else:
             text = inputs.read_text(p)
@@ -266,25 +264,6 @@ def read_intrinsics(path: str | Path, size: tuple[int, int] | None = None) -> Ca
             f"{K.width} x {K.height} depth image; the intrinsics are for another image size"
         )
     return cam
-
-
-def _load_yaml(p: Path, text: str) -> Any:
-    try:
-        import yaml
-    except ImportError:  # JSON is a subset of YAML's flow style: often enough
-        try:
-            return json.loads(text)
-        except json.JSONDecodeError:
-            raise InputFileError(
-                p, "reading YAML needs PyYAML (pip install pyyaml), or write it as JSON"
-            ) from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = mark.line + 1 if mark is not None else None
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise InputFileError(p, f"not valid YAML: {problem}", line) from None
 
 
 # --------------------------------------------------------------------- frame
