@@ -191,3 +191,23 @@ def test_an_object_a_failed_pick_pushed_keeps_its_name_and_attempts():
     log, world, judge = _run_blind(items, GDILConfig(max_attempts=2))
     assert world.picked.count("pushed") == 2  # 8 cm away after the first: still itself
     assert len(judge.tracks) == 2 and world.where["real"] == "basket"
+
+
+def test_a_stopped_execution_leaves_the_object_on_the_table():
+    """A collision stops the arm before the release: the object is where it was (no
+    place look, no new name for it at the next look)."""
+    judge = BlindJudge()
+    judge.attribute([np.tile([0.5, 0.1, 0.02], (10, 1))], [])
+    close = GripperReading(3, "close", 0.07, 0.05, 0.02)  # closed on the thing (a wall)
+    ex = ExecutionLog(
+        np.zeros(1),
+        np.zeros((1, 7)),
+        np.zeros((1, 7)),
+        np.zeros((1, 3)),
+        np.zeros(2),
+        "collision",
+        (close,),
+    )
+    judge.record_pick("object 1", None, SimpleNamespace(), ex)
+    assert judge.locate("object 1") == "table"
+    assert judge.attribute([np.tile([0.5, 0.1, 0.02], (10, 1))], []) == [None]  # still it

@@ -26,7 +26,8 @@ a robot observes, so that the loop runs the same on a robot and in simulation:
      closed onto their goal held nothing (the grasp missed: still on the
      ``"table"``); jaws that no longer held anything when the arm reached the
      release lost the object on the way (``"table"``: the next look finds it
-     where it fell, or it is gone);
+     where it fell, or it is gone); an execution that stopped (a collision:
+     the jaws never opened at the place) left it on the ``"table"`` too;
   2. a second look at the place spot (``place_look``, the environment's
      :meth:`~gdil.plan.environment.Environment.observe` from where the pick
      ended, above the place): the height map around the release point is
@@ -290,7 +291,11 @@ class BlindJudge:
         closed_on = None if close is None else self._blocked(close.after, close)
         held = None if (close is None or opened is None) else self._blocked(opened.before, close)
         seen = None
-        if closed_on is False or held is False:
+        stopped = ex is not None and getattr(ex, "failure", None) is not None
+        unreleased = bool(readings) and opened is None  # the jaws never opened at the place
+        if stopped or unreleased or closed_on is False or held is False:
+            # the arm stopped (a collision), the grasp missed, or the object was lost on
+            # the way: it is still on the table (the next look finds it where it lies)
             verdict: Location = "table"
         else:
             seen = self._look_at_place(release) if self.place_look else None
