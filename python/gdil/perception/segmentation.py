@@ -41,6 +41,14 @@ Pipeline (:func:`segment_depth`, or :func:`observe` which renders first):
    pixel grid.)
 5. Each cluster is downsampled on a 2 mm voxel grid (centroid per voxel) and
    capped at 5000 points by a seeded random subset.
+
+``PerceptionConfig(method="organized")`` replaces steps 3-4 of a depth image by
+the image-space segmentation of :mod:`gdil.perception.organized`: depth jumps,
+concave creases between surfaces, colour edges (with an RGB image), the
+height map above the table and the other supports, fixtures (bins' walls,
+walls, mounts) removed by size, clusters cut by the image border, the
+workspace or the robot flagged partial. It separates touching objects, which
+step 4 joins.
 """
 
 from __future__ import annotations
@@ -53,6 +61,10 @@ import numpy as np
 from .._validation import as_float_array, check_config
 from ..errors import InvalidInputError, NumericalError
 from .camera import Intrinsics, _rays, to_base
+from .organized import OrganizedConfig, partial_flags, segment_surfaces
+
+#: The segmentation methods of :attr:`PerceptionConfig.method`.
+METHODS = ("euclidean", "organized")
 
 
 @dataclass(frozen=True)
@@ -92,6 +104,14 @@ class PerceptionConfig:
             :func:`gdil.perception.self_filter.robot_pixels`.
         horizontal_tolerance: largest tilt (rad) of an estimated table plane from
             the base's x-y plane (``table_height=None``).
+        method: how a depth image is split into objects: ``"euclidean"``
+            (steps 3-4 of the module doc: clusters of the points above the table
+            plane) or ``"organized"`` (image-space segmentation,
+            :mod:`gdil.perception.organized`: touching objects apart, every
+            support and fixture removed). Point sets (:func:`extract_objects`)
+            always use Euclidean clustering.
+        organized: the settings of ``method="organized"``
+            (:class:`~gdil.perception.organized.OrganizedConfig`).
     """
 
     workspace_min: tuple[float, float, float] = (0.1, -0.3, -0.01)
@@ -113,11 +133,17 @@ class PerceptionConfig:
     max_depth: float = 3.0
     self_filter: bool = True
     horizontal_tolerance: float = 0.17
+    method: str = "euclidean"
+    organized: OrganizedConfig = field(default_factory=OrganizedConfig)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.organized, OrganizedConfig):
+            raise InvalidInputError(
+                f"PerceptionConfig.organized must be an OrganizedConfig, got {self.organized!r}"
+            )
         check_config(
             self,
-            choices={"plane": ("horizontal", "known", "ransac")},
+            choices={"plane": ("horizontal", "known", "ransac"), "method": METHODS},
             positive=(
                 "plane_threshold",
                 "cluster_tolerance",
@@ -146,6 +172,14 @@ class Segmentation:
         table_height: the table top's height in the base frame (m): the given
             ``table_height``, or the estimate (for a tilted RANSAC plane, its
             height under the workspace centre); NaN when nothing was in the workspace.
+        partial: per object, True when it touches the image border, the
+            excluded pixels (the robot) or the workspace's edge: part of it is
+            not seen (depth images only).
+        labels: (H, W) int32 object index per pixel, -1 elsewhere; the
+            organized method also marks fixtures -2 and supports -3 (depth images only).
+        supports: support planes above the table (organized method), each a
+            :class:`~gdil.perception.supports.SupportPlane`.
+        n_fixtures: regions removed as fixtures (organized method).
     """
 
     objects: list[np.ndarray]
@@ -154,6 +188,10 @@ class Segmentation:
     plane: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0, 0.0]))
     n_points: int = 0
     table_height: float = 0.0
+    partial: list[bool] = field(default_factory=list)
+    labels: np.ndarray | None = None
+    supports: list = field(default_factory=list)
+    n_fixtures: int = 0
 
     def __len__(self) -> int:
         return len(self.objects)
@@ -337,6 +375,13 @@ def estimate_table_height(
     """
     cfg = PerceptionConfig() if config is None else config
     p = np.asarray(points, dtype=float)
+    _, inl, p = _dominant_plane(p, cfg)
+    return float(np.median(p[inl, 2])), inl
+
+
+def _dominant_plane(p: np.ndarray, cfg: PerceptionConfig):
+    """RANSAC's dominant plane of base-frame points (n, 3), which must be horizontal
+    within ``horizontal_tolerance``; returns (plane, inliers, the points fitted)."""
     p = p[np.isfinite(p).all(axis=1)] if p.ndim == 2 else p
     if p.ndim != 2 or len(p) < 100:
         raise NumericalError(
@@ -353,7 +398,7 @@ def estimate_table_height(
             "base's x-y plane, not a table; set PerceptionConfig.table_height (the table "
             "top's z in the base frame) or plane='ransac'"
         )
-    return float(np.median(p[inl, 2])), inl
+    return plane, inl, p
 
 
 def _horizontal(height: float) -> np.ndarray:
@@ -375,6 +420,13 @@ def _table_plane(points_xy_cropped: np.ndarray, cfg: PerceptionConfig) -> tuple[
         return _horizontal(cfg.table_height), float(cfg.table_height)
     if not len(points_xy_cropped):  # nothing in the workspace: no table, no objects
         return _horizontal(math.nan), math.nan
+    if cfg.method == "organized":
+        # the image-space segmentation takes the table as it is, a little off level
+        # included (its height map is the distance to this plane)
+        plane, _, tilt = _dominant_plane(points_xy_cropped, cfg)
+        cx = 0.5 * (cfg.workspace_min[0] + cfg.workspace_max[0])
+        cy = 0.5 * (cfg.workspace_min[1] + cfg.workspace_max[1])
+        return plane, float(-(plane[0] * cx + plane[1] * cy + plane[3]) / plane[2])
     h, _ = estimate_table_height(points_xy_cropped, cfg)
     return _horizontal(h), h
 
@@ -528,12 +580,15 @@ def segment_depth(
     config: PerceptionConfig | None = None,
     *,
     exclude: np.ndarray | None = None,
+    rgb: np.ndarray | None = None,
 ) -> Segmentation:
     """The whole pipeline on a depth image (H, W) seen from ^B T_C (4, 4).
 
     Needs no simulator: a real camera's depth image, its :class:`Intrinsics` and
     the camera pose in the robot base frame suffice. ``exclude`` is an optional
-    boolean mask (H, W) of pixels to ignore (the robot's own pixels).
+    boolean mask (H, W) of pixels to ignore (the robot's own pixels; pixels
+    outside a workspace mask). ``rgb``: an optional colour image (H, W, 3)
+    uint8 registered to the depth, whose edges ``method="organized"`` uses.
     """
     cfg = PerceptionConfig() if config is None else config
     T = as_float_array("T_base_cam", T_base_cam, shape=(4, 4))
@@ -543,6 +598,11 @@ def segment_depth(
             f"depth has shape {d.shape}, the intrinsics are "
             f"{intrinsics.height} x {intrinsics.width}"
         )
+    if rgb is not None:
+        rgb = np.asarray(rgb)
+        if rgb.ndim != 3 or rgb.shape[:2] != d.shape or rgb.shape[2] < 3:
+            raise InvalidInputError(f"rgb has shape {rgb.shape}, the depth image {d.shape}")
+        rgb = rgb[..., :3]
     flat = d.astype(np.float64, copy=False).ravel()
     rx, ry = _rays(intrinsics)
     with np.errstate(invalid="ignore"):
@@ -568,6 +628,8 @@ def segment_depth(
             )
     else:
         plane, table_h = _table_plane(np.zeros((0, 3)), cfg)
+    if cfg.method == "organized":
+        return _segment_organized(d, intrinsics, T, valid, plane, table_h, cfg, exclude, rgb)
     # Per pixel, a base-frame point is z_C * (R r) + t with the ray r = ((u - cx)/fx,
     # (v - cy)/fy, 1): its height and its distance to the plane are z_C times a
     # per-pixel factor plus a constant, so the table pixels (most of the image) are
@@ -593,6 +655,46 @@ def segment_depth(
         missing=no_depth,
     )
     seg.table_height = table_h
+    seg.n_points = int(np.count_nonzero(valid))
+    labels = np.full(flat.size, -1, dtype=np.int32)
+    for i, p in enumerate(seg.pixels):
+        labels[p] = i
+    seg.labels = labels.reshape(d.shape)
+    seg.partial = partial_flags(seg.labels, exclude, cfg.organized.border)
+    return seg
+
+
+def _segment_organized(d, K, T, valid, plane, table_h, cfg, exclude, rgb) -> Segmentation:
+    """``method="organized"``: :func:`gdil.perception.organized.segment_surfaces`, then
+    each region's points as in step 5."""
+    if not math.isfinite(table_h):  # nothing in the workspace
+        return Segmentation(objects=[], plane=plane, table_height=table_h)
+    found = segment_surfaces(
+        d,
+        K,
+        T,
+        valid.reshape(d.shape),
+        plane,
+        config=cfg.organized,
+        workspace=(cfg.workspace_min, cfg.workspace_max),
+        table_height=table_h,
+        plane_threshold=cfg.plane_threshold,
+        exclude=exclude,
+        rgb=rgb,
+    )
+    seg = Segmentation(objects=[], plane=plane, table_height=table_h)
+    flat = d.astype(np.float64, copy=False).ravel()
+    rx, ry = _rays(K)
+    for i, pix in enumerate(found.pixels()):
+        z = flat[pix]
+        pts = to_base(np.column_stack([rx[pix] * z, ry[pix] * z, z]), T)
+        seg.objects.append(voxel_downsample(pts, cfg.voxel_size, cfg.max_points, cfg.seed + i))
+        seg.pixels.append(pix)
+        seg.raw_counts.append(len(pix))
+    seg.partial = found.partial
+    seg.labels = found.labels
+    seg.supports = found.supports
+    seg.n_fixtures = found.n_fixtures
     seg.n_points = int(np.count_nonzero(valid))
     return seg
 
@@ -633,10 +735,12 @@ class Observation:
         config: PerceptionConfig | None = None,
         *,
         exclude: np.ndarray | None = None,
+        rgb: np.ndarray | None = None,
     ) -> Observation:
         """Segment a depth image (h, w) seen with ``intrinsics`` from ``T_base_cam`` (4, 4);
-        ``exclude``: optional mask (h, w) of the robot's own pixels."""
-        seg = segment_depth(depth, intrinsics, T_base_cam, config, exclude=exclude)
+        ``exclude``: optional mask (h, w) of the robot's own pixels; ``rgb``: optional
+        registered colour image (h, w, 3)."""
+        seg = segment_depth(depth, intrinsics, T_base_cam, config, exclude=exclude, rgb=rgb)
         return cls(depth, intrinsics, T_base_cam, seg, exclude)
 
 
@@ -694,6 +798,8 @@ def score_segmentation(
 
 
 __all__ = [
+    "METHODS",
+    "OrganizedConfig",
     "PerceptionConfig",
     "estimate_table_height",
     "Segmentation",

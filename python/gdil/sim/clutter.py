@@ -161,7 +161,7 @@ def _fixtures(rng: np.random.Generator, cfg: ClutterConfig) -> list[Fixture]:
     out: list[Fixture] = []
     side = 1.0 if rng.random() < 0.5 else -1.0
     if rng.random() < cfg.bin:
-        inner = (float(rng.uniform(0.22, 0.3)), float(rng.uniform(0.16, 0.22)))
+        inner = (float(rng.uniform(0.26, 0.32)), float(rng.uniform(0.18, 0.22)))
         centre = (float(rng.uniform(0.5, 0.62)), float(side * rng.uniform(0.06, 0.1)))
         out.append(Bin(centre, inner, wall_height=float(rng.uniform(0.08, 0.12))))
     if rng.random() < cfg.wall:
@@ -173,8 +173,8 @@ def _fixtures(rng: np.random.Generator, cfg: ClutterConfig) -> list[Fixture]:
             )
         )
     if rng.random() < cfg.mount:  # at the near corner on the bin's side, the wall's far end
-        size = (float(rng.uniform(0.16, 0.22)), float(rng.uniform(0.14, 0.2)))
-        x = float(rng.uniform(0.2, 0.28))
+        size = (float(rng.uniform(0.28, 0.36)), float(rng.uniform(0.15, 0.25)))
+        x = float(rng.uniform(0.22, 0.3))
         mount = Mount((x, side * 0.3), size, float(rng.uniform(0.08, 0.2)))
         if all(_distance([mount.footprint()], [f.footprint()]) > 0.02 for f in out):
             out.append(mount)

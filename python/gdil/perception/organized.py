@@ -1,0 +1,521 @@
+"""Image-space segmentation of an organised depth image: touching objects apart.
+
+:func:`segment_surfaces` is the ``method="organized"`` step of
+:func:`gdil.perception.segmentation.segment_depth` (which fits the table plane
+and turns the segments into point sets). On the pixel grid, with the table
+plane known:
+
+1. **Height map.** Every pixel's base-frame point and its height above the
+   table; pixels within ``plane_threshold`` of it, below it, or outside the
+   workspace are not objects.
+2. **Supports** (:mod:`gdil.perception.supports`): other large horizontal
+   planes (a bin's floor, a mount's top, a shelf) are removed the same way.
+3. **Boundaries.** A pixel is on a boundary when it is beside a depth jump
+   (4-neighbours more than ``jump`` x depth apart: an occluding edge, a gap),
+   on a concave crease (:func:`gdil.perception.normals.concavity` below
+   ``-concave``: where one object stands against another, or against a wall),
+   beside a colour edge (when an RGB image is given: the chromaticity or
+   brightness of pixels ``color_step`` apart differ by more than
+   ``color_jump``), or without depth.
+4. **Regions.** The pixels off the boundaries are labelled by 4-connectivity
+   (``scipy.ndimage.label``); then the boundary pixels above the support join
+   the nearest region within ``grow_pixels`` whose point is within
+   ``grow_distance`` of theirs (edges, the crease's own band).
+5. **Small regions** (fewer than ``min_pixels``: a handle seen apart, a patch
+   between two creases) join the neighbouring region they share the most
+   border with where the depth is continuous, or are dropped.
+6. **Fixtures.** A region whose footprint on the table (its extent along its
+   principal axis) is longer than ``max_object_size`` is a fixture (a bin's
+   walls, a wall, a mount's sides) and never an object.
+7. **Partial.** A region that touches the image border (``border`` pixels),
+   the excluded pixels (the robot) or the workspace's edge is flagged partial:
+   part of it is not seen.
+
+Everything is numpy and ``scipy.ndimage`` on the bounding box of the pixels
+above the support.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from .._validation import check_config
+from .camera import Intrinsics, _rays
+from .normals import concavity, depth_jumps, surface_normals
+from .supports import SupportPlane, remove_supports
+
+
+@dataclass(frozen=True)
+class OrganizedConfig:
+    """Parameters of the image-space segmentation (:func:`segment_surfaces`).
+
+    Attributes:
+        jump: depth jump between 4-neighbours, as a fraction of the depth
+            (0.012: 7 mm at 0.6 m).
+        window: box (pixels) the depth is smoothed over for the normals.
+        step: half-baseline (pixels) of the normals' and the convexity's differences.
+        concave: convexity below ``-concave`` is a crease (0.25: about 15 deg).
+        color_jump: colour difference that is an edge (chromaticity and
+            brightness, 0-1); None ignores the colour image.
+        color_step: pixel distance of the colour comparison.
+        grow_pixels, grow_distance: how far (pixels, m) boundary pixels join a region.
+        min_pixels: smallest region kept on its own (pixels).
+        max_object_size: longest footprint of an object (m); longer regions are fixtures.
+        support_area: a horizontal plane larger than this (m^2) ...
+        support_size: ... or longer than this (m) is a support, not an object's top.
+        support_tilt: largest tilt (rad) of a support's normal from the base's z.
+        border: pixels from the image border that make a region partial.
+        stand_height: a region whose lowest pixel is higher than this above the
+            table and every support does not stand on anything (a part of a
+            neighbour seen apart from it: a handle, a bottle's neck).
+    """
+
+    jump: float = 0.012
+    window: int = 5
+    step: int = 2
+    concave: float = 0.25
+    color_jump: float | None = 0.12
+    color_step: int = 1
+    grow_pixels: int = 4
+    grow_distance: float = 0.015
+    min_pixels: int = 80
+    max_object_size: float = 0.25
+    support_area: float = 0.04
+    support_size: float = 0.25
+    support_tilt: float = 0.2
+    border: int = 2
+    stand_height: float = 0.025
+
+    def __post_init__(self) -> None:
+        check_config(
+            self,
+            positive=(
+                "jump",
+                "concave",
+                "grow_distance",
+                "max_object_size",
+                "support_area",
+                "support_size",
+                "support_tilt",
+                "color_jump",
+                "stand_height",
+            ),
+            ints={
+                "window": 1,
+                "step": 1,
+                "color_step": 1,
+                "min_pixels": 1,
+                "grow_pixels": 0,
+                "border": 0,
+            },
+            optional=("color_jump",),
+        )
+
+
+@dataclass
+class SurfaceSegments:
+    """What :func:`segment_surfaces` found.
+
+    Attributes:
+        labels: (H, W) int32 region per pixel: 0..n-1 objects, -1 nothing,
+            -2 a fixture region, -3 a support plane.
+        partial: per object region, True when part of it is not seen.
+        supports: the support planes found above the table.
+        n_fixtures: regions judged fixtures.
+    """
+
+    labels: np.ndarray
+    partial: list[bool] = field(default_factory=list)
+    supports: list[SupportPlane] = field(default_factory=list)
+    n_fixtures: int = 0
+
+    def pixels(self) -> list[np.ndarray]:
+        """Flat pixel indices (v * W + u) of each object region."""
+        flat = self.labels.ravel()
+        idx = np.flatnonzero(flat >= 0)
+        lab = flat[idx]
+        order = np.argsort(lab, kind="stable")  # stable: pixel order within each object
+        bounds = np.searchsorted(lab[order], np.arange(int(lab.max(initial=-1)) + 2))
+        return [idx[order[bounds[i] : bounds[i + 1]]] for i in range(len(bounds) - 1)]
+
+
+def _below(c: np.ndarray, threshold: float) -> np.ndarray:
+    """Pixels whose convexity, averaged over the defined values of a 3 x 3 box, is below
+    ``threshold`` (a crease is a line; speckles of noise are not)."""
+    ok = np.isfinite(c)
+    num = ndimage.uniform_filter(np.where(ok, c, 0).astype(np.float32), 3, mode="nearest")
+    den = ndimage.uniform_filter(ok.astype(np.float32), 3, mode="nearest")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return ok & (num < threshold * den)
+
+
+def _roi(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
+    rows, cols = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
+    r0, r1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, mask.shape[0])
+    c0, c1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, mask.shape[1])
+    return slice(r0, r1), slice(c0, c1)
+
+
+def _crop(K: Intrinsics, rows: slice, cols: slice) -> Intrinsics:
+    return Intrinsics(
+        K.fx,
+        K.fy,
+        K.cx - cols.start,
+        K.cy - rows.start,
+        cols.stop - cols.start,
+        rows.stop - rows.start,
+    )
+
+
+def _color_edges(rgb: np.ndarray, threshold: float, step: int) -> np.ndarray:
+    """Pixels (H, W) beside a colour edge: chromaticity or brightness of pixels
+    ``step`` apart differ by more than ``threshold`` (shading changes brightness
+    slowly, so a step of 1-2 pixels sees object borders, not gradients)."""
+    c = ndimage.uniform_filter(rgb.astype(np.float64) / 255.0, size=(3, 3, 1), mode="nearest")
+    s = c.sum(axis=2, keepdims=True)
+    chroma = c[..., :2] / np.maximum(s, 1e-3)
+    feat = np.concatenate([chroma * 2.0, s / 3.0], axis=2)  # chromaticity weighs double
+    out = np.zeros(rgb.shape[:2], dtype=bool)
+    for axis in (0, 1):
+        a = feat[:-step] if axis == 0 else feat[:, :-step]
+        b = feat[step:] if axis == 0 else feat[:, step:]
+        e = np.abs(a - b).max(axis=2) > threshold
+        if axis == 0:
+            out[:-step] |= e
+            out[step:] |= e
+        else:
+            out[:, :-step] |= e
+            out[:, step:] |= e
+    return out
+
+
+def segment_surfaces(
+    depth: np.ndarray,
+    intrinsics: Intrinsics,
+    T_base_cam: np.ndarray,
+    valid: np.ndarray,
+    plane: np.ndarray,
+    *,
+    config: OrganizedConfig,
+    workspace: tuple[tuple[float, float, float], tuple[float, float, float]],
+    table_height: float,
+    plane_threshold: float,
+    exclude: np.ndarray | None = None,
+    rgb: np.ndarray | None = None,
+) -> SurfaceSegments:
+    """Segment the objects of ``depth`` (H, W) above the table ``plane`` (module doc).
+
+    Args:
+        depth: planar depth (m); ``valid``: (H, W) pixels to use.
+        intrinsics, T_base_cam: the camera and its pose in the base frame (4, 4).
+        plane: the table plane (a, b, c, d), base frame, normal up.
+        config: :class:`OrganizedConfig`.
+        workspace: (lower, upper) of the workspace box, x and y in the base
+            frame, z relative to ``table_height``.
+        plane_threshold: height above the table plane still counted as table (m).
+        exclude: (H, W) pixels removed before (the robot's), for the partial flag.
+        rgb: optional (H, W, 3) uint8 colour image registered to the depth.
+    """
+    cfg = config
+    H, W = depth.shape
+    out = SurfaceSegments(np.full((H, W), -1, dtype=np.int32))
+    d = np.where(valid, depth, 0.0).astype(np.float32)
+    # 1. base-frame coordinates are z_C times a per-pixel factor plus t (Eq. 27, then ^B T_C)
+    rx, ry = (a.reshape(H, W).astype(np.float32) for a in _rays(intrinsics))
+    R = T_base_cam[:3, :3].astype(np.float32)
+    t = T_base_cam[:3, 3].astype(np.float32)
+    xyz = [d * (rx * R[i, 0] + ry * R[i, 1] + R[i, 2]) + t[i] for i in range(3)]
+    n = np.asarray(plane[:3], dtype=np.float32)
+    height = xyz[0] * n[0] + xyz[1] * n[1] + xyz[2] * n[2] + np.float32(plane[3])
+    lo, hi = workspace
+    inside = (xyz[0] >= lo[0]) & (xyz[0] <= hi[0]) & (xyz[1] >= lo[1]) & (xyz[1] <= hi[1])
+    above = valid & inside & (xyz[2] <= table_height + hi[2]) & (height > plane_threshold)
+    if not above.any():
+        return out
+    margin = cfg.window + 2 * cfg.step + cfg.grow_pixels + 2
+    rows, cols = _roi(above, margin)
+    K = _crop(intrinsics, rows, cols)
+    dr, vr, ar = d[rows, cols], valid[rows, cols], above[rows, cols]
+    pb = np.stack([c[rows, cols] for c in xyz])  # (3, h, w) base frame
+    # normals and convexity on the region of interest (optical frame); a jump cuts the
+    # grid at its farther pixel, so a rim or a thin part in front stays whole
+    far, _ = depth_jumps(dr, vr, cfg.jump)
+    n_c, p_s = surface_normals(dr, K, vr, window=cfg.window, step=cfg.step)
+    # 2. supports: large horizontal planes above the table (smoothed heights)
+    up = n_c[0] * R[2, 0] + n_c[1] * R[2, 1] + n_c[2] * R[2, 2]
+    z_s = p_s[0] * R[2, 0] + p_s[1] * R[2, 1] + p_s[2] * R[2, 2] + t[2]
+    supports, support_px = remove_supports(z_s, pb[:2], dr, up, ar, K, cfg)
+    out.supports = supports
+    ar = ar & ~support_px
+    lift = height[rows, cols]
+    for sp in supports:
+        lift = np.minimum(lift, _lift(z_s, pb, sp))
+    # 3. boundaries: the far side of depth jumps, creases
+    cu, cv = concavity(p_s, n_c, cfg.step)
+    crease = _below(cu, -cfg.concave) | _below(cv, -cfg.concave)
+    boundary = far | crease | ~ar
+    # 4.-5. regions, their boundary bands, small, lifted and enclosed parts merged
+    regions = _regions(boundary, ar, dr, lift, cfg)
+    # 6. fixtures by size; then colour edges split what is left (fixtures' faces differ
+    # in shading, objects standing together in colour)
+    fixture = np.zeros(regions.shape, dtype=bool)
+    for rid, sl in enumerate(ndimage.find_objects(regions), start=1):
+        if sl is None:
+            continue
+        m = regions[sl] == rid
+        if _extent(pb[0][sl][m], pb[1][sl][m]) > cfg.max_object_size:
+            fixture[sl] |= m
+            out.n_fixtures += 1
+    if rgb is not None and cfg.color_jump is not None:
+        edges = _color_edges(np.asarray(rgb)[rows, cols], cfg.color_jump, cfg.color_step)
+        objects = (regions > 0) & ~fixture
+        boundary |= edges | ~objects
+        regions = _regions(boundary, ar & ~fixture, dr, lift, cfg, regions * objects)
+    else:
+        regions[fixture] = 0
+    # 7. partial flags, per region
+    outside = (valid & ~inside & (height > plane_threshold))[rows, cols]
+    unseen = _unseen((H, W), cfg.border, exclude)[rows, cols] | outside
+    unseen = ndimage.maximum_filter(unseen.view(np.uint8), size=5).view(bool)
+    n_max = int(regions.max(initial=0))
+    index = np.full(n_max + 1, -1, dtype=np.int32)
+    partial, first = [], []
+    k = 0
+    for rid, sl in enumerate(ndimage.find_objects(regions), start=1):
+        if sl is None:
+            continue
+        m = regions[sl] == rid
+        index[rid] = k
+        partial.append(bool(unseen[sl][m].any()))
+        first.append(sl[0].start * W + sl[1].start)
+        k += 1
+    lab = index[regions]
+    lab[regions == 0] = -1
+    lab[fixture & (lab < 0)] = -2
+    lab = index[regions]
+    lab[regions == 0] = -1
+    lab[support_px & (lab < 0)] = -3
+    # objects largest first (ties by position), as the Euclidean clusters
+    sizes = np.bincount(lab[lab >= 0], minlength=k)
+    order = sorted(range(k), key=lambda i: (-sizes[i], first[i]))
+    remap = np.arange(-3, k, dtype=np.int32)
+    remap[3 + np.array(order, dtype=np.int64)] = np.arange(k, dtype=np.int32)
+    out.labels[rows, cols] = remap[lab + 3]
+    out.partial = [partial[i] for i in order]
+    return out
+
+
+def _regions(boundary, allowed, depth, lift, cfg, within=None) -> np.ndarray:
+    """Label the pixels off ``boundary`` (4-connectivity), grow the labels into the
+    ``allowed`` boundary band, then merge the parts (:func:`_merge_parts`). With
+    ``within`` (a previous labelling), labels never cross its regions."""
+    regions, n = ndimage.label(~boundary)
+    if n == 0:
+        return regions
+    if within is not None:
+        regions[within == 0] = 0
+    sizes = np.bincount(regions.ravel(), minlength=n + 1)
+    regions[sizes[regions] < 5] = 0  # specks of noise are not seeds
+    _grow(regions, allowed, depth, cfg.grow_pixels, cfg.jump, within)
+    regions[~allowed] = 0
+    return _merge_parts(regions, depth, lift, cfg, within)
+
+
+def _grow(
+    regions: np.ndarray,
+    allowed: np.ndarray,
+    depth: np.ndarray,
+    steps: int,
+    jump: float,
+    within: np.ndarray | None = None,
+) -> None:
+    """Unlabelled ``allowed`` pixels take the region of a 4-neighbour whose depth is
+    within ``jump`` x depth of theirs (and, with ``within``, in the same region of
+    that labelling), ``steps`` times over (in place)."""
+    h, w = regions.shape
+    flat, dflat = regions.ravel(), depth.ravel()
+    wflat = None if within is None else within.ravel()
+    todo = np.flatnonzero(allowed.ravel() & (flat == 0))
+    for _ in range(steps):
+        if todo.size == 0:
+            return
+        got = np.zeros(todo.size, dtype=flat.dtype)
+        col = todo % w
+        for off, ok in ((1, col < w - 1), (-1, col > 0), (w, todo < (h - 1) * w), (-w, todo >= w)):
+            nb = np.where(ok & (got == 0), todo + off, todo)
+            lab = flat[nb]
+            take = (lab > 0) & (got == 0)
+            take &= np.abs(dflat[nb] - dflat[todo]) <= jump * dflat[todo]
+            if wflat is not None:
+                take &= wflat[nb] == wflat[todo]
+            got[take] = lab[take]
+        hit = got > 0
+        if not hit.any():
+            return
+        flat[todo[hit]] = got[hit]
+        todo = todo[~hit]
+
+
+def _unseen(shape, border: int, exclude) -> np.ndarray:
+    """The image border (``border`` pixels, at least 1) and the excluded pixels."""
+    out = np.zeros(shape, dtype=bool)
+    b = max(int(border), 1)
+    out[:b], out[-b:], out[:, :b], out[:, -b:] = True, True, True, True
+    if exclude is not None:
+        out |= np.asarray(exclude, dtype=bool)
+    return out
+
+
+def partial_flags(labels: np.ndarray, exclude: np.ndarray | None, border: int) -> list[bool]:
+    """Per object of a label image (H, W) (0..n-1, -1 none), whether it comes within 2
+    pixels of the image border (``border`` pixels) or of the ``exclude`` mask."""
+    near = ndimage.maximum_filter(_unseen(labels.shape, border, exclude).view(np.uint8), size=5)
+    near = near.view(bool)
+    n = int(labels.max(initial=-1)) + 1
+    hit = np.bincount(labels[near & (labels >= 0)], minlength=n)
+    return [bool(h) for h in hit[:n]]
+
+
+def _extent(x: np.ndarray, y: np.ndarray) -> float:
+    """Length (m) of a footprint (points x, y) along its principal axis (the 0.5 and
+    99.5 percentiles, so a few flying pixels do not make a fixture)."""
+    if x.size < 3:
+        return 0.0
+    if max(np.ptp(x), np.ptp(y)) < 0.5 * 0.2:  # small for sure: skip the statistics
+        return float(np.hypot(np.ptp(x), np.ptp(y)))
+    xy = np.c_[x - x.mean(), y - y.mean()].astype(np.float64)
+    _, vecs = np.linalg.eigh(xy.T @ xy)
+    lo, hi = np.percentile(xy @ vecs[:, -1], [0.5, 99.5])
+    return float(hi - lo)
+
+
+def _lift(z: np.ndarray, pb: np.ndarray, support: SupportPlane) -> np.ndarray:
+    """Height (H, W) above ``support`` inside its footprint box, +inf elsewhere."""
+    lo, hi = support.lower, support.upper
+    with np.errstate(invalid="ignore"):
+        inside = (pb[0] >= lo[0]) & (pb[0] <= hi[0]) & (pb[1] >= lo[1]) & (pb[1] <= hi[1])
+        inside &= z >= support.height - 0.005
+    return np.where(inside, z - support.height, np.inf)
+
+
+def _pair_counts(a: np.ndarray, b: np.ndarray, n1: int):
+    """Distinct pairs (a, b) of labels < n1 and how often each occurs."""
+    key = a.astype(np.int64) * n1 + b
+    if n1 * n1 <= 4_000_000:
+        cnt = np.bincount(key, minlength=n1 * n1)
+        uk = np.flatnonzero(cnt)
+        return uk // n1, uk % n1, cnt[uk]
+    uk, c = np.unique(key, return_counts=True)
+    return uk // n1, uk % n1, c
+
+
+def _contacts(regions: np.ndarray, depth: np.ndarray, jump: float):
+    """Region pairs (a, b, count) of 4-neighbour pixels with continuous depth, both ways."""
+    n1 = int(regions.max(initial=0)) + 1
+    ka, kb = [], []
+    for a, b, da, db in (
+        (regions[:, :-1], regions[:, 1:], depth[:, :-1], depth[:, 1:]),
+        (regions[:-1], regions[1:], depth[:-1], depth[1:]),
+    ):
+        m = (a != b) & (a > 0) & (b > 0)
+        m &= np.abs(da - db) <= jump * np.minimum(da, db)
+        ka += [a[m], b[m]]
+        kb += [b[m], a[m]]
+    return _pair_counts(np.concatenate(ka), np.concatenate(kb), n1)
+
+
+def _merge_parts(
+    regions: np.ndarray, depth: np.ndarray, lift: np.ndarray, cfg, within: np.ndarray | None = None
+) -> np.ndarray:
+    """Merge the parts of objects seen apart into their object, four rounds over:
+
+    - a region smaller than ``min_pixels``, or lifted off every support (its lowest
+      pixel more than ``stand_height`` above it: a handle, a bottle's neck),
+      joins the neighbour it shares the most continuous-depth contacts with (at
+      least 3; the larger on ties);
+    - a region enclosed by one other (most of the ring 2 pixels around it lies in
+      that region: a mug's or a bowl's inside, seen across a jump from the rim)
+      joins it.
+
+    With ``within`` (a previous labelling) merges stay inside its regions. Small
+    regions left alone at the end are dropped.
+    """
+    for _ in range(4):
+        n = int(regions.max(initial=0))
+        if n == 0:
+            return regions
+        sizes = np.bincount(regions.ravel(), minlength=n + 1)
+        with np.errstate(invalid="ignore"):
+            stands = np.bincount(regions[lift <= cfg.stand_height], minlength=n + 1) > 0
+        small = (sizes < cfg.min_pixels) & (sizes > 0)
+        weak = small | (~stands & (sizes > 0))
+        weak[0] = False
+        src, dst, cnt = _contacts(regions, depth, cfg.jump)
+        keep = weak[src] & (cnt >= 3)
+        parent = np.arange(n + 1)
+        if keep.any():
+            s_, d_, c_ = src[keep], dst[keep], cnt[keep]
+            order = np.lexsort((-sizes[d_], -c_, s_))
+            s_, d_ = s_[order], d_[order]
+            firsts = np.r_[True, s_[1:] != s_[:-1]]
+            parent[s_[firsts]] = d_[firsts]
+        for i, j in _enclosed(regions, sizes):
+            if parent[i] == i:
+                parent[i] = j
+        if within is not None:  # never across the previous labelling's regions
+            home = np.zeros(n + 1, dtype=np.int64)
+            home[regions.ravel()] = within.ravel()
+            across = home[parent] != home
+            parent[across] = np.flatnonzero(across)
+        for i in np.flatnonzero(parent[parent] == np.arange(n + 1)):
+            j = parent[i]  # two regions pointing at each other: the larger one stays
+            if j != i and (sizes[i], i) > (sizes[j], j):
+                parent[i] = i
+        for _ in range(8):
+            parent = parent[parent]
+        changed = bool((parent != np.arange(n + 1)).any())
+        regions = parent[regions]
+        if not changed:
+            break
+    sizes = np.bincount(regions.ravel(), minlength=int(regions.max(initial=0)) + 1)
+    regions[(sizes[regions] < cfg.min_pixels)] = 0
+    return regions
+
+
+#: Offsets (dy, dx) to the pixels 2 away: the ring :func:`_enclosed` looks at.
+_RING = [(dy, dx) for dy in (-2, 0, 2) for dx in (-2, 0, 2) if (dy, dx) != (0, 0)]
+
+
+def _enclosed(regions: np.ndarray, sizes: np.ndarray, share: float = 0.7):
+    """(region, encloser) pairs: at least ``share`` of the pixels 2 away from a region's
+    border (unlabelled ones included) lie in one other, larger region."""
+    h, w = regions.shape
+    n1 = int(regions.max(initial=0)) + 1
+    # only the pixels near a border have a different label 2 away
+    border = ndimage.maximum_filter(regions, 5) != ndimage.minimum_filter(regions, 5)
+    ys, xs = np.nonzero(border & (regions > 0))
+    ka, kb = [], []
+    for dy, dx in _RING:
+        ny, nx = ys + dy, xs + dx
+        ok = (ny >= 0) & (ny < h) & (nx >= 0) & (nx < w)
+        a = regions[ys[ok], xs[ok]]
+        b = regions[ny[ok], nx[ok]]
+        m = a != b
+        ka.append(a[m])
+        kb.append(b[m])
+    src, dst, cnt = _pair_counts(np.concatenate(ka), np.concatenate(kb), n1)
+    total = np.bincount(src, weights=cnt, minlength=n1)
+    out = []
+    order = np.lexsort((-cnt, src))
+    src, dst, cnt = src[order], dst[order], cnt[order]
+    firsts = np.r_[True, src[1:] != src[:-1]] if len(src) else np.zeros(0, bool)
+    for r, o, c in zip(src[firsts], dst[firsts], cnt[firsts], strict=True):
+        if o > 0 and c >= share * total[r] and sizes[o] > sizes[r]:
+            out.append((int(r), int(o)))
+    return out
+
+
+__all__ = ["OrganizedConfig", "SurfaceSegments", "partial_flags", "segment_surfaces"]

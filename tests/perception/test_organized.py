@@ -1,0 +1,182 @@
+"""Image-space segmentation (method="organized"): touching objects, supports, fixtures,
+partial flags, normals and convexity, instance scores, RealSense-like noise."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from gdil.errors import InvalidInputError
+from gdil.perception import DepthNoise, Intrinsics
+from gdil.perception.normals import concavity, depth_jumps, surface_normals
+from gdil.perception.organized import OrganizedConfig
+from gdil.perception.scoring import score_instances
+from gdil.perception.segmentation import PerceptionConfig, segment_depth
+from gdil.sim import Bin, box, build_scene, clutter_scene, cylinder
+from gdil.sim.camera import (
+    camera_pose,
+    intrinsics,
+    make_renderer,
+    render_depth,
+    render_rgb,
+    render_segmentation,
+)
+from gdil.sim.look import look_pose
+
+K = Intrinsics(400.0, 400.0, 159.5, 119.5, 320, 240)
+ORGANIZED = PerceptionConfig(method="organized")
+
+
+def _look(scene, size=(640, 480)):
+    m, d = scene.model, scene.data
+    d.qpos[scene.arm_qpos_adr] = look_pose(scene)
+    mujoco.mj_forward(m, d)
+    Kc = intrinsics(m, scene.camera, *size)
+    r = make_renderer(m, Kc)
+    depth = render_depth(m, d, scene.camera, r)
+    rgb = render_rgb(m, d, scene.camera, r)
+    body = render_segmentation(m, d, scene.camera, r)
+    r.close()
+    robot = np.isin(body, [m.body(b).id for b in range(m.nbody) if "panda" in m.body(b).name])
+    return depth, rgb, body, robot, Kc, camera_pose(m, d, scene.camera)
+
+
+def _score(scene, seg, body, depth, robot):
+    m = scene.model
+    objects = {m.body(n).id: n for n in scene.object_names}
+    fixtures = {0: "table", **{m.body(n).id: n for n in scene.fixture_names}}
+    return score_instances(seg, body, objects, fixtures=fixtures, valid=(depth > 0) & ~robot)
+
+
+def test_touching_boxes_apart_where_euclidean_joins_them():
+    # two boxes of different heights face to face, a cylinder touching the taller one
+    objs = [
+        box("a", (0.05, 0.05, 0.04), x=0.5, y=0.0),
+        box("b", (0.05, 0.05, 0.06), x=0.5, y=0.05),
+        cylinder("c", 0.02, 0.05, x=0.5, y=0.0975),
+    ]
+    scene = build_scene(objs)
+    depth, rgb, body, robot, Kc, T = _look(scene)
+    euclid = segment_depth(depth, Kc, T, exclude=robot)
+    organized = segment_depth(depth, Kc, T, ORGANIZED, exclude=robot)
+    assert len(euclid) < 3  # today's clustering joins what touches
+    sc = _score(scene, organized, body, depth, robot)
+    assert sorted(sc.individual()) == ["a", "b", "c"], sc.iou
+    assert not sc.merged and not sc.fixtures
+    assert organized.partial == [False] * 3
+
+
+def test_bin_walls_and_floor_are_no_objects():
+    scene = build_scene(
+        [box("a", (0.05, 0.04, 0.05), x=0.52, y=0.1, z=0.035)],
+        fixtures=[Bin(center=(0.55, 0.1), inner_size=(0.28, 0.2))],
+    )
+    depth, rgb, body, robot, Kc, T = _look(scene)
+    seg = segment_depth(depth, Kc, T, ORGANIZED, exclude=robot)
+    sc = _score(scene, seg, body, depth, robot)
+    assert sc.individual() == ["a"] and not sc.fixtures and len(seg) == 1
+    assert seg.n_fixtures >= 1  # the walls
+    assert any(abs(s.height - 0.01) < 0.004 for s in seg.supports)  # the floor
+
+
+def test_partial_flag_at_the_image_border():
+    scene = build_scene([box("a", (0.05, 0.05, 0.05), x=0.5, y=0.0)])
+    depth, rgb, body, robot, Kc, T = _look(scene)
+    v, u = np.nonzero(body == scene.model.body("a").id)
+    keep = (slice(None), slice(int(u.mean()), None))  # cut the image through the box
+    d, r = depth[keep], robot[keep]
+    Kcut = Intrinsics(Kc.fx, Kc.fy, Kc.cx - int(u.mean()), Kc.cy, d.shape[1], d.shape[0])
+    for cfg in (ORGANIZED, PerceptionConfig()):
+        seg = segment_depth(np.ascontiguousarray(d), Kcut, T, cfg, exclude=r)
+        assert len(seg) == 1 and seg.partial == [True]
+
+
+@pytest.fixture(scope="module")
+def clutter():
+    scene = clutter_scene(3)
+    return scene, _look(scene)
+
+
+def test_clutter_scene_with_realsense_noise(clutter):
+    scene, (depth, rgb, body, robot, Kc, T) = clutter
+    noisy = DepthNoise.realsense(seed=3)(depth, Kc)
+    for use_rgb in (False, True):
+        seg = segment_depth(noisy, Kc, T, ORGANIZED, exclude=robot, rgb=rgb if use_rgb else None)
+        sc = _score(scene, seg, body, noisy, robot)
+        assert len(sc.individual()) >= len(sc.iou) - 1, sc.iou
+        assert not sc.fixtures
+        assert seg.labels.shape == depth.shape
+        for i, pix in enumerate(seg.pixels):
+            assert (seg.labels.ravel()[pix] == i).all()
+            assert seg.objects[i].shape[1] == 3 and len(seg.objects[i]) <= 5000
+
+
+def test_normals_of_a_tilted_plane_and_the_sign_of_a_crease():
+    u = np.mgrid[0 : K.height, 0 : K.width][1].astype(float)
+    rx = (u - K.cx) / K.fx
+    # the plane z = 0.6 + 0.3 x seen by the camera: depth solves z = 0.6 + 0.3 rx z
+    z = 0.6 / (1 - 0.3 * rx)
+    n, _ = surface_normals(z, K, np.ones(z.shape, bool), window=5, step=2)
+    expect = np.array([0.3, 0.0, -1.0]) / math.hypot(0.3, 1.0)
+    np.testing.assert_allclose(n[:, 20:-20, 20:-20].reshape(3, -1).mean(axis=1), expect, atol=1e-3)
+    # a ridge (convex: the middle column nearest) and a V (concave: the middle farthest)
+    for sign in (1.0, -1.0):
+        zz = 0.6 + sign * 0.5 * np.abs(rx * 0.6)
+        n, p = surface_normals(zz, K, np.ones(zz.shape, bool), window=3, step=2)
+        cu, _ = concavity(p, n, 2)
+        mid = cu[100:140, int(K.cx) - 1 : int(K.cx) + 2]
+        assert (np.sign(mid) == sign).all()
+
+
+def test_depth_jumps_mark_the_far_side():
+    d = np.full((10, 10), 0.7)
+    d[:, 5:] = 0.6  # a nearer surface on the right
+    far, both = depth_jumps(d, np.ones(d.shape, bool), 0.012)
+    assert far[:, 4].all() and not far[:, 5].any()
+    assert both[:, 4].all() and both[:, 5].all()
+
+
+def test_score_instances_counts_individual_merged_and_fixtures():
+    labels = np.zeros((10, 10), int)
+    labels[:, :3], labels[:, 3:6], labels[:, 6:] = 1, 2, 9  # objects 1, 2 and a fixture 9
+    segs = [np.flatnonzero(labels.ravel() != 9), np.flatnonzero(labels.ravel() == 9)]
+    sc = score_instances(segs, labels, {1: "a", 2: "b"}, fixtures={9: "bin"}, min_pixels=5)
+    assert sorted(sc.merged) == ["a", "b"] and sc.fixtures == [1] and not sc.individual()
+    segs = [np.flatnonzero(labels.ravel() == 1), np.flatnonzero(labels.ravel() == 2)]
+    sc = score_instances(segs, labels, {1: "a", 2: "b"}, fixtures={9: "bin"}, min_pixels=5)
+    assert sc.iou == {"a": 1.0, "b": 1.0} and not sc.merged and not sc.fixtures
+    sc = score_instances(segs, labels, {1: "a", 2: "b", 3: "c"}, min_pixels=5)
+    assert sc.hidden == ["c"]
+    with pytest.raises(InvalidInputError):
+        score_instances(segs, labels.ravel(), {1: "a"})
+
+
+def test_config_checks():
+    with pytest.raises(InvalidInputError, match="method"):
+        PerceptionConfig(method="watershed")
+    with pytest.raises(InvalidInputError, match="organized"):
+        PerceptionConfig(organized={"jump": 0.01})
+    with pytest.raises(InvalidInputError, match="jump"):
+        OrganizedConfig(jump=-1.0)
+    with pytest.raises(InvalidInputError, match="rgb"):
+        segment_depth(np.full((240, 320), 0.6), K, np.eye(4), ORGANIZED, rgb=np.zeros((10, 10, 3)))
+
+
+def test_realsense_noise_shadow_flying_pixels_and_tilt():
+    d = np.full((240, 320), 0.7, np.float32)
+    d[100:140, 150:200] = 0.55  # a box 15 cm nearer
+    with pytest.raises(InvalidInputError, match="intrinsics"):
+        DepthNoise.realsense()(d)
+    out = DepthNoise.realsense(seed=1, flying=0.0, dropout=0.0, edge_dropout=0.0)(d, K)
+    width = K.fx * 0.05 * (1 / 0.55 - 1 / 0.7)  # the stereo shadow left of the box: 8 px
+    row = out[120, 130:150]
+    assert (row[-int(width) :] == 0).all() and (row[: -int(width) - 1] > 0).all()
+    flying = DepthNoise.realsense(
+        seed=1, flying=1.0, dropout=0.0, edge_dropout=0.0, tilt=0.0, shadow=0.0, sigma_quadratic=0.0
+    )(d, K)
+    between = (flying > 0.56) & (flying < 0.69)
+    assert between.sum() > 100 and between[99:141, 149:201].sum() == between.sum()
+    tilted = DepthNoise(sigma=0, dropout=0, edge_dropout=0, quantum=0, tilt=0.02, seed=2)(d, K)
+    assert 0 < np.abs(tilted - d).max() < 0.02 * 0.7
