@@ -200,6 +200,14 @@ def _add_recording_args(p: argparse.ArgumentParser) -> None:
         default=None,
         help="metres per unit of 16-bit depth (default 0.001; RealSense bags: recorded)",
     )
+    p.add_argument(
+        "--segmentation",
+        choices=("euclidean", "organized"),
+        default="euclidean",
+        help="how the depth is split into objects: euclidean (clusters above the table, "
+        "default) or organized (image-space: touching objects apart, bins, walls and mounts "
+        "removed; uses --color's edges too)",
+    )
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--rerun", default=None, metavar="FILE.rrd", help="also record the 3-D view")
 

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..errors import InvalidInputError
 from ..perception.camera import DepthNoise
+from ..perception.segmentation import PerceptionConfig
 from ..plan.blind import BlindJudge
 from ..plan.loop import GDIL, TaskLog
 from ..sim import MujocoEnvironment, SceneJudge, random_scene
@@ -18,7 +19,7 @@ from .judging import Witness, false_picks, truth_outcomes
 from .metrics import TrialResult, trial_result
 from .variants import JUDGES, SCENES
 
-__all__ = ["run_on_scene", "run_trial", "trial_noise", "trial_scene"]
+__all__ = ["run_on_scene", "run_trial", "trial_noise", "trial_perception", "trial_scene"]
 
 
 def trial_scene(
@@ -43,6 +44,12 @@ def trial_noise(seed: int, scenes: str = "tabletop") -> DepthNoise | None:
     return DepthNoise.realsense(seed) if scenes == "clutter" else None
 
 
+def trial_perception(scenes: str = "tabletop") -> PerceptionConfig | None:
+    """The segmentation of a trial: the default on the tabletop; in clutter the
+    image-space one (``method="organized"``: touching objects apart, fixtures removed)."""
+    return PerceptionConfig(method="organized") if scenes == "clutter" else None
+
+
 def run_on_scene(
     gdil: GDIL,
     scene: Scene,
@@ -52,9 +59,11 @@ def run_on_scene(
     video: str | Path | None = None,
     judge: str = "truth",
     noise: DepthNoise | None = None,
+    perception: PerceptionConfig | None = None,
 ) -> tuple[TrialResult, TaskLog]:
     """Run ``gdil`` on ``scene`` (a :class:`~gdil.sim.MujocoEnvironment`, its looks
-    corrupted by ``noise``); returns the metrics and the task log.
+    corrupted by ``noise`` and segmented with ``perception``); returns the metrics and
+    the task log.
 
     ``judge``: ``"truth"`` (a :class:`~gdil.sim.SceneJudge` keeps the books) or
     ``"blind"`` (a :class:`gdil.plan.BlindJudge` drives the loop from the robot's
@@ -63,7 +72,9 @@ def run_on_scene(
     """
     if judge not in JUDGES:
         raise InvalidInputError(f"judge: must be one of {list(JUDGES)}, got {judge!r}")
-    with MujocoEnvironment(scene, robot=gdil.robot, video=video, noise=noise) as env:
+    with MujocoEnvironment(
+        scene, robot=gdil.robot, video=video, noise=noise, perception=perception
+    ) as env:
         truth = SceneJudge(env)
         if judge == "truth":
             log = gdil.run(env, truth)
@@ -110,6 +121,7 @@ def run_trial(
         video=video,
         judge=judge,
         noise=trial_noise(seed, scenes),
+        perception=trial_perception(scenes),
     )
     result.scenes = scenes
     return (result, log) if record else result

@@ -93,7 +93,7 @@ def _detect(args: argparse.Namespace, gdil: GDIL | None = None):
     frame = _read(args)
     # the table frame's table is z = 0 by construction
     height = 0.0 if frame.pose_source == "table_frame" else args.table_height
-    cfg = PerceptionConfig(table_height=height)
+    cfg = PerceptionConfig(table_height=height, method=args.segmentation)
     place = getattr(args, "place", None)
     env = RecordedEnvironment(frame, cfg, place=DEFAULT_PLACE if place is None else place)
     return frame, env, detect_frame(env, gdil)

@@ -153,7 +153,9 @@ class RecordedEnvironment:
                 )
         exclude = None if f.mask is None else ~f.mask
         try:
-            obs = Observation.from_depth(f.depth, f.intrinsics, f.T_base_cam, cfg, exclude=exclude)
+            obs = Observation.from_depth(
+                f.depth, f.intrinsics, f.T_base_cam, cfg, exclude=exclude, rgb=f.color
+            )
         except NumericalError as exc:  # the table height could not be estimated
             raise BagError(f"camera pose: the camera sees no table ({exc})") from exc
         if not np.isfinite(obs.table_height):
