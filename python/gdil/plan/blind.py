@@ -30,10 +30,10 @@ a robot observes, so that the loop runs the same on a robot and in simulation:
      the jaws never opened at the place) left it on the ``"table"`` too;
   2. a second look at the place spot (``place_look``, the environment's
      :meth:`~gdil.plan.environment.Environment.observe` from where the pick
-     ended, above the place): the height map around the release point is
-     compared with the previous look there; something at least
-     ``min_place_area`` large that rose by ``place_rise`` is the placed object
-     (``"basket"``); nothing there means it bounced off (``"outside"``);
+     ended, above the place): the height map of the square ``place_radius``
+     around the release point is compared with the previous looks there;
+     something at least ``min_place_area`` large that rose by ``place_rise`` is
+     the placed object (``"basket"``); nothing means it bounced off (``"outside"``);
   3. without either (an environment with no jaw readings and no depth), the
      pick is taken to have succeeded; the next look at the pick spot corrects
      it (an object still there is seen again, as a new object).
@@ -136,7 +136,8 @@ class BlindJudge:
         hold_margin: jaws that stop more than this short of their goal gap (m)
             hold something.
         place_look: look at the place spot after every pick that kept hold.
-        place_radius: the release point's neighbourhood searched (m).
+        place_radius: half the side of the square around the release point searched (m;
+            about a basket: a released object may tip over and slide).
         place_rise: how much higher than before a cell must be to count (m).
         min_place_area: smallest new area seen there that is the object (m²).
         cell: the place look's height-map cell (m).
@@ -155,7 +156,7 @@ class BlindJudge:
         moved_radius: float = 0.15,
         hold_margin: float = 0.003,
         place_look: bool = True,
-        place_radius: float = 0.05,
+        place_radius: float = 0.1,
         place_rise: float = 0.01,
         min_place_area: float = 3e-4,
         cell: float = 0.01,
@@ -328,8 +329,7 @@ class BlindJudge:
         if robot is not None and np.shape(robot) == d.shape:
             d = np.where(robot, 0.0, d)
         pts = to_base(backproject(d, K, min_depth=0.1), T)
-        window = 2.0 * self.place_radius
-        near = np.all(np.abs(pts[:, :2] - release[:2]) <= window, axis=1)
+        near = np.all(np.abs(pts[:, :2] - release[:2]) <= self.place_radius, axis=1)
         pts = pts[near]
         if len(pts) < 10:
             return None
@@ -337,13 +337,15 @@ class BlindJudge:
         keys, inv = np.unique(cells, axis=0, return_inverse=True)
         top = np.full(len(keys), -np.inf)
         np.maximum.at(top, inv.ravel(), pts[:, 2])
-        floor = float(np.median(top))  # the place surface (most of the window) when unseen
-        centre = (keys + 0.5) * self.cell
-        inside = np.hypot(*(centre - release[:2]).T) <= self.place_radius
+        # Before the first place look, the place surface (most of the window) is the
+        # baseline; after it, only cells seen before count (a cell first seen now, e.g.
+        # a wall of the basket, is no news).
+        first = not self._heights
+        floor = float(np.median(top))
         rise = 0
-        for k, z, ins in zip(map(tuple, keys), top, inside, strict=True):
-            before = self._heights.get(k, floor)
-            if ins and z > before + self.place_rise:
+        for k, z in zip(map(tuple, keys), top, strict=True):
+            before = self._heights.get(k, floor if first else None)
+            if before is not None and z > before + self.place_rise:
                 rise += 1
             self._heights[k] = float(z)
         return bool(rise * self.cell**2 >= self.min_place_area)
