@@ -42,7 +42,9 @@ class BlindWorld(FakeWorld):
             GripperReading(3, "close", 0.07, closed, CLOSE_TARGET),
             GripperReading(7, "open", closed if held else CLOSE_TARGET, 0.08, 0.08),
         )
-        return ExecutionLog(log.t, log.q, log.qd, log.tcp, log.due, log.failure, readings)
+        return ExecutionLog(
+            log.t, log.q, log.qd, log.tcp, log.due, log.failure, gripper=readings
+        )
 
 
 class GraspRecorder(FakePlanner):
@@ -168,7 +170,7 @@ def test_the_place_look_tells_basket_from_outside():
         np.zeros((1, 3)),
         np.zeros(2),
         None,
-        readings,
+        gripper=readings,
     )
     judge.record_pick("object 1", None, traj, ex)
     assert judge.locate("object 1") == "outside"  # nothing there: it bounced off
@@ -206,7 +208,7 @@ def test_a_stopped_execution_leaves_the_object_on_the_table():
         np.zeros((1, 3)),
         np.zeros(2),
         "collision",
-        (close,),
+        gripper=(close,),
     )
     judge.record_pick("object 1", None, SimpleNamespace(), ex)
     assert judge.locate("object 1") == "table"

@@ -38,7 +38,7 @@ from typing import Any
 from ..errors import InvalidInputError
 from ..learn.teaching import load_demonstration_set
 from .factory import build_gdil
-from .metrics import TrialResult, blind_markdown, summarize, table_markdown
+from .metrics import JudgedPair, TrialResult, blind_markdown, summarize, table_markdown
 from .trial import run_trial
 from .variants import JUDGES, SCENES, VARIANTS
 
@@ -573,7 +573,8 @@ def report(
         truth = [r for r in results if r.judge != "blind"]
         names = list(variants or dict.fromkeys(r.variant for r in results))
         pairs = [
-            (
+            JudgedPair(
+                v,
                 summarize(v, [r for r in truth if r.variant == v]),
                 summarize(v, [r for r in blind if r.variant == v]),
                 [r for r in blind if r.variant == v],

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 from .blind import BlindJudge, PickEvidence, Track
 from .environment import (
+    FAULTS,
     LOCATIONS,
     Environment,
+    EnvironmentFault,
     ExecutionLog,
     Frame,
     GripperReading,
@@ -19,18 +21,32 @@ from .environment import (
     Location,
     PlaceGuard,
 )
-from .loop import FAILURE_REASONS, GDIL, GDILConfig, ObjectOutcome, PickLog, TaskLog, TrialLog
+from .loop import (
+    ENDS_TASK,
+    FAILURE_REASONS,
+    GDIL,
+    GDILConfig,
+    ObjectOutcome,
+    PickLog,
+    TaskLog,
+    TrialLog,
+)
+from .phases import PHASES, PhaseTimer
 from .timing import JointCurve, TimingConfig
 from .trajectory import GripperEvent, JointTrajectory, LimitReport
 from .tsril import DEFAULT_SEGMENTS, TSRIL, GraspTarget, Segment, TSRILConfig, default_segments
 
 __all__ = [
     "DEFAULT_SEGMENTS",
+    "ENDS_TASK",
     "FAILURE_REASONS",
+    "FAULTS",
     "GDIL",
     "LOCATIONS",
     "BlindJudge",
+    "PHASES",
     "Environment",
+    "EnvironmentFault",
     "ExecutionLog",
     "Frame",
     "GDILConfig",
@@ -43,6 +59,7 @@ __all__ = [
     "Judge",
     "Location",
     "ObjectOutcome",
+    "PhaseTimer",
     "PickEvidence",
     "PickLog",
     "PlaceGuard",
