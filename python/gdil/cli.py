@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from . import inputs
-from .errors import GdilError, InputFileError, InvalidInputError
+from .errors import CommandLineError, GdilError, InputFileError, InvalidInputError
 
 #: Exit statuses: bad input (as argparse) and interrupted (128 + SIGINT).
 EXIT_USAGE = 2
@@ -33,15 +33,19 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _objects(text: str) -> tuple[int, int]:
+def _objects(text: str, most: int = 6) -> tuple[int, int]:
     lo, _, hi = text.partition("-")
     try:
         a, b = int(lo), int(hi or lo)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(f"expected N or LO-HI, got {text!r}") from exc
-    if not 1 <= a <= b <= 6:
-        raise argparse.ArgumentTypeError("object counts must satisfy 1 <= LO <= HI <= 6")
+    if not 1 <= a <= b <= most:
+        raise argparse.ArgumentTypeError(f"object counts must satisfy 1 <= LO <= HI <= {most}")
     return a, b
+
+
+def _clutter_objects(text: str) -> tuple[int, int]:
+    return _objects(text, most=10)  # clutter draws up to 10; the tabletop is checked later
 
 
 _DEMOS_HELP = (
@@ -94,11 +98,50 @@ def _floats3(text: str) -> tuple[float, float, float]:
 
 
 def _add_recording_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument(
         "--bag",
-        required=True,
         help="the recording: a ROS 1 .bag (RealSense Viewer's too), a ROS 2 bag directory, "
         "or a .db3 / .mcap file",
+    )
+    src.add_argument(
+        "--depth",
+        metavar="FILE",
+        help="or a depth image: a 16-bit PNG/TIFF (depth units, see --depth-scale), a 32-bit "
+        "float TIFF (m) or a .npy array (integers: depth units, floats: m); needs --intrinsics",
+    )
+    p.add_argument(
+        "--intrinsics",
+        metavar="FILE",
+        help="with --depth: the depth camera's K, as a ROS CameraInfo YAML (camera_calibration "
+        'or a rostopic echo dump), JSON {"K": 3x3, "width": W, "height": H} or a '
+        "text file of the 3 x 3 matrix",
+    )
+    p.add_argument(
+        "--color",
+        metavar="FILE",
+        help="with --depth: a colour image registered to the depth (same size); "
+        "detection.png then draws the objects and grasps on it",
+    )
+    p.add_argument(
+        "--mask",
+        metavar="FILE",
+        help="with --depth: the workspace, an image or .npy of the depth's size "
+        "(non-zero = in the workspace); only its pixels are segmented",
+    )
+    pose = p.add_mutually_exclusive_group()
+    pose.add_argument(
+        "--camera-pose",
+        metavar="FILE",
+        help="with --depth: the camera pose in the robot base frame, ^B T_C (JSON "
+        '{"matrix": 4x4} or {"translation": [...], "rotation": [qx,qy,qz,qw]}, or 16 numbers)',
+    )
+    pose.add_argument(
+        "--table-frame",
+        action="store_true",
+        help="with --depth (the default without --camera-pose): fit the table plane and use "
+        "it as the base frame (z up, origin under the workspace centre); grasps are written "
+        "in it and in the camera frame",
     )
     p.add_argument(
         "--depth-topic",
@@ -122,7 +165,8 @@ def _add_recording_args(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="Q1,...,Q7",
         help="the arm's joint positions (rad) when the bag has no joint states (e.g. a "
-        "RealSense Viewer recording made with the arm at rest)",
+        "RealSense Viewer recording made with the arm at rest); with --depth, default the "
+        "robot's home configuration",
     )
     p.add_argument(
         "--hand-eye",
@@ -148,13 +192,21 @@ def _add_recording_args(p: argparse.ArgumentParser) -> None:
         "--table-height",
         type=inputs.finite,
         default=0.0,
-        help="z of the table top in the base frame, m (default 0)",
+        help="z of the table top in the base frame, m (default 0; 0 in the table frame)",
     )
     p.add_argument(
         "--depth-scale",
         type=inputs.positive_real,
         default=None,
         help="metres per unit of 16-bit depth (default 0.001; RealSense bags: recorded)",
+    )
+    p.add_argument(
+        "--segmentation",
+        choices=("euclidean", "organized"),
+        default="euclidean",
+        help="how the depth is split into objects: euclidean (clusters above the table, "
+        "default) or organized (image-space: touching objects apart, bins, walls and mounts "
+        "removed; uses --color's edges too)",
     )
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--rerun", default=None, metavar="FILE.rrd", help="also record the 3-D view")
@@ -164,11 +216,14 @@ def _add_recording_parsers(sub: Any) -> None:
     """Add the ``detect`` and ``plan`` sub-commands to an argparse sub-parser set."""
     det = sub.add_parser(
         "detect",
-        help="detect grasps on one frame of a recorded ROS bag, write grasps.json + PNG",
+        help="detect grasps on one frame of a recorded ROS bag or a depth image, write "
+        "grasps.json + PNG",
         description="Read one depth frame of a ROS 1 / ROS 2 bag (depth, CameraInfo, joint "
-        "states, tf or a hand-eye transform), segment the objects on the table and run "
-        "manipulability-GMM grasp detection. Writes OUT/grasps.json (base frame: centre, yaw, "
-        "width, height, K, D per object in pick order) and OUT/detection.png.",
+        "states, tf or a hand-eye transform), or a depth image with its intrinsics (--depth, "
+        "--intrinsics; the camera pose from --camera-pose, or the table frame fitted to the "
+        "depth), segment the objects on the table and run manipulability-GMM grasp "
+        "detection. Writes OUT/grasps.json (base frame: centre, yaw, width, height, K, D per "
+        "object in pick order) and OUT/detection.png.",
     )
     _add_recording_args(det)
     plan = sub.add_parser(
@@ -201,7 +256,7 @@ def _add_recording_parsers(sub: Any) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .experiments.variants import VARIANTS
+    from .experiments.variants import JUDGES, SCENES, VARIANTS
 
     ap = _Parser(
         prog="gdil",
@@ -261,13 +316,31 @@ def _parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--first-seed", type=inputs.seed, default=0, help="first seed (default 0)")
     bench.add_argument(
-        "--objects", type=_objects, default=(3, 5), help="objects per scene, N or LO-HI (3-5)"
+        "--objects",
+        type=_clutter_objects,
+        default=None,
+        help="objects per scene, N or LO-HI (default 3-5 on the tabletop, 4-8 in clutter)",
+    )
+    bench.add_argument(
+        "--scenes",
+        choices=SCENES,
+        default="tabletop",
+        help="tabletop (objects standing apart, default) or clutter (touching and leaning "
+        "objects, a bin, a wall, a mount; RealSense-like depth noise)",
     )
     bench.add_argument(
         "--variants",
         type=inputs.names(VARIANTS, "variant"),
         default=list(VARIANTS),
         help=f"comma-separated subset of {','.join(VARIANTS)} (default: all)",
+    )
+    bench.add_argument(
+        "--judge",
+        type=inputs.names(JUDGES, "judge"),
+        default=list(JUDGES),
+        help="who keeps the task's books: truth (the scene's), blind (the robot's own looks "
+        "and gripper readings, scored by the truth), or truth,blind (default: both, their SR "
+        "side by side in the report)",
     )
     bench.add_argument("--out", default="bench-out", help="output folder (default bench-out)")
     bench.add_argument("--demos", default=None, metavar="DIR", help=_DEMOS_HELP)
@@ -385,6 +458,13 @@ def _run(args: argparse.Namespace) -> int:
         from .experiments.trials import bench
 
         inputs.check_seed_range(args.first_seed, args.trials, "--first-seed/--trials")
+        if args.objects is None:
+            args.objects = (4, 8) if args.scenes == "clutter" else (3, 5)
+        elif args.scenes == "tabletop" and args.objects[1] > 6:
+            raise CommandLineError(
+                f"--objects: the tabletop holds at most 6 objects, got {args.objects[1]} "
+                "(--scenes clutter draws up to 10)"
+            )
         out = inputs.output_dir(args.out)
         args.results_path = out / "results.jsonl"
         text = bench(
@@ -400,6 +480,8 @@ def _run(args: argparse.Namespace) -> int:
             address=args.address,
             max_retries=args.max_retries,
             demos=args.demos,
+            judges=args.judge,
+            scenes=args.scenes,
         )
         print(text)
         print(f"\nreport: {out / 'report.md'}", file=sys.stderr)

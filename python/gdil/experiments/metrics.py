@@ -38,6 +38,14 @@ class TrialResult:
     settings: dict = field(default_factory=dict)  # its dotted config overrides
     host: str = ""  # machine that ran the trial
     phases_s: dict = field(default_factory=dict)  # the task's wall time by phase (plan.phases)
+    # The loop's judge (issue 24): "truth" (the scene's) or "blind" (gdil.plan.BlindJudge,
+    # scored by the truth: objects are the scene's real ones).
+    judge: str = "truth"
+    false_picks: int = 0  # blind: picks of detections that were no real object
+    blind_objects: int = 0  # blind: objects the blind judge named
+    blind_placed: int = 0  # blind: of those, judged to be in the basket
+    picks: int = 0  # picks executed in the task
+    scenes: str = "tabletop"  # "tabletop" or "clutter" (gdil.experiments.trial.trial_scene)
 
     @property
     def failure(self) -> str:
@@ -316,8 +324,77 @@ def table_markdown(summaries: Sequence[Summary]) -> str:
     return "\n".join(lines)
 
 
+@dataclass
+class JudgedPair:
+    """One variant judged two ways (issue 24): by the scene's truth and by the blind
+    judge, both scored by the truth (:mod:`gdil.experiments.judging`)."""
+
+    variant: str
+    truth: Summary
+    blind: Summary
+    trials: Sequence[TrialResult]  # the blind-judged trials
+
+    def _ok(self) -> list[TrialResult]:
+        return [t for t in self.trials if not t.error]
+
+    @property
+    def picks_per_object(self) -> float:
+        ok = self._ok()
+        n = sum(t.n_objects for t in ok)
+        return sum(t.picks for t in ok) / n if n else float("nan")
+
+    @property
+    def false_picks(self) -> int:
+        return sum(t.false_picks for t in self._ok())
+
+    @property
+    def judged_placed(self) -> str:
+        ok = self._ok()
+        return f"{sum(t.blind_placed for t in ok)} / {sum(t.n_success for t in ok)}"
+
+
+def _sr(s: Summary) -> str:
+    return _ci(s.sr_object, s.sr_object_ci) if s.n_trials else "—"
+
+
+#: The blind judge's SR beside the truth judge's (append a Column to extend it).
+BLIND_COLUMNS: list[Column] = [
+    Column("Variant", lambda p: p.variant, "---"),
+    Column("Trials", lambda p: str(p.blind.n_trials)),
+    Column("SR object, truth judge (%) [95% CI]", lambda p: _sr(p.truth)),
+    Column("SR object, blind judge (%) [95% CI]", lambda p: _sr(p.blind)),
+    Column(
+        "SR task truth / blind (%)",
+        lambda p: (
+            (f"{100 * p.truth.sr_task:.1f}" if p.truth.n_trials else "—")
+            + f" / {100 * p.blind.sr_task:.1f}"
+        ),
+    ),
+    Column("picks / object (blind)", lambda p: f"{p.picks_per_object:.2f}"),
+    Column("false picks", lambda p: str(p.false_picks)),
+    Column("judged placed / placed (blind)", lambda p: p.judged_placed),
+    Column("failures (blind)", lambda p: _failures(p.blind), "---"),
+]
+
+
+def blind_markdown(pairs: Sequence[JudgedPair]) -> str:
+    """The blind judge's SR beside the truth judge's, one row per :class:`JudgedPair`.
+
+    Both are scored by the truth: the blind judge only drives the loop, so a
+    false object costs its picks.
+    """
+    head = [
+        "The loop driven by the blind judge (gdil.plan.BlindJudge: the robot's looks and "
+        "gripper readings), scored by the scene's truth, beside the loop judged by the truth:",
+        "",
+    ]
+    return "\n".join(head + markdown_table(BLIND_COLUMNS, pairs))  # type: ignore[arg-type]
+
+
 __all__ = [
+    "BLIND_COLUMNS",
     "FAILURE_REASONS",
+    "JudgedPair",
     "MOTION_COLUMNS",
     "PHASE_COLUMNS",
     "RESULT_COLUMNS",
@@ -326,6 +403,7 @@ __all__ = [
     "Summary",
     "WALL_CLOCK_FIELDS",
     "TrialResult",
+    "blind_markdown",
     "markdown_table",
     "summarize",
     "table_markdown",

@@ -2,11 +2,13 @@
 
 The loop (:class:`GDIL`) knows the world only through the protocols of
 :mod:`gdil.plan.environment` (:class:`Environment`, :class:`Judge`); nothing
-here imports a simulator.
+here imports a simulator. :class:`BlindJudge` keeps a task's books from the robot's own
+looks and gripper readings, as on a robot (no simulator truth).
 """
 
 from __future__ import annotations
 
+from .blind import BlindJudge, PickEvidence, Track
 from .environment import (
     FAULTS,
     LOCATIONS,
@@ -14,6 +16,7 @@ from .environment import (
     EnvironmentFault,
     ExecutionLog,
     Frame,
+    GripperReading,
     Judge,
     Location,
     PlaceGuard,
@@ -40,6 +43,7 @@ __all__ = [
     "FAULTS",
     "GDIL",
     "LOCATIONS",
+    "BlindJudge",
     "PHASES",
     "Environment",
     "EnvironmentFault",
@@ -48,6 +52,7 @@ __all__ = [
     "GDILConfig",
     "GraspTarget",
     "GripperEvent",
+    "GripperReading",
     "JointCurve",
     "JointTrajectory",
     "LimitReport",
@@ -55,6 +60,7 @@ __all__ = [
     "Location",
     "ObjectOutcome",
     "PhaseTimer",
+    "PickEvidence",
     "PickLog",
     "PlaceGuard",
     "Segment",
@@ -62,6 +68,7 @@ __all__ = [
     "TSRILConfig",
     "TimingConfig",
     "TaskLog",
+    "Track",
     "TrialLog",
     "default_segments",
 ]

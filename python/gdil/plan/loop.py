@@ -574,7 +574,6 @@ class GDIL:
             )
         log = TaskLog()
         kinds = dict(judge.objects())
-        names = list(kinds)
         outcomes: dict[str, ObjectOutcome] = {}
         timer = PhaseTimer()
         et0 = env.time
@@ -582,9 +581,10 @@ class GDIL:
             self._run(env, judge, log, kinds, outcomes, record, cancel, timer, observer or _ignore)
         except EnvironmentFault as fault:
             log.stopped = str(fault)
-            for n in names:
+            for n in kinds:
                 outcomes.setdefault(n, ObjectOutcome(n, kinds[n], False, fault.outcome))
-        log.outcomes = [outcomes[n] for n in names]
+        # (kinds holds the objects an open-world judge named on the way too)
+        log.outcomes = [outcomes[n] for n in kinds]
         log.et_s = env.time - et0
         log.phases_s = dict(timer.seconds)
         log.ct_s = timer.planning
@@ -612,9 +612,10 @@ class GDIL:
             look_q = self.look_posture(look_q)
         env.move_to(look_q, self.move_duration(env.arm_q(), look_q))
         placed, pile = 0, 0.0
+        discovers = bool(getattr(judge, "discovers", False))  # BlindJudge: names what it sees
         while True:
             remaining = [n for n in names if n not in outcomes]
-            if not remaining:
+            if not remaining and not discovers:
                 break
             if cancel is not None and cancel.is_set():
                 for n in remaining:
@@ -623,6 +624,11 @@ class GDIL:
                 break
             det, ct_det = self.detect(env, timer)
             owners = judge.attribute([o.points for o in det.objects], remaining)
+            for n, k in judge.objects().items():  # objects an open-world judge first saw now
+                if n not in kinds:
+                    kinds[n], attempts[n] = k, 0
+                    names.append(n)
+            remaining = [n for n in names if n not in outcomes]
             observer("detection", det, ct_det)
             if record:
                 log.detections.append(det)
@@ -665,6 +671,9 @@ class GDIL:
             q_wp, tcp_wp, d_wp = self._executed(traj, ex)
             if ex.failure not in FAULTS:  # (a live stop: do not wait on a robot in trouble)
                 env.wait(cfg.release_settle)
+            watch = getattr(judge, "record_pick", None)  # a judge that watches picks (blind)
+            if callable(watch):
+                watch(name, obj, traj, ex)
             where = judge.locate(name)
             if where == "basket":
                 reason = ""
@@ -688,7 +697,7 @@ class GDIL:
             )
             observer("pick", log.picks[-1], 0.0)
             if ex.failure in ENDS_TASK:
-                for n in names:
+                for n in list(names):
                     outcomes.setdefault(n, ObjectOutcome(n, kinds[n], False, ex.failure))
                 log.stopped = f"{ex.failure}: {ex.message}" if ex.message else ex.failure
                 break
