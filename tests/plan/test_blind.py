@@ -42,9 +42,7 @@ class BlindWorld(FakeWorld):
             GripperReading(3, "close", 0.07, closed, CLOSE_TARGET),
             GripperReading(7, "open", closed if held else CLOSE_TARGET, 0.08, 0.08),
         )
-        return ExecutionLog(
-            log.t, log.q, log.qd, log.tcp, log.due, log.failure, gripper=readings
-        )
+        return ExecutionLog(log.t, log.q, log.qd, log.tcp, log.due, log.failure, gripper=readings)
 
 
 class GraspRecorder(FakePlanner):
