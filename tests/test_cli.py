@@ -230,6 +230,7 @@ def test_resumed_bench_reports_skipped_rows(tmp_path, monkeypatch, capsys):
     (out / "results.jsonl").write_text(json.dumps(_row(0)) + "\n" + '{"seed": 1, "varia\n')
     calls = _fake_trials(monkeypatch)
     argv = ["bench", "--trials", "2", "--variants", "gdil", "--backend", "serial"]
+    argv += ["--judge", "truth"]  # one trial per seed (the default also runs the blind judge)
     assert _main([*argv, "--out", str(out), "--no-progress"]) == 0
     assert calls == [1]
     err = capsys.readouterr().err
@@ -240,7 +241,7 @@ def test_resumed_bench_reports_skipped_rows(tmp_path, monkeypatch, capsys):
 # --------------------------------------------------------------- interrupts
 def test_interrupted_bench_keeps_trials_and_resumes(tmp_path, monkeypatch, capsys):
     argv = ["bench", "--trials", "4", "--variants", "gdil", "--backend", "serial"]
-    argv += ["--out", str(tmp_path / "b"), "--no-progress"]
+    argv += ["--judge", "truth", "--out", str(tmp_path / "b"), "--no-progress"]
     _fake_trials(monkeypatch, interrupt_at=3)
     assert _main(argv) == 130
     err = capsys.readouterr().err.strip().splitlines()[-1]
