@@ -32,16 +32,10 @@ from ..errors import InvalidInputError
 from .builder import ALL_KINDS, Scene, build_scene, check_kinds
 from .builder import any_object as _any_object
 from .fixtures import Bin, Fixture, Mount, Wall
-from .objects import ObjectSpec, convex_hull, polygon_distance
+from .objects import PALETTE, ObjectSpec, convex_hull, polygon_distance
 
 #: Colours of clutter objects (drawn with replacement: neighbours may share one).
-CLUTTER_PALETTE = (
-    (0.85, 0.25, 0.2, 1.0),
-    (0.2, 0.55, 0.85, 1.0),
-    (0.25, 0.7, 0.3, 1.0),
-    (0.9, 0.7, 0.15, 1.0),
-    (0.6, 0.3, 0.75, 1.0),
-    (0.95, 0.5, 0.1, 1.0),
+CLUTTER_PALETTE = PALETTE + (
     (0.95, 0.95, 0.92, 1.0),
     (0.15, 0.15, 0.17, 1.0),
     (0.55, 0.35, 0.2, 1.0),
