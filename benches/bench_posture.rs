@@ -29,7 +29,7 @@ fn candidates(chain: &gdil_core::kinematics::Chain, pose: &[f64]) -> Vec<f64> {
     let Ok(g) = self_motion::grid(chain, pose, &[0.0, 0.0, 1.0], &r[0].q, &cfg, &Never) else {
         return Vec::new();
     };
-    (0..g.width())
+    (0..cfg.width())
         .step_by(2)
         .filter(|&j| g.valid[j])
         .flat_map(|j| g.q[7 * j..7 * j + 7].to_vec())
