@@ -404,3 +404,18 @@ def test_the_self_filter_is_the_capsule_model_and_its_region_only_skips_work(sim
     a = Observation.from_depth(d, K, T, exclude=mask).objects
     b = Observation.from_depth(d, K, T, exclude=inside).objects
     assert len(a) == len(b) == 1 and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def test_a_grasp_counts_as_held_anywhere_between_nothing_and_the_full_opening():
+    """The box's width is the GMM's estimate: a sphere boxed at 34.6 mm closed at
+    57.1 mm in the simulator, and a 2 cm outer epsilon called that a slip."""
+    link = FakeLink()
+    asked = []
+    link.gripper_grasp = lambda w, inner, outer, speed, force: (
+        asked.append((w, inner, outer)) or Handle(["active", "succeeded"])
+    )
+    env = LiveEnvironment(link, ROBOT, FAST)
+    env.close_gripper(0.0346)
+    ((w, inner, outer),) = asked
+    assert w - inner == pytest.approx(FAST.min_held_width)
+    assert w + outer >= ROBOT.gripper_max_opening

@@ -91,6 +91,11 @@ class LiveConfig:
             of a trajectory (the simulator's ``GRIPPER_SETTLE``).
         gripper_speed: jaw speed (m/s). grasp_force: grasp force (N).
         grasp_outer: a grasp succeeds up to this much wider than commanded (m).
+            The default is the hand's full opening, so that any gap above
+            ``min_held_width`` counts as held: the grasp box's width is the
+            GMM's estimate, and round objects measure up to 2.3 cm wider than
+            their boxes (a sphere boxed at 34.6 mm closed at 57.1 mm, and with
+            0.02 the node judged it slipped although it went to the basket).
         min_held_width: a grasp that ends narrower than this holds nothing (m).
         look_configuration: a taught look-out configuration (rad), or None: solve it.
         look_center: (x, y) the camera looks down at (base frame, m).
@@ -116,7 +121,7 @@ class LiveConfig:
     gripper_settle: float = 0.2
     gripper_speed: float = 0.1
     grasp_force: float = 20.0
-    grasp_outer: float = 0.02
+    grasp_outer: float = 0.08
     min_held_width: float = 0.003
     look_configuration: tuple[float, ...] | None = None
     look_center: tuple[float, float] = (0.55, 0.0)
