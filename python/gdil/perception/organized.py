@@ -71,6 +71,11 @@ class OrganizedConfig:
         stand_height: a region whose lowest pixel is higher than this above the
             table and every support does not stand on anything (a part of a
             neighbour seen apart from it: a handle, a bottle's neck).
+        wall_thickness: a region whose footprint is thinner than this (m) and
+            longer than 2 cm is a wall seen face on: a fixture.
+        neck, min_core: a region that narrows to fewer than ``2 neck + 1``
+            pixels between two parts of at least ``min_core`` pixels is split
+            there (objects touching at a corner); 0 turns it off.
     """
 
     jump: float = 0.012
@@ -88,6 +93,9 @@ class OrganizedConfig:
     support_tilt: float = 0.2
     border: int = 2
     stand_height: float = 0.025
+    neck: int = 3
+    min_core: int = 150
+    wall_thickness: float = 0.012
 
     def __post_init__(self) -> None:
         check_config(
@@ -102,8 +110,11 @@ class OrganizedConfig:
                 "support_tilt",
                 "color_jump",
                 "stand_height",
+                "wall_thickness",
             ),
             ints={
+                "neck": 0,
+                "min_core": 1,
                 "window": 1,
                 "step": 1,
                 "color_step": 1,
@@ -247,7 +258,7 @@ def segment_surfaces(
     # 2. supports: large horizontal planes above the table (smoothed heights)
     up = n_c[0] * R[2, 0] + n_c[1] * R[2, 1] + n_c[2] * R[2, 2]
     z_s = p_s[0] * R[2, 0] + p_s[1] * R[2, 1] + p_s[2] * R[2, 2] + t[2]
-    supports, support_px = remove_supports(z_s, pb[:2], dr, up, ar, K, cfg)
+    supports, support_px = remove_supports(z_s, pb[2], pb[:2], dr, up, ar, K, cfg)
     out.supports = supports
     ar = ar & ~support_px
     lift = height[rows, cols]
@@ -258,7 +269,7 @@ def segment_surfaces(
     crease = _below(cu, -cfg.concave) | _below(cv, -cfg.concave)
     boundary = far | crease | ~ar
     # 4.-5. regions, their boundary bands, small, lifted and enclosed parts merged
-    regions = _regions(boundary, ar, dr, lift, cfg)
+    regions = _regions(boundary, ar, dr, lift, cfg, xy=pb[:2])
     # 6. fixtures by size; then colour edges split what is left (fixtures' faces differ
     # in shading, objects standing together in colour)
     fixture = np.zeros(regions.shape, dtype=bool)
@@ -266,14 +277,17 @@ def segment_surfaces(
         if sl is None:
             continue
         m = regions[sl] == rid
-        if _extent(pb[0][sl][m], pb[1][sl][m]) > cfg.max_object_size:
+        if _is_fixture(pb[0][sl][m], pb[1][sl][m], cfg):
             fixture[sl] |= m
             out.n_fixtures += 1
+        elif _on_support(pb[2][sl][m], supports):
+            support_px[sl] |= m  # a piece of a support (a bin's floor between objects)
+    regions[support_px] = 0
     if rgb is not None and cfg.color_jump is not None:
         edges = _color_edges(np.asarray(rgb)[rows, cols], cfg.color_jump, cfg.color_step)
         objects = (regions > 0) & ~fixture
         boundary |= edges | ~objects
-        regions = _regions(boundary, ar & ~fixture, dr, lift, cfg, regions * objects)
+        regions = _regions(boundary, ar & ~fixture, dr, lift, cfg, regions * objects, pb[:2])
     else:
         regions[fixture] = 0
     # 7. partial flags, per region
@@ -308,7 +322,7 @@ def segment_surfaces(
     return out
 
 
-def _regions(boundary, allowed, depth, lift, cfg, within=None) -> np.ndarray:
+def _regions(boundary, allowed, depth, lift, cfg, within=None, xy=None) -> np.ndarray:
     """Label the pixels off ``boundary`` (4-connectivity), grow the labels into the
     ``allowed`` boundary band, then merge the parts (:func:`_merge_parts`). With
     ``within`` (a previous labelling), labels never cross its regions."""
@@ -321,7 +335,43 @@ def _regions(boundary, allowed, depth, lift, cfg, within=None) -> np.ndarray:
     regions[sizes[regions] < 5] = 0  # specks of noise are not seeds
     _grow(regions, allowed, depth, cfg.grow_pixels, cfg.jump, within)
     regions[~allowed] = 0
-    return _merge_parts(regions, depth, lift, cfg, within)
+    regions = _merge_parts(regions, depth, lift, cfg, within, xy)
+    if cfg.neck > 0:
+        regions = _split_necks(regions, cfg.neck, cfg.min_core)
+    return regions
+
+
+def _split_necks(regions: np.ndarray, neck: int, min_core: int) -> np.ndarray:
+    """Split a region where it narrows to fewer than ``2 neck + 1`` pixels between two
+    cores of at least ``min_core`` pixels (and 15 % of the region) each: two objects
+    touching at a corner or a round side. Erode by ``neck`` pixels, label the cores,
+    give every pixel to its nearest core."""
+    out = regions.copy()
+    nxt = int(regions.max(initial=0)) + 1
+    for rid, sl in enumerate(ndimage.find_objects(regions), start=1):
+        if sl is None:
+            continue
+        m = regions[sl] == rid
+        size = int(m.sum())
+        if size < 2 * min_core:
+            continue
+        cores, n = ndimage.label(ndimage.binary_erosion(m, iterations=neck))
+        if n < 2:
+            continue
+        csize = np.bincount(cores.ravel(), minlength=n + 1)
+        big = np.flatnonzero((csize >= max(min_core, 0.15 * size)) & (np.arange(n + 1) > 0))
+        if len(big) < 2:
+            continue
+        keep = np.isin(cores, big)
+        _, (iy, ix) = ndimage.distance_transform_edt(~keep, return_indices=True)
+        owner = cores[iy, ix]
+        win = out[sl]
+        for j, c in enumerate(big):
+            if j == 0:
+                continue  # the first core keeps the region's id
+            win[m & (owner == c)] = nxt
+            nxt += 1
+    return out
 
 
 def _grow(
@@ -379,17 +429,54 @@ def partial_flags(labels: np.ndarray, exclude: np.ndarray | None, border: int) -
     return [bool(h) for h in hit[:n]]
 
 
-def _extent(x: np.ndarray, y: np.ndarray) -> float:
+def _on_support(z: np.ndarray, supports: list[SupportPlane]) -> bool:
+    """A flat piece (heights within 6 mm, 5-95 percentiles) lying on a support plane
+    (median within 5 mm of its height): the floor of a bin seen between its objects.
+    An object's region reaches up from its support by its height."""
+    if not supports or z.size < 10:
+        return False
+    lo, mid, hi = np.percentile(z, [5, 50, 95])
+    return hi - lo < 0.006 and any(abs(mid - s.height) < 0.005 for s in supports)
+
+
+def _is_fixture(x: np.ndarray, y: np.ndarray, cfg: OrganizedConfig) -> bool:
+    """A footprint (points x, y) longer than ``max_object_size``; a wall seen face on,
+    a footprint thinner than ``wall_thickness`` but longer than 2 cm (no object is
+    that thin; a bin's or a shelf's wall, a mount's side are); or walls meeting at a
+    corner, longer than 10 cm but filling less than a fifth of their bounding box."""
+    length, width = _extent(x, y, both=True)
+    if length > cfg.max_object_size or (width < cfg.wall_thickness and length > 0.02):
+        return True
+    # walls meeting at a corner (a bin's, seen over the objects in it): thin strips
+    # filling little of their bounding box, where an object's footprint is solid
+    return length > 0.1 and _fill(x, y) < 0.2
+
+
+def _fill(x: np.ndarray, y: np.ndarray, cell: float = 0.005) -> float:
+    """Share of the bounding box (in its principal axes) of a footprint that the
+    footprint covers, on a grid of ``cell`` (m)."""
+    xy = np.c_[x - x.mean(), y - y.mean()].astype(np.float64)
+    _, vecs = np.linalg.eigh(xy.T @ xy)
+    q = np.floor((xy @ vecs) / cell).astype(np.int64)
+    q -= q.min(axis=0)
+    dims = q.max(axis=0) + 1
+    cells = np.unique(q[:, 0] * dims[1] + q[:, 1]).size
+    return cells / float(dims[0] * dims[1])
+
+
+def _extent(x: np.ndarray, y: np.ndarray, both: bool = False):
     """Length (m) of a footprint (points x, y) along its principal axis (the 0.5 and
-    99.5 percentiles, so a few flying pixels do not make a fixture)."""
+    99.5 percentiles, so a few flying pixels do not make a fixture); with ``both``
+    (length, width), the width across it between the 5 and 95 percentiles."""
     if x.size < 3:
-        return 0.0
-    if max(np.ptp(x), np.ptp(y)) < 0.5 * 0.2:  # small for sure: skip the statistics
-        return float(np.hypot(np.ptp(x), np.ptp(y)))
+        return (0.0, 0.0) if both else 0.0
     xy = np.c_[x - x.mean(), y - y.mean()].astype(np.float64)
     _, vecs = np.linalg.eigh(xy.T @ xy)
     lo, hi = np.percentile(xy @ vecs[:, -1], [0.5, 99.5])
-    return float(hi - lo)
+    if not both:
+        return float(hi - lo)
+    wlo, whi = np.percentile(xy @ vecs[:, 0], [5, 95])
+    return float(hi - lo), float(whi - wlo)
 
 
 def _lift(z: np.ndarray, pb: np.ndarray, support: SupportPlane) -> np.ndarray:
@@ -428,7 +515,12 @@ def _contacts(regions: np.ndarray, depth: np.ndarray, jump: float):
 
 
 def _merge_parts(
-    regions: np.ndarray, depth: np.ndarray, lift: np.ndarray, cfg, within: np.ndarray | None = None
+    regions: np.ndarray,
+    depth: np.ndarray,
+    lift: np.ndarray,
+    cfg,
+    within: np.ndarray | None = None,
+    xy: np.ndarray | None = None,
 ) -> np.ndarray:
     """Merge the parts of objects seen apart into their object, four rounds over:
 
@@ -462,7 +554,8 @@ def _merge_parts(
             s_, d_ = s_[order], d_[order]
             firsts = np.r_[True, s_[1:] != s_[:-1]]
             parent[s_[firsts]] = d_[firsts]
-        for i, j in _enclosed(regions, sizes):
+        inside = [] if xy is None else _inside(regions, sizes, xy, cfg.max_object_size)
+        for i, j in _enclosed(regions, sizes) + inside:
             if parent[i] == i:
                 parent[i] = j
         if within is not None:  # never across the previous labelling's regions
@@ -483,6 +576,41 @@ def _merge_parts(
     sizes = np.bincount(regions.ravel(), minlength=int(regions.max(initial=0)) + 1)
     regions[(sizes[regions] < cfg.min_pixels)] = 0
     return regions
+
+
+def _inside(regions: np.ndarray, sizes: np.ndarray, xy: np.ndarray, max_size: float):
+    """(region, encloser) pairs: a region lies in a hole of another region's image mask
+    (a mug's or a bowl's inner bottom inside its rim). Fixtures (footprint longer than
+    ``max_size``, m; ``xy``: (2, H, W) base-frame x, y) enclose nothing: the objects in
+    a bin stay out of its walls."""
+    out = []
+    slices = ndimage.find_objects(regions)
+    for rid, sl in enumerate(slices, start=1):
+        if sl is None or sizes[rid] < 200:
+            continue
+        m = regions[sl] == rid
+        holes = ndimage.binary_fill_holes(m) & ~m
+        if not holes.any():
+            continue
+        found = []
+        for other in np.unique(regions[sl][holes]):
+            if other <= 0 or other == rid or sizes[other] >= sizes[rid]:
+                continue
+            osl = slices[other - 1]
+            if not (
+                osl[0].start >= sl[0].start
+                and osl[0].stop <= sl[0].stop
+                and osl[1].start >= sl[1].start
+                and osl[1].stop <= sl[1].stop
+            ):
+                continue
+            inner = regions[osl] == other
+            r0, c0 = osl[0].start - sl[0].start, osl[1].start - sl[1].start
+            if holes[r0 : r0 + inner.shape[0], c0 : c0 + inner.shape[1]][inner].all():
+                found.append(int(other))
+        if found and _extent(xy[0][sl][m], xy[1][sl][m]) <= max_size:
+            out += [(o, rid) for o in found]
+    return out
 
 
 #: Offsets (dy, dx) to the pixels 2 away: the ring :func:`_enclosed` looks at.

@@ -4,14 +4,16 @@ The table itself is the plane of :func:`gdil.perception.segmentation.segment_dep
 (given, or fitted by :func:`~gdil.perception.segmentation.fit_plane_ransac`, the
 one plane fit of gdil). :func:`remove_supports` finds the other large
 horizontal surfaces among the pixels above it: the pixels whose normal is
-within ``support_tilt`` of the base's z are split where their heights jump
-(more than 5 mm between 4-neighbours) and labelled; a component whose area
+within ``support_tilt`` of the base's z are split where their (smoothed) heights
+jump (more than 5 mm between 4-neighbours) and labelled; a component whose area
 exceeds ``support_area`` or whose footprint is longer than ``support_size`` is
-a support plane, at the median height of its pixels. Every horizontal pixel
-within 5 mm of that height and inside the plane's footprint box (grown by
-2 cm) is then support too, so the floor seen between the objects in a bin
-goes with the floor, while an object's top at the same height elsewhere
-stays. Object tops are smaller than a support (a book lying flat, 0.2 x
+a support plane, at the median height of its pixels, and so is one of more
+than :data:`SUNKEN_AREA` that what stands around rises from (a bin's floor
+between the objects in it). Every pixel within 5 mm of that height and inside
+the plane's footprint box (grown by 2 cm) is then support too (its edges,
+whose normals mix in what stands beside them, included), so the floor seen
+between the objects in a bin goes with the floor, while an object's top at the
+same height elsewhere stays. Object tops are smaller than a support (a book lying flat, 0.2 x
 0.14 m, is 0.028 m^2; the defaults ask for 0.04 m^2 or 0.25 m).
 """
 
@@ -27,6 +29,27 @@ from .camera import Intrinsics
 #: Height band (m) of a support plane's pixels, and its footprint margin (m).
 SUPPORT_BAND = 0.005
 SUPPORT_MARGIN = 0.02
+#: A smaller horizontal surface is a support when what stands around it is higher:
+#: the floor of a bin seen between the objects in it (a mug's or a bowl's inner
+#: bottom is smaller than this, m^2).
+SUNKEN_AREA = 0.005
+
+
+def _sunken(height: np.ndarray, comp: np.ndarray, k: int, sl, h: float) -> bool:
+    """True when hardly anything in the ring 2-6 pixels around component ``k`` is lower
+    than ``h`` (less than 10 % by more than :data:`SUPPORT_BAND`) and some of it is
+    higher (walls and objects rise from it; an object's top falls away at its edges)."""
+    r0, r1 = max(sl[0].start - 6, 0), min(sl[0].stop + 6, comp.shape[0])
+    c0, c1 = max(sl[1].start - 6, 0), min(sl[1].stop + 6, comp.shape[1])
+    m = comp[r0:r1, c0:c1] == k
+    ring = ndimage.binary_dilation(m, iterations=6) & ~ndimage.binary_dilation(m, iterations=1)
+    z = height[r0:r1, c0:c1][ring]
+    z = z[np.isfinite(z)]
+    if z.size == 0:
+        return False
+    return (
+        float(np.mean(z < h - SUPPORT_BAND)) < 0.1 and float(np.mean(z > h + SUPPORT_BAND)) > 0.15
+    )
 
 
 @dataclass(frozen=True)
@@ -47,6 +70,7 @@ class SupportPlane:
 
 def remove_supports(
     height: np.ndarray,
+    raw_height: np.ndarray,
     xy: np.ndarray,
     depth: np.ndarray,
     up: np.ndarray,
@@ -57,7 +81,8 @@ def remove_supports(
     """Support planes among ``candidates`` (module doc) and the mask (H, W) of their pixels.
 
     Args:
-        height: (H, W) base-frame z of the (smoothed) surface at each pixel (m).
+        height: (H, W) base-frame z of the smoothed surface at each pixel (m);
+            ``raw_height``: the same unsmoothed (the support's own pixels).
         xy: (2, H, W) base-frame x, y of each pixel (m).
         depth: (H, W) planar depth (m).
         up: (H, W) z component of each pixel's unit normal in the base frame
@@ -97,16 +122,17 @@ def remove_supports(
         area = float(area_px[sl][m].sum())
         x, y = xy[0][sl][m], xy[1][sl][m]
         lo, hi = (x.min(), y.min()), (x.max(), y.max())
-        if area > config.support_area or max(np.ptp(x), np.ptp(y)) > config.support_size:
-            h = float(np.median(height[sl][m]))
+        h = float(np.median(height[sl][m]))
+        big = area > config.support_area or max(np.ptp(x), np.ptp(y)) > config.support_size
+        if big or (area > SUNKEN_AREA and _sunken(height, comp, k, sl, h)):
             planes.append(SupportPlane(h, area, tuple(map(float, lo)), tuple(map(float, hi))))
-    for s in planes:
+    for s in planes:  # every pixel on it, the edges with their mixed normals too
         lo = np.subtract(s.lower, SUPPORT_MARGIN)
         hi = np.add(s.upper, SUPPORT_MARGIN)
         with np.errstate(invalid="ignore"):
             mask |= (
-                flat
-                & (np.abs(height - s.height) < SUPPORT_BAND)
+                candidates
+                & (np.abs(raw_height - s.height) < SUPPORT_BAND)
                 & (xy[0] >= lo[0])
                 & (xy[0] <= hi[0])
                 & (xy[1] >= lo[1])
