@@ -58,10 +58,16 @@ from gdil.sim.look import look_pose  # noqa: E402
 
 
 def evaluate(
-    n_scenes: int, *, noise: bool = False, ransac: bool = False, start: int = 0, verbose=False
+    n_scenes: int,
+    *,
+    noise: bool = False,
+    ransac: bool = False,
+    start: int = 0,
+    verbose=False,
+    method: str = "euclidean",
 ):
     """Today's scenes: a dict of figures over seeds ``start .. start + n_scenes - 1``."""
-    cfg = PerceptionConfig(plane="ransac" if ransac else "known")
+    cfg = PerceptionConfig(plane="ransac" if ransac else "known", method=method)
     ok = 0
     t_render, t_seg, extras, failures, extra_seeds = [], [], 0, [], []
     for seed in range(start, start + n_scenes):
@@ -246,7 +252,12 @@ def main() -> None:
     ap.add_argument("--noise", action="store_true", help="today's scenes: apply DepthNoise")
     ap.add_argument("--ransac", action="store_true", help="today's scenes: RANSAC table plane")
     ap.add_argument("--clutter", action="store_true", help="the clutter generator (issue 24)")
-    ap.add_argument("--methods", default="euclidean,organized,organized+rgb")
+    ap.add_argument(
+        "--methods",
+        default=None,
+        help="clutter: the methods compared (default euclidean,organized,organized+rgb); "
+        "today's scenes: the first one (default euclidean)",
+    )
     ap.add_argument(
         "--sizes", default="640x480", help="clutter: resolutions, e.g. 640x480,1280x720"
     )
@@ -254,6 +265,9 @@ def main() -> None:
     ap.add_argument("--cache", type=Path, help="clutter: keep the rendered frames here")
     ap.add_argument("--verbose", action="store_true")
     args = ap.parse_args()
+    args.method_set = args.methods is not None
+    if args.methods is None:
+        args.methods = "euclidean,organized,organized+rgb"
     if args.clutter:
         sizes = tuple(tuple(int(v) for v in s.split("x")) for s in args.sizes.split(","))
         methods = tuple(args.methods.split(","))
@@ -268,7 +282,14 @@ def main() -> None:
         )
         print(_clutter_report(res, sizes, args.n, not args.clean))
         return
-    res = evaluate(args.n, noise=args.noise, ransac=args.ransac, start=args.start, verbose=True)
+    res = evaluate(
+        args.n,
+        noise=args.noise,
+        ransac=args.ransac,
+        start=args.start,
+        verbose=True,
+        method=args.methods.split(",")[0] if args.method_set else "euclidean",
+    )
     print(
         f"{res['success']}/{res['scenes']} scenes ok ({100 * res['rate']:.1f} %), "
         f"{res['extra_clusters']} extra clusters; depth render {res['render_depth_ms']:.1f} ms, "

@@ -309,8 +309,6 @@ def segment_surfaces(
     lab = index[regions]
     lab[regions == 0] = -1
     lab[fixture & (lab < 0)] = -2
-    lab = index[regions]
-    lab[regions == 0] = -1
     lab[support_px & (lab < 0)] = -3
     # objects largest first (ties by position), as the Euclidean clusters
     sizes = np.bincount(lab[lab >= 0], minlength=k)
@@ -470,6 +468,9 @@ def _extent(x: np.ndarray, y: np.ndarray, both: bool = False):
     (length, width), the width across it between the 5 and 95 percentiles."""
     if x.size < 3:
         return (0.0, 0.0) if both else 0.0
+    if x.size > 4000:  # the percentiles of a subsample are as good and cheaper
+        step = x.size // 2000
+        x, y = x[::step], y[::step]
     xy = np.c_[x - x.mean(), y - y.mean()].astype(np.float64)
     _, vecs = np.linalg.eigh(xy.T @ xy)
     lo, hi = np.percentile(xy @ vecs[:, -1], [0.5, 99.5])
@@ -529,8 +530,8 @@ def _merge_parts(
       joins the neighbour it shares the most continuous-depth contacts with (at
       least 3; the larger on ties);
     - a region enclosed by one other (most of the ring 2 pixels around it lies in
-      that region: a mug's or a bowl's inside, seen across a jump from the rim)
-      joins it.
+      that region), or lying in a hole of another's image mask (a mug's or a
+      bowl's inside, seen across a jump from the rim), joins it.
 
     With ``within`` (a previous labelling) merges stay inside its regions. Small
     regions left alone at the end are dropped.
@@ -554,8 +555,10 @@ def _merge_parts(
             s_, d_ = s_[order], d_[order]
             firsts = np.r_[True, s_[1:] != s_[:-1]]
             parent[s_[firsts]] = d_[firsts]
-        inside = [] if xy is None else _inside(regions, sizes, xy, cfg.max_object_size)
-        for i, j in _enclosed(regions, sizes) + inside:
+        enclosed = _enclosed(regions, sizes)
+        if xy is not None:
+            enclosed += _inside(regions, sizes, xy, cfg.max_object_size)
+        for i, j in enclosed:
             if parent[i] == i:
                 parent[i] = j
         if within is not None:  # never across the previous labelling's regions
@@ -622,9 +625,16 @@ def _enclosed(regions: np.ndarray, sizes: np.ndarray, share: float = 0.7):
     border (unlabelled ones included) lie in one other, larger region."""
     h, w = regions.shape
     n1 = int(regions.max(initial=0)) + 1
-    # only the pixels near a border have a different label 2 away
-    border = ndimage.maximum_filter(regions, 5) != ndimage.minimum_filter(regions, 5)
-    ys, xs = np.nonzero(border & (regions > 0))
+    # only the pixels within 2 of a border (a 4-neighbour of another label) matter
+    edge = np.zeros(regions.shape, dtype=bool)
+    dx = regions[:, 1:] != regions[:, :-1]
+    dy = regions[1:] != regions[:-1]
+    edge[:, 1:] |= dx
+    edge[:, :-1] |= dx
+    edge[1:] |= dy
+    edge[:-1] |= dy
+    edge = ndimage.binary_dilation(edge)
+    ys, xs = np.nonzero(edge & (regions > 0))
     ka, kb = [], []
     for dy, dx in _RING:
         ny, nx = ys + dy, xs + dx
