@@ -11,7 +11,7 @@ import pytest
 from gdil.errors import InvalidInputError
 from gdil.perception import DepthNoise, Intrinsics
 from gdil.perception.normals import concavity, depth_jumps, surface_normals
-from gdil.perception.organized import OrganizedConfig
+from gdil.perception.organized import OrganizedConfig, _merge_parts
 from gdil.perception.scoring import score_instances
 from gdil.perception.segmentation import PerceptionConfig, segment_depth
 from gdil.sim import Bin, box, build_scene, clutter_scene, cylinder
@@ -180,3 +180,25 @@ def test_realsense_noise_shadow_flying_pixels_and_tilt():
     assert between.sum() > 100 and between[99:141, 149:201].sum() == between.sum()
     tilted = DepthNoise(sigma=0, dropout=0, edge_dropout=0, quantum=0, tilt=0.02, seed=2)(d, K)
     assert 0 < np.abs(tilted - d).max() < 0.02 * 0.7
+
+
+def _parts(edge_rows: slice) -> np.ndarray:
+    """A region standing on the table (1) and a lifted part beside it (2), whose depths
+    are continuous across their shared edge only in ``edge_rows``."""
+    regions = np.zeros((40, 60), np.int32)
+    regions[:, :30] = 1
+    regions[10:30, 30:40] = 2  # 20 x 10 pixels
+    depth = np.full(regions.shape, 0.6)
+    depth[10:30, 30:40] = 0.55  # the part is 5 cm nearer: a jump all round ...
+    depth[edge_rows, 30] = 0.6  # ... but where it meets region 1
+    lift = np.where(regions == 1, 0.0, 0.05)
+    return _merge_parts(regions, depth, lift, OrganizedConfig())
+
+
+def test_a_lifted_part_joins_what_it_is_attached_to_along_its_width():
+    # attached along its length (20 rows: a handle, a mug's rim): one region
+    out = _parts(slice(10, 30))
+    assert len(np.unique(out[out > 0])) == 1
+    # meeting the other along 4 rows only (a neighbour leaning on it): two regions
+    out = _parts(slice(10, 14))
+    assert len(np.unique(out[out > 0])) == 2

@@ -23,7 +23,9 @@ plane known:
    ``grow_distance`` of theirs (edges, the crease's own band).
 5. **Small regions** (fewer than ``min_pixels``: a handle seen apart, a patch
    between two creases) join the neighbouring region they share the most
-   border with where the depth is continuous, or are dropped.
+   border with where the depth is continuous, or are dropped. Regions lifted
+   off every support (a bottle's neck, a mug's rim) join a neighbour only
+   where they are attached along their width (``part_contact``).
 6. **Fixtures.** A region whose footprint on the table (its extent along its
    principal axis) is longer than ``max_object_size`` is a fixture (a bin's
    walls, a wall, a mount's sides) and never an object.
@@ -73,6 +75,11 @@ class OrganizedConfig:
             neighbour seen apart from it: a handle, a bottle's neck).
         wall_thickness: a region whose footprint is thinner than this (m) and
             longer than 2 cm is a wall seen face on: a fixture.
+        part_contact: a region lifted off every support (see ``stand_height``)
+            joins a neighbour only where their continuous-depth contacts number at
+            least ``part_contact`` x the square root of its pixels: a part seen
+            apart is attached along its width (a handle, a rim), an object leaning
+            on or touching another meets it along a short line.
         neck, min_core: a region that narrows to fewer than ``2 neck + 1``
             pixels between two parts of at least ``min_core`` pixels is split
             there (objects touching at a corner); 0 turns it off.
@@ -96,6 +103,7 @@ class OrganizedConfig:
     neck: int = 3
     min_core: int = 150
     wall_thickness: float = 0.012
+    part_contact: float = 1.2
 
     def __post_init__(self) -> None:
         check_config(
@@ -111,6 +119,7 @@ class OrganizedConfig:
                 "color_jump",
                 "stand_height",
                 "wall_thickness",
+                "part_contact",
             ),
             ints={
                 "neck": 0,
@@ -525,10 +534,12 @@ def _merge_parts(
 ) -> np.ndarray:
     """Merge the parts of objects seen apart into their object, four rounds over:
 
-    - a region smaller than ``min_pixels``, or lifted off every support (its lowest
-      pixel more than ``stand_height`` above it: a handle, a bottle's neck),
-      joins the neighbour it shares the most continuous-depth contacts with (at
-      least 3; the larger on ties);
+    - a region smaller than ``min_pixels`` joins the neighbour it shares the most
+      continuous-depth contacts with (at least 3; the larger on ties); so does a
+      region lifted off every support (its lowest pixel more than ``stand_height``
+      above it: a handle, a bottle's neck), when those contacts number at least
+      ``part_contact`` x the square root of its size (attached along its width,
+      not touching along a short line as a neighbouring object does);
     - a region enclosed by one other (most of the ring 2 pixels around it lies in
       that region), or lying in a hole of another's image mask (a mug's or a
       bowl's inside, seen across a jump from the rim), joins it.
@@ -544,10 +555,14 @@ def _merge_parts(
         with np.errstate(invalid="ignore"):
             stands = np.bincount(regions[lift <= cfg.stand_height], minlength=n + 1) > 0
         small = (sizes < cfg.min_pixels) & (sizes > 0)
-        weak = small | (~stands & (sizes > 0))
-        weak[0] = False
+        lifted = ~stands & (sizes > 0) & ~small
+        small[0] = lifted[0] = False
         src, dst, cnt = _contacts(regions, depth, cfg.jump)
-        keep = weak[src] & (cnt >= 3)
+        # a part seen apart is attached along its width; an object touching it, along a
+        # short line
+        keep = (small[src] & (cnt >= 3)) | (
+            lifted[src] & (cnt >= cfg.part_contact * np.sqrt(sizes[src]))
+        )
         parent = np.arange(n + 1)
         if keep.any():
             s_, d_, c_ = src[keep], dst[keep], cnt[keep]
