@@ -202,3 +202,30 @@ def test_a_lifted_part_joins_what_it_is_attached_to_along_its_width():
     # meeting the other along 4 rows only (a neighbour leaning on it): two regions
     out = _parts(slice(10, 14))
     assert len(np.unique(out[out > 0])) == 2
+
+
+def _cap_and_shoulder(cap_center):
+    """A bottle seen from above: its shoulder (a ring, region 1) and a disc (region 2)
+    at ``cap_center``, apart by a band without depth, the shoulder's left side in a
+    stereo shadow that runs out of the picture."""
+    yy, xx = np.mgrid[0:60, 0:80]
+    r = np.hypot(yy - 30, xx - 30)
+    regions = np.zeros((60, 80), np.int32)
+    regions[(r >= 9) & (r <= 20)] = 1
+    shadow = (xx < 30) & (np.abs(yy - 30) < 4)  # the shadow, from the cap to the border
+    regions[shadow] = 0
+    rc = np.hypot(yy - cap_center[0], xx - cap_center[1])
+    regions[rc <= 6] = 2
+    blind = (regions == 0) & ((r < 9) | shadow | ((r > 20) & (rc > 6) & (rc < 9)))
+    depth = np.where(regions == 2, 0.5, 0.55)
+    lift = np.full(regions.shape, 0.1)  # neither reaches the table: seen from above
+    xy = np.stack([xx * 0.002, yy * 0.002])
+    return _merge_parts(regions, depth, lift, OrganizedConfig(), xy=xy, blind=blind)
+
+
+def test_a_cap_seen_inside_its_shoulder_joins_it_across_the_shadow():
+    out = _cap_and_shoulder((30, 30))
+    assert len(np.unique(out[out > 0])) == 1
+    # a disc as close beside the ring, out of its footprint, stays apart
+    out = _cap_and_shoulder((30, 57))
+    assert len(np.unique(out[out > 0])) == 2

@@ -25,7 +25,11 @@ plane known:
    between two creases) join the neighbouring region they share the most
    border with where the depth is continuous, or are dropped. Regions lifted
    off every support (a bottle's neck, a mug's rim) join a neighbour only
-   where they are attached along their width (``part_contact``).
+   where they are attached along their width (``part_contact``). A region
+   seen inside another (a bottle's cap inside its shoulder, a mug's inside in
+   its rim) joins it, also where the ring around it is closed only by pixels
+   without depth (the stereo shadow), when it lies over the other's footprint;
+   a region that took in such a part is not split at a neck.
 6. **Fixtures.** A region whose footprint on the table (its extent along its
    principal axis) is longer than ``max_object_size`` is a fixture (a bin's
    walls, a wall, a mount's sides) and never an object.
@@ -43,6 +47,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
+from scipy.spatial import ConvexHull, QhullError
 
 from .._validation import check_config
 from .camera import Intrinsics, _rays
@@ -278,7 +283,8 @@ def segment_surfaces(
     crease = _below(cu, -cfg.concave) | _below(cv, -cfg.concave)
     boundary = far | crease | ~ar
     # 4.-5. regions, their boundary bands, small, lifted and enclosed parts merged
-    regions = _regions(boundary, ar, dr, lift, cfg, xy=pb[:2])
+    blind = ar | ~vr  # unlabelled pixels here hide what is there: no depth, a boundary
+    regions = _regions(boundary, ar, dr, lift, cfg, xy=pb[:2], blind=blind)
     # 6. fixtures by size; then colour edges split what is left (fixtures' faces differ
     # in shading, objects standing together in colour)
     fixture = np.zeros(regions.shape, dtype=bool)
@@ -296,7 +302,7 @@ def segment_surfaces(
         edges = _color_edges(np.asarray(rgb)[rows, cols], cfg.color_jump, cfg.color_step)
         objects = (regions > 0) & ~fixture
         boundary |= edges | ~objects
-        regions = _regions(boundary, ar & ~fixture, dr, lift, cfg, regions * objects, pb[:2])
+        regions = _regions(boundary, ar & ~fixture, dr, lift, cfg, regions * objects, pb[:2], blind)
     else:
         regions[fixture] = 0
     # 7. partial flags, per region
@@ -329,7 +335,7 @@ def segment_surfaces(
     return out
 
 
-def _regions(boundary, allowed, depth, lift, cfg, within=None, xy=None) -> np.ndarray:
+def _regions(boundary, allowed, depth, lift, cfg, within=None, xy=None, blind=None) -> np.ndarray:
     """Label the pixels off ``boundary`` (4-connectivity), grow the labels into the
     ``allowed`` boundary band, then merge the parts (:func:`_merge_parts`). With
     ``within`` (a previous labelling), labels never cross its regions."""
@@ -342,13 +348,14 @@ def _regions(boundary, allowed, depth, lift, cfg, within=None, xy=None) -> np.nd
     regions[sizes[regions] < 5] = 0  # specks of noise are not seeds
     _grow(regions, allowed, depth, cfg.grow_pixels, cfg.jump, within)
     regions[~allowed] = 0
-    regions = _merge_parts(regions, depth, lift, cfg, within, xy)
-    if cfg.neck > 0:
-        regions = _split_necks(regions, cfg.neck, cfg.min_core)
+    holders: set[int] = set()
+    regions = _merge_parts(regions, depth, lift, cfg, within, xy, blind, holders)
+    if cfg.neck > 0:  # not a region holding a part seen inside it (a cap on its shoulder)
+        regions = _split_necks(regions, cfg.neck, cfg.min_core, skip=holders)
     return regions
 
 
-def _split_necks(regions: np.ndarray, neck: int, min_core: int) -> np.ndarray:
+def _split_necks(regions: np.ndarray, neck: int, min_core: int, skip=()) -> np.ndarray:
     """Split a region where it narrows to fewer than ``2 neck + 1`` pixels between two
     cores of at least ``min_core`` pixels (and 15 % of the region) each: two objects
     touching at a corner or a round side. Erode by ``neck`` pixels, label the cores,
@@ -356,7 +363,7 @@ def _split_necks(regions: np.ndarray, neck: int, min_core: int) -> np.ndarray:
     out = regions.copy()
     nxt = int(regions.max(initial=0)) + 1
     for rid, sl in enumerate(ndimage.find_objects(regions), start=1):
-        if sl is None:
+        if sl is None or rid in skip:
             continue
         m = regions[sl] == rid
         size = int(m.sum())
@@ -531,6 +538,8 @@ def _merge_parts(
     cfg,
     within: np.ndarray | None = None,
     xy: np.ndarray | None = None,
+    blind: np.ndarray | None = None,
+    holders: set[int] | None = None,
 ) -> np.ndarray:
     """Merge the parts of objects seen apart into their object, four rounds over:
 
@@ -547,6 +556,7 @@ def _merge_parts(
     With ``within`` (a previous labelling) merges stay inside its regions. Small
     regions left alone at the end are dropped.
     """
+    inner = np.zeros(regions.shape, dtype=bool)  # pixels of parts found inside another
     for _ in range(4):
         n = int(regions.max(initial=0))
         if n == 0:
@@ -570,12 +580,21 @@ def _merge_parts(
             s_, d_ = s_[order], d_[order]
             firsts = np.r_[True, s_[1:] != s_[:-1]]
             parent[s_[firsts]] = d_[firsts]
-        enclosed = _enclosed(regions, sizes)
+        enclosed, seen_only = [], []
+        for i, j, seen in _enclosed(regions, sizes, blind):
+            # enclosed where seen only: a part over its object's footprint (a cap over
+            # the shoulder), not an object beside a taller one, in its shadow
+            if not seen:
+                enclosed.append((i, j))
+            elif xy is not None and _over_region(regions, i, j, xy, cfg):
+                seen_only.append((i, j))
         if xy is not None:
-            enclosed += _inside(regions, sizes, xy, cfg.max_object_size)
-        for i, j in enclosed:
+            enclosed += _inside(regions, sizes, xy, cfg, blind)
+        for i, j in enclosed + seen_only:
             if parent[i] == i:
                 parent[i] = j
+        if holders is not None and seen_only:
+            inner |= np.isin(regions, [i for i, _ in seen_only])
         if within is not None:  # never across the previous labelling's regions
             home = np.zeros(n + 1, dtype=np.int64)
             home[regions.ravel()] = within.ravel()
@@ -593,25 +612,35 @@ def _merge_parts(
             break
     sizes = np.bincount(regions.ravel(), minlength=int(regions.max(initial=0)) + 1)
     regions[(sizes[regions] < cfg.min_pixels)] = 0
+    if holders is not None:
+        holders.update(int(r) for r in np.unique(regions[inner]) if r > 0)
     return regions
 
 
-def _inside(regions: np.ndarray, sizes: np.ndarray, xy: np.ndarray, max_size: float):
+def _inside(regions: np.ndarray, sizes: np.ndarray, xy: np.ndarray, cfg, blind=None):
     """(region, encloser) pairs: a region lies in a hole of another region's image mask
-    (a mug's or a bowl's inner bottom inside its rim). Fixtures (footprint longer than
-    ``max_size``, m; ``xy``: (2, H, W) base-frame x, y) enclose nothing: the objects in
-    a bin stay out of its walls."""
+    (a mug's or a bowl's inner bottom inside its rim), or in a hole closed by pixels
+    ``blind`` and unlabelled (no depth: the stereo shadow beside a bottle's cap; a
+    jump's band) when its points lie over the encloser's footprint (a cap over its
+    shoulder; an object beside a tall one in its shadow lies beside it). Fixtures
+    (:func:`_is_fixture`; ``xy``: (2, H, W) base-frame x, y) enclose nothing: the
+    objects in a bin stay out of its walls."""
     out = []
     slices = ndimage.find_objects(regions)
     for rid, sl in enumerate(slices, start=1):
         if sl is None or sizes[rid] < 200:
             continue
-        m = regions[sl] == rid
-        holes = ndimage.binary_fill_holes(m) & ~m
-        if not holes.any():
+        own = regions[sl] == rid
+        holes = ndimage.binary_fill_holes(own) & ~own
+        closed = holes
+        if blind is not None:
+            m = own | (blind[sl] & (regions[sl] == 0))
+            closed = ndimage.binary_fill_holes(m) & ~m
+        if not closed.any():
             continue
         found = []
-        for other in np.unique(regions[sl][holes]):
+        hull = None
+        for other in np.unique(regions[sl][closed]):
             if other <= 0 or other == rid or sizes[other] >= sizes[rid]:
                 continue
             osl = slices[other - 1]
@@ -624,20 +653,54 @@ def _inside(regions: np.ndarray, sizes: np.ndarray, xy: np.ndarray, max_size: fl
                 continue
             inner = regions[osl] == other
             r0, c0 = osl[0].start - sl[0].start, osl[1].start - sl[1].start
-            if holes[r0 : r0 + inner.shape[0], c0 : c0 + inner.shape[1]][inner].all():
+            win = (slice(r0, r0 + inner.shape[0]), slice(c0, c0 + inner.shape[1]))
+            if holes[win][inner].all():
                 found.append(int(other))
-        if found and _extent(xy[0][sl][m], xy[1][sl][m]) <= max_size:
+            elif closed[win][inner].all():
+                if hull is None:
+                    hull = _hull(xy[0][sl][own], xy[1][sl][own])
+                if hull is not None and _over(hull, xy[0][osl][inner], xy[1][osl][inner]):
+                    found.append(int(other))
+        if found and not _is_fixture(xy[0][sl][own], xy[1][sl][own], cfg):
             out += [(o, rid) for o in found]
     return out
+
+
+def _over_region(regions: np.ndarray, i: int, j: int, xy: np.ndarray, cfg) -> bool:
+    """Whether region ``i``'s points lie over region ``j``'s footprint (:func:`_over`),
+    ``j`` not a fixture (a bin's wall holds nothing)."""
+    mi, mj = regions == i, regions == j
+    if _is_fixture(xy[0][mj], xy[1][mj], cfg):
+        return False
+    hull = _hull(xy[0][mj], xy[1][mj])
+    return hull is not None and _over(hull, xy[0][mi], xy[1][mi])
+
+
+def _hull(x: np.ndarray, y: np.ndarray):
+    """Half-planes (k, 3) of the convex hull of points (x, y): a x + b y + c <= 0 inside."""
+    try:
+        return ConvexHull(np.c_[x, y].astype(np.float64)).equations
+    except QhullError:  # fewer than 3 points, or all on a line
+        return None
+
+
+def _over(hull: np.ndarray, x: np.ndarray, y: np.ndarray, share: float = 0.9) -> bool:
+    """At least ``share`` of the points (x, y) lie 3 mm or more inside the convex ``hull``
+    (a face at its edge, a wall an object leans on, does not)."""
+    d = (hull[:, :2] @ np.vstack([x, y]).astype(np.float64) + hull[:, 2:]).max(axis=0)
+    return bool(np.mean(d <= -0.003) >= share)
 
 
 #: Offsets (dy, dx) to the pixels 2 away: the ring :func:`_enclosed` looks at.
 _RING = [(dy, dx) for dy in (-2, 0, 2) for dx in (-2, 0, 2) if (dy, dx) != (0, 0)]
 
 
-def _enclosed(regions: np.ndarray, sizes: np.ndarray, share: float = 0.7):
-    """(region, encloser) pairs: at least ``share`` of the pixels 2 away from a region's
-    border (unlabelled ones included) lie in one other, larger region."""
+def _enclosed(regions: np.ndarray, sizes: np.ndarray, blind=None, share: float = 0.7):
+    """(region, encloser, seen) triples: at least ``share`` of the pixels 2 away from a
+    region's border (unlabelled ones included) lie in one other, larger region; or,
+    with ``blind`` ((H, W) pixels where an unlabelled pixel hides what is there: no
+    depth, a jump's band), at least ``share`` of those that are seen (``seen``
+    True: the cap of a bottle, its shadow on the shoulder around it)."""
     h, w = regions.shape
     n1 = int(regions.max(initial=0)) + 1
     # only the pixels within 2 of a border (a 4-neighbour of another label) matter
@@ -656,18 +719,27 @@ def _enclosed(regions: np.ndarray, sizes: np.ndarray, share: float = 0.7):
         ok = (ny >= 0) & (ny < h) & (nx >= 0) & (nx < w)
         a = regions[ys[ok], xs[ok]]
         b = regions[ny[ok], nx[ok]]
+        if blind is not None:  # unseen pixels get the label n1
+            b = np.where((b == 0) & blind[ny[ok], nx[ok]], n1, b)
         m = a != b
         ka.append(a[m])
         kb.append(b[m])
-    src, dst, cnt = _pair_counts(np.concatenate(ka), np.concatenate(kb), n1)
+    src, dst, cnt = _pair_counts(np.concatenate(ka), np.concatenate(kb), n1 + 1)
     total = np.bincount(src, weights=cnt, minlength=n1)
+    unseen = np.bincount(src[dst == n1], weights=cnt[dst == n1], minlength=n1)
     out = []
+    keep = dst != n1
+    src, dst, cnt = src[keep], dst[keep], cnt[keep]
     order = np.lexsort((-cnt, src))
     src, dst, cnt = src[order], dst[order], cnt[order]
     firsts = np.r_[True, src[1:] != src[:-1]] if len(src) else np.zeros(0, bool)
     for r, o, c in zip(src[firsts], dst[firsts], cnt[firsts], strict=True):
-        if o > 0 and c >= share * total[r] and sizes[o] > sizes[r]:
-            out.append((int(r), int(o)))
+        if o == 0 or sizes[o] <= sizes[r]:
+            continue
+        if c >= share * total[r]:
+            out.append((int(r), int(o), False))
+        elif c >= share * (total[r] - unseen[r]) and c >= 0.1 * total[r]:
+            out.append((int(r), int(o), True))
     return out
 
 
