@@ -581,12 +581,13 @@ def _merge_parts(
             firsts = np.r_[True, s_[1:] != s_[:-1]]
             parent[s_[firsts]] = d_[firsts]
         enclosed, seen_only = [], []
+        slices = ndimage.find_objects(regions)
         for i, j, seen in _enclosed(regions, sizes, blind):
             # enclosed where seen only: a part over its object's footprint (a cap over
             # the shoulder), not an object beside a taller one, in its shadow
             if not seen:
                 enclosed.append((i, j))
-            elif xy is not None and _over_region(regions, i, j, xy, cfg):
+            elif xy is not None and _over_region(regions, i, j, xy, cfg, slices):
                 seen_only.append((i, j))
         if xy is not None:
             enclosed += _inside(regions, sizes, xy, cfg, blind)
@@ -666,14 +667,16 @@ def _inside(regions: np.ndarray, sizes: np.ndarray, xy: np.ndarray, cfg, blind=N
     return out
 
 
-def _over_region(regions: np.ndarray, i: int, j: int, xy: np.ndarray, cfg) -> bool:
+def _over_region(regions: np.ndarray, i: int, j: int, xy: np.ndarray, cfg, slices) -> bool:
     """Whether region ``i``'s points lie over region ``j``'s footprint (:func:`_over`),
-    ``j`` not a fixture (a bin's wall holds nothing)."""
-    mi, mj = regions == i, regions == j
-    if _is_fixture(xy[0][mj], xy[1][mj], cfg):
+    ``j`` not a fixture (a bin's wall holds nothing); ``slices``: the regions' boxes."""
+    si, sj = slices[i - 1], slices[j - 1]
+    mi, mj = regions[si] == i, regions[sj] == j
+    xj, yj = xy[0][sj][mj], xy[1][sj][mj]
+    if _is_fixture(xj, yj, cfg):
         return False
-    hull = _hull(xy[0][mj], xy[1][mj])
-    return hull is not None and _over(hull, xy[0][mi], xy[1][mi])
+    hull = _hull(xj, yj)
+    return hull is not None and _over(hull, xy[0][si][mi], xy[1][si][mi])
 
 
 def _hull(x: np.ndarray, y: np.ndarray):
