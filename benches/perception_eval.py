@@ -13,8 +13,9 @@ a neighbour, bins, walls, mounts), the RealSense-like noise
 (:meth:`gdil.perception.DepthNoise.realsense`), each method (``--methods``,
 Euclidean and organized, with and without the colour image), scored per
 object by :func:`gdil.perception.scoring.score_instances` (IoU >= 0.7 with
-one segment; merged; fixtures reported). Segmentation times are CPU times
-(``time.process_time``: the machine is shared) of the same frames in the
+one segment; merged; over-segmented; mean IoU; fixtures reported).
+Segmentation times are CPU times (``time.process_time``: the machine is
+shared) of the same frames in the
 same run, as medians and as a ratio to Euclidean clustering; ``--sizes``
 renders the same scenes at other resolutions for the timing.
 
@@ -176,6 +177,8 @@ def evaluate_clutter(
             "objects": 0,
             "individual": 0,
             "merged": 0,
+            "split": 0,
+            "iou_sum": 0.0,
             "fixtures": 0,
             "hidden": 0,
             "partial": 0,
@@ -206,6 +209,8 @@ def evaluate_clutter(
                 r["objects"] += len(sc.iou)
                 r["individual"] += len(sc.individual())
                 r["merged"] += len(sc.merged)
+                r["split"] += len(sc.split)
+                r["iou_sum"] += sum(sc.iou.values())
                 r["fixtures"] += len(sc.fixtures)
                 r["extra"] += len(sc.extra)
                 r["hidden"] += len(sc.hidden)
@@ -224,10 +229,9 @@ def _clutter_report(res: dict, sizes, n: int, noise: bool) -> str:
     lines = [
         f"{n} clutter scenes, {'RealSense-like noise' if noise else 'clean depth'}:",
         "",
-        "| method | objects | IoU >= 0.7 (%) | merged (%) | fixtures reported | "
-        + " | ".join(f"CPU ms {w}x{h} (x {base})" for w, h in sizes)
-        + " |",
-        "|---|---:|---:|---:|---:|" + "---:|" * len(sizes),
+        "| method | objects | IoU >= 0.7 (%) | merged (%) | over-segmented (%) | mean IoU | "
+        "fixtures reported | " + " | ".join(f"CPU ms {w}x{h} (x {base})" for w, h in sizes) + " |",
+        "|---|---:|---:|---:|---:|---:|---:|" + "---:|" * len(sizes),
     ]
     for name, r in res.items():
         cells = []
@@ -238,7 +242,8 @@ def _clutter_report(res: dict, sizes, n: int, noise: bool) -> str:
         obj = max(r["objects"], 1)
         lines.append(
             f"| {name} | {r['objects']} | {100 * r['individual'] / obj:.1f} | "
-            f"{100 * r['merged'] / obj:.1f} | {r['fixtures']} | " + " | ".join(cells) + " |"
+            f"{100 * r['merged'] / obj:.1f} | {100 * r['split'] / obj:.1f} | "
+            f"{r['iou_sum'] / obj:.3f} | {r['fixtures']} | " + " | ".join(cells) + " |"
         )
     hidden = next(iter(res.values()))["hidden"]
     lines += ["", f"({hidden} objects with fewer than 100 visible pixels left out)"]

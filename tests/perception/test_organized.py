@@ -148,7 +148,10 @@ def test_score_instances_counts_individual_merged_and_fixtures():
     sc = score_instances(segs, labels, {1: "a", 2: "b"}, fixtures={9: "bin"}, min_pixels=5)
     assert sc.iou == {"a": 1.0, "b": 1.0} and not sc.merged and not sc.fixtures
     sc = score_instances(segs, labels, {1: "a", 2: "b", 3: "c"}, min_pixels=5)
-    assert sc.hidden == ["c"]
+    assert sc.hidden == ["c"] and not sc.split
+    halves = [np.flatnonzero(labels.ravel() == 1)[i::2] for i in (0, 1)]  # 'a' in two
+    sc = score_instances(halves, labels, {1: "a", 2: "b"}, min_pixels=5)
+    assert sc.split == ["a"] and sc.iou["a"] == 0.5
     with pytest.raises(InvalidInputError):
         score_instances(segs, labels.ravel(), {1: "a"})
 

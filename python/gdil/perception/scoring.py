@@ -6,6 +6,8 @@ segmentation render, or a data set's instance mask) with the segments of a
 
 - an object is **segmented individually** when one segment overlaps it with an
   intersection over union of at least ``iou`` (0.7);
+- it is **over-segmented** when no segment holds 70 % of its pixels and two
+  or more hold 15 % each (a bottle's cap apart from its shoulder);
 - it is **merged** when the segment holding most of its pixels also holds most
   of another object's pixels;
 - a segment is a **fixture reported as an object** when most of its pixels are
@@ -34,6 +36,8 @@ class InstanceScore:
     Attributes:
         iou: object name -> IoU with its best-matching segment (0 if none overlaps).
         merged: objects whose main segment also holds most of another object.
+        split: objects over-segmented (no segment holds 70 % of their pixels, two
+            or more hold 15 % each).
         fixtures: indices of segments that are mostly a fixture or the support.
         extra: indices of segments that are mostly unlabelled pixels.
         hidden: objects with too few visible pixels to score.
@@ -42,6 +46,7 @@ class InstanceScore:
 
     iou: dict[str, float] = field(default_factory=dict)
     merged: list[str] = field(default_factory=list)
+    split: list[str] = field(default_factory=list)
     fixtures: list[int] = field(default_factory=list)
     extra: list[int] = field(default_factory=list)
     hidden: list[str] = field(default_factory=list)
@@ -118,6 +123,9 @@ def score_instances(
         score.iou[name] = float(iou[best])
         score.partial[name] = bool(partial[best]) if best < len(partial) else False
         j = int(np.argmax(table[k]))
+        shares = table[k] / obj_size[k]
+        if shares[j] < 0.7 and np.count_nonzero(shares >= 0.15) >= 2:
+            score.split.append(name)
         if table[k, j] * 2 > obj_size[k]:
             main[k] = j
     for k, j in enumerate(main):
