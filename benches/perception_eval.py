@@ -13,8 +13,9 @@ a neighbour, bins, walls, mounts), the RealSense-like noise
 (:meth:`gdil.perception.DepthNoise.realsense`), each method (``--methods``,
 Euclidean and organized, with and without the colour image), scored per
 object by :func:`gdil.perception.scoring.score_instances` (IoU >= 0.7 with
-one segment; merged; fixtures reported). Segmentation times are CPU times
-(``time.process_time``: the machine is shared) of the same frames in the
+one segment; merged; over-segmented; mean IoU; fixtures reported).
+Segmentation times are CPU times (``time.process_time``: the machine is
+shared) of the same frames in the
 same run, as medians and as a ratio to Euclidean clustering; ``--sizes``
 renders the same scenes at other resolutions for the timing.
 
@@ -58,10 +59,16 @@ from gdil.sim.look import look_pose  # noqa: E402
 
 
 def evaluate(
-    n_scenes: int, *, noise: bool = False, ransac: bool = False, start: int = 0, verbose=False
+    n_scenes: int,
+    *,
+    noise: bool = False,
+    ransac: bool = False,
+    start: int = 0,
+    verbose=False,
+    method: str = "euclidean",
 ):
     """Today's scenes: a dict of figures over seeds ``start .. start + n_scenes - 1``."""
-    cfg = PerceptionConfig(plane="ransac" if ransac else "known")
+    cfg = PerceptionConfig(plane="ransac" if ransac else "known", method=method)
     ok = 0
     t_render, t_seg, extras, failures, extra_seeds = [], [], 0, [], []
     for seed in range(start, start + n_scenes):
@@ -170,6 +177,8 @@ def evaluate_clutter(
             "objects": 0,
             "individual": 0,
             "merged": 0,
+            "split": 0,
+            "iou_sum": 0.0,
             "fixtures": 0,
             "hidden": 0,
             "partial": 0,
@@ -200,6 +209,8 @@ def evaluate_clutter(
                 r["objects"] += len(sc.iou)
                 r["individual"] += len(sc.individual())
                 r["merged"] += len(sc.merged)
+                r["split"] += len(sc.split)
+                r["iou_sum"] += sum(sc.iou.values())
                 r["fixtures"] += len(sc.fixtures)
                 r["extra"] += len(sc.extra)
                 r["hidden"] += len(sc.hidden)
@@ -218,10 +229,9 @@ def _clutter_report(res: dict, sizes, n: int, noise: bool) -> str:
     lines = [
         f"{n} clutter scenes, {'RealSense-like noise' if noise else 'clean depth'}:",
         "",
-        "| method | objects | IoU >= 0.7 (%) | merged (%) | fixtures reported | "
-        + " | ".join(f"CPU ms {w}x{h} (x {base})" for w, h in sizes)
-        + " |",
-        "|---|---:|---:|---:|---:|" + "---:|" * len(sizes),
+        "| method | objects | IoU >= 0.7 (%) | merged (%) | over-segmented (%) | mean IoU | "
+        "fixtures reported | " + " | ".join(f"CPU ms {w}x{h} (x {base})" for w, h in sizes) + " |",
+        "|---|---:|---:|---:|---:|---:|---:|" + "---:|" * len(sizes),
     ]
     for name, r in res.items():
         cells = []
@@ -232,7 +242,8 @@ def _clutter_report(res: dict, sizes, n: int, noise: bool) -> str:
         obj = max(r["objects"], 1)
         lines.append(
             f"| {name} | {r['objects']} | {100 * r['individual'] / obj:.1f} | "
-            f"{100 * r['merged'] / obj:.1f} | {r['fixtures']} | " + " | ".join(cells) + " |"
+            f"{100 * r['merged'] / obj:.1f} | {100 * r['split'] / obj:.1f} | "
+            f"{r['iou_sum'] / obj:.3f} | {r['fixtures']} | " + " | ".join(cells) + " |"
         )
     hidden = next(iter(res.values()))["hidden"]
     lines += ["", f"({hidden} objects with fewer than 100 visible pixels left out)"]
@@ -246,7 +257,12 @@ def main() -> None:
     ap.add_argument("--noise", action="store_true", help="today's scenes: apply DepthNoise")
     ap.add_argument("--ransac", action="store_true", help="today's scenes: RANSAC table plane")
     ap.add_argument("--clutter", action="store_true", help="the clutter generator (issue 24)")
-    ap.add_argument("--methods", default="euclidean,organized,organized+rgb")
+    ap.add_argument(
+        "--methods",
+        default=None,
+        help="clutter: the methods compared (default euclidean,organized,organized+rgb); "
+        "today's scenes: the first one (default euclidean)",
+    )
     ap.add_argument(
         "--sizes", default="640x480", help="clutter: resolutions, e.g. 640x480,1280x720"
     )
@@ -254,6 +270,9 @@ def main() -> None:
     ap.add_argument("--cache", type=Path, help="clutter: keep the rendered frames here")
     ap.add_argument("--verbose", action="store_true")
     args = ap.parse_args()
+    args.method_set = args.methods is not None
+    if args.methods is None:
+        args.methods = "euclidean,organized,organized+rgb"
     if args.clutter:
         sizes = tuple(tuple(int(v) for v in s.split("x")) for s in args.sizes.split(","))
         methods = tuple(args.methods.split(","))
@@ -268,7 +287,14 @@ def main() -> None:
         )
         print(_clutter_report(res, sizes, args.n, not args.clean))
         return
-    res = evaluate(args.n, noise=args.noise, ransac=args.ransac, start=args.start, verbose=True)
+    res = evaluate(
+        args.n,
+        noise=args.noise,
+        ransac=args.ransac,
+        start=args.start,
+        verbose=True,
+        method=args.methods.split(",")[0] if args.method_set else "euclidean",
+    )
     print(
         f"{res['success']}/{res['scenes']} scenes ok ({100 * res['rate']:.1f} %), "
         f"{res['extra_clusters']} extra clusters; depth render {res['render_depth_ms']:.1f} ms, "

@@ -11,7 +11,7 @@ import pytest
 from gdil.errors import InvalidInputError
 from gdil.perception import DepthNoise, Intrinsics
 from gdil.perception.normals import concavity, depth_jumps, surface_normals
-from gdil.perception.organized import OrganizedConfig
+from gdil.perception.organized import OrganizedConfig, _merge_parts
 from gdil.perception.scoring import score_instances
 from gdil.perception.segmentation import PerceptionConfig, segment_depth
 from gdil.sim import Bin, box, build_scene, clutter_scene, cylinder
@@ -148,7 +148,10 @@ def test_score_instances_counts_individual_merged_and_fixtures():
     sc = score_instances(segs, labels, {1: "a", 2: "b"}, fixtures={9: "bin"}, min_pixels=5)
     assert sc.iou == {"a": 1.0, "b": 1.0} and not sc.merged and not sc.fixtures
     sc = score_instances(segs, labels, {1: "a", 2: "b", 3: "c"}, min_pixels=5)
-    assert sc.hidden == ["c"]
+    assert sc.hidden == ["c"] and not sc.split
+    halves = [np.flatnonzero(labels.ravel() == 1)[i::2] for i in (0, 1)]  # 'a' in two
+    sc = score_instances(halves, labels, {1: "a", 2: "b"}, min_pixels=5)
+    assert sc.split == ["a"] and sc.iou["a"] == 0.5
     with pytest.raises(InvalidInputError):
         score_instances(segs, labels.ravel(), {1: "a"})
 
@@ -180,3 +183,52 @@ def test_realsense_noise_shadow_flying_pixels_and_tilt():
     assert between.sum() > 100 and between[99:141, 149:201].sum() == between.sum()
     tilted = DepthNoise(sigma=0, dropout=0, edge_dropout=0, quantum=0, tilt=0.02, seed=2)(d, K)
     assert 0 < np.abs(tilted - d).max() < 0.02 * 0.7
+
+
+def _parts(edge_rows: slice) -> np.ndarray:
+    """A region standing on the table (1) and a lifted part beside it (2), whose depths
+    are continuous across their shared edge only in ``edge_rows``."""
+    regions = np.zeros((40, 60), np.int32)
+    regions[:, :30] = 1
+    regions[10:30, 30:40] = 2  # 20 x 10 pixels
+    depth = np.full(regions.shape, 0.6)
+    depth[10:30, 30:40] = 0.55  # the part is 5 cm nearer: a jump all round ...
+    depth[edge_rows, 30] = 0.6  # ... but where it meets region 1
+    lift = np.where(regions == 1, 0.0, 0.05)
+    return _merge_parts(regions, depth, lift, OrganizedConfig())
+
+
+def test_a_lifted_part_joins_what_it_is_attached_to_along_its_width():
+    # attached along its length (20 rows: a handle, a mug's rim): one region
+    out = _parts(slice(10, 30))
+    assert len(np.unique(out[out > 0])) == 1
+    # meeting the other along 4 rows only (a neighbour leaning on it): two regions
+    out = _parts(slice(10, 14))
+    assert len(np.unique(out[out > 0])) == 2
+
+
+def _cap_and_shoulder(cap_center):
+    """A bottle seen from above: its shoulder (a ring, region 1) and a disc (region 2)
+    at ``cap_center``, apart by a band without depth, the shoulder's left side in a
+    stereo shadow that runs out of the picture."""
+    yy, xx = np.mgrid[0:60, 0:80]
+    r = np.hypot(yy - 30, xx - 30)
+    regions = np.zeros((60, 80), np.int32)
+    regions[(r >= 9) & (r <= 20)] = 1
+    shadow = (xx < 30) & (np.abs(yy - 30) < 4)  # the shadow, from the cap to the border
+    regions[shadow] = 0
+    rc = np.hypot(yy - cap_center[0], xx - cap_center[1])
+    regions[rc <= 6] = 2
+    blind = (regions == 0) & ((r < 9) | shadow | ((r > 20) & (rc > 6) & (rc < 9)))
+    depth = np.where(regions == 2, 0.5, 0.55)
+    lift = np.full(regions.shape, 0.1)  # neither reaches the table: seen from above
+    xy = np.stack([xx * 0.002, yy * 0.002])
+    return _merge_parts(regions, depth, lift, OrganizedConfig(), xy=xy, blind=blind)
+
+
+def test_a_cap_seen_inside_its_shoulder_joins_it_across_the_shadow():
+    out = _cap_and_shoulder((30, 30))
+    assert len(np.unique(out[out > 0])) == 1
+    # a disc as close beside the ring, out of its footprint, stays apart
+    out = _cap_and_shoulder((30, 57))
+    assert len(np.unique(out[out > 0])) == 2

@@ -23,7 +23,13 @@ plane known:
    ``grow_distance`` of theirs (edges, the crease's own band).
 5. **Small regions** (fewer than ``min_pixels``: a handle seen apart, a patch
    between two creases) join the neighbouring region they share the most
-   border with where the depth is continuous, or are dropped.
+   border with where the depth is continuous, or are dropped. Regions lifted
+   off every support (a bottle's neck, a mug's rim) join a neighbour only
+   where they are attached along their width (``part_contact``). A region
+   seen inside another (a bottle's cap inside its shoulder, a mug's inside in
+   its rim) joins it, also where the ring around it is closed only by pixels
+   without depth (the stereo shadow), when it lies over the other's footprint;
+   a region that took in such a part is not split at a neck.
 6. **Fixtures.** A region whose footprint on the table (its extent along its
    principal axis) is longer than ``max_object_size`` is a fixture (a bin's
    walls, a wall, a mount's sides) and never an object.
@@ -41,6 +47,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
+from scipy.spatial import ConvexHull, QhullError
 
 from .._validation import check_config
 from .camera import Intrinsics, _rays
@@ -71,6 +78,16 @@ class OrganizedConfig:
         stand_height: a region whose lowest pixel is higher than this above the
             table and every support does not stand on anything (a part of a
             neighbour seen apart from it: a handle, a bottle's neck).
+        wall_thickness: a region whose footprint is thinner than this (m) and
+            longer than 2 cm is a wall seen face on: a fixture.
+        part_contact: a region lifted off every support (see ``stand_height``)
+            joins a neighbour only where their continuous-depth contacts number at
+            least ``part_contact`` x the square root of its pixels: a part seen
+            apart is attached along its width (a handle, a rim), an object leaning
+            on or touching another meets it along a short line.
+        neck, min_core: a region that narrows to fewer than ``2 neck + 1``
+            pixels between two parts of at least ``min_core`` pixels is split
+            there (objects touching at a corner); 0 turns it off.
     """
 
     jump: float = 0.012
@@ -88,6 +105,10 @@ class OrganizedConfig:
     support_tilt: float = 0.2
     border: int = 2
     stand_height: float = 0.025
+    neck: int = 3
+    min_core: int = 150
+    wall_thickness: float = 0.012
+    part_contact: float = 1.2
 
     def __post_init__(self) -> None:
         check_config(
@@ -102,8 +123,12 @@ class OrganizedConfig:
                 "support_tilt",
                 "color_jump",
                 "stand_height",
+                "wall_thickness",
+                "part_contact",
             ),
             ints={
+                "neck": 0,
+                "min_core": 1,
                 "window": 1,
                 "step": 1,
                 "color_step": 1,
@@ -247,7 +272,7 @@ def segment_surfaces(
     # 2. supports: large horizontal planes above the table (smoothed heights)
     up = n_c[0] * R[2, 0] + n_c[1] * R[2, 1] + n_c[2] * R[2, 2]
     z_s = p_s[0] * R[2, 0] + p_s[1] * R[2, 1] + p_s[2] * R[2, 2] + t[2]
-    supports, support_px = remove_supports(z_s, pb[:2], dr, up, ar, K, cfg)
+    supports, support_px = remove_supports(z_s, pb[2], pb[:2], dr, up, ar, K, cfg)
     out.supports = supports
     ar = ar & ~support_px
     lift = height[rows, cols]
@@ -258,7 +283,8 @@ def segment_surfaces(
     crease = _below(cu, -cfg.concave) | _below(cv, -cfg.concave)
     boundary = far | crease | ~ar
     # 4.-5. regions, their boundary bands, small, lifted and enclosed parts merged
-    regions = _regions(boundary, ar, dr, lift, cfg)
+    blind = ar | ~vr  # unlabelled pixels here hide what is there: no depth, a boundary
+    regions = _regions(boundary, ar, dr, lift, cfg, xy=pb[:2], blind=blind)
     # 6. fixtures by size; then colour edges split what is left (fixtures' faces differ
     # in shading, objects standing together in colour)
     fixture = np.zeros(regions.shape, dtype=bool)
@@ -266,14 +292,17 @@ def segment_surfaces(
         if sl is None:
             continue
         m = regions[sl] == rid
-        if _extent(pb[0][sl][m], pb[1][sl][m]) > cfg.max_object_size:
+        if _is_fixture(pb[0][sl][m], pb[1][sl][m], cfg):
             fixture[sl] |= m
             out.n_fixtures += 1
+        elif _on_support(pb[2][sl][m], supports):
+            support_px[sl] |= m  # a piece of a support (a bin's floor between objects)
+    regions[support_px] = 0
     if rgb is not None and cfg.color_jump is not None:
         edges = _color_edges(np.asarray(rgb)[rows, cols], cfg.color_jump, cfg.color_step)
         objects = (regions > 0) & ~fixture
         boundary |= edges | ~objects
-        regions = _regions(boundary, ar & ~fixture, dr, lift, cfg, regions * objects)
+        regions = _regions(boundary, ar & ~fixture, dr, lift, cfg, regions * objects, pb[:2], blind)
     else:
         regions[fixture] = 0
     # 7. partial flags, per region
@@ -295,8 +324,6 @@ def segment_surfaces(
     lab = index[regions]
     lab[regions == 0] = -1
     lab[fixture & (lab < 0)] = -2
-    lab = index[regions]
-    lab[regions == 0] = -1
     lab[support_px & (lab < 0)] = -3
     # objects largest first (ties by position), as the Euclidean clusters
     sizes = np.bincount(lab[lab >= 0], minlength=k)
@@ -308,7 +335,7 @@ def segment_surfaces(
     return out
 
 
-def _regions(boundary, allowed, depth, lift, cfg, within=None) -> np.ndarray:
+def _regions(boundary, allowed, depth, lift, cfg, within=None, xy=None, blind=None) -> np.ndarray:
     """Label the pixels off ``boundary`` (4-connectivity), grow the labels into the
     ``allowed`` boundary band, then merge the parts (:func:`_merge_parts`). With
     ``within`` (a previous labelling), labels never cross its regions."""
@@ -321,7 +348,44 @@ def _regions(boundary, allowed, depth, lift, cfg, within=None) -> np.ndarray:
     regions[sizes[regions] < 5] = 0  # specks of noise are not seeds
     _grow(regions, allowed, depth, cfg.grow_pixels, cfg.jump, within)
     regions[~allowed] = 0
-    return _merge_parts(regions, depth, lift, cfg, within)
+    holders: set[int] = set()
+    regions = _merge_parts(regions, depth, lift, cfg, within, xy, blind, holders)
+    if cfg.neck > 0:  # not a region holding a part seen inside it (a cap on its shoulder)
+        regions = _split_necks(regions, cfg.neck, cfg.min_core, skip=holders)
+    return regions
+
+
+def _split_necks(regions: np.ndarray, neck: int, min_core: int, skip=()) -> np.ndarray:
+    """Split a region where it narrows to fewer than ``2 neck + 1`` pixels between two
+    cores of at least ``min_core`` pixels (and 15 % of the region) each: two objects
+    touching at a corner or a round side. Erode by ``neck`` pixels, label the cores,
+    give every pixel to its nearest core."""
+    out = regions.copy()
+    nxt = int(regions.max(initial=0)) + 1
+    for rid, sl in enumerate(ndimage.find_objects(regions), start=1):
+        if sl is None or rid in skip:
+            continue
+        m = regions[sl] == rid
+        size = int(m.sum())
+        if size < 2 * min_core:
+            continue
+        cores, n = ndimage.label(ndimage.binary_erosion(m, iterations=neck))
+        if n < 2:
+            continue
+        csize = np.bincount(cores.ravel(), minlength=n + 1)
+        big = np.flatnonzero((csize >= max(min_core, 0.15 * size)) & (np.arange(n + 1) > 0))
+        if len(big) < 2:
+            continue
+        keep = np.isin(cores, big)
+        _, (iy, ix) = ndimage.distance_transform_edt(~keep, return_indices=True)
+        owner = cores[iy, ix]
+        win = out[sl]
+        for j, c in enumerate(big):
+            if j == 0:
+                continue  # the first core keeps the region's id
+            win[m & (owner == c)] = nxt
+            nxt += 1
+    return out
 
 
 def _grow(
@@ -379,17 +443,57 @@ def partial_flags(labels: np.ndarray, exclude: np.ndarray | None, border: int) -
     return [bool(h) for h in hit[:n]]
 
 
-def _extent(x: np.ndarray, y: np.ndarray) -> float:
+def _on_support(z: np.ndarray, supports: list[SupportPlane]) -> bool:
+    """A flat piece (heights within 6 mm, 5-95 percentiles) lying on a support plane
+    (median within 5 mm of its height): the floor of a bin seen between its objects.
+    An object's region reaches up from its support by its height."""
+    if not supports or z.size < 10:
+        return False
+    lo, mid, hi = np.percentile(z, [5, 50, 95])
+    return hi - lo < 0.006 and any(abs(mid - s.height) < 0.005 for s in supports)
+
+
+def _is_fixture(x: np.ndarray, y: np.ndarray, cfg: OrganizedConfig) -> bool:
+    """A footprint (points x, y) longer than ``max_object_size``; a wall seen face on,
+    a footprint thinner than ``wall_thickness`` but longer than 2 cm (no object is
+    that thin; a bin's or a shelf's wall, a mount's side are); or walls meeting at a
+    corner, longer than 10 cm but filling less than a fifth of their bounding box."""
+    length, width = _extent(x, y, both=True)
+    if length > cfg.max_object_size or (width < cfg.wall_thickness and length > 0.02):
+        return True
+    # walls meeting at a corner (a bin's, seen over the objects in it): thin strips
+    # filling little of their bounding box, where an object's footprint is solid
+    return length > 0.1 and _fill(x, y) < 0.2
+
+
+def _fill(x: np.ndarray, y: np.ndarray, cell: float = 0.005) -> float:
+    """Share of the bounding box (in its principal axes) of a footprint that the
+    footprint covers, on a grid of ``cell`` (m)."""
+    xy = np.c_[x - x.mean(), y - y.mean()].astype(np.float64)
+    _, vecs = np.linalg.eigh(xy.T @ xy)
+    q = np.floor((xy @ vecs) / cell).astype(np.int64)
+    q -= q.min(axis=0)
+    dims = q.max(axis=0) + 1
+    cells = np.unique(q[:, 0] * dims[1] + q[:, 1]).size
+    return cells / float(dims[0] * dims[1])
+
+
+def _extent(x: np.ndarray, y: np.ndarray, both: bool = False):
     """Length (m) of a footprint (points x, y) along its principal axis (the 0.5 and
-    99.5 percentiles, so a few flying pixels do not make a fixture)."""
+    99.5 percentiles, so a few flying pixels do not make a fixture); with ``both``
+    (length, width), the width across it between the 5 and 95 percentiles."""
     if x.size < 3:
-        return 0.0
-    if max(np.ptp(x), np.ptp(y)) < 0.5 * 0.2:  # small for sure: skip the statistics
-        return float(np.hypot(np.ptp(x), np.ptp(y)))
+        return (0.0, 0.0) if both else 0.0
+    if x.size > 4000:  # the percentiles of a subsample are as good and cheaper
+        step = x.size // 2000
+        x, y = x[::step], y[::step]
     xy = np.c_[x - x.mean(), y - y.mean()].astype(np.float64)
     _, vecs = np.linalg.eigh(xy.T @ xy)
     lo, hi = np.percentile(xy @ vecs[:, -1], [0.5, 99.5])
-    return float(hi - lo)
+    if not both:
+        return float(hi - lo)
+    wlo, whi = np.percentile(xy @ vecs[:, 0], [5, 95])
+    return float(hi - lo), float(whi - wlo)
 
 
 def _lift(z: np.ndarray, pb: np.ndarray, support: SupportPlane) -> np.ndarray:
@@ -428,21 +532,31 @@ def _contacts(regions: np.ndarray, depth: np.ndarray, jump: float):
 
 
 def _merge_parts(
-    regions: np.ndarray, depth: np.ndarray, lift: np.ndarray, cfg, within: np.ndarray | None = None
+    regions: np.ndarray,
+    depth: np.ndarray,
+    lift: np.ndarray,
+    cfg,
+    within: np.ndarray | None = None,
+    xy: np.ndarray | None = None,
+    blind: np.ndarray | None = None,
+    holders: set[int] | None = None,
 ) -> np.ndarray:
     """Merge the parts of objects seen apart into their object, four rounds over:
 
-    - a region smaller than ``min_pixels``, or lifted off every support (its lowest
-      pixel more than ``stand_height`` above it: a handle, a bottle's neck),
-      joins the neighbour it shares the most continuous-depth contacts with (at
-      least 3; the larger on ties);
+    - a region smaller than ``min_pixels`` joins the neighbour it shares the most
+      continuous-depth contacts with (at least 3; the larger on ties); so does a
+      region lifted off every support (its lowest pixel more than ``stand_height``
+      above it: a handle, a bottle's neck), when those contacts number at least
+      ``part_contact`` x the square root of its size (attached along its width,
+      not touching along a short line as a neighbouring object does);
     - a region enclosed by one other (most of the ring 2 pixels around it lies in
-      that region: a mug's or a bowl's inside, seen across a jump from the rim)
-      joins it.
+      that region), or lying in a hole of another's image mask (a mug's or a
+      bowl's inside, seen across a jump from the rim), joins it.
 
     With ``within`` (a previous labelling) merges stay inside its regions. Small
     regions left alone at the end are dropped.
     """
+    inner = np.zeros(regions.shape, dtype=bool)  # pixels of parts found inside another
     for _ in range(4):
         n = int(regions.max(initial=0))
         if n == 0:
@@ -451,10 +565,14 @@ def _merge_parts(
         with np.errstate(invalid="ignore"):
             stands = np.bincount(regions[lift <= cfg.stand_height], minlength=n + 1) > 0
         small = (sizes < cfg.min_pixels) & (sizes > 0)
-        weak = small | (~stands & (sizes > 0))
-        weak[0] = False
+        lifted = ~stands & (sizes > 0) & ~small
+        small[0] = lifted[0] = False
         src, dst, cnt = _contacts(regions, depth, cfg.jump)
-        keep = weak[src] & (cnt >= 3)
+        # a part seen apart is attached along its width; an object touching it, along a
+        # short line
+        keep = (small[src] & (cnt >= 3)) | (
+            lifted[src] & (cnt >= cfg.part_contact * np.sqrt(sizes[src]))
+        )
         parent = np.arange(n + 1)
         if keep.any():
             s_, d_, c_ = src[keep], dst[keep], cnt[keep]
@@ -462,9 +580,22 @@ def _merge_parts(
             s_, d_ = s_[order], d_[order]
             firsts = np.r_[True, s_[1:] != s_[:-1]]
             parent[s_[firsts]] = d_[firsts]
-        for i, j in _enclosed(regions, sizes):
+        enclosed, seen_only = [], []
+        slices = ndimage.find_objects(regions)
+        for i, j, seen in _enclosed(regions, sizes, blind):
+            # enclosed where seen only: a part over its object's footprint (a cap over
+            # the shoulder), not an object beside a taller one, in its shadow
+            if not seen:
+                enclosed.append((i, j))
+            elif xy is not None and _over_region(regions, i, j, xy, cfg, slices):
+                seen_only.append((i, j))
+        if xy is not None:
+            enclosed += _inside(regions, sizes, xy, cfg, blind)
+        for i, j in enclosed + seen_only:
             if parent[i] == i:
                 parent[i] = j
+        if holders is not None and seen_only:
+            inner |= np.isin(regions, [i for i, _ in seen_only])
         if within is not None:  # never across the previous labelling's regions
             home = np.zeros(n + 1, dtype=np.int64)
             home[regions.ravel()] = within.ravel()
@@ -482,39 +613,136 @@ def _merge_parts(
             break
     sizes = np.bincount(regions.ravel(), minlength=int(regions.max(initial=0)) + 1)
     regions[(sizes[regions] < cfg.min_pixels)] = 0
+    if holders is not None:
+        holders.update(int(r) for r in np.unique(regions[inner]) if r > 0)
     return regions
+
+
+def _inside(regions: np.ndarray, sizes: np.ndarray, xy: np.ndarray, cfg, blind=None):
+    """(region, encloser) pairs: a region lies in a hole of another region's image mask
+    (a mug's or a bowl's inner bottom inside its rim), or in a hole closed by pixels
+    ``blind`` and unlabelled (no depth: the stereo shadow beside a bottle's cap; a
+    jump's band) when its points lie over the encloser's footprint (a cap over its
+    shoulder; an object beside a tall one in its shadow lies beside it). Fixtures
+    (:func:`_is_fixture`; ``xy``: (2, H, W) base-frame x, y) enclose nothing: the
+    objects in a bin stay out of its walls."""
+    out = []
+    slices = ndimage.find_objects(regions)
+    for rid, sl in enumerate(slices, start=1):
+        if sl is None or sizes[rid] < 200:
+            continue
+        own = regions[sl] == rid
+        holes = ndimage.binary_fill_holes(own) & ~own
+        closed = holes
+        if blind is not None:
+            m = own | (blind[sl] & (regions[sl] == 0))
+            closed = ndimage.binary_fill_holes(m) & ~m
+        if not closed.any():
+            continue
+        found = []
+        hull = None
+        for other in np.unique(regions[sl][closed]):
+            if other <= 0 or other == rid or sizes[other] >= sizes[rid]:
+                continue
+            osl = slices[other - 1]
+            if not (
+                osl[0].start >= sl[0].start
+                and osl[0].stop <= sl[0].stop
+                and osl[1].start >= sl[1].start
+                and osl[1].stop <= sl[1].stop
+            ):
+                continue
+            inner = regions[osl] == other
+            r0, c0 = osl[0].start - sl[0].start, osl[1].start - sl[1].start
+            win = (slice(r0, r0 + inner.shape[0]), slice(c0, c0 + inner.shape[1]))
+            if holes[win][inner].all():
+                found.append(int(other))
+            elif closed[win][inner].all():
+                if hull is None:
+                    hull = _hull(xy[0][sl][own], xy[1][sl][own])
+                if hull is not None and _over(hull, xy[0][osl][inner], xy[1][osl][inner]):
+                    found.append(int(other))
+        if found and not _is_fixture(xy[0][sl][own], xy[1][sl][own], cfg):
+            out += [(o, rid) for o in found]
+    return out
+
+
+def _over_region(regions: np.ndarray, i: int, j: int, xy: np.ndarray, cfg, slices) -> bool:
+    """Whether region ``i``'s points lie over region ``j``'s footprint (:func:`_over`),
+    ``j`` not a fixture (a bin's wall holds nothing); ``slices``: the regions' boxes."""
+    si, sj = slices[i - 1], slices[j - 1]
+    mi, mj = regions[si] == i, regions[sj] == j
+    xj, yj = xy[0][sj][mj], xy[1][sj][mj]
+    if _is_fixture(xj, yj, cfg):
+        return False
+    hull = _hull(xj, yj)
+    return hull is not None and _over(hull, xy[0][si][mi], xy[1][si][mi])
+
+
+def _hull(x: np.ndarray, y: np.ndarray):
+    """Half-planes (k, 3) of the convex hull of points (x, y): a x + b y + c <= 0 inside."""
+    try:
+        return ConvexHull(np.c_[x, y].astype(np.float64)).equations
+    except QhullError:  # fewer than 3 points, or all on a line
+        return None
+
+
+def _over(hull: np.ndarray, x: np.ndarray, y: np.ndarray, share: float = 0.9) -> bool:
+    """At least ``share`` of the points (x, y) lie 3 mm or more inside the convex ``hull``
+    (a face at its edge, a wall an object leans on, does not)."""
+    d = (hull[:, :2] @ np.vstack([x, y]).astype(np.float64) + hull[:, 2:]).max(axis=0)
+    return bool(np.mean(d <= -0.003) >= share)
 
 
 #: Offsets (dy, dx) to the pixels 2 away: the ring :func:`_enclosed` looks at.
 _RING = [(dy, dx) for dy in (-2, 0, 2) for dx in (-2, 0, 2) if (dy, dx) != (0, 0)]
 
 
-def _enclosed(regions: np.ndarray, sizes: np.ndarray, share: float = 0.7):
-    """(region, encloser) pairs: at least ``share`` of the pixels 2 away from a region's
-    border (unlabelled ones included) lie in one other, larger region."""
+def _enclosed(regions: np.ndarray, sizes: np.ndarray, blind=None, share: float = 0.7):
+    """(region, encloser, seen) triples: at least ``share`` of the pixels 2 away from a
+    region's border (unlabelled ones included) lie in one other, larger region; or,
+    with ``blind`` ((H, W) pixels where an unlabelled pixel hides what is there: no
+    depth, a jump's band), at least ``share`` of those that are seen (``seen``
+    True: the cap of a bottle, its shadow on the shoulder around it)."""
     h, w = regions.shape
     n1 = int(regions.max(initial=0)) + 1
-    # only the pixels near a border have a different label 2 away
-    border = ndimage.maximum_filter(regions, 5) != ndimage.minimum_filter(regions, 5)
-    ys, xs = np.nonzero(border & (regions > 0))
+    # only the pixels within 2 of a border (a 4-neighbour of another label) matter
+    edge = np.zeros(regions.shape, dtype=bool)
+    dx = regions[:, 1:] != regions[:, :-1]
+    dy = regions[1:] != regions[:-1]
+    edge[:, 1:] |= dx
+    edge[:, :-1] |= dx
+    edge[1:] |= dy
+    edge[:-1] |= dy
+    edge = ndimage.binary_dilation(edge)
+    ys, xs = np.nonzero(edge & (regions > 0))
     ka, kb = [], []
     for dy, dx in _RING:
         ny, nx = ys + dy, xs + dx
         ok = (ny >= 0) & (ny < h) & (nx >= 0) & (nx < w)
         a = regions[ys[ok], xs[ok]]
         b = regions[ny[ok], nx[ok]]
+        if blind is not None:  # unseen pixels get the label n1
+            b = np.where((b == 0) & blind[ny[ok], nx[ok]], n1, b)
         m = a != b
         ka.append(a[m])
         kb.append(b[m])
-    src, dst, cnt = _pair_counts(np.concatenate(ka), np.concatenate(kb), n1)
+    src, dst, cnt = _pair_counts(np.concatenate(ka), np.concatenate(kb), n1 + 1)
     total = np.bincount(src, weights=cnt, minlength=n1)
+    unseen = np.bincount(src[dst == n1], weights=cnt[dst == n1], minlength=n1)
     out = []
+    keep = dst != n1
+    src, dst, cnt = src[keep], dst[keep], cnt[keep]
     order = np.lexsort((-cnt, src))
     src, dst, cnt = src[order], dst[order], cnt[order]
     firsts = np.r_[True, src[1:] != src[:-1]] if len(src) else np.zeros(0, bool)
     for r, o, c in zip(src[firsts], dst[firsts], cnt[firsts], strict=True):
-        if o > 0 and c >= share * total[r] and sizes[o] > sizes[r]:
-            out.append((int(r), int(o)))
+        if o == 0 or sizes[o] <= sizes[r]:
+            continue
+        if c >= share * total[r]:
+            out.append((int(r), int(o), False))
+        elif c >= share * (total[r] - unseen[r]) and c >= 0.1 * total[r]:
+            out.append((int(r), int(o), True))
     return out
 
 
