@@ -15,7 +15,7 @@ says how loaded it was). It also scores the objects found against the frame's
 object counts as found when a detection's centroid lies within 4 cm of it in
 the table plane.
 
-Usage: ``python benches/detect_real.py [--repeat 3] [--threads 1]``
+Usage: ``python benches/detect_real.py [--repeat 3] [--threads 1] [--method organized [--color]]``
 """
 
 from __future__ import annotations
@@ -37,6 +37,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--threads", type=int, default=1, help="RAYON_NUM_THREADS (default 1)")
+    ap.add_argument("--method", choices=("euclidean", "organized"), default="euclidean")
+    ap.add_argument("--color", action="store_true", help="give the segmenter the colour image")
     args = ap.parse_args(argv)
     os.environ["RAYON_NUM_THREADS"] = str(args.threads)
     if not (REAL / "depth.png").exists():
@@ -53,10 +55,13 @@ def main(argv=None) -> int:
     for _ in range(args.repeat + 1):  # the first is a warm-up (imports, caches)
         t = [_clock()]
         frame, table = read_image_frame(
-            REAL / "depth.png", REAL / "intrinsics.txt", mask=REAL / "workspace_mask.png"
+            REAL / "depth.png",
+            REAL / "intrinsics.txt",
+            mask=REAL / "workspace_mask.png",
+            color=REAL / "color.png" if args.color else None,
         )
         t.append(_clock())
-        env = RecordedEnvironment(frame, PerceptionConfig(table_height=0.0))
+        env = RecordedEnvironment(frame, PerceptionConfig(table_height=0.0, method=args.method))
         obs = env.observe()
         t.append(_clock())
         det = loop.detector.detect(obs.objects, env.arm_q(), table_z=obs.table_height)
@@ -66,7 +71,8 @@ def main(argv=None) -> int:
     med = np.median(rows, axis=0)
     names = ["read files + table frame", "segmentation", "grasp detection"]
     print(
-        f"GraspNet example (1280 x 720, 9 objects), {args.repeat} runs, median, "
+        f"GraspNet example (1280 x 720, 9 objects), {args.method} segmentation"
+        f"{' with colour' if args.color else ''}, {args.repeat} runs, median, "
         f"RAYON_NUM_THREADS={args.threads}:"
     )
     print("| stage | wall (s) | CPU (s) |")
