@@ -472,3 +472,37 @@ def test_a_cancel_during_an_execution_ends_the_task_before_the_next_pick():
     # the fake finishes its execution: the first object is placed, the second never tried
     assert [o.reason or "basket" for o in log.outcomes] == ["basket", "cancelled"]
     assert world.picked == ["a"] and log.stopped == "cancelled"
+
+
+class FixtureWorld(FakeWorld):
+    """A world whose frames name what the segmentation removed as fixtures."""
+
+    fixtures = np.array([[0.5, 0.3, 0.1]])
+
+    def observe(self):
+        frame = super().observe()
+        frame.fixture_points = lambda: self.fixtures
+        return frame
+
+
+class FixtureDetector(FakeDetector):
+    """Records the fixtures it was handed."""
+
+    seen: list = []
+
+    def detect(self, objects, q, *, fixtures=None):
+        self.seen.append(fixtures)
+        return super().detect(objects, q)
+
+
+def test_detect_hands_the_frame_fixtures_to_a_detector_that_takes_them():
+    world = FixtureWorld({"a": Item(0.5, 0.1, d=0.4)})
+    det = FixtureDetector(world)
+    GDIL(ROBOT, det, FakePlanner()).detect(world)
+    assert det.seen[-1] is world.fixtures
+    world.fixtures = np.zeros((0, 3))  # none seen: not passed
+    GDIL(ROBOT, det, FakePlanner()).detect(world)
+    assert det.seen[-1] is None
+    # a detector without the keyword still works (FakeDetector.detect(objects, q))
+    res, _ = GDIL(ROBOT, FakeDetector(world), FakePlanner()).detect(world)
+    assert len(res.order) == 1

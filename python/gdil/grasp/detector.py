@@ -26,6 +26,7 @@ from .._validation import as_float_array
 from ..errors import GdilError
 from ..geometry import hand_yaw
 from ..learn.gmm import GaussianMixture
+from .clearance import hand_hits
 from .config import GraspConfig
 from .footprint import fill_holes
 from .geometry import GraspBox, eig_sym2
@@ -58,6 +59,8 @@ class GraspCandidate:
             centroid, measured as ``GraspConfig.com_metric`` says (``moment_arm``:
             along the box long axis v_max, the lever of gravity about the jaw
             closing axis); used by the ``com_tiebreak`` rule.
+        hand_clear: no fixture point (``fixtures`` of :meth:`GraspDetector.detect`)
+            in the way of the hand coming down (:func:`gdil.grasp.clearance.hand_hits`).
     """
 
     box: GraspBox
@@ -75,6 +78,7 @@ class GraspCandidate:
     direction: np.ndarray
     fingers_clear: bool = True
     com_offset: float = 0.0
+    hand_clear: bool = True
 
 
 @dataclass(frozen=True)
@@ -280,6 +284,15 @@ def _others(planar: list[np.ndarray], i: int, reach: float) -> np.ndarray:
     return np.vstack(rest) if rest else np.zeros((0, 2))
 
 
+def _fixture_array(fixtures: object) -> np.ndarray | None:
+    """``fixtures`` as finite points (m, 3), or None when there are none."""
+    if fixtures is None:
+        return None
+    f = np.asarray(fixtures, dtype=float).reshape(-1, 3)
+    f = f[np.isfinite(f).all(axis=1)]
+    return f if len(f) else None
+
+
 def _clumped(obj: ObjectDetection) -> bool:
     """Not graspable as a whole: no box fits it (the K loop ran), or its grasp's fingers
     would come down on it or a neighbour."""
@@ -422,6 +435,7 @@ class GraspDetector:
         q_current: object,
         *,
         table_z: float | None = None,
+        fixtures: object = None,
     ) -> DetectionResult:
         """Detect the optimal grasp of every object and the pick sequence.
 
@@ -432,6 +446,11 @@ class GraspDetector:
             table_z: the table top's height in the base frame (m), e.g. the
                 perception's estimate (``Segmentation.table_height``);
                 ``GraspConfig.table_z``, when set, wins (:meth:`table_height`).
+            fixtures: points (m, 3), base frame, of what is not an object but
+                stands in the hand's way (bin walls, a wall, a mount:
+                ``Observation.fixture_points``); a candidate whose hand would come
+                down on one is only taken when no other is left, and an object
+                whose every candidate would is ``ungraspable``. None: no check.
 
         Returns:
             :class:`DetectionResult`. Bad objects (empty, one point, collinear, all
@@ -456,12 +475,15 @@ class GraspDetector:
                 ee_pose=ee,
                 table_z=table_z,
                 obstacles=_others(planar, i, reach),
+                fixtures=fixtures,
             )
             for i, (key, pts) in enumerate(items)
         )
         if cfg.singulate:  # a clump not graspable whole: its part on top (grasp.singulation)
             objs = tuple(
-                self.singulate(o, q0, ee, table_z, _others(planar, i, reach)) if _clumped(o) else o
+                self.singulate(o, q0, ee, table_z, _others(planar, i, reach), fixtures)
+                if _clumped(o)
+                else o
                 for i, o in enumerate(objs)
             )
         order = sorted(
@@ -478,6 +500,7 @@ class GraspDetector:
         ee_pose: np.ndarray | None = None,
         table_z: float | None = None,
         obstacles: np.ndarray | None = None,
+        fixtures: object = None,
     ) -> ObjectDetection:
         """Detect the grasp candidates and g_opt of one object (never raises on bad points).
 
@@ -487,6 +510,7 @@ class GraspDetector:
             table_z: the table height (see :meth:`detect`).
             obstacles: planar points (m, 2) of the other objects: a finger must not
                 come down on them either (:meth:`detect` passes its other objects).
+            fixtures: points (m, 3) the hand must not come down on (see :meth:`detect`).
         """
         t0 = time.perf_counter()
         cfg = self.config
@@ -599,21 +623,34 @@ class GraspDetector:
             )
         step = kl.step
         assert step is not None
+        fix = _fixture_array(fixtures)
         cands = [
-            self._score(box, step.K, i, bool(step.s_w[i]), step.s_o, pts, q0, ee, tz, xy, obstacles)
+            self._score(
+                box, step.K, i, bool(step.s_w[i]), step.s_o, pts, q0, ee, tz, xy, obstacles, fix
+            )
             for i, box in ((i, step.boxes[i]) for i in kl.candidates)
         ]
-        if kl.K == 1 and cands and not any(c.fingers_clear for c in cands):
+        if kl.K == 1 and cands and not any(c.fingers_clear and c.hand_clear for c in cands):
             b0 = step.boxes[0]
             if cfg.square_ratio is not None and b0.W**2 <= cfg.square_ratio * b0.H**2:
                 # a near-square part closes as well across its other pair of faces
                 turned = GraspBox(b0.x, b0.y, b0.theta + math.pi / 2, b0.W, b0.H)
                 cands.append(
-                    self._score(turned, 1, 0, cands[0].s_w, True, pts, q0, ee, tz, xy, obstacles)
+                    self._score(
+                        turned, 1, 0, cands[0].s_w, True, pts, q0, ee, tz, xy, obstacles, fix
+                    )
                 )
-        cands.sort(key=lambda c: (not c.fingers_clear, -c.d))
+        cands.sort(key=lambda c: (not c.hand_clear, not c.fingers_clear, -c.d))
         cands = self._with_com_offset(cands, xy)
         best = self.select(cands)
+        if best is not None and not best.hand_clear:
+            return bad(
+                f"the hand would come down on a fixture at all {len(cands)} candidate(s)",
+                pts,
+                xy,
+                kl,
+                cands,
+            )
         if best is not None and not best.fingers_clear:
             notes.append("no candidate leaves both fingers clear; best blocked one kept")
         if best is None or not best.ik_success or not best.d > 0:
@@ -661,6 +698,7 @@ class GraspDetector:
         ee_pose: np.ndarray,
         table_z: float | None,
         obstacles: np.ndarray,
+        fixtures: object = None,
     ) -> ObjectDetection:
         """The detection of the first graspable part of ``clump``, a detection not
         graspable as a whole (ungraspable, or only with a finger on it or a neighbour):
@@ -687,6 +725,7 @@ class GraspDetector:
                 ee_pose=ee_pose,
                 table_z=table_z,
                 obstacles=obst,
+                fixtures=fixtures,
             )
             if det.graspable and det.candidates and any(c.fingers_clear for c in det.candidates):
                 why = clump.reason or "graspable only with a finger blocked"
@@ -708,7 +747,7 @@ class GraspDetector:
         """
         if not cands:
             return None
-        first = min(cands, key=lambda c: (not c.fingers_clear, -c.d))
+        first = min(cands, key=lambda c: (not c.hand_clear, not c.fingers_clear, -c.d))
         t = self.config.com_tiebreak
         if t is None or t <= 0 or not first.d > 0:
             return first
@@ -716,6 +755,7 @@ class GraspDetector:
             c
             for c in cands
             if c.fingers_clear == first.fingers_clear
+            and c.hand_clear == first.hand_clear
             and c.ik_success
             and c.d >= (1.0 - t) * first.d
         ]
@@ -881,6 +921,7 @@ class GraspDetector:
         table_z: float = 0.0,
         footprint: np.ndarray | None = None,
         obstacles: np.ndarray | None = None,
+        fixtures: np.ndarray | None = None,
     ) -> GraspCandidate:
         cfg = self.config
         z, z_top = self.grasp_height(box, points, table_z)
@@ -918,9 +959,12 @@ class GraspDetector:
                 p,
                 clear,
             )
-            if best is None or cand.d > best.d:
+            if fixtures is not None:  # the other hand yaw may clear a fixture this one hits
+                opening = self.approach_opening(box, footprint)
+                cand = replace(cand, hand_clear=hand_hits(pose, opening, fixtures) == 0)
+            if best is None or (cand.hand_clear, cand.d) > (best.hand_clear, best.d):
                 best = cand
-            if ok and cfg.yaw_policy == "closest":
+            if ok and cand.hand_clear and cfg.yaw_policy == "closest":
                 break
         assert best is not None
         return best

@@ -57,10 +57,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import ndimage
 
 from .._validation import as_float_array, check_config
 from ..errors import InvalidInputError, NumericalError
-from .camera import Intrinsics, _rays, to_base
+from .camera import Intrinsics, _rays, backproject, to_base
 from .organized import OrganizedConfig, partial_flags, segment_surfaces
 
 #: The segmentation methods of :attr:`PerceptionConfig.method`.
@@ -180,6 +181,9 @@ class Segmentation:
         supports: support planes above the table (organized method), each a
             :class:`~gdil.perception.supports.SupportPlane`.
         n_fixtures: regions removed as fixtures (organized method).
+        removes_fixtures: made by a method that removes fixtures (``organized``):
+            what stands above the table and is no object is a fixture
+            (:meth:`Observation.fixture_points`).
     """
 
     objects: list[np.ndarray]
@@ -192,6 +196,7 @@ class Segmentation:
     labels: np.ndarray | None = None
     supports: list = field(default_factory=list)
     n_fixtures: int = 0
+    removes_fixtures: bool = False
 
     def __len__(self) -> int:
         return len(self.objects)
@@ -695,6 +700,7 @@ def _segment_organized(d, K, T, valid, plane, table_h, cfg, exclude, rgb) -> Seg
     seg.labels = found.labels
     seg.supports = found.supports
     seg.n_fixtures = found.n_fixtures
+    seg.removes_fixtures = True
     seg.n_points = int(np.count_nonzero(valid))
     return seg
 
@@ -728,6 +734,45 @@ class Observation:
     def table_height(self) -> float:
         """The table top's height in the base frame (given or estimated), m."""
         return self.segmentation.table_height
+
+    def fixture_points(
+        self, stride: int = 3, min_height: float = 0.015, min_pixels: int = 400
+    ) -> np.ndarray:
+        """Points (n, 3), base frame, of what stands above the table but is no object:
+        a bin's walls, a wall, a mount (every ``stride``-th row and column).
+
+        Not objects, but a hand must not come down on them (``fixtures`` of
+        :meth:`gdil.grasp.GraspDetector.detect`). The pixels are those of no object
+        and not the robot's, more than ``min_height`` above the table, in connected
+        regions of at least ``min_pixels`` after an opening of 5 x 5 pixels (the
+        flying pixels along object edges are thin strips and go). Empty unless the
+        segmentation removes fixtures (``removes_fixtures``: the organized method;
+        the Euclidean one keeps every cluster an object) and labels the pixels.
+        """
+        lab = self.segmentation.labels
+        d = np.asarray(self.depth, dtype=np.float64)
+        if not self.segmentation.removes_fixtures or lab is None or lab.shape != d.shape:
+            return np.zeros((0, 3))
+        pts, idx = backproject(d, self.intrinsics, return_index=True)
+        pb = to_base(pts, self.T_base_cam)
+        high = np.zeros(d.size, dtype=bool)
+        high[idx] = pb[:, 2] > self.table_height + min_height
+        mask = high.reshape(d.shape) & (lab < 0)
+        if self.robot_pixels is not None and self.robot_pixels.shape == d.shape:
+            mask &= ~self.robot_pixels
+        mask = ndimage.binary_opening(mask, structure=np.ones((5, 5), dtype=bool))
+        regions, n = ndimage.label(mask)
+        if n == 0:
+            return np.zeros((0, 3))
+        sizes = np.bincount(regions.ravel(), minlength=n + 1)
+        big = sizes >= min_pixels
+        big[0] = False
+        keep = big[regions]
+        step = max(1, int(stride))
+        sub = np.zeros_like(keep)
+        sub[::step, ::step] = True
+        flat = (keep & sub).ravel()
+        return pb[flat[idx]]
 
     @classmethod
     def from_depth(

@@ -469,7 +469,13 @@ class GDIL:
         t1 = time.perf_counter()
         # the perception's table estimate, when the frame has one (gdil.perception's Observation)
         table_z = getattr(frame, "table_height", None)
-        kw = {} if table_z is None else {"table_z": table_z}
+        kw: dict = {} if table_z is None else {"table_z": table_z}
+        # what the segmentation removed as fixtures: the hand must not come down on it
+        fixtures = getattr(frame, "fixture_points", None)
+        if callable(fixtures) and _accepts(self.detector.detect, "fixtures"):
+            pts = fixtures()
+            if len(pts):
+                kw["fixtures"] = pts
         det = self.detector.detect(frame.objects, env.arm_q(), **kw)
         ct = observed - sensing + time.perf_counter() - t1
         if timer is not None:
