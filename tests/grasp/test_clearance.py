@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from _grasp_shapes import box_cloud
 from gdil.grasp import GraspConfig, GraspDetector, top_down_pose
-from gdil.grasp.clearance import PANDA_HAND, hand_hits
+from gdil.grasp.clearance import PANDA_HAND, hand_hits, hand_lift
 from gdil.perception.camera import Intrinsics, looking_down
 from gdil.perception.segmentation import Observation, Segmentation
 
@@ -70,6 +70,37 @@ def test_hand_hits_follows_the_yaw():
     assert hand_hits(turned, 0.06, wall) == 0
 
 
+def test_hand_lift_is_where_the_descent_stops():
+    pose = _pose()
+    assert hand_lift(pose, 0.08, [[0.5, 0.3, 0.2]]) == 0.0  # out of the way
+    # a rim 2 cm above the TCP under the hand's end: the hand (bottom 37.4 mm up) is
+    # clear; 5 cm above: the descent stops 12.6 mm + the margin above the grasp
+    assert hand_lift(pose, 0.08, [[0.5, 0.09, 0.07]]) == 0.0
+    assert hand_lift(pose, 0.08, [[0.5, 0.09, 0.10]]) == pytest.approx(0.0176)
+    assert hand_lift(pose, 0.08, [[0.5, 0.09, 0.10]], margin=0.0) == pytest.approx(0.0126)
+
+
+def test_a_grasp_raised_over_a_low_rim_is_kept_a_high_one_is_not(detector, q_home):
+    # a 6 x 3 x 5 cm box, the jaws along y, a rim 9 cm off along y
+    pts = box_cloud(np.random.default_rng(3), (0.5, 0.05), (0.06, 0.03, 0.05))
+    free = detector.detect_object(pts, q_home).grasp
+
+    def rim(z):  # a bin's rim along x at height z, 9 cm off along y
+        return np.column_stack([np.arange(0.3, 0.7, 0.003), np.full(134, 0.14), np.full(134, z)])
+
+    low = rim(free.z + 0.038)  # the hand (bottom 37.4 mm up) stops on it
+    lift = hand_lift(free.pose, free.approach_opening, low)
+    assert 0.0 < lift <= free.z_top - detector.config.fixture_depth - free.z
+    g = detector.detect_object(pts, q_home, fixtures=low).grasp
+    assert g is not None and g.z == pytest.approx(free.z + lift, abs=1e-3)
+    # raised to stop a margin above the rim: clear of it, a margin apart
+    assert hand_hits(g.pose, g.approach_opening, low, margin=0.0) == 0
+    assert hand_hits(g.pose, g.approach_opening, low, margin=0.0051) > 0
+    high = rim(free.z + 0.05)  # the hand would stop 17.6 mm higher: above the top
+    det = detector.detect_object(pts, q_home, fixtures=high)
+    assert det.status == "ungraspable" and "fixture" in det.reason
+
+
 def test_no_fixtures_detects_as_before(detector, q_home):
     pts = box_cloud(np.random.default_rng(0), (0.5, 0.05), (0.04, 0.06, 0.05))
     a = detector.detect_object(pts, q_home)
@@ -110,18 +141,21 @@ def _observation(depth: np.ndarray, labels: np.ndarray, organized: bool = True) 
 
 
 def test_fixture_points_are_what_stands_high_and_is_no_object():
-    depth = np.full((120, 160), 0.6)  # the table, 0.6 m below the camera
+    depth = np.full((240, 320), 0.6)  # the table, 0.6 m below the camera
     labels = np.full(depth.shape, -1, dtype=np.int32)
-    depth[:, 120:] = 0.45  # a wall 15 cm high along the image's right side
-    depth[40:60, 40:60] = 0.55  # an object, 5 cm high
-    labels[40:60, 40:60] = 0
-    depth[80:82, 10:100] = 0.5  # a 2-pixel strip of flying pixels
+    depth[:, 240:] = 0.45  # a wall 15 cm high along the image's right side (0.27 m long)
+    depth[40:80, 40:80] = 0.55  # an object, 5 cm high
+    labels[40:80, 40:80] = 0
+    depth[150:210, 60:120] = 0.52  # a piece of an object the segmentation missed (8 cm)
+    depth[120:122, 10:200] = 0.5  # a 2-pixel strip of flying pixels
     pts = _observation(depth, labels).fixture_points(stride=1)
-    assert len(pts) == 120 * 40  # the wall only
+    assert len(pts) == 240 * 80  # the wall only
     assert np.allclose(pts[:, 2], 0.15)
     assert pts[:, 0].min() > 0.5  # image right = base +x
     sparse = _observation(depth, labels).fixture_points()  # every third row and column
-    assert len(sparse) == 40 * 14
+    assert len(sparse) == 80 * 27
+    small = _observation(depth, labels).fixture_points(stride=1, min_extent=0.05)
+    assert len(small) == 240 * 80 + 60 * 60
     none = _observation(depth, np.zeros(depth.shape, dtype=np.int32))  # all object
     assert none.fixture_points().shape == (0, 3)
     # a segmentation that keeps every cluster an object (Euclidean) names no fixtures

@@ -5,7 +5,7 @@ planar points of the objects under the two finger pads. In clutter the arm is
 also stopped by what the segmentation removed as fixtures (a bin's walls, a
 wall along the table, a raised mount): the Panda hand is 0.21 m long along the
 jaw axis, so a hand closing across a bin wall or toward a wall lands on its rim
-6-16 cm above the grasp and the fingers close on air (measured on
+1.6-16 cm above the grasp and the fingers close on air (measured on
 ``gdil.sim.clutter_scene`` seeds 0-2: 10 of 28 picks, every one "slipped").
 
 The hand is a few boxes in the TCP frame (x = the tool x axis, along the box's
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PANDA_HAND", "HandBox", "HandShape", "hand_hits"]
+__all__ = ["PANDA_HAND", "HandBox", "HandShape", "hand_hits", "hand_lift"]
 
 
 @dataclass(frozen=True)
@@ -61,6 +61,22 @@ PANDA_HAND = HandShape(
 )
 
 
+def _in_the_way(pose, opening, points, hand: HandShape, margin: float):
+    """Per part of ``hand``: (height above the TCP of the points in its way, its bottom)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    T = np.asarray(pose, dtype=float)
+    local = (p - T[:3, 3]) @ T[:3, :3]  # TCP frame: z along the approach (down)
+    x, y, up = local[:, 0], local[:, 1], -local[:, 2]
+    for b in hand.boxes:
+        in_x = (x >= b.x[0] - margin) & (x <= b.x[1] + margin)
+        if b.finger:  # both fingers: outward from the pad faces at ±opening/2
+            out = np.abs(y) - 0.5 * float(opening)
+            in_y = (out >= b.y[0] - margin) & (out <= b.y[1] + margin)
+        else:
+            in_y = (y >= b.y[0] - margin) & (y <= b.y[1] + margin)
+        yield up[in_x & in_y & (up >= b.bottom - margin)], b.bottom
+
+
 def hand_hits(
     pose: np.ndarray,
     opening: float,
@@ -69,23 +85,26 @@ def hand_hits(
     hand: HandShape = PANDA_HAND,
     margin: float = 0.005,
 ) -> int:
-    """Number of ``points`` (n, 3), base frame, in the way of ``hand`` coming straight
-    down (along the tool z axis) to the TCP ``pose`` (4, 4) with the jaws ``opening``
-    (m) apart: inside a part's footprint grown by ``margin`` and above its bottom
-    less ``margin``."""
-    p = np.asarray(points, dtype=float).reshape(-1, 3)
-    if not len(p):
-        return 0
-    T = np.asarray(pose, dtype=float)
-    local = (p - T[:3, 3]) @ T[:3, :3]  # TCP frame: z along the approach (down)
-    x, y, up = local[:, 0], local[:, 1], -local[:, 2]
-    hit = np.zeros(len(p), dtype=bool)
-    for b in hand.boxes:
-        in_x = (x >= b.x[0] - margin) & (x <= b.x[1] + margin)
-        if b.finger:  # both fingers: outward from the pad faces at ±opening/2
-            out = np.abs(y) - 0.5 * float(opening)
-            in_y = (out >= b.y[0] - margin) & (out <= b.y[1] + margin)
-        else:
-            in_y = (y >= b.y[0] - margin) & (y <= b.y[1] + margin)
-        hit |= in_x & in_y & (up >= b.bottom - margin)
-    return int(np.count_nonzero(hit))
+    """Number of hits of ``points`` (n, 3), base frame, in the way of ``hand`` coming
+    straight down (along the tool z axis) to the TCP ``pose`` (4, 4) with the jaws
+    ``opening`` (m) apart: inside a part's footprint grown by ``margin`` and above its
+    bottom less ``margin`` (a point in the way of two parts counts twice)."""
+    return sum(len(h) for h, _ in _in_the_way(pose, opening, points, hand, margin))
+
+
+def hand_lift(
+    pose: np.ndarray,
+    opening: float,
+    points: np.ndarray,
+    *,
+    hand: HandShape = PANDA_HAND,
+    margin: float = 0.005,
+) -> float:
+    """How far above ``pose`` (m, along the approach) the descent of ``hand`` stops on
+    ``points`` (n, 3): the largest height of a point in a part's way (:func:`hand_hits`)
+    above that part's bottom, plus ``margin``; 0 when none is in the way."""
+    lift = 0.0
+    for h, bottom in _in_the_way(pose, opening, points, hand, margin):
+        if len(h):
+            lift = max(lift, float(h.max()) - bottom + margin)
+    return lift

@@ -99,6 +99,13 @@ class GraspConfig:
             grasp point) to lie on the object (occupied cell of the fill grid); a
             GMM component of a U-shaped part can be centred in the empty corner.
         fill_grid: cell size (m) of the occupancy grid used by these checks.
+        fixture_margin, fixture_depth: [ADDED] the hand clearance against fixtures
+            (``fixtures`` of :meth:`GraspDetector.detect`, issue 24;
+            :mod:`gdil.grasp.clearance`): the hand's parts are grown by
+            ``fixture_margin`` (m); a grasp whose hand would stop on a fixture
+            above the grasp height is raised to where it stops, and kept when its
+            TCP is still at least ``fixture_depth`` below the top (the 18 mm pads
+            then hold at least 12 mm of the object), else its hand is blocked.
 
     EM (spec §3.2, ASSUMED): em_tol 1e-4 (mean log-likelihood change per point),
         em_max_iter 200, em_reg_covar 1e-6 m², em_n_init 3 with k-means++ and the
@@ -219,6 +226,8 @@ class GraspConfig:
     preshape_margin: float = 0.025
     grasp_depth: str = "offset"
     max_grasp_depth: float = 0.03
+    fixture_depth: float = 0.003
+    fixture_margin: float = 0.005
     fill_grid: float = 0.004
     square_ratio: float | None = 1.5
     fill_holes: bool = True
@@ -296,6 +305,8 @@ class GraspConfig:
             "finger_thickness",
             "preshape_margin",
             "max_grasp_depth",
+            "fixture_depth",
+            "fixture_margin",
         )
         for name in nonneg:
             if not getattr(self, name) >= 0:

@@ -26,7 +26,7 @@ from .._validation import as_float_array
 from ..errors import GdilError
 from ..geometry import hand_yaw
 from ..learn.gmm import GaussianMixture
-from .clearance import hand_hits
+from .clearance import hand_lift
 from .config import GraspConfig
 from .footprint import fill_holes
 from .geometry import GraspBox, eig_sym2
@@ -933,14 +933,24 @@ class GraspDetector:
         n = np.linalg.norm(p)
         p = p / n if n > 1e-9 else np.array([0.0, 0.0, -1.0])
         cur_yaw = hand_yaw(ee[:3, :3])
-        clear = not cfg.finger_check or self.fingers_clear(box, points[:, :2], footprint, obstacles)
+        fingers = not cfg.finger_check or self.fingers_clear(
+            box, points[:, :2], footprint, obstacles
+        )
         branches = []
         for sign in (1.0, -1.0):
             pose = top_down_pose(box.x, box.y, z, box.theta, sign)
             branches.append((_angdiff(hand_yaw(pose[:3, :3]), cur_yaw), sign, pose))
         branches.sort(key=lambda b: b[0])
         best: GraspCandidate | None = None
+        opening = self.approach_opening(box, footprint) if fixtures is not None else 0.0
         for _, _sign, pose in branches:
+            clear, z_at = True, z
+            if fixtures is not None:  # the hand stops on a fixture: grasp there, if deep enough
+                lift = hand_lift(pose, opening, fixtures, margin=cfg.fixture_margin)
+                clear = z + lift <= z_top - cfg.fixture_depth
+                if clear and lift > 0:
+                    pose = pose.copy()
+                    pose[2, 3] = z_at = z + lift
             q, ok = self._ik(pose, q0)
             d = self._manipulability(q, p) if ok else 0.0
             cand = GraspCandidate(
@@ -949,7 +959,7 @@ class GraspDetector:
                 index,
                 s_w,
                 s_o,
-                z,
+                z_at,
                 z_top,
                 hand_yaw(pose[:3, :3]),
                 pose,
@@ -957,11 +967,9 @@ class GraspDetector:
                 ok,
                 d,
                 p,
-                clear,
+                fingers,
+                hand_clear=clear,
             )
-            if fixtures is not None:  # the other hand yaw may clear a fixture this one hits
-                opening = self.approach_opening(box, footprint)
-                cand = replace(cand, hand_clear=hand_hits(pose, opening, fixtures) == 0)
             if best is None or (cand.hand_clear, cand.d) > (best.hand_clear, best.d):
                 best = cand
             if ok and cand.hand_clear and cfg.yaw_policy == "closest":

@@ -705,6 +705,17 @@ def _segment_organized(d, K, T, valid, plane, table_h, cfg, exclude, rgb) -> Seg
     return seg
 
 
+def _footprint_length(xy: np.ndarray) -> float:
+    """Length (m) of planar points (n, 2) along their principal axis (0.5 to 99.5 %)."""
+    xy = xy[np.isfinite(xy).all(axis=1)]
+    if len(xy) < 3:
+        return 0.0
+    c = xy - xy.mean(axis=0)
+    _, vecs = np.linalg.eigh(c.T @ c)
+    lo, hi = np.percentile(c @ vecs[:, -1], [0.5, 99.5])
+    return float(hi - lo)
+
+
 @dataclass
 class Observation:
     """One look: the depth image, the camera model and pose, and the segmentation.
@@ -736,7 +747,11 @@ class Observation:
         return self.segmentation.table_height
 
     def fixture_points(
-        self, stride: int = 3, min_height: float = 0.015, min_pixels: int = 400
+        self,
+        stride: int = 3,
+        min_height: float = 0.015,
+        min_pixels: int = 400,
+        min_extent: float = 0.25,
     ) -> np.ndarray:
         """Points (n, 3), base frame, of what stands above the table but is no object:
         a bin's walls, a wall, a mount (every ``stride``-th row and column).
@@ -745,7 +760,10 @@ class Observation:
         :meth:`gdil.grasp.GraspDetector.detect`). The pixels are those of no object
         and not the robot's, more than ``min_height`` above the table, in connected
         regions of at least ``min_pixels`` after an opening of 5 x 5 pixels (the
-        flying pixels along object edges are thin strips and go). Empty unless the
+        flying pixels along object edges are thin strips and go) whose footprint
+        is longer than ``min_extent`` (m; the organized method's largest object,
+        ``OrganizedConfig.max_object_size``: a piece of an object the
+        segmentation missed is no fixture). Empty unless the
         segmentation removes fixtures (``removes_fixtures``: the organized method;
         the Euclidean one keeps every cluster an object) and labels the pixels.
         """
@@ -765,8 +783,12 @@ class Observation:
         if n == 0:
             return np.zeros((0, 3))
         sizes = np.bincount(regions.ravel(), minlength=n + 1)
-        big = sizes >= min_pixels
-        big[0] = False
+        xy = np.full((d.size, 2), np.nan)
+        xy[idx] = pb[:, :2]
+        big = np.zeros(n + 1, dtype=bool)
+        for r in np.flatnonzero(sizes >= min_pixels):
+            if r > 0:
+                big[r] = _footprint_length(xy[(regions == r).ravel()]) > min_extent
         keep = big[regions]
         step = max(1, int(stride))
         sub = np.zeros_like(keep)
