@@ -6,27 +6,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from _grasp_shapes import box_cloud
-from gdil.grasp import GraspConfig, GraspDetector, top_down_pose
-from gdil.grasp.clearance import PANDA_HAND, hand_hits, hand_lift
+from gdil.grasp import top_down_pose
+from gdil.grasp.clearance import PANDA_HAND, hand_clearance
 from gdil.perception.camera import Intrinsics, looking_down
 from gdil.perception.segmentation import Observation, Segmentation
 
 
-@pytest.fixture(scope="module")
-def robot():
-    from gdil.robot import franka as robots
-
-    return robots.panda()
+def _hits(*args, **kw) -> int:
+    return hand_clearance(*args, **kw)[0]
 
 
-@pytest.fixture(scope="module")
-def q_home():
-    return np.array([0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398])
-
-
-@pytest.fixture(scope="module")
-def detector(robot):
-    return GraspDetector(robot, GraspConfig())
+def _lift(*args, **kw) -> float:
+    return hand_clearance(*args, **kw)[1]
 
 
 def _wall(x=None, y=None, height=0.2, spacing=0.004) -> np.ndarray:
@@ -46,38 +37,38 @@ def _pose(z=0.05) -> np.ndarray:
 def test_hand_hits_each_part_above_its_bottom():
     pose = _pose()
     # beside the jaws, 7 cm above the TCP: the hand (bottom 37 mm above the TCP)
-    assert hand_hits(pose, 0.08, [[0.5, 0.08, 0.12]]) == 1
+    assert _hits(pose, 0.08, [[0.5, 0.08, 0.12]]) == 1
     # the same spot 1 cm above the TCP: below the hand, outside the fingers
-    assert hand_hits(pose, 0.08, [[0.5, 0.08, 0.06]]) == 0
+    assert _hits(pose, 0.08, [[0.5, 0.08, 0.06]]) == 0
     # under a finger (outward of the pad face at 4 cm), at TCP height, and below the tip
-    assert hand_hits(pose, 0.08, [[0.5, 0.05, 0.05]]) == 1
-    assert hand_hits(pose, 0.08, [[0.5, 0.05, 0.03]]) == 0
+    assert _hits(pose, 0.08, [[0.5, 0.05, 0.05]]) == 1
+    assert _hits(pose, 0.08, [[0.5, 0.05, 0.03]]) == 0
     # a narrower opening moves the fingers in
-    assert hand_hits(pose, 0.08, [[0.5, 0.057, 0.05]]) == 1
-    assert hand_hits(pose, 0.04, [[0.5, 0.057, 0.05]]) == 0
-    assert hand_hits(pose, 0.04, [[0.5, 0.03, 0.05]]) == 1
+    assert _hits(pose, 0.08, [[0.5, 0.057, 0.05]]) == 1
+    assert _hits(pose, 0.04, [[0.5, 0.057, 0.05]]) == 0
+    assert _hits(pose, 0.04, [[0.5, 0.03, 0.05]]) == 1
     # across the jaws the hand is only ±31.6 mm wide (link 7 ±43.9 mm from 104 mm up)
-    assert hand_hits(pose, 0.08, [[0.54, 0.0, 0.12]]) == 0
-    assert hand_hits(pose, 0.08, [[0.54, 0.0, 0.2]]) == 1
-    assert hand_hits(pose, 0.08, np.zeros((0, 3))) == 0
+    assert _hits(pose, 0.08, [[0.54, 0.0, 0.12]]) == 0
+    assert _hits(pose, 0.08, [[0.54, 0.0, 0.2]]) == 1
+    assert _hits(pose, 0.08, np.zeros((0, 3))) == 0
     assert len(PANDA_HAND.boxes) == 3
 
 
 def test_hand_hits_follows_the_yaw():
     wall = _wall(y=0.09)  # along x, 9 cm beside the grasp point
-    assert hand_hits(_pose(), 0.06, wall) > 0  # jaws (and the 21 cm hand) toward it
+    assert _hits(_pose(), 0.06, wall) > 0  # jaws (and the 21 cm hand) toward it
     turned = top_down_pose(0.5, 0.0, 0.05, np.pi / 2, 1.0)  # jaws along x
-    assert hand_hits(turned, 0.06, wall) == 0
+    assert _hits(turned, 0.06, wall) == 0
 
 
 def test_hand_lift_is_where_the_descent_stops():
     pose = _pose()
-    assert hand_lift(pose, 0.08, [[0.5, 0.3, 0.2]]) == 0.0  # out of the way
+    assert _lift(pose, 0.08, [[0.5, 0.3, 0.2]]) == 0.0  # out of the way
     # a rim 2 cm above the TCP under the hand's end: the hand (bottom 37.4 mm up) is
     # clear; 5 cm above: the descent stops 12.6 mm + the margin above the grasp
-    assert hand_lift(pose, 0.08, [[0.5, 0.09, 0.07]]) == 0.0
-    assert hand_lift(pose, 0.08, [[0.5, 0.09, 0.10]]) == pytest.approx(0.0176)
-    assert hand_lift(pose, 0.08, [[0.5, 0.09, 0.10]], margin=0.0) == pytest.approx(0.0126)
+    assert _lift(pose, 0.08, [[0.5, 0.09, 0.07]]) == 0.0
+    assert _lift(pose, 0.08, [[0.5, 0.09, 0.10]]) == pytest.approx(0.0176)
+    assert _lift(pose, 0.08, [[0.5, 0.09, 0.10]], margin=0.0) == pytest.approx(0.0126)
 
 
 def test_a_grasp_raised_over_a_low_rim_is_kept_a_high_one_is_not(detector, q_home):
@@ -89,13 +80,13 @@ def test_a_grasp_raised_over_a_low_rim_is_kept_a_high_one_is_not(detector, q_hom
         return np.column_stack([np.arange(0.3, 0.7, 0.003), np.full(134, 0.14), np.full(134, z)])
 
     low = rim(free.z + 0.038)  # the hand (bottom 37.4 mm up) stops on it
-    lift = hand_lift(free.pose, free.approach_opening, low)
+    lift = _lift(free.pose, free.approach_opening, low)
     assert 0.0 < lift <= free.z_top - detector.config.fixture_depth - free.z
     g = detector.detect_object(pts, q_home, fixtures=low).grasp
     assert g is not None and g.z == pytest.approx(free.z + lift, abs=1e-3)
     # raised to stop a margin above the rim: clear of it, a margin apart
-    assert hand_hits(g.pose, g.approach_opening, low, margin=0.0) == 0
-    assert hand_hits(g.pose, g.approach_opening, low, margin=0.0051) > 0
+    assert _hits(g.pose, g.approach_opening, low, margin=0.0) == 0
+    assert _hits(g.pose, g.approach_opening, low, margin=0.0051) > 0
     high = rim(free.z + 0.05)  # the hand would stop 17.6 mm higher: above the top
     det = detector.detect_object(pts, q_home, fixtures=high)
     assert det.status == "ungraspable" and "fixture" in det.reason
@@ -115,11 +106,11 @@ def test_near_square_part_turns_its_hand_along_a_wall(detector, q_home):
     pts = box_cloud(np.random.default_rng(1), (0.5, 0.05), (0.04, 0.044, 0.05))
     wall = _wall(x=0.56)
     free = detector.detect_object(pts, q_home).grasp
-    assert hand_hits(free.pose, free.approach_opening, wall) > 0
+    assert _hits(free.pose, free.approach_opening, wall) > 0
     det = detector.detect_object(pts, q_home, fixtures=wall)
     g = det.grasp
     assert det.status == "ok" and g is not None
-    assert hand_hits(g.pose, g.approach_opening, wall) == 0
+    assert _hits(g.pose, g.approach_opening, wall) == 0
     assert abs(abs(np.sin(g.yaw - free.yaw)) - 1.0) < 0.05  # turned a quarter turn
     assert any(not c.hand_clear for c in det.candidates)
 

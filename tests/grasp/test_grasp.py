@@ -49,23 +49,6 @@ def fitter():
     return _fitter()
 
 
-@pytest.fixture(scope="module")
-def robot():
-    from gdil.robot import franka as robots
-
-    return robots.panda()
-
-
-@pytest.fixture(scope="module")
-def q_home():
-    return np.array([0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398])
-
-
-@pytest.fixture(scope="module")
-def detector(robot):
-    return GraspDetector(robot, GraspConfig())
-
-
 def _angle_err(a: float, b: float) -> float:
     """Distance between two axis angles (mod π), in degrees."""
     return abs((a - b + math.pi / 2) % math.pi - math.pi / 2) * 180 / math.pi

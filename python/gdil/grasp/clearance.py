@@ -6,7 +6,14 @@ also stopped by what the segmentation removed as fixtures (a bin's walls, a
 wall along the table, a raised mount): the Panda hand is 0.21 m long along the
 jaw axis, so a hand closing across a bin wall or toward a wall lands on its rim
 1.6-16 cm above the grasp and the fingers close on air (measured on
-``gdil.sim.clutter_scene`` seeds 0-2: 10 of 28 picks, every one "slipped").
+``gdil.sim.clutter_scene`` seeds 0-2: about 17 of 32 picks, every one "slipped").
+
+With the check (:meth:`~gdil.grasp.detector.GraspDetector.detect`'s ``fixtures``,
+handed over by the task loop from ``Observation.fixture_points``), ``gdil bench
+--scenes clutter --trials 4`` (seeds 0-3, 27 objects): SR truth 40.7 -> 51.9 %,
+blind 37.0 -> 40.7 %, picks per object (blind) 1.70 -> 1.07; objects the hand
+cannot reach top-down (deep in a bin, against a wall) are reported
+``ungraspable`` instead of being picked at twice.
 
 The hand is a few boxes in the TCP frame (x = the tool x axis, along the box's
 long side; y = the jaw axis; heights above the TCP, toward the wrist), each
@@ -20,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PANDA_HAND", "HandBox", "HandShape", "hand_hits", "hand_lift"]
+__all__ = ["PANDA_HAND", "HandBox", "HandShape", "hand_clearance"]
 
 
 @dataclass(frozen=True)
@@ -77,34 +84,26 @@ def _in_the_way(pose, opening, points, hand: HandShape, margin: float):
         yield up[in_x & in_y & (up >= b.bottom - margin)], b.bottom
 
 
-def hand_hits(
+def hand_clearance(
     pose: np.ndarray,
     opening: float,
     points: np.ndarray,
     *,
     hand: HandShape = PANDA_HAND,
     margin: float = 0.005,
-) -> int:
-    """Number of hits of ``points`` (n, 3), base frame, in the way of ``hand`` coming
-    straight down (along the tool z axis) to the TCP ``pose`` (4, 4) with the jaws
-    ``opening`` (m) apart: inside a part's footprint grown by ``margin`` and above its
-    bottom less ``margin`` (a point in the way of two parts counts twice)."""
-    return sum(len(h) for h, _ in _in_the_way(pose, opening, points, hand, margin))
+) -> tuple[int, float]:
+    """(hits, lift) of ``hand`` coming straight down (along the tool z axis) to the TCP
+    ``pose`` (4, 4) with the jaws ``opening`` (m) apart, among ``points`` (n, 3), base
+    frame.
 
-
-def hand_lift(
-    pose: np.ndarray,
-    opening: float,
-    points: np.ndarray,
-    *,
-    hand: HandShape = PANDA_HAND,
-    margin: float = 0.005,
-) -> float:
-    """How far above ``pose`` (m, along the approach) the descent of ``hand`` stops on
-    ``points`` (n, 3): the largest height of a point in a part's way (:func:`hand_hits`)
-    above that part's bottom, plus ``margin``; 0 when none is in the way."""
-    lift = 0.0
+    hits: the points in the way, inside a part's footprint grown by ``margin`` and above
+    its bottom less ``margin`` (a point in the way of two parts counts twice). lift: how
+    far above ``pose`` (m) the descent stops on them: the largest height of a hit above
+    its part's bottom, plus ``margin``; 0 when nothing is in the way.
+    """
+    hits, lift = 0, 0.0
     for h, bottom in _in_the_way(pose, opening, points, hand, margin):
         if len(h):
+            hits += len(h)
             lift = max(lift, float(h.max()) - bottom + margin)
-    return lift
+    return hits, lift

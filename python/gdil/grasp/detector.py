@@ -26,7 +26,7 @@ from .._validation import as_float_array
 from ..errors import GdilError
 from ..geometry import hand_yaw
 from ..learn.gmm import GaussianMixture
-from .clearance import hand_lift
+from .clearance import hand_clearance
 from .config import GraspConfig
 from .footprint import fill_holes
 from .geometry import GraspBox, eig_sym2
@@ -60,7 +60,7 @@ class GraspCandidate:
             along the box long axis v_max, the lever of gravity about the jaw
             closing axis); used by the ``com_tiebreak`` rule.
         hand_clear: no fixture point (``fixtures`` of :meth:`GraspDetector.detect`)
-            in the way of the hand coming down (:func:`gdil.grasp.clearance.hand_hits`).
+            in the way of the hand coming down (:func:`gdil.grasp.clearance.hand_clearance`).
     """
 
     box: GraspBox
@@ -946,7 +946,7 @@ class GraspDetector:
         for _, _sign, pose in branches:
             clear, z_at = True, z
             if fixtures is not None:  # the hand stops on a fixture: grasp there, if deep enough
-                lift = hand_lift(pose, opening, fixtures, margin=cfg.fixture_margin)
+                _, lift = hand_clearance(pose, opening, fixtures, margin=cfg.fixture_margin)
                 clear = z + lift <= z_top - cfg.fixture_depth
                 if clear and lift > 0:
                     pose = pose.copy()
