@@ -11,7 +11,7 @@ import pytest
 from gdil.errors import InvalidInputError
 from gdil.perception import DepthNoise, Intrinsics
 from gdil.perception.normals import concavity, depth_jumps, surface_normals
-from gdil.perception.organized import OrganizedConfig, _merge_parts
+from gdil.perception.organized import OrganizedConfig, _holes, _merge_parts
 from gdil.perception.scoring import score_instances
 from gdil.perception.segmentation import PerceptionConfig, segment_depth
 from gdil.sim import Bin, box, build_scene, clutter_scene, cylinder
@@ -24,6 +24,7 @@ from gdil.sim.camera import (
     render_segmentation,
 )
 from gdil.sim.look import look_pose
+from scipy import ndimage
 
 K = Intrinsics(400.0, 400.0, 159.5, 119.5, 320, 240)
 ORGANIZED = PerceptionConfig(method="organized")
@@ -232,3 +233,17 @@ def test_a_cap_seen_inside_its_shoulder_joins_it_across_the_shadow():
     # a disc as close beside the ring, out of its footprint, stays apart
     out = _cap_and_shoulder((30, 57))
     assert len(np.unique(out[out > 0])) == 2
+
+
+def test_holes_match_binary_fill_holes():
+    """_holes labels the background once; binary_fill_holes dilates to convergence."""
+    rng = np.random.default_rng(3)
+    for p in (0.3, 0.5, 0.7):
+        mask = rng.random((40, 57)) < p
+        expected = ndimage.binary_fill_holes(mask) & ~mask
+        np.testing.assert_array_equal(_holes(mask), expected)
+    assert not _holes(np.ones((5, 5), dtype=bool)).any()
+    ring = np.zeros((5, 5), dtype=bool)
+    ring[1:4, 1:4] = True
+    ring[2, 2] = False
+    assert _holes(ring)[2, 2] and _holes(ring).sum() == 1

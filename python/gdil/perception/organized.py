@@ -505,14 +505,17 @@ def _lift(z: np.ndarray, pb: np.ndarray, support: SupportPlane) -> np.ndarray:
     return np.where(inside, z - support.height, np.inf)
 
 
-def _pair_counts(a: np.ndarray, b: np.ndarray, n1: int):
-    """Distinct pairs (a, b) of labels < n1 and how often each occurs."""
+def _pair_counts(a: np.ndarray, b: np.ndarray, n1: int, weights: np.ndarray | None = None):
+    """Distinct pairs (a, b) of labels < n1 and how often each occurs (sorted by a, then
+    b); with ``weights`` (integer), their sum over each pair's occurrences."""
     key = a.astype(np.int64) * n1 + b
     if n1 * n1 <= 4_000_000:
-        cnt = np.bincount(key, minlength=n1 * n1)
+        cnt = np.bincount(key, weights=weights, minlength=n1 * n1)
         uk = np.flatnonzero(cnt)
-        return uk // n1, uk % n1, cnt[uk]
-    uk, c = np.unique(key, return_counts=True)
+        return uk // n1, uk % n1, cnt[uk].astype(np.int64)
+    uk, inv, c = np.unique(key, return_inverse=True, return_counts=True)
+    if weights is not None:
+        c = np.bincount(inv.ravel(), weights=weights, minlength=uk.size).astype(np.int64)
     return uk // n1, uk % n1, c
 
 
@@ -557,7 +560,10 @@ def _merge_parts(
     regions left alone at the end are dropped.
     """
     inner = np.zeros(regions.shape, dtype=bool)  # pixels of parts found inside another
-    for _ in range(4):
+    # a region keeps its pixels (and its masks, shape and hull) until it grows: merges
+    # only join regions, so (id, size) names the same pixels in every round
+    cache: dict = {}
+    for round_ in range(4):
         n = int(regions.max(initial=0))
         if n == 0:
             return regions
@@ -567,7 +573,8 @@ def _merge_parts(
         small = (sizes < cfg.min_pixels) & (sizes > 0)
         lifted = ~stands & (sizes > 0) & ~small
         small[0] = lifted[0] = False
-        src, dst, cnt = _contacts(regions, depth, cfg.jump)
+        if round_ == 0:
+            src, dst, cnt = _contacts(regions, depth, cfg.jump)
         # a part seen apart is attached along its width; an object touching it, along a
         # short line
         keep = (small[src] & (cnt >= 3)) | (
@@ -587,10 +594,10 @@ def _merge_parts(
             # the shoulder), not an object beside a taller one, in its shadow
             if not seen:
                 enclosed.append((i, j))
-            elif xy is not None and _over_region(regions, i, j, xy, cfg, slices):
+            elif xy is not None and _over_region(regions, i, j, xy, cfg, slices, sizes, cache):
                 seen_only.append((i, j))
         if xy is not None:
-            enclosed += _inside(regions, sizes, xy, cfg, blind)
+            enclosed += _inside(regions, sizes, xy, cfg, blind, cache, slices)
         for i, j in enclosed + seen_only:
             if parent[i] == i:
                 parent[i] = j
@@ -608,9 +615,13 @@ def _merge_parts(
         for _ in range(8):
             parent = parent[parent]
         changed = bool((parent != np.arange(n + 1)).any())
-        regions = parent[regions]
         if not changed:
             break
+        regions = parent[regions]
+        # the merged regions' contacts are the sums of their parts' (same pixels, depths)
+        s2, d2 = parent[src], parent[dst]
+        apart = s2 != d2
+        src, dst, cnt = _pair_counts(s2[apart], d2[apart], n + 1, cnt[apart])
     sizes = np.bincount(regions.ravel(), minlength=int(regions.max(initial=0)) + 1)
     regions[(sizes[regions] < cfg.min_pixels)] = 0
     if holders is not None:
@@ -618,29 +629,32 @@ def _merge_parts(
     return regions
 
 
-def _inside(regions: np.ndarray, sizes: np.ndarray, xy: np.ndarray, cfg, blind=None):
+def _inside(regions, sizes, xy, cfg, blind, cache: dict, slices):
     """(region, encloser) pairs: a region lies in a hole of another region's image mask
     (a mug's or a bowl's inner bottom inside its rim), or in a hole closed by pixels
     ``blind`` and unlabelled (no depth: the stereo shadow beside a bottle's cap; a
     jump's band) when its points lie over the encloser's footprint (a cap over its
     shoulder; an object beside a tall one in its shadow lies beside it). Fixtures
     (:func:`_is_fixture`; ``xy``: (2, H, W) base-frame x, y) enclose nothing: the
-    objects in a bin stay out of its walls."""
+    objects in a bin stay out of its walls. ``cache``: what :func:`_merge_parts`'s
+    rounds share (a region's masks and shape while it keeps its size); ``slices``: the
+    regions' boxes."""
     out = []
-    slices = ndimage.find_objects(regions)
     for rid, sl in enumerate(slices, start=1):
         if sl is None or sizes[rid] < 200:
             continue
-        own = regions[sl] == rid
-        holes = ndimage.binary_fill_holes(own) & ~own
-        closed = holes
-        if blind is not None:
-            m = own | (blind[sl] & (regions[sl] == 0))
-            closed = ndimage.binary_fill_holes(m) & ~m
-        if not closed.any():
+        key = ("holes", rid, int(sizes[rid]))
+        if key not in cache:  # a region keeps its pixels until it grows
+            own = regions[sl] == rid
+            holes = _holes(own)
+            closed = holes
+            if blind is not None:
+                closed = _holes(own | (blind[sl] & (regions[sl] == 0)))
+            cache[key] = own, holes, closed, bool(closed.any())
+        own, holes, closed, any_closed = cache[key]
+        if not any_closed:
             continue
         found = []
-        hull = None
         for other in np.unique(regions[sl][closed]):
             if other <= 0 or other == rid or sizes[other] >= sizes[rid]:
                 continue
@@ -658,25 +672,49 @@ def _inside(regions: np.ndarray, sizes: np.ndarray, xy: np.ndarray, cfg, blind=N
             if holes[win][inner].all():
                 found.append(int(other))
             elif closed[win][inner].all():
-                if hull is None:
-                    hull = _hull(xy[0][sl][own], xy[1][sl][own])
+                hull = _shape(regions, rid, sl, sizes, xy, cfg, cache)[1]
                 if hull is not None and _over(hull, xy[0][osl][inner], xy[1][osl][inner]):
                     found.append(int(other))
-        if found and not _is_fixture(xy[0][sl][own], xy[1][sl][own], cfg):
+        if found and not _shape(regions, rid, sl, sizes, xy, cfg, cache)[0]:
             out += [(o, rid) for o in found]
     return out
 
 
-def _over_region(regions: np.ndarray, i: int, j: int, xy: np.ndarray, cfg, slices) -> bool:
+def _over_region(regions, i: int, j: int, xy, cfg, slices, sizes, cache: dict) -> bool:
     """Whether region ``i``'s points lie over region ``j``'s footprint (:func:`_over`),
     ``j`` not a fixture (a bin's wall holds nothing); ``slices``: the regions' boxes."""
-    si, sj = slices[i - 1], slices[j - 1]
-    mi, mj = regions[si] == i, regions[sj] == j
-    xj, yj = xy[0][sj][mj], xy[1][sj][mj]
-    if _is_fixture(xj, yj, cfg):
+    fixture, hull = _shape(regions, j, slices[j - 1], sizes, xy, cfg, cache)
+    if fixture or hull is None:
         return False
-    hull = _hull(xj, yj)
-    return hull is not None and _over(hull, xy[0][si][mi], xy[1][si][mi])
+    si = slices[i - 1]
+    mi = regions[si] == i
+    return _over(hull, xy[0][si][mi], xy[1][si][mi])
+
+
+def _shape(regions, rid: int, sl, sizes, xy, cfg, cache: dict):
+    """(fixture, hull) of region ``rid`` (box ``sl``): :func:`_is_fixture` and
+    :func:`_hull` of its footprint, computed once while it keeps its size."""
+    key = ("shape", rid, int(sizes[rid]))
+    if key not in cache:
+        m = regions[sl] == rid
+        x, y = xy[0][sl][m], xy[1][sl][m]
+        fixture = _is_fixture(x, y, cfg)
+        cache[key] = fixture, (None if fixture else _hull(x, y))
+    return cache[key]
+
+
+def _holes(mask: np.ndarray) -> np.ndarray:
+    """The holes of ``mask`` (H, W): pixels off it whose 4-connected component of such
+    pixels does not reach the array's border (``ndimage.binary_fill_holes(mask) &
+    ~mask``, by one labelling instead of a dilation to convergence)."""
+    comp, n = ndimage.label(~mask)
+    if n == 0:
+        return np.zeros(mask.shape, dtype=bool)
+    outer = np.zeros(n + 1, dtype=bool)
+    for edge in (comp[0], comp[-1], comp[:, 0], comp[:, -1]):
+        outer[edge] = True
+    outer[0] = True
+    return ~outer[comp]
 
 
 def _hull(x: np.ndarray, y: np.ndarray):
@@ -714,17 +752,23 @@ def _enclosed(regions: np.ndarray, sizes: np.ndarray, blind=None, share: float =
     edge[:, :-1] |= dx
     edge[1:] |= dy
     edge[:-1] |= dy
-    edge = ndimage.binary_dilation(edge)
+    grown = edge.copy()  # binary_dilation by the 4-neighbourhood, by shifts
+    grown[:, 1:] |= edge[:, :-1]
+    grown[:, :-1] |= edge[:, 1:]
+    grown[1:] |= edge[:-1]
+    grown[:-1] |= edge[1:]
+    edge = grown
+    # gathers from the image padded by 2 (-1 outside; unseen pixels get the label n1)
+    pad = np.full((h + 4, w + 4), -1, dtype=np.int64)
+    pad[2:-2, 2:-2] = regions if blind is None else np.where((regions == 0) & blind, n1, regions)
+    flat = pad.ravel()
     ys, xs = np.nonzero(edge & (regions > 0))
+    idx = (ys + 2) * (w + 4) + (xs + 2)
+    a = flat[idx]
     ka, kb = [], []
     for dy, dx in _RING:
-        ny, nx = ys + dy, xs + dx
-        ok = (ny >= 0) & (ny < h) & (nx >= 0) & (nx < w)
-        a = regions[ys[ok], xs[ok]]
-        b = regions[ny[ok], nx[ok]]
-        if blind is not None:  # unseen pixels get the label n1
-            b = np.where((b == 0) & blind[ny[ok], nx[ok]], n1, b)
-        m = a != b
+        b = flat[idx + (dy * (w + 4) + dx)]
+        m = (a != b) & (b >= 0)
         ka.append(a[m])
         kb.append(b[m])
     src, dst, cnt = _pair_counts(np.concatenate(ka), np.concatenate(kb), n1 + 1)
