@@ -106,8 +106,15 @@ def surface_normals(
     nz = -(z + zu * rx + zv * ry)
     with np.errstate(invalid="ignore", divide="ignore"):
         inv = 1.0 / np.sqrt(zu * zu + zv * zv + nz * nz)
-    normals = np.stack([zu * inv, zv * inv, nz * inv])
-    return normals, np.stack([rx * z, ry * z, z])
+    # written in place of np.stack's copies (same values)
+    normals = np.empty((3, *z.shape), dtype=np.result_type(zu, inv))
+    points = np.empty((3, *z.shape), dtype=np.result_type(rx, z))
+    for k, c in enumerate((zu, zv, nz)):
+        np.multiply(c, inv, out=normals[k])
+    np.multiply(rx, z, out=points[0])
+    np.multiply(ry, z, out=points[1])
+    points[2] = z
+    return normals, points
 
 
 def concavity(points: np.ndarray, normals: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
@@ -119,11 +126,17 @@ def concavity(points: np.ndarray, normals: np.ndarray, step: int) -> tuple[np.nd
         (np.s_[:, :, : -2 * s], np.s_[:, :, 2 * s :], np.s_[:, s:-s]),
         (np.s_[:, : -2 * s], np.s_[:, 2 * s :], np.s_[s:-s]),
     ):
-        dx = points[hi] - points[lo]
-        dn = normals[hi] - normals[lo]
+        # per component, summed in the order of .sum(axis=0): the same values, fewer
+        # (3, H, W) temporaries
+        dot = sq = None
+        for k in range(3):
+            dxk = points[k][hi[1:]] - points[k][lo[1:]]
+            dnk = normals[k][hi[1:]] - normals[k][lo[1:]]
+            dot = dnk * dxk if dot is None else dot + dnk * dxk
+            sq = dxk * dxk if sq is None else sq + dxk * dxk
         c = np.full(points.shape[1:], np.nan, dtype=points.dtype)
         with np.errstate(invalid="ignore", divide="ignore"):
-            c[mid] = (dn * dx).sum(axis=0) / np.sqrt((dx * dx).sum(axis=0))
+            c[mid] = dot / np.sqrt(sq)
         out.append(c)
     return out[0], out[1]
 

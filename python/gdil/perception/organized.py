@@ -563,13 +563,13 @@ def _merge_parts(
     # a region keeps its pixels (and its masks, shape and hull) until it grows: merges
     # only join regions, so (id, size) names the same pixels in every round
     cache: dict = {}
+    n = int(regions.max(initial=0))
+    if n == 0:
+        return regions
+    sizes = np.bincount(regions.ravel(), minlength=n + 1)
+    with np.errstate(invalid="ignore"):
+        stands = np.bincount(regions[lift <= cfg.stand_height], minlength=n + 1) > 0
     for round_ in range(4):
-        n = int(regions.max(initial=0))
-        if n == 0:
-            return regions
-        sizes = np.bincount(regions.ravel(), minlength=n + 1)
-        with np.errstate(invalid="ignore"):
-            stands = np.bincount(regions[lift <= cfg.stand_height], minlength=n + 1) > 0
         small = (sizes < cfg.min_pixels) & (sizes > 0)
         lifted = ~stands & (sizes > 0) & ~small
         small[0] = lifted[0] = False
@@ -580,7 +580,7 @@ def _merge_parts(
         keep = (small[src] & (cnt >= 3)) | (
             lifted[src] & (cnt >= cfg.part_contact * np.sqrt(sizes[src]))
         )
-        parent = np.arange(n + 1)
+        parent = np.arange(n + 1, dtype=np.int32)  # int32 labels: half the memory
         if keep.any():
             s_, d_, c_ = src[keep], dst[keep], cnt[keep]
             order = np.lexsort((-sizes[d_], -c_, s_))
@@ -622,7 +622,12 @@ def _merge_parts(
         s2, d2 = parent[src], parent[dst]
         apart = s2 != d2
         src, dst, cnt = _pair_counts(s2[apart], d2[apart], n + 1, cnt[apart])
-    sizes = np.bincount(regions.ravel(), minlength=int(regions.max(initial=0)) + 1)
+        # and their sizes and whether they stand on something, their parts'
+        present = np.flatnonzero(sizes)
+        to = parent[present]
+        n = int(to.max(initial=0))
+        stands = np.bincount(to, weights=stands[present], minlength=n + 1) > 0
+        sizes = np.bincount(to, weights=sizes[present], minlength=n + 1).astype(np.int64)
     regions[(sizes[regions] < cfg.min_pixels)] = 0
     if holders is not None:
         holders.update(int(r) for r in np.unique(regions[inner]) if r > 0)
