@@ -11,7 +11,7 @@ import pytest
 from gdil.errors import InvalidInputError
 from gdil.perception import DepthNoise, Intrinsics
 from gdil.perception.normals import concavity, depth_jumps, surface_normals
-from gdil.perception.organized import OrganizedConfig, _holes, _merge_parts
+from gdil.perception.organized import OrganizedConfig, _grow_square, _holes, _merge_parts
 from gdil.perception.scoring import score_instances
 from gdil.perception.segmentation import PerceptionConfig, segment_depth
 from gdil.sim import Bin, box, build_scene, clutter_scene, cylinder
@@ -247,3 +247,13 @@ def test_holes_match_binary_fill_holes():
     ring[1:4, 1:4] = True
     ring[2, 2] = False
     assert _holes(ring)[2, 2] and _holes(ring).sum() == 1
+
+
+def test_grow_square_matches_maximum_filter():
+    rng = np.random.default_rng(5)
+    for p in (0.01, 0.1):
+        mask = rng.random((30, 41)) < p
+        mask[0, 7] = mask[-1, -1] = True  # at the border too
+        for r in (1, 2):
+            expected = ndimage.maximum_filter(mask.view(np.uint8), size=2 * r + 1).view(bool)
+            np.testing.assert_array_equal(_grow_square(mask, r), expected)

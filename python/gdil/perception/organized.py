@@ -308,7 +308,7 @@ def segment_surfaces(
     # 7. partial flags, per region
     outside = (valid & ~inside & (height > plane_threshold))[rows, cols]
     unseen = _unseen((H, W), cfg.border, exclude)[rows, cols] | outside
-    unseen = ndimage.maximum_filter(unseen.view(np.uint8), size=5).view(bool)
+    unseen = _grow_square(unseen, 2)
     n_max = int(regions.max(initial=0))
     index = np.full(n_max + 1, -1, dtype=np.int32)
     partial, first = [], []
@@ -423,6 +423,22 @@ def _grow(
         todo = todo[~hit]
 
 
+def _grow_square(mask: np.ndarray, r: int) -> np.ndarray:
+    """``mask`` (H, W) dilated by a (2 r + 1) square, by shifts along each axis (what
+    ``ndimage.maximum_filter(mask, size=2 r + 1)`` gives, several times faster)."""
+    out = mask.copy()
+    for axis in (0, 1):
+        src = out.copy()
+        for k in range(1, r + 1):
+            if axis == 0:
+                out[k:] |= src[:-k]
+                out[:-k] |= src[k:]
+            else:
+                out[:, k:] |= src[:, :-k]
+                out[:, :-k] |= src[:, k:]
+    return out
+
+
 def _unseen(shape, border: int, exclude) -> np.ndarray:
     """The image border (``border`` pixels, at least 1) and the excluded pixels."""
     out = np.zeros(shape, dtype=bool)
@@ -436,8 +452,7 @@ def _unseen(shape, border: int, exclude) -> np.ndarray:
 def partial_flags(labels: np.ndarray, exclude: np.ndarray | None, border: int) -> list[bool]:
     """Per object of a label image (H, W) (0..n-1, -1 none), whether it comes within 2
     pixels of the image border (``border`` pixels) or of the ``exclude`` mask."""
-    near = ndimage.maximum_filter(_unseen(labels.shape, border, exclude).view(np.uint8), size=5)
-    near = near.view(bool)
+    near = _grow_square(_unseen(labels.shape, border, exclude), 2)
     n = int(labels.max(initial=-1)) + 1
     hit = np.bincount(labels[near & (labels >= 0)], minlength=n)
     return [bool(h) for h in hit[:n]]
