@@ -24,18 +24,6 @@ REAL = Path(os.environ.get("GDIL_REAL_DATA", "/work/shared/data")) / "graspnet-e
 
 
 @pytest.fixture(scope="module")
-def look():
-    return R.render_look()
-
-
-@pytest.fixture(scope="module")
-def loop():
-    from gdil.experiments.factory import build_gdil
-
-    return build_gdil()
-
-
-@pytest.fixture(scope="module")
 def files(tmp_path_factory, look):
     """The look as files: a 16-bit PNG (mm), CameraInfo YAML, the camera pose as JSON."""
     d = tmp_path_factory.mktemp("frame")

@@ -33,19 +33,6 @@ from gdil.io.messages import camera_model, depth_image  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def look():
-    return R.render_look()
-
-
-@pytest.fixture(scope="module")
-def loop():
-    """The full method's loop on the Panda (its detector and TS-RIL)."""
-    from gdil.experiments.factory import build_gdil
-
-    return build_gdil()
-
-
-@pytest.fixture(scope="module")
 def reference(look, loop):
     """Detection straight from the MuJoCo camera, float depth and 1 mm-quantised depth."""
     from gdil.perception import PerceptionConfig
