@@ -208,6 +208,27 @@ def test_a_lifted_part_joins_what_it_is_attached_to_along_its_width():
     assert len(np.unique(out[out > 0])) == 2
 
 
+def test_a_region_seen_over_less_than_min_area_is_dropped():
+    # an object (1) and, apart from it, a strip of 150 pixels (2): above min_pixels, but
+    # at 0.6 m through a D435 at 1280 x 720 (fx ~ 900) it covers 0.7 cm^2: flying pixels
+    regions = np.zeros((60, 80), np.int32)
+    regions[5:45, 5:45] = 1
+    regions[50:53, 10:60] = 2
+    depth = np.full(regions.shape, 0.6)
+    lift = np.zeros(regions.shape)
+    area = (depth / 900.0) ** 2
+    cfg = OrganizedConfig()
+    assert cfg.min_pixels < 150 and 150 * area[0, 0] < cfg.min_area
+    out = _merge_parts(regions.copy(), depth, lift, cfg, area=area)
+    assert set(np.unique(out)) == {0, 1}
+    # the same pixels nearer a coarser camera (fx 200: 13 cm^2) stay an object
+    out = _merge_parts(regions.copy(), depth, lift, cfg, area=(depth / 200.0) ** 2)
+    assert set(np.unique(out)) == {0, 1, 2}
+    # without pixel areas only min_pixels counts
+    out = _merge_parts(regions.copy(), depth, lift, cfg)
+    assert set(np.unique(out)) == {0, 1, 2}
+
+
 def _cap_and_shoulder(cap_center):
     """A bottle seen from above: its shoulder (a ring, region 1) and a disc (region 2)
     at ``cap_center``, apart by a band without depth, the shoulder's left side in a

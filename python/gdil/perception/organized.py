@@ -21,8 +21,9 @@ plane known:
    (``scipy.ndimage.label``); then the boundary pixels above the support join
    the nearest region within ``grow_pixels`` whose point is within
    ``grow_distance`` of theirs (edges, the crease's own band).
-5. **Small regions** (fewer than ``min_pixels``: a handle seen apart, a patch
-   between two creases) join the neighbouring region they share the most
+5. **Small regions** (fewer than ``min_pixels``, or seen over less than
+   ``min_area``: a handle seen apart, a patch between two creases, the flying
+   pixels along an object's edge) join the neighbouring region they share the most
    border with where the depth is continuous, or are dropped. Regions lifted
    off every support (a bottle's neck, a mug's rim) join a neighbour only
    where they are attached along their width (``part_contact``). A region
@@ -70,6 +71,11 @@ class OrganizedConfig:
         color_step: pixel distance of the colour comparison.
         grow_pixels, grow_distance: how far (pixels, m) boundary pixels join a region.
         min_pixels: smallest region kept on its own (pixels).
+        min_area: smallest region kept on its own, as the area (m^2) its pixels
+            cover facing the camera (Σ (z/fx)(z/fy)): a pixel count alone means
+            less at a higher resolution (4 cm^2: 300 pixels of the 640 x 480
+            wrist camera at 0.5 m, 400 of a D435 at 1280 x 720 and 0.6 m; the
+            strips of flying pixels and edge shadows of a real frame cover 1-3 cm^2).
         max_object_size: longest footprint of an object (m); longer regions are fixtures.
         support_area: a horizontal plane larger than this (m^2) ...
         support_size: ... or longer than this (m) is a support, not an object's top.
@@ -99,6 +105,7 @@ class OrganizedConfig:
     grow_pixels: int = 4
     grow_distance: float = 0.015
     min_pixels: int = 80
+    min_area: float = 4e-4
     max_object_size: float = 0.25
     support_area: float = 0.04
     support_size: float = 0.25
@@ -122,6 +129,7 @@ class OrganizedConfig:
                 "support_size",
                 "support_tilt",
                 "color_jump",
+                "min_area",
                 "stand_height",
                 "wall_thickness",
                 "part_contact",
@@ -284,7 +292,8 @@ def segment_surfaces(
     boundary = far | crease | ~ar
     # 4.-5. regions, their boundary bands, small, lifted and enclosed parts merged
     blind = ar | ~vr  # unlabelled pixels here hide what is there: no depth, a boundary
-    regions = _regions(boundary, ar, dr, lift, cfg, xy=pb[:2], blind=blind)
+    area = (dr / np.float32(K.fx)) * (dr / np.float32(K.fy))  # m^2 each pixel covers
+    regions = _regions(boundary, ar, dr, lift, cfg, xy=pb[:2], blind=blind, area=area)
     # 6. fixtures by size; then colour edges split what is left (fixtures' faces differ
     # in shading, objects standing together in colour)
     fixture = np.zeros(regions.shape, dtype=bool)
@@ -302,7 +311,9 @@ def segment_surfaces(
         edges = _color_edges(np.asarray(rgb)[rows, cols], cfg.color_jump, cfg.color_step)
         objects = (regions > 0) & ~fixture
         boundary |= edges | ~objects
-        regions = _regions(boundary, ar & ~fixture, dr, lift, cfg, regions * objects, pb[:2], blind)
+        regions = _regions(
+            boundary, ar & ~fixture, dr, lift, cfg, regions * objects, pb[:2], blind, area
+        )
     else:
         regions[fixture] = 0
     # 7. partial flags, per region
@@ -335,7 +346,9 @@ def segment_surfaces(
     return out
 
 
-def _regions(boundary, allowed, depth, lift, cfg, within=None, xy=None, blind=None) -> np.ndarray:
+def _regions(
+    boundary, allowed, depth, lift, cfg, within=None, xy=None, blind=None, area=None
+) -> np.ndarray:
     """Label the pixels off ``boundary`` (4-connectivity), grow the labels into the
     ``allowed`` boundary band, then merge the parts (:func:`_merge_parts`). With
     ``within`` (a previous labelling), labels never cross its regions."""
@@ -349,7 +362,7 @@ def _regions(boundary, allowed, depth, lift, cfg, within=None, xy=None, blind=No
     _grow(regions, allowed, depth, cfg.grow_pixels, cfg.jump, within)
     regions[~allowed] = 0
     holders: set[int] = set()
-    regions = _merge_parts(regions, depth, lift, cfg, within, xy, blind, holders)
+    regions = _merge_parts(regions, depth, lift, cfg, within, xy, blind, holders, area)
     if cfg.neck > 0:  # not a region holding a part seen inside it (a cap on its shoulder)
         regions = _split_necks(regions, cfg.neck, cfg.min_core, skip=holders)
     return regions
@@ -558,10 +571,12 @@ def _merge_parts(
     xy: np.ndarray | None = None,
     blind: np.ndarray | None = None,
     holders: set[int] | None = None,
+    area: np.ndarray | None = None,
 ) -> np.ndarray:
     """Merge the parts of objects seen apart into their object, four rounds over:
 
-    - a region smaller than ``min_pixels`` joins the neighbour it shares the most
+    - a region smaller than ``min_pixels`` (or, with ``area``, the m^2 each pixel
+      covers, than ``min_area``) joins the neighbour it shares the most
       continuous-depth contacts with (at least 3; the larger on ties); so does a
       region lifted off every support (its lowest pixel more than ``stand_height``
       above it: a handle, a bottle's neck), when those contacts number at least
@@ -582,6 +597,11 @@ def _merge_parts(
     if n == 0:
         return regions
     sizes = np.bincount(regions.ravel(), minlength=n + 1)
+    areas = (
+        np.full(n + 1, np.inf)
+        if area is None
+        else np.bincount(regions.ravel(), weights=area.ravel(), minlength=n + 1)
+    )
     with np.errstate(invalid="ignore"):
         stands = np.bincount(regions[lift <= cfg.stand_height], minlength=n + 1) > 0
     for round_ in range(4):
@@ -643,7 +663,8 @@ def _merge_parts(
         n = int(to.max(initial=0))
         stands = np.bincount(to, weights=stands[present], minlength=n + 1) > 0
         sizes = np.bincount(to, weights=sizes[present], minlength=n + 1).astype(np.int64)
-    regions[(sizes[regions] < cfg.min_pixels)] = 0
+        areas = np.bincount(to, weights=areas[present], minlength=n + 1)
+    regions[(sizes[regions] < cfg.min_pixels) | (areas[regions] < cfg.min_area)] = 0
     if holders is not None:
         holders.update(int(r) for r in np.unique(regions[inner]) if r > 0)
     return regions
