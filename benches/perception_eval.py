@@ -45,17 +45,14 @@ from gdil.perception.segmentation import (  # noqa: E402
     segment_depth,
 )
 from gdil.sim import clutter_scene, random_scene  # noqa: E402
-from gdil.sim.arm import find_arm  # noqa: E402
 from gdil.sim.camera import (  # noqa: E402
     camera_pose,
     intrinsics,
     make_renderer,
     render_depth,
-    render_geoms,
-    render_rgb,
     render_segmentation,
 )
-from gdil.sim.look import look_pose  # noqa: E402
+from gdil.sim.look import look_frame, look_pose  # noqa: E402
 
 
 def evaluate(
@@ -126,22 +123,15 @@ def clutter_frame(seed: int, size: tuple[int, int] = (640, 480), cache: Path | N
         out = {k: f[k] for k in f.files}
     else:
         scene = clutter_scene(seed)
-        m, d = scene.model, scene.data
-        d.qpos[scene.arm_qpos_adr] = look_pose(scene)
-        mujoco.mj_forward(m, d)
-        K = intrinsics(m, scene.camera, *size)
-        r = make_renderer(m, K)
-        depth = render_depth(m, d, scene.camera, r)
-        rgb = render_rgb(m, d, scene.camera, r)
-        geoms = render_geoms(m, d, scene.camera, r)
-        r.close()
-        seen = np.maximum(geoms, 0)
+        m = scene.model
+        f = look_frame(scene, size)  # the arm at its look-out pose, one renderer
+        K = f.intrinsics
         out = {
-            "depth": depth,
-            "rgb": rgb,
-            "body": np.where(geoms >= 0, m.geom_bodyid[seen], -1),
-            "robot": (geoms >= 0) & find_arm(m).geom_mask(m)[seen],
-            "T": camera_pose(m, d, scene.camera),
+            "depth": f.depth,
+            "rgb": f.rgb,
+            "body": f.body,
+            "robot": f.robot,
+            "T": f.T_base_cam,
             "K": np.array([K.fx, K.fy, K.cx, K.cy, K.width, K.height]),
             "obj_ids": np.array([m.body(n).id for n in scene.object_names]),
             "obj_names": np.array(scene.object_names),

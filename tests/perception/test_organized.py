@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 
-import mujoco
 import numpy as np
 import pytest
 from gdil.errors import InvalidInputError
@@ -15,15 +14,7 @@ from gdil.perception.organized import OrganizedConfig, _grow_square, _holes, _me
 from gdil.perception.scoring import score_instances
 from gdil.perception.segmentation import PerceptionConfig, segment_depth
 from gdil.sim import Bin, box, build_scene, clutter_scene, cylinder
-from gdil.sim.camera import (
-    camera_pose,
-    intrinsics,
-    make_renderer,
-    render_depth,
-    render_rgb,
-    render_segmentation,
-)
-from gdil.sim.look import look_pose
+from gdil.sim.look import look_frame
 from scipy import ndimage
 
 K = Intrinsics(400.0, 400.0, 159.5, 119.5, 320, 240)
@@ -31,17 +22,8 @@ ORGANIZED = PerceptionConfig(method="organized")
 
 
 def _look(scene, size=(640, 480)):
-    m, d = scene.model, scene.data
-    d.qpos[scene.arm_qpos_adr] = look_pose(scene)
-    mujoco.mj_forward(m, d)
-    Kc = intrinsics(m, scene.camera, *size)
-    r = make_renderer(m, Kc)
-    depth = render_depth(m, d, scene.camera, r)
-    rgb = render_rgb(m, d, scene.camera, r)
-    body = render_segmentation(m, d, scene.camera, r)
-    r.close()
-    robot = np.isin(body, [m.body(b).id for b in range(m.nbody) if "panda" in m.body(b).name])
-    return depth, rgb, body, robot, Kc, camera_pose(m, d, scene.camera)
+    f = look_frame(scene, size)
+    return f.depth, f.rgb, f.body, f.robot, f.intrinsics, f.T_base_cam
 
 
 def _score(scene, seg, body, depth, robot):

@@ -9,6 +9,8 @@ length; :func:`look_pose` puts the camera 0.68 m above the table centre by defau
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
 
@@ -16,7 +18,9 @@ from ..errors import NumericalError
 from ..perception.camera import looking_down
 from ..robot.franka import panda
 from ..robot.model import Robot
-from .camera import camera_pose, intrinsics
+from ..perception.camera import Intrinsics
+from .arm import find_arm
+from .camera import camera_pose, intrinsics, make_renderer, render_depth, render_geoms, render_rgb
 from .ik import site_pose
 
 #: Default camera height above the table for :func:`look_pose` (m).
@@ -103,3 +107,43 @@ def coverage(scene, q: np.ndarray, *, step: float = 0.01, margin_px: int = 0) ->
         & (uv[:, 1] <= K.height - 0.5 - margin_px)
     )
     return float(inside.sum() / len(P))
+
+
+@dataclass(frozen=True)
+class LookFrame:
+    """What the wrist camera sees from the look-out pose, with the simulator's truth.
+
+    Attributes:
+        depth: (H, W) planar depth (m, 0 = none), clean; rgb: (H, W, 3) uint8.
+        body: (H, W) int32 body id per pixel, -1 none (ground truth: tests, benchmarks).
+        robot: (H, W) bool, the arm's own pixels.
+        intrinsics: the camera's K at this size; T_base_cam: its pose (4, 4).
+    """
+
+    depth: np.ndarray
+    rgb: np.ndarray
+    body: np.ndarray
+    robot: np.ndarray
+    intrinsics: Intrinsics
+    T_base_cam: np.ndarray
+
+
+def look_frame(scene, size: tuple[int, int] = (640, 480)) -> LookFrame:
+    """Put the arm of ``scene`` at :func:`look_pose` and render its wrist camera at
+    ``size`` (width, height): depth, colour and the body and robot masks of one
+    renderer, so their pixels agree."""
+    m, d = scene.model, scene.data
+    d.qpos[scene.arm_qpos_adr] = look_pose(scene)
+    mujoco.mj_forward(m, d)
+    K = intrinsics(m, scene.camera, *size)
+    r = make_renderer(m, K)
+    try:
+        depth = render_depth(m, d, scene.camera, r)
+        rgb = render_rgb(m, d, scene.camera, r)
+        geoms = render_geoms(m, d, scene.camera, r)
+    finally:
+        r.close()
+    seen = np.maximum(geoms, 0)
+    body = np.where(geoms >= 0, m.geom_bodyid[seen], -1).astype(np.int32)
+    robot = (geoms >= 0) & find_arm(m).geom_mask(m)[seen]
+    return LookFrame(depth, rgb, body, robot, K, camera_pose(m, d, scene.camera))
