@@ -794,3 +794,19 @@ def test_com_slide_moves_the_jaw_line_toward_the_centroid(rng, robot, q_home):
     assert any("slid" in n for n in o.notes)
     # deterministic
     assert det.detect_object(pts, q_home).grasp.g == g.g
+
+
+def test_a_part_wider_than_the_gripper_opens_is_ungraspable(rng, robot, q_home):
+    """A book lying flat (13 x 13 cm): every box the K loop fits leaves a finger on it;
+    with the default too_wide it is ungraspable (no futile pick), with None the best
+    blocked candidate is kept."""
+    pts = box_cloud(rng, (0.5, 0.1), (0.13, 0.13, 0.016), walls=False)
+    det = GraspDetector(robot, GraspConfig()).detect_object(pts, q_home)
+    assert not det.graspable and "wider than the gripper opens" in det.reason
+    kept = GraspDetector(robot, GraspConfig(too_wide=None)).detect_object(pts, q_home)
+    assert kept.graspable and any("best blocked one kept" in n for n in kept.notes)
+    # a part that fits (6 cm across) is untouched
+    bar = box_cloud(rng, (0.5, 0.1), (0.12, 0.06, 0.03), walls=False)
+    assert GraspDetector(robot, GraspConfig()).detect_object(bar, q_home).graspable
+    with pytest.raises(InvalidInputError, match="too_wide"):
+        GraspConfig(too_wide=0.0)

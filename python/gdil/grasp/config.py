@@ -190,6 +190,14 @@ class GraspConfig:
             the centroid c to the jaw closing line through the box centre p, i.e.
             the lever of gravity about the jaw axis, which only the pads'
             torsional friction resists) or ``euclidean`` (‖c − p‖).
+        too_wide: [ADDED] when no candidate leaves both fingers clear and, at
+            every candidate, the part reaches across the jaw line further than
+            this (m; twice :meth:`GraspDetector.jaw_extent`: a book lying flat, a
+            tray), the object is ``ungraspable``: the fingers would come down on
+            it and close on nothing. Default 0.10: L_max (8 cm) plus 2 cm for the
+            side faces a camera sees in perspective and the noise at edges.
+            None keeps the best blocked candidate, as for a finger blocked by a
+            neighbour.
         com_slide: [ADDED, off] move the grasp point of g_opt along its box's
             long axis toward the object's centroid, keeping the finger pads over
             the box (shift ≤ W/2 − finger_width/2), re-solving IK and D there
@@ -258,6 +266,7 @@ class GraspConfig:
     dme_form: str = "yoshikawa"
     com_tiebreak: float | None = 0.05
     com_metric: str = "moment_arm"
+    too_wide: float | None = 0.10
     com_slide: bool = False
     rcond: float = 1e-6
     torque_scaling: bool = False
@@ -326,6 +335,8 @@ class GraspConfig:
             v = getattr(self, name)
             if v is not None and not 0.0 <= v <= 1.0:
                 raise InvalidInputError(f"GraspConfig.{name}: must be in [0, 1] (or None)")
+        if self.too_wide is not None and not self.too_wide > 0:
+            raise InvalidInputError("GraspConfig.too_wide: must be > 0 (or None)")
         if self.square_ratio is not None and not self.square_ratio >= 1.0:
             raise InvalidInputError("GraspConfig.square_ratio: must be >= 1 (or None)")
         if self.table_z is not None and not math.isfinite(self.table_z):

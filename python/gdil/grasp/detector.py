@@ -652,6 +652,17 @@ class GraspDetector:
                 cands,
             )
         if best is not None and not best.fingers_clear:
+            widths = [2.0 * self.jaw_extent(c.box, xy) for c in cands]
+            if cfg.too_wide is not None and min(widths) > cfg.too_wide:
+                return bad(
+                    f"wider than the gripper opens: {1e2 * min(widths):.1f} cm across the "
+                    f"jaws at the narrowest of {len(cands)} candidate(s) (too_wide "
+                    f"{1e2 * cfg.too_wide:.1f} cm, L_max {1e2 * self.l_max:.1f} cm)",
+                    pts,
+                    xy,
+                    kl,
+                    cands,
+                )
             notes.append("no candidate leaves both fingers clear; best blocked one kept")
         if best is None or not best.ik_success or not best.d > 0:
             return bad(
