@@ -1,7 +1,6 @@
 //! Glue of the start-posture scores (`gdil_core::posture`): `score_starts`
 //! on a `gdil.Robot`'s Rust chain, the GIL released.
 
-use gdil_core::ik::IkOptions;
 use gdil_core::manipulability::Kind;
 use gdil_core::posture::{self, PostureOptions, Refusal, TaskPath};
 use numpy::PyArray1;
@@ -9,7 +8,7 @@ use pyo3::prelude::*;
 
 use crate::convert::{Owned, extract, run_detached_watched, to_numpy};
 use crate::errors::{invalid, shape_err, to_py};
-use crate::robot::PyChain;
+use crate::robot::{PyChain, ik_options};
 
 /// Refusal codes of the `refused` output (0 = scored).
 fn code(r: Refusal) -> i64 {
@@ -97,19 +96,10 @@ fn score_starts<'py>(
         [n, d] if *d == dof => *n,
         _ => return Err(shape_err("starts", &format!("(c, {dof})"), &s.shape)),
     };
-    let rest = match rest {
-        None => None,
-        Some(r) => {
-            let o = extract("rest", r)?;
-            if o.shape != [dof] {
-                return Err(shape_err("rest", &format!("({dof},)"), &o.shape));
-            }
-            Some(o.data)
-        }
-    };
     let kind: Kind = to_py(kind.parse())?;
     let opts = PostureOptions {
-        ik: IkOptions {
+        ik: ik_options(
+            dof,
             damping,
             max_iter,
             pos_tol,
@@ -118,7 +108,7 @@ fn score_starts<'py>(
             rotation_weight,
             rest,
             null_gain,
-        },
+        )?,
         limit_margin,
         kind,
         rcond,

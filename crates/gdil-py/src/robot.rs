@@ -34,6 +34,40 @@ impl PyChain {
     }
 }
 
+/// The DLS options of `Robot.ik` and `score_starts` from their keyword arguments, the
+/// optional `rest` configuration checked to be `(dof,)`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn ik_options(
+    dof: usize,
+    damping: f64,
+    max_iter: usize,
+    pos_tol: f64,
+    rot_tol: f64,
+    max_step: f64,
+    rotation_weight: f64,
+    rest: Option<&Bound<'_, PyAny>>,
+    null_gain: f64,
+) -> PyResult<IkOptions> {
+    let rest = match rest {
+        None => None,
+        Some(r) => {
+            let o = extract("rest", r)?;
+            need("rest", &o, &[dof], &format!("({dof},)"))?;
+            Some(o.data)
+        }
+    };
+    Ok(IkOptions {
+        damping,
+        max_iter,
+        pos_tol,
+        rot_tol,
+        max_step,
+        rotation_weight,
+        rest,
+        null_gain,
+    })
+}
+
 fn need(arg: &str, o: &Owned, shape: &[usize], expected: &str) -> PyResult<()> {
     if o.shape != shape {
         return Err(shape_err(arg, expected, &o.shape));
@@ -329,15 +363,8 @@ impl PyChain {
             let exp = format!("({d},) or ({}, {d})", b.unwrap_or(1));
             return Err(shape_err("q0", &exp, &[nq, d]));
         }
-        let rest = match rest {
-            None => None,
-            Some(r) => {
-                let o = extract("rest", r)?;
-                need("rest", &o, &[d], &format!("({d},)"))?;
-                Some(o.data)
-            }
-        };
-        let opts = IkOptions {
+        let opts = ik_options(
+            d,
             damping,
             max_iter,
             pos_tol,
@@ -346,7 +373,7 @@ impl PyChain {
             rotation_weight,
             rest,
             null_gain,
-        };
+        )?;
         let c = &self.inner;
         // Large batches run on rayon workers: watch for Ctrl-C from this thread.
         let n_targets = t.data.len() / 16;
