@@ -124,6 +124,28 @@ def report(rows: list[dict]) -> str:
     wait = np.concatenate([r["node"].get("frame_wait_ms", []) for r in rows] or [[]])
     disp = np.concatenate([r["node"].get("dispatch_ms", []) for r in rows] or [[]])
 
+    def cat(side: str, key: str, sub: str | None = None) -> np.ndarray:
+        vals = [
+            (r[side].get(key, {}) if sub is None else r[side].get(key, {}).get(sub, []))
+            for r in rows
+        ]
+        return np.concatenate([np.asarray(v, dtype=float) for v in vals] or [np.zeros(0)])
+
+    def med(x: np.ndarray) -> str:
+        return f"{np.median(x):.1f}" if len(x) else "–"
+
+    breakdown = (
+        "Where it goes (medians, ms): the live view on the loop's thread per look "
+        f"{med(cat('node', 'view_detection_ms'))}, per plan {med(cat('node', 'view_plan_ms'))}; "
+        f"the goal's message built and handed to rospy {med(cat('node', 'send_ms'))}; "
+        "in the simulator, the goal waiting for its loop "
+        f"{med(cat('truth', 'accept_ms', 'wait'))}, "
+        f"its conversion {med(cat('truth', 'accept_ms', 'convert'))}, the limit check "
+        f"{med(cat('truth', 'accept_ms', 'check'))}, the acceptance "
+        f"{med(cat('truth', 'accept_ms', 'accept'))}. Not counted (before the send): each "
+        f"goal's points from where the arm is {med(cat('node', 'part_goal_ms'))}."
+    )
+
     def ct_obj(key: str) -> float:
         ct = [r[key]["ct_s"] for r in rows if key in r and r[key]]
         n = [max(1, n) for n in (n_obj if key == "node" else bench_n)]
@@ -157,6 +179,8 @@ def report(rows: list[dict]) -> str:
             if len(lat)
             else "no picks"
         ),
+        "",
+        breakdown,
         "",
         "| seed | objects | live (truth) | live (own) | bench | live failures | bench failures |",
         "|---:|---:|---:|---:|---:|---|---|",

@@ -173,12 +173,17 @@ class Latency:
         self_filter: the camera pose from tf and the robot's own pixels of that frame.
         segmentation: the objects' points (the simulator's looks segment too).
         dispatch: from sending a goal to the controller's accepting it.
+        send: of which, building the goal's message and handing it to the
+            transport (when the link tells when the goal left, ``sent_at``).
+        part_goal: the goal's points from where the arm is (before it is sent).
     """
 
     frame_wait: list[float] = field(default_factory=list)
     self_filter: list[float] = field(default_factory=list)
     segmentation: list[float] = field(default_factory=list)
     dispatch: list[float] = field(default_factory=list)
+    send: list[float] = field(default_factory=list)
+    part_goal: list[float] = field(default_factory=list)
 
 
 class LiveEnvironment:
@@ -585,7 +590,9 @@ class LiveEnvironment:
                 failure, message = "cancelled", "the task was cancelled"
                 break
             if stop > start:
+                t_part = time.monotonic()
                 goal = self._part_goal(traj, start, stop, self.arm_q())
+                self.latency.part_goal.append(time.monotonic() - t_part)
                 guard_fn = None
                 if guarded is not None and start < guarded.start <= stop:
                     t_from = goal.start + float(traj.times[guarded.start] - traj.times[start])
@@ -635,6 +642,9 @@ class LiveEnvironment:
         accepted = getattr(handle, "accepted_at", None)  # (monotonic s, if the link tells)
         if accepted is not None:
             self.latency.dispatch.append(accepted - t_sent)
+            sent = getattr(handle, "sent_at", None)
+            if sent is not None:
+                self.latency.send.append(sent - t_sent)
 
     def _log(self, samples: list[JointSample], due: np.ndarray, failure, message) -> ExecutionLog:
         dof = len(self.joint_names)

@@ -92,6 +92,8 @@ class LiveTask:
         self._pick = 0
         self._paths: list[Marker] = []
         self._pending: dict[str, float] = {}
+        #: wall time (s) of the live view on the loop's thread, per look and per plan
+        self.view: dict[str, list[float]] = {"detection": [], "plan": []}
         self.log: TaskLog | None = None
 
     # ------------------------------------------------------------ status
@@ -128,6 +130,7 @@ class LiveTask:
             self.set_status(state="taking stock", task=self.status.task + 1, outcomes={})
             self.set_status(message="", latency_ms=[], ct_s=0.0, et_s=0.0)
             self._pick, self._paths = 0, []
+            self.view = {"detection": [], "plan": []}
             self.link.publish("paths", [clear()])
             judge = LiveJudge(self.env)
             t0 = self.env.time
@@ -214,4 +217,7 @@ class LiveTask:
                 latency_ms=[*self.status.latency_ms, round(1e3 * added, 3)],
             )
             return
-        self._pending["publish"] = self._pending.get("publish", 0.0) + time.perf_counter() - t0
+        took = time.perf_counter() - t0
+        self._pending["publish"] = self._pending.get("publish", 0.0) + took
+        if kind in self.view:
+            self.view[kind].append(took)

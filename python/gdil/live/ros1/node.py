@@ -111,11 +111,14 @@ class _Goal:
     def __init__(self, client: actionlib.SimpleActionClient, goal: Any, server: str) -> None:
         self.client, self.server = client, server
         self.accepted_at: float | None = None
+        #: when the goal left (monotonic s): its message was built and handed to rospy
+        self.sent_at: float | None = None
         #: when the controller began tracking (robot clock), from its first feedback
         self.started: float | None = None
         self.sent = False
         if server_up(client):
             client.send_goal(goal, active_cb=self._active, feedback_cb=self._feedback)
+            self.sent_at = time.monotonic()
             self.sent = True
 
     def _active(self) -> None:
@@ -438,6 +441,10 @@ def _report(task: LiveTask, log) -> dict[str, Any]:
         "self_filter_ms": [round(1e3 * x, 3) for x in lat.self_filter],
         "segmentation_ms": [round(1e3 * x, 3) for x in lat.segmentation],
         "dispatch_ms": [round(1e3 * x, 3) for x in lat.dispatch],
+        "send_ms": [round(1e3 * x, 3) for x in lat.send],
+        "part_goal_ms": [round(1e3 * x, 3) for x in lat.part_goal],
+        "view_detection_ms": [round(1e3 * x, 3) for x in task.view["detection"]],
+        "view_plan_ms": [round(1e3 * x, 3) for x in task.view["plan"]],
         "within_limits": [o.within_limits for o in log.outcomes],
         "manipulability": metrics.manipulability if metrics else float("nan"),
         "rmse_mm": 1e3 * metrics.rmse_m if metrics else float("nan"),

@@ -113,7 +113,10 @@ class Ros1Sim:
         self.state_period = 1.0 / state_rate
         self.encoding = encoding
         self.base_limits = robot.limits
-        self.requests: deque[tuple[str, Any]] = deque()
+        self.requests: deque[tuple[str, Any, float]] = deque()
+        #: per trajectory goal, wall s: waiting for the loop, its conversion, the limit check
+        #: and the acceptance (``/gdil_sim/objects`` carries the medians)
+        self.timing: dict[str, list[float]] = {"wait": [], "convert": [], "check": [], "accept": []}
         self.active = None  # the ServerGoalHandle being tracked
         self.inject: set[str] = set()
         self.limit_scale = 1.0
@@ -158,22 +161,24 @@ class Ros1Sim:
 
     # ---------------------------------------------------- callbacks (rospy threads)
     def _on_goal(self, gh) -> None:
-        self.requests.append(("goal", gh))
+        self.requests.append(("goal", gh, time.monotonic()))
 
     def _on_cancel(self, gh) -> None:
-        self.requests.append(("cancel", gh))
+        self.requests.append(("cancel", gh, time.monotonic()))
 
     def _gripper(self, kind: str):
         def on_goal(gh) -> None:
-            self.requests.append((kind, gh))
+            self.requests.append((kind, gh, time.monotonic()))
 
         return on_goal
 
     # ---------------------------------------------------- the loop (main thread)
-    def _handle(self, kind: str, gh) -> None:
+    def _handle(self, kind: str, gh, arrived: float) -> None:
         r = self.robot
         if kind == "goal":
             R = FollowJointTrajectoryResult
+            t0 = time.monotonic()
+            self.timing["wait"].append(t0 - arrived)
             try:
                 goal = convert.goal_of(gh.get_goal(), r.time)
             except (ValueError, AttributeError) as exc:
@@ -181,7 +186,11 @@ class Ros1Sim:
                 gh.set_rejected(R(error_code=R.INVALID_GOAL, error_string=why), why)
                 self._count("rejected", why)
                 return
+            t1 = time.monotonic()
             why = r.check(goal)
+            t2 = time.monotonic()
+            self.timing["convert"].append(t1 - t0)
+            self.timing["check"].append(t2 - t1)
             if why is not None:
                 code = R.INVALID_JOINTS if why.startswith("invalid_joints") else R.INVALID_GOAL
                 gh.set_rejected(R(error_code=code, error_string=why), why)
@@ -191,6 +200,7 @@ class Ros1Sim:
                 self.active.set_canceled(R(error_string="preempted by a new goal"), "preempted")
                 self._count("cancelled")
             gh.set_accepted()
+            self.timing["accept"].append(time.monotonic() - t2)
             self._count("accepted")
             r.accept(goal)
             self.active = gh
@@ -332,6 +342,7 @@ class Ros1Sim:
             "objects": self.robot.objects(),
             "goals": dict(self.goals),
             "rejections": self.rejections[-5:],
+            "accept_ms": {k: [round(1e3 * x, 3) for x in v] for k, v in self.timing.items()},
         }
 
     def close(self) -> None:
