@@ -14,6 +14,7 @@ from gdil.live.goals import check_goal, controller_reference, min_jerk_goal
 from gdil.live.judge import LiveJudge
 from gdil.live.link import DepthSample, GoalStatus, JointSample, RobotLink, TrajectoryGoal
 from gdil.live.markers import detection_markers, path_markers
+from gdil.live.view import ViewWorker
 from gdil.perception.camera import Intrinsics
 from gdil.plan import EnvironmentFault, JointCurve
 from gdil.plan.trajectory import GripperEvent
@@ -122,6 +123,25 @@ def test_the_simulated_controller_tracks_an_accepted_goal(sim):
     assert not ok and gap < 0.007  # closed on nothing
 
 
+def test_the_simulators_check_from_a_given_state_leaves_the_simulation_alone(sim):
+    q0, t0 = sim.ex.arm_q(), sim.time
+    goal = min_jerk_goal(NAMES, q0, q0 + 0.2, 1.0, sim.time)
+    why, checked = sim.examine(goal, q0)
+    assert why is None and sim.check(goal) is None and sim.time == t0
+    assert checked.samples == sim._checked.samples == 1001  # the same 1 kHz grid
+    assert np.array_equal(checked.q_start, q0)
+    why, _ = sim.examine(goal, q0 + 0.05)  # from elsewhere: refused, as check() refuses it
+    assert why.startswith("joint_position_motion_generator_start_pose_invalid")
+    sim.accept(goal, checked)
+    # tracked: the checked 1 kHz reference at the physics' steps, the same numbers
+    full = controller_reference(goal, 1000.0, q0)
+    stride = round(1000.0 * sim.ex.dt)
+    idx = np.unique(np.append(np.arange(0, 1001, stride), 1000))
+    for got, want in zip((sim.goal.t, sim.goal.q, sim.goal.qd, sim.goal.qdd), full, strict=True):
+        assert np.array_equal(got, want[idx])
+    sim.cancel()
+
+
 def test_the_simulated_controller_stops_on_a_cancel(sim):
     q0 = sim.ex.arm_q()
     sim.accept(min_jerk_goal(NAMES, q0, q0 - 0.3, 2.0, sim.time))
@@ -132,6 +152,37 @@ def test_the_simulated_controller_stops_on_a_cancel(sim):
     for _ in range(30):
         assert sim.step() is None
     assert np.abs(sim.ex.arm_q() - q_stop).max() < 0.01  # held where it stopped
+
+
+# ------------------------------------------------------------ the live view
+class _Sink:
+    def __init__(self) -> None:
+        self.got: list[tuple[str, object, str]] = []
+
+    def publish(self, what, data):
+        self.got.append((what, data, threading.current_thread().name))
+
+
+def test_the_view_is_built_off_the_loops_thread_in_order_and_waits_out_a_hold():
+    sink = _Sink()
+    view = ViewWorker(sink, hold_limit=5.0)  # type: ignore[arg-type]
+    built: list[str] = []
+    view.hold()  # (the planning)
+    for k in range(3):
+        view.submit("paths", lambda k=k: built.append(threading.current_thread().name) or k)
+    time.sleep(0.1)
+    assert sink.got == [] and built == []  # nothing is built while the loop is busy
+    view.submit("plan", lambda: 1 / 0)  # a view that fails is dropped, never raised
+    assert view.flush(2.0)  # (releases)
+    assert [d for _, d, _ in sink.got] == [0, 1, 2]
+    assert set(built) == {"gdil-view"} and all(t == "gdil-view" for *_, t in sink.got)
+    small = ViewWorker(sink, maxsize=1)  # type: ignore[arg-type]
+    small.hold()
+    kept = [small.submit("status", lambda: None) for _ in range(4)]
+    time.sleep(0.05)
+    assert not all(kept) and small.dropped >= 1  # a full queue drops, never blocks
+    small.close()
+    view.close()
 
 
 # ------------------------------------------------------------ a scripted link

@@ -28,7 +28,14 @@ from ..plan.trajectory import rate_grid_steps
 from ..robot.limits import RobotLimits
 from .link import TrajectoryGoal
 
-__all__ = ["FRANKA_RATE", "check_goal", "controller_reference", "min_jerk_goal", "quintic_pieces"]
+__all__ = [
+    "FRANKA_RATE",
+    "check_goal",
+    "controller_reference",
+    "min_jerk_goal",
+    "quintic_pieces",
+    "reference_positions",
+]
 
 #: libfranka's control rate (Hz).
 FRANKA_RATE = 1000.0
@@ -53,7 +60,8 @@ def _points(goal: TrajectoryGoal) -> tuple[np.ndarray, ...]:
 def quintic_pieces(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray):
     """The quintic between each two points matching q, q̇, q̈ at both ends.
 
-    Returns a callable ``(ts) -> (q, qd, qdd)`` at times ``ts`` inside [t[0], t[-1]].
+    Returns a callable ``(ts, order=2) -> (q, qd, qdd)`` at times ``ts`` inside
+    [t[0], t[-1]]; with ``order=0`` the positions only (a 1-tuple).
     """
     h = np.diff(t)[:, None]
     p0, p1, v0, v1, a0, a1 = q[:-1], q[1:], qd[:-1] * h, qd[1:] * h, qdd[:-1] * h**2, qdd[1:] * h**2
@@ -67,16 +75,24 @@ def quintic_pieces(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
             -15 * d + 8 * v0 + 7 * v1 + 1.5 * a0 - a1,
             6 * d - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1,
         ],
-        axis=1,
-    )  # (n - 1, 6, dof): each piece's coefficients in its phase u in [0, 1]
+        axis=0,
+    )  # (6, n - 1, dof): each piece's coefficients in its phase u in [0, 1]
 
-    def evaluate(ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(ts: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...]:
+        ts = np.asarray(ts, dtype=float)
         i = np.clip(np.searchsorted(t, ts, side="right") - 1, 0, len(t) - 2)
         hi = h[i]
         u = (ts - t[i])[:, None] / hi
-        k = c[i]  # (m, 6, dof), one contiguous gather
-        k0, k1, k2, k3, k4, k5 = (k[:, j] for j in range(6))
+        if len(t) > 2 and len(ts) > 1 and np.all(i[1:] >= i[:-1]):
+            # sorted times (a control grid): each piece's coefficients for its run of
+            # samples by repeat, cheaper than a gather per sample
+            runs = np.bincount(i - i[0], minlength=int(i[-1] - i[0]) + 1)
+            k0, k1, k2, k3, k4, k5 = (np.repeat(cj[i[0] : i[-1] + 1], runs, axis=0) for cj in c)
+        else:
+            k0, k1, k2, k3, k4, k5 = (cj[i] for cj in c)
         pos = k0 + u * (k1 + u * (k2 + u * (k3 + u * (k4 + u * k5))))
+        if order == 0:
+            return (pos,)
         vel = k1 + u * (2 * k2 + u * (3 * k3 + u * (4 * k4 + u * 5 * k5)))
         acc = 2 * k2 + u * (6 * k3 + u * (12 * k4 + u * 20 * k5))
         return pos, vel / hi, acc / hi**2
@@ -84,16 +100,10 @@ def quintic_pieces(t: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
     return evaluate
 
 
-def controller_reference(
-    goal: TrajectoryGoal, rate_hz: float, q_start: np.ndarray | None = None
+def _knots(
+    goal: TrajectoryGoal, q_start: np.ndarray | None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(t (m,), q, qd, qdd (m, dof)) a trajectory controller tracks, every 1/``rate_hz`` s.
-
-    From t = 0 (the goal's start) at ``q_start`` (default: the first point)
-    to the last point, quintic between points; a first point later than 0 is
-    reached from ``q_start`` at rest. The grid ends at the first sample at or
-    after the last point, held there.
-    """
+    """The goal's points as the controller joins them: from ``q_start`` at t = 0."""
     t, q, qd, qdd = _points(goal)
     if t[0] > 0 or q_start is not None:
         q0 = q[0] if q_start is None else np.asarray(q_start, dtype=float)
@@ -102,7 +112,28 @@ def controller_reference(
             q, qd, qdd = (np.vstack([b, a]) for a, b in ((q, q0), (qd, 0 * q0), (qdd, 0 * q0)))
         else:
             q = np.vstack([q0, q[1:]])
+    return t, q, qd, qdd
+
+
+def controller_reference(
+    goal: TrajectoryGoal,
+    rate_hz: float,
+    q_start: np.ndarray | None = None,
+    *,
+    at: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(t (m,), q, qd, qdd (m, dof)) a trajectory controller tracks, every 1/``rate_hz`` s.
+
+    From t = 0 (the goal's start) at ``q_start`` (default: the first point)
+    to the last point, quintic between points; a first point later than 0 is
+    reached from ``q_start`` at rest. The grid ends at the first sample at or
+    after the last point, held there. ``at``: only these indices of the grid
+    (the same numbers as the whole grid's there).
+    """
+    t, q, qd, qdd = _knots(goal, q_start)
     ts = np.arange(rate_grid_steps(t[-1], rate_hz) + 1) / float(rate_hz)
+    if at is not None:
+        ts = ts[np.asarray(at, dtype=int)]
     if len(t) == 1:
         z = np.zeros((len(ts), q.shape[1]))
         return ts, np.repeat(q, len(ts), axis=0), z, z.copy()
@@ -111,6 +142,17 @@ def controller_reference(
     out_qd[past] = qd[-1]
     out_qdd[past] = qdd[-1]
     return ts, out_q, out_qd, out_qdd
+
+
+def reference_positions(
+    goal: TrajectoryGoal, rate_hz: float, q_start: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(t, q) of :func:`controller_reference` alone (what :func:`check_goal` differentiates)."""
+    t, q, qd, qdd = _knots(goal, q_start)
+    ts = np.arange(rate_grid_steps(t[-1], rate_hz) + 1) / float(rate_hz)
+    if len(t) == 1:
+        return ts, np.repeat(q, len(ts), axis=0)
+    return ts, quintic_pieces(t, q, qd, qdd)(np.minimum(ts, t[-1]), order=0)[0]
 
 
 def check_goal(
@@ -129,8 +171,9 @@ def check_goal(
     ``start_tolerance`` (rad) from ``q_now``, a position outside the limits,
     a velocity, acceleration or jerk of the ``rate_hz`` stream above its
     limit (rest before and after, as libfranka sees a motion start and end).
-    ``reference``: the goal's :func:`controller_reference` from ``q_now`` at
-    ``rate_hz``, when the caller has it already.
+    ``reference``: the goal's :func:`controller_reference` (or
+    :func:`reference_positions`) from ``q_now`` at ``rate_hz``, when the
+    caller has it already.
     """
     try:
         t, q, qd, _ = _points(goal)
@@ -146,9 +189,14 @@ def check_goal(
             f"joint_position_motion_generator_start_pose_invalid: the first point is "
             f"{off[j]:.3f} rad from joint {j + 1}'s position (tolerance {start_tolerance} rad)"
         )
-    ref = reference if reference is not None else controller_reference(goal, rate_hz, q_now)
-    qs = ref[1]
-    lo, hi = qs.min(axis=0) - limits.lower, limits.upper - qs.max(axis=0)
+    ref = reference if reference is not None else reference_positions(goal, rate_hz, q_now)
+    qs = np.asarray(ref[1], dtype=float)
+    # joint-major (dof, m + 4): each joint's stream contiguous, at rest before and after
+    stream = np.empty((qs.shape[1], len(qs) + 4))
+    stream[:, 2:-2] = qs.T
+    stream[:, :2], stream[:, -2:] = qs[0][:, None], qs[-1][:, None]
+    inner = stream[:, 2:-2]
+    lo, hi = inner.min(axis=1) - limits.lower, limits.upper - inner.max(axis=1)
     margin = np.minimum(lo, hi)
     if margin.min() < 0:
         j = int(np.argmin(margin))
@@ -157,22 +205,22 @@ def check_goal(
             f"[{limits.lower[j]:.4f}, {limits.upper[j]:.4f}] rad by {-margin[j]:.4f} rad"
         )
     dt = 1.0 / rate_hz
-    stream = np.vstack([qs[:1], qs[:1], qs, qs[-1:], qs[-1:]])  # at rest before and after
-    v = np.diff(stream, axis=0) / dt
-    a = np.diff(v, axis=0) / dt
-    jerk = np.diff(a, axis=0) / dt
+    v = np.diff(stream, axis=1) / dt
+    a = np.diff(v, axis=1) / dt
+    jerk = np.diff(a, axis=1) / dt
     for name, x, lim, unit in (
         ("velocity_limits_violation", v, limits.velocity, "rad/s"),
         ("velocity_discontinuity", a, limits.acceleration, "rad/s^2"),
         ("acceleration_discontinuity", jerk, limits.jerk, "rad/s^3"),
     ):
-        ratio = np.abs(x).max(axis=0) / lim
+        peak = np.abs(x).max(axis=1)
+        ratio = peak / lim
         if ratio.max() > 1.0:
             j = int(np.argmax(ratio))
             what = {"rad/s": "velocity", "rad/s^2": "acceleration", "rad/s^3": "jerk"}[unit]
             return (
                 f"joint_motion_generator_{name}: joint {j + 1}'s {what} reaches "
-                f"{np.abs(x[:, j]).max():.4g} {unit}, its limit is {lim[j]:.4g} {unit} "
+                f"{peak[j]:.4g} {unit}, its limit is {lim[j]:.4g} {unit} "
                 f"({limits.name!r} limits)"
             )
     return None

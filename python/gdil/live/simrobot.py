@@ -32,11 +32,11 @@ from ..sim import panda as sim_panda
 from ..sim.builder import Scene
 from ..sim.camera import hand_eye, intrinsics, make_renderer, render_depth
 from ..sim.environment import MujocoEnvironment
-from .goals import FRANKA_RATE, check_goal, controller_reference
+from .goals import FRANKA_RATE, check_goal, controller_reference, reference_positions
 from .link import TrajectoryGoal
 from .markers import Marker
 
-__all__ = ["ActiveGoal", "SimRobot"]
+__all__ = ["ActiveGoal", "Checked", "SimRobot"]
 
 #: The depth image's optical frame (realsense2_camera's name).
 CAMERA_FRAME = "camera_depth_optical_frame"
@@ -57,6 +57,16 @@ class ActiveGoal:
     index: int = 0
     settle_until: float | None = None
     abort_at: float | None = None  # an injected fault (tests): abort at this time
+
+
+@dataclass(frozen=True)
+class Checked:
+    """A goal the controller checked: in the arm's joint order, from ``q_start``, with
+    ``samples`` points on libfranka's 1 kHz grid (what :meth:`SimRobot.accept` tracks)."""
+
+    goal: TrajectoryGoal
+    q_start: np.ndarray
+    samples: int
 
 
 class SimRobot:
@@ -85,7 +95,7 @@ class SimRobot:
         self.joint_names = tuple(self.robot.joint_names)
         self.finger_names = tuple(scene.finger_joints)
         self.goal: ActiveGoal | None = None
-        self._checked: tuple[TrajectoryGoal, tuple[np.ndarray, ...]] | None = None
+        self._checked: Checked | None = None
         #: fault injection for tests: abort every goal after this fraction of its duration
         self.abort_fraction: float | None = None
         self._renderer = None
@@ -190,15 +200,24 @@ class SimRobot:
     # ------------------------------------------------------------ control
     def check(self, goal: TrajectoryGoal) -> str | None:
         """Why the controller refuses ``goal`` now (libfranka's error), or None."""
+        why, checked = self.examine(goal, self.ex.arm_q())
+        self._checked = checked  # accept() tracks the same reference
+        return why
+
+    def examine(self, goal: TrajectoryGoal, q_now: np.ndarray) -> tuple[str | None, Checked | None]:
+        """:meth:`check` from ``q_now`` without touching the simulation (any thread).
+
+        Returns (why it is refused or None, what :meth:`accept` tracks it from).
+        """
         if sorted(goal.joint_names) != sorted(self.joint_names):
-            return (
+            why = (
                 f"invalid_joints: the goal names {list(goal.joint_names)}, the arm's "
                 f"joints are {list(self.joint_names)}"
             )
-        goal, q_now = self._in_arm_order(goal), self.ex.arm_q()
-        ref = controller_reference(goal, FRANKA_RATE, q_start=q_now)
-        self._checked = (goal, ref)  # accept() tracks the same reference
-        return check_goal(goal, self.limits, q_now, reference=ref)
+            return why, None
+        goal, q_now = self._in_arm_order(goal), np.array(q_now, dtype=float)
+        t, q = reference_positions(goal, FRANKA_RATE, q_start=q_now)
+        return check_goal(goal, self.limits, q_now, reference=(t, q)), Checked(goal, q_now, len(t))
 
     def _in_arm_order(self, goal: TrajectoryGoal) -> TrajectoryGoal:
         """``goal`` with its columns in the arm's joint order."""
@@ -208,16 +227,22 @@ class SimRobot:
         cols = {k: np.asarray(getattr(goal, k))[:, order] for k in ("q", "qd", "qdd")}
         return dataclasses.replace(goal, joint_names=self.joint_names, **cols)
 
-    def accept(self, goal: TrajectoryGoal) -> None:
-        """Start tracking ``goal`` (checked by :meth:`check`) at its start time."""
+    def accept(self, goal: TrajectoryGoal, checked: Checked | None = None) -> None:
+        """Start tracking ``goal`` (checked by :meth:`check`) at its start time.
+
+        ``checked``: what :meth:`examine` returned for it (default: :meth:`check`'s).
+        """
+        if checked is not None:
+            goal = checked.goal
+        else:
+            checked = self._checked
         goal = self._in_arm_order(goal)
         stride = FRANKA_RATE * self.ex.dt
-        checked = self._checked
-        if checked is not None and checked[0] is goal and abs(stride - round(stride)) < 1e-9:
-            n = len(checked[1][0])
-            idx = np.arange(0, n, round(stride))  # the same grid, coarser (and its end)
+        if checked is not None and checked.goal is goal and abs(stride - round(stride)) < 1e-9:
+            n = checked.samples  # the checked 1 kHz grid, coarser (and its end)
+            idx = np.arange(0, n, round(stride))
             idx = idx if idx[-1] == n - 1 else np.append(idx, n - 1)
-            t, q, qd, qdd = (x[idx] for x in checked[1])
+            t, q, qd, qdd = controller_reference(goal, FRANKA_RATE, checked.q_start, at=idx)
         else:
             t, q, qd, qdd = controller_reference(goal, 1.0 / self.ex.dt, self.ex.arm_q())
         self._checked = None

@@ -27,6 +27,7 @@ from .environment import LiveEnvironment
 from .judge import LiveJudge
 from .link import TrajectoryGoal
 from .markers import Marker, clear, detection_markers, path_markers
+from .view import ViewWorker
 
 __all__ = ["BusyError", "LiveTask", "Status", "summary"]
 
@@ -86,11 +87,13 @@ class LiveTask:
 
     def __init__(self, loop: GDIL, env: LiveEnvironment) -> None:
         self.loop, self.env, self.link = loop, env, env.link
+        #: builds and publishes the markers and the planned trajectory off the loop's thread
+        self.view_worker = ViewWorker(self.link)
         self.status = Status()
         self.cancel = threading.Event()
         self._busy = threading.Lock()
         self._pick = 0
-        self._paths: list[Marker] = []
+        self._paths: list[Marker] = []  # the task's TCP paths (the view worker's)
         self._pending: dict[str, float] = {}
         #: wall time (s) of the live view on the loop's thread, per look and per plan
         self.view: dict[str, list[float]] = {"detection": [], "plan": []}
@@ -129,9 +132,9 @@ class LiveTask:
             self.env.cancel = self.cancel
             self.set_status(state="taking stock", task=self.status.task + 1, outcomes={})
             self.set_status(message="", latency_ms=[], ct_s=0.0, et_s=0.0)
-            self._pick, self._paths = 0, []
+            self._pick = 0
             self.view = {"detection": [], "plan": []}
-            self.link.publish("paths", [clear()])
+            self.view_worker.submit("paths", self._reset_paths)
             judge = LiveJudge(self.env)
             t0 = self.env.time
             try:
@@ -141,6 +144,7 @@ class LiveTask:
             else:
                 self.set_status(state="looking")
                 log = self.loop.run(self.env, judge, cancel=self.cancel, observer=self._observe)
+            self.view_worker.flush()
             self.log = log
             self.set_status(
                 state="stopped" if log.stopped else "done",
@@ -151,6 +155,7 @@ class LiveTask:
             )
             return log
         finally:
+            self.view_worker.release()
             self.env.cancel = None
             self._busy.release()
 
@@ -171,6 +176,7 @@ class LiveTask:
             env.move_to(q, loop.move_duration(env.arm_q(), q))
             det, ct = loop.detect(env)
             self._observe("detection", det, ct)
+            self.view_worker.flush()
             n = len(det.order)
             self.set_status(
                 state="idle", message=f"{len(det.objects)} objects, {n} graspable; CT {ct:.3f} s"
@@ -180,30 +186,45 @@ class LiveTask:
             self.set_status(state="idle", message=str(fault))
             raise
         finally:
+            self.view_worker.release()
             self.env.cancel = None
             self._busy.release()
 
     # ------------------------------------------------------------ the live view
+    def _reset_paths(self) -> list[Marker]:
+        self._paths = []  # (the view worker's thread alone touches the paths)
+        return [clear()]
+
+    def _add_paths(self, key: int, **paths: object) -> list[Marker]:
+        self._paths += path_markers(key, **paths)  # type: ignore[arg-type]
+        return [clear(), *self._paths]  # (latched: all of them)
+
     def _observe(self, kind: str, item: object, seconds: float) -> None:
-        """The loop's observer: publish each step; note the latency each pick adds."""
+        """The loop's observer: hand each step to the view; note the latency each pick adds.
+
+        On the loop's thread only the hand-over: the view worker builds the
+        markers and the planned trajectory's points, after the planning
+        (:meth:`ViewWorker.hold` from a detection to its plan).
+        """
         t0 = time.perf_counter()
-        lat = self.env.latency
+        lat, view = self.env.latency, self.view_worker
         if kind == "detection" and isinstance(item, DetectionResult):
-            self.link.publish("markers", detection_markers(item))
+            view.submit("markers", lambda det=item: detection_markers(det))
             self._pending = {"publish": 0.0}
             self.set_status(state="planning")
+            view.hold()  # the planning comes next
         elif kind == "plan" and isinstance(item, JointTrajectory):
+            view.release()
             self._pick += 1
             self._pending["goal"] = len(lat.dispatch)  # this pick's first goal comes next
-            self._paths += path_markers(self._pick, planned=item.ee_path)
-            self.link.publish("paths", [clear(), *self._paths])  # (latched: all of them)
-            t, q, qd, qdd = item.points()
-            start = self.env.time  # (the first goal starts about now)
-            self.link.publish("plan", TrajectoryGoal(self.env.joint_names, t, q, qd, qdd, start))
+            key, start, names = self._pick, self.env.time, self.env.joint_names
+            view.submit("paths", lambda: self._add_paths(key, planned=item.ee_path))
+            # (the first goal starts about now)
+            view.submit("plan", lambda: TrajectoryGoal(names, *item.points(), start))
             self.set_status(state="executing")
         elif kind == "pick" and isinstance(item, PickLog):
-            self._paths += path_markers(self._pick, executed=item.execution.tcp)
-            self.link.publish("paths", [clear(), *self._paths])
+            key = self._pick
+            view.submit("paths", lambda: self._add_paths(key, executed=item.execution.tcp))
             first = int(self._pending.get("goal", len(lat.dispatch)))
             # on top of CT (which holds the look's perception): the live view and the
             # first goal's way to the controller

@@ -144,14 +144,21 @@ def transform_msg(t: float, parent: str, child: str, T: np.ndarray) -> Transform
 # ------------------------------------------------------------ trajectories
 def trajectory_msg(goal: TrajectoryGoal, frame: str = "panda_link0") -> JointTrajectory:
     """``trajectory_msgs/JointTrajectory``: positions, velocities, accelerations per point."""
+    as_rows = (np.asarray(a, dtype=float).tolist() for a in (goal.q, goal.qd, goal.qdd))
+    q, qd, qdd = as_rows  # (tolist: one C pass, not a float() per number)
+    t = np.asarray(goal.t, dtype=float)
+    secs = np.floor(t).astype(np.int64)
+    nsecs = np.rint((t - secs) * 1e9).astype(np.int64)
+    carry = nsecs >= 1_000_000_000
+    secs, nsecs = (secs + carry).tolist(), np.where(carry, nsecs - 1_000_000_000, nsecs).tolist()
     points = [
         JointTrajectoryPoint(
-            positions=list(map(float, goal.q[i])),
-            velocities=list(map(float, goal.qd[i])),
-            accelerations=list(map(float, goal.qdd[i])),
-            time_from_start=_duration(goal.t[i]),
+            positions=q[i],
+            velocities=qd[i],
+            accelerations=qdd[i],
+            time_from_start=rospy.Duration(secs[i], nsecs[i]),
         )
-        for i in range(len(goal.t))
+        for i in range(len(t))
     ]
     return JointTrajectory(
         header=Header(stamp=stamp(goal.start), frame_id=frame),

@@ -419,6 +419,7 @@ def main(argv: list[str] | None = None, *, pick_all: bool = False) -> int:
     finally:
         for s in services:
             s.shutdown()
+        task.view_worker.close()
         link.close()
         rospy.signal_shutdown("done")
     return status

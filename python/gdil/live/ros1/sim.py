@@ -113,10 +113,13 @@ class Ros1Sim:
         self.state_period = 1.0 / state_rate
         self.encoding = encoding
         self.base_limits = robot.limits
-        self.requests: deque[tuple[str, Any, float]] = deque()
-        #: per trajectory goal, wall s: waiting for the loop, its conversion, the limit check
-        #: and the acceptance (``/gdil_sim/objects`` carries the medians)
-        self.timing: dict[str, list[float]] = {"wait": [], "convert": [], "check": [], "accept": []}
+        self.requests: deque[tuple[str, Any, Any]] = deque()
+        #: per trajectory goal, wall s: its conversion, the limit check and the acceptance
+        self.timing: dict[str, list[float]] = {"convert": [], "check": [], "accept": []}
+        #: (robot clock, arm q) after the loop's last step: what a goal is checked from
+        self.state = (robot.time, robot.ex.arm_q().copy())
+        self._cancels: set[str] = set()  # goals cancelled before they started
+        self._lock = threading.Lock()
         self.active = None  # the ServerGoalHandle being tracked
         self.inject: set[str] = set()
         self.limit_scale = 1.0
@@ -161,7 +164,39 @@ class Ros1Sim:
 
     # ---------------------------------------------------- callbacks (rospy threads)
     def _on_goal(self, gh) -> None:
-        self.requests.append(("goal", gh, time.monotonic()))
+        """A trajectory goal: converted, checked and accepted or rejected here, at once.
+
+        As a robot's controller does: its check needs the arm's state, not the
+        simulation's loop, so the goal never waits for a step or a render
+        (the loop starts tracking it on its next step). The state is the
+        loop's last (:attr:`state`, one step old at most: the arm is at rest
+        between the goals of a pick).
+        """
+        R = FollowJointTrajectoryResult
+        t0 = time.monotonic()
+        t_robot, q_now = self.state
+        try:
+            goal = convert.goal_of(gh.get_goal(), t_robot)
+        except (ValueError, AttributeError) as exc:
+            why = f"invalid_goal: {exc}"
+            gh.set_rejected(R(error_code=R.INVALID_GOAL, error_string=why), why)
+            self._count("rejected", why)
+            return
+        t1 = time.monotonic()
+        why, checked = self.robot.examine(goal, q_now)
+        t2 = time.monotonic()
+        self.timing["convert"].append(t1 - t0)
+        self.timing["check"].append(t2 - t1)
+        if why is not None or checked is None:
+            why = why or "invalid_goal"
+            code = R.INVALID_JOINTS if why.startswith("invalid_joints") else R.INVALID_GOAL
+            gh.set_rejected(R(error_code=code, error_string=why), why)
+            self._count("rejected", why)
+            return
+        gh.set_accepted()
+        self.timing["accept"].append(time.monotonic() - t2)
+        self._count("accepted")
+        self.requests.append(("start", gh, checked))
 
     def _on_cancel(self, gh) -> None:
         self.requests.append(("cancel", gh, time.monotonic()))
@@ -173,36 +208,20 @@ class Ros1Sim:
         return on_goal
 
     # ---------------------------------------------------- the loop (main thread)
-    def _handle(self, kind: str, gh, arrived: float) -> None:
+    def _handle(self, kind: str, gh, checked: Any) -> None:
         r = self.robot
-        if kind == "goal":
+        if kind == "start":  # an accepted goal (_on_goal): track it from now
             R = FollowJointTrajectoryResult
-            t0 = time.monotonic()
-            self.timing["wait"].append(t0 - arrived)
-            try:
-                goal = convert.goal_of(gh.get_goal(), r.time)
-            except (ValueError, AttributeError) as exc:
-                why = f"invalid_goal: {exc}"
-                gh.set_rejected(R(error_code=R.INVALID_GOAL, error_string=why), why)
-                self._count("rejected", why)
-                return
-            t1 = time.monotonic()
-            why = r.check(goal)
-            t2 = time.monotonic()
-            self.timing["convert"].append(t1 - t0)
-            self.timing["check"].append(t2 - t1)
-            if why is not None:
-                code = R.INVALID_JOINTS if why.startswith("invalid_joints") else R.INVALID_GOAL
-                gh.set_rejected(R(error_code=code, error_string=why), why)
-                self._count("rejected", why)
+            gid = gh.get_goal_id().id
+            if gid in self._cancels:
+                self._cancels.discard(gid)
+                gh.set_canceled(R(), "cancelled")
+                self._count("cancelled")
                 return
             if self.active is not None:  # a new goal preempts the active one
                 self.active.set_canceled(R(error_string="preempted by a new goal"), "preempted")
                 self._count("cancelled")
-            gh.set_accepted()
-            self.timing["accept"].append(time.monotonic() - t2)
-            self._count("accepted")
-            r.accept(goal)
+            r.accept(checked.goal, checked)
             self.active = gh
         elif kind == "cancel":
             if self.active is not None and gh.get_goal_id().id == self.active.get_goal_id().id:
@@ -210,6 +229,8 @@ class Ros1Sim:
                 self.active.set_canceled(FollowJointTrajectoryResult(), "cancelled")
                 self._count("cancelled")
                 self.active = None
+            else:  # accepted and not started yet (or over: then it is never looked up)
+                self._cancels.add(gh.get_goal_id().id)
         else:
             gh.set_accepted()
             g = gh.get_goal()
@@ -226,9 +247,10 @@ class Ros1Sim:
                 gh.set_succeeded(StopResult(success=True, error=""))
 
     def _count(self, what: str, why: str = "") -> None:
-        self.goals[what] += 1
-        if why:
-            self.rejections.append(why)
+        with self._lock:  # (the goal callbacks count too)
+            self.goals[what] += 1
+            if why:
+                self.rejections.append(why)
 
     def _params(self) -> None:
         inject = rospy.get_param("~inject", [])
@@ -296,6 +318,7 @@ class Ros1Sim:
             while self.requests:
                 self._handle(*self.requests.popleft())
             ended = r.step()
+            self.state = (r.time, r.ex.arm_q().copy())
             if ended is not None and self.active is not None:
                 state, msg = ended
                 R = FollowJointTrajectoryResult
