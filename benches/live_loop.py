@@ -134,16 +134,21 @@ def report(rows: list[dict]) -> str:
     def med(x: np.ndarray) -> str:
         return f"{np.median(x):.1f}" if len(x) else "–"
 
+    loop_wait = cat("truth", "accept_ms", "wait")  # (a simulator that checked goals in its loop)
     breakdown = (
         "Where it goes (medians, ms): the live view on the loop's thread per look "
         f"{med(cat('node', 'view_detection_ms'))}, per plan {med(cat('node', 'view_plan_ms'))}; "
-        f"the goal's message built and handed to rospy {med(cat('node', 'send_ms'))}; "
-        "in the simulator, the goal waiting for its loop "
-        f"{med(cat('truth', 'accept_ms', 'wait'))}, "
-        f"its conversion {med(cat('truth', 'accept_ms', 'convert'))}, the limit check "
+        f"the goal's message built and handed to rospy {med(cat('node', 'send_ms'))}; in the "
+        + (
+            f"simulator, the goal waiting for its loop {med(loop_wait)}, "
+            if len(loop_wait)
+            else "simulator, "
+        )
+        + f"its conversion {med(cat('truth', 'accept_ms', 'convert'))}, the limit check "
         f"{med(cat('truth', 'accept_ms', 'check'))}, the acceptance "
-        f"{med(cat('truth', 'accept_ms', 'accept'))}. Not counted (before the send): each "
-        f"goal's points from where the arm is {med(cat('node', 'part_goal_ms'))}."
+        f"{med(cat('truth', 'accept_ms', 'accept'))}; the rest of the dispatch is the way there "
+        "and back (rospy's threads, TCP, actionlib's status). Not counted (before the send): "
+        f"each goal's points from where the arm is {med(cat('node', 'part_goal_ms'))}."
     )
 
     def ct_obj(key: str) -> float:

@@ -331,7 +331,10 @@ def test_a_cancel_stops_the_active_goal_and_gripper_events_run_between_parts():
     threading.Timer(0.8, cancel.set).start()  # (part 2 is under way by then)
     traj = _traj(events=[GripperEvent(5.0, "close", 0.03, "grasp", 10)], duration=10.0)
     link.script[0] = (["active", "succeeded"], "")  # the first part is quick here
+    under_way: list[int] = []  # the hook the live view waits on: once per goal, when active
+    env.on_goal_active = lambda: under_way.append(len(link.goals))
     log = env.execute(traj, cancel=cancel)
+    assert under_way == [1, 2]
     assert log.failure == "cancelled" and link.goals[1][1].cancelled
     assert env.grasp is not None and not env.released
     (g1, _), (g2, _) = link.goals

@@ -31,7 +31,7 @@ configuration, with the camera's mount read from tf.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -175,7 +175,8 @@ class Latency:
         dispatch: from sending a goal to the controller's accepting it.
         send: of which, building the goal's message and handing it to the
             transport (when the link tells when the goal left, ``sent_at``).
-        part_goal: the goal's points from where the arm is (before it is sent).
+        part_goal: before it, the goal's points from where the arm is (one
+            entry per entry of ``dispatch``).
     """
 
     frame_wait: list[float] = field(default_factory=list)
@@ -215,6 +216,9 @@ class LiveEnvironment:
         self.grasp: GoalStatus | None = None
         self.released = False
         self.latency = Latency()
+        #: called (on the loop's thread) once a trajectory goal is under way: the
+        #: controller accepted it, and the loop only waits on the robot now
+        self.on_goal_active: Callable[[], None] | None = None
 
     # ------------------------------------------------------------ waiting
     def _cancelled(self, cancel: Cancel | None = None) -> bool:
@@ -298,9 +302,11 @@ class LiveEnvironment:
         cancel: Cancel | None = None,
         guard=None,
         log: list[JointSample] | None = None,
+        on_active: Callable[[], None] | None = None,
     ) -> GoalStatus:
         """Wait for ``handle`` to finish; a cancel, the ``deadline`` (robot clock), a wall
-        limit, a stalled goal or the ``guard`` (a callable: True = stop) cancel it first."""
+        limit, a stalled goal or the ``guard`` (a callable: True = stop) cancel it first.
+        ``on_active``: called once, when the goal is no longer pending."""
         cfg = self.config
         last_clock, since = self.link.now(), time.monotonic()
         t_wall = time.monotonic()
@@ -308,6 +314,9 @@ class LiveEnvironment:
         t_stop = t_wall
         while True:
             st = handle.status()
+            if on_active is not None and st.state != "pending":
+                on_active()
+                on_active = None
             if log is not None:
                 log.extend(self._drain())
             if st.done:
@@ -592,7 +601,7 @@ class LiveEnvironment:
             if stop > start:
                 t_part = time.monotonic()
                 goal = self._part_goal(traj, start, stop, self.arm_q())
-                self.latency.part_goal.append(time.monotonic() - t_part)
+                part_s = time.monotonic() - t_part
                 guard_fn = None
                 if guarded is not None and start < guarded.start <= stop:
                     t_from = goal.start + float(traj.times[guarded.start] - traj.times[start])
@@ -600,9 +609,14 @@ class LiveEnvironment:
                 t_sent = time.monotonic()
                 handle = self.link.send_trajectory(goal)
                 st = self._await(
-                    handle, deadline=deadline, cancel=cancel, guard=guard_fn, log=samples
+                    handle,
+                    deadline=deadline,
+                    cancel=cancel,
+                    guard=guard_fn,
+                    log=samples,
+                    on_active=self.on_goal_active,
                 )
-                self._note_dispatch(t_sent, handle)
+                self._note_dispatch(t_sent, handle, part_s)
                 # the controller's time base: when it says it began (a late goal starts late)
                 started = getattr(handle, "started", None)
                 t_due = (goal.start if started is None else float(started)) + goal.t
@@ -638,10 +652,11 @@ class LiveEnvironment:
 
         return touched if self.link.contact() is not None else None
 
-    def _note_dispatch(self, t_sent: float, handle: GoalHandle) -> None:
+    def _note_dispatch(self, t_sent: float, handle: GoalHandle, part_s: float) -> None:
         accepted = getattr(handle, "accepted_at", None)  # (monotonic s, if the link tells)
         if accepted is not None:
             self.latency.dispatch.append(accepted - t_sent)
+            self.latency.part_goal.append(part_s)
             sent = getattr(handle, "sent_at", None)
             if sent is not None:
                 self.latency.send.append(sent - t_sent)

@@ -50,8 +50,10 @@ class Status:
         ct_s, et_s: planning wall time and execution time (robot clock) of the task.
         latency_ms: per pick, the wall time the live loop added on top of CT
             (which holds the look's perception: tf, the self filter, the
-            segmentation): publishing the live view and the first goal's
-            dispatch (sent → accepted), ms.
+            segmentation), ms: the live view's share of the loop's thread (the
+            hand-over to :class:`~gdil.live.view.ViewWorker`), the first goal's
+            points from where the arm is, and its dispatch (sent → accepted
+            by the controller).
         stamp: the robot's clock at this status (s).
     """
 
@@ -89,6 +91,7 @@ class LiveTask:
         self.loop, self.env, self.link = loop, env, env.link
         #: builds and publishes the markers and the planned trajectory off the loop's thread
         self.view_worker = ViewWorker(self.link)
+        env.on_goal_active = self.view_worker.release  # (the robot moves: time for the view)
         self.status = Status()
         self.cancel = threading.Event()
         self._busy = threading.Lock()
@@ -203,8 +206,9 @@ class LiveTask:
         """The loop's observer: hand each step to the view; note the latency each pick adds.
 
         On the loop's thread only the hand-over: the view worker builds the
-        markers and the planned trajectory's points, after the planning
-        (:meth:`ViewWorker.hold` from a detection to its plan).
+        markers and the planned trajectory's points (and the link's thread their
+        messages) once the pick's first goal is under way, not while the loop
+        plans or dispatches (:meth:`ViewWorker.hold` from a detection on).
         """
         t0 = time.perf_counter()
         lat, view = self.env.latency, self.view_worker
@@ -214,7 +218,6 @@ class LiveTask:
             self.set_status(state="planning")
             view.hold()  # the planning comes next
         elif kind == "plan" and isinstance(item, JointTrajectory):
-            view.release()
             self._pick += 1
             self._pending["goal"] = len(lat.dispatch)  # this pick's first goal comes next
             key, start, names = self._pick, self.env.time, self.env.joint_names
@@ -223,14 +226,16 @@ class LiveTask:
             view.submit("plan", lambda: TrajectoryGoal(names, *item.points(), start))
             self.set_status(state="executing")
         elif kind == "pick" and isinstance(item, PickLog):
+            view.release()  # (a pick whose goal never got under way)
             key = self._pick
             view.submit("paths", lambda: self._add_paths(key, executed=item.execution.tcp))
             first = int(self._pending.get("goal", len(lat.dispatch)))
-            # on top of CT (which holds the look's perception): the live view and the
-            # first goal's way to the controller
-            added = (lat.dispatch[first] if first < len(lat.dispatch) else 0.0) + self._pending.get(
-                "publish", 0.0
-            )
+            # on top of CT (which holds the look's perception): the live view on the loop's
+            # thread, and the first goal's points from where the arm is and way to the
+            # controller (sent → accepted)
+            added = self._pending.get("publish", 0.0)
+            if first < len(lat.dispatch):
+                added += lat.dispatch[first] + lat.part_goal[first]
             outcomes = {**self.status.outcomes, item.object: item.outcome}
             self.set_status(
                 state="looking",

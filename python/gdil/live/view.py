@@ -7,9 +7,10 @@ link publishes (:mod:`gdil.live.markers`, a
 calls :meth:`RobotLink.publish <gdil.live.link.RobotLink.publish>`, in the
 order given. The loop never waits on the view: a full queue drops the
 newest item (a slow view, never a slow robot), and the builds wait while
-the loop says it is busy (:meth:`ViewWorker.hold`: the planning, which
-they would otherwise slow down, since Python threads share one
-interpreter) and run while the robot moves.
+the loop says it is busy (:meth:`ViewWorker.hold`: from a detection
+through the planning and the pick's first goal until the controller has
+accepted it, work they would otherwise slow down, since Python threads share
+one interpreter) and run while the robot moves.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ class ViewWorker:
         self._queue: queue.Queue[tuple[str, Callable[[], object]] | None] = queue.Queue(maxsize)
         self._free = threading.Event()
         self._free.set()
+        self._hold_until = 0.0
         self._done = threading.Condition()
         self._submitted = self._published = 0
         self._thread: threading.Thread | None = None
@@ -60,8 +62,11 @@ class ViewWorker:
         return True
 
     def hold(self) -> None:
-        """The loop is busy (planning): builds wait until :meth:`release` (or ``hold_limit``)."""
-        self._free.clear()
+        """The loop is busy (planning, dispatching): builds wait until :meth:`release`
+        (or ``hold_limit`` after the hold began)."""
+        if self._free.is_set():
+            self._hold_until = time.monotonic() + self.hold_limit
+            self._free.clear()
 
     def release(self) -> None:
         """The loop waits on the robot: builds may run."""
@@ -80,7 +85,7 @@ class ViewWorker:
         return True
 
     def close(self) -> None:
-        """Stop the worker after what it has (at most ``hold_limit`` + the builds)."""
+        """Stop the worker after what it has (released: the builds only)."""
         if self._thread is not None and self._thread.is_alive():
             self.release()
             self._queue.put(None)
@@ -92,7 +97,9 @@ class ViewWorker:
             if item is None:
                 return
             what, build = item
-            self._free.wait(self.hold_limit)
+            left = self._hold_until - time.monotonic()
+            if left > 0:
+                self._free.wait(left)
             try:
                 self.link.publish(what, build())
             except Exception:  # noqa: BLE001 - the view must never stop the robot
