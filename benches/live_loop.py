@@ -6,9 +6,12 @@ roscore; the simulator's truth at the end says which objects are in the
 basket. Then the same seed's offline trial (``gdil.experiments.run_trial``,
 what ``gdil bench`` runs). Reports the success rates side by side (per object
 and per task, with the node's own blind judgement beside the truth), CT and
-ET, and the latency the live loop adds to each pick on top of CT: the look's
-perception (tf, self filter, segmentation), the publishing and the first
-goal's dispatch (sent → accepted), plus the wait for a fresh camera frame.
+ET, and the latency the live loop adds to each pick on top of CT (the live
+view's share of the loop's thread, the first goal's points from where the arm
+is and its dispatch, sent → accepted by the controller) with where it goes
+(the node's and the simulator's own timings); beside it the look's
+perception, which CT holds (tf, self filter, segmentation), and the wait for
+a fresh camera frame (sensing).
 
 Usage: ``python benches/live_loop.py [--seeds 20] [--first-seed 0] [--speed 0]
 [--out bench-out/live]`` (needs ROS 1: see README "On a robot (ROS 1)").
@@ -147,8 +150,9 @@ def report(rows: list[dict]) -> str:
         + f"its conversion {med(cat('truth', 'accept_ms', 'convert'))}, the limit check "
         f"{med(cat('truth', 'accept_ms', 'check'))}, the acceptance "
         f"{med(cat('truth', 'accept_ms', 'accept'))}; the rest of the dispatch is the way there "
-        "and back (rospy's threads, TCP, actionlib's status). Not counted (before the send): "
-        f"each goal's points from where the arm is {med(cat('node', 'part_goal_ms'))}."
+        "and back (rospy's threads, TCP, actionlib's status). Before the send, each goal's "
+        f"points from where the arm is {med(cat('node', 'part_goal_ms'))} (the first goal's "
+        "count)."
     )
 
     def ct_obj(key: str) -> float:
@@ -176,8 +180,9 @@ def report(rows: list[dict]) -> str:
         "Added latency per pick on top of CT (ms): "
         + (
             f"median {np.median(lat):.1f}, p90 {np.percentile(lat, 90):.1f}, max {lat.max():.1f} "
-            f"({len(lat)} picks; the live view's publishing and the first goal's dispatch, "
-            f"sent → accepted: median {np.median(disp):.1f} over all goals). In CT, as the "
+            f"({len(lat)} picks; the live view on the loop's thread, the first goal's points "
+            f"and its dispatch, sent → accepted: median {np.median(disp):.1f} over all goals). "
+            f"In CT, as the "
             f"simulator's: tf + self filter median {np.median(selff):.1f}, segmentation median "
             f"{np.median(seg):.1f}. Sensing, not CT: the wait for a fresh frame (the camera's "
             f"period) median {np.median(wait):.1f}"

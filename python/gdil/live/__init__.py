@@ -8,6 +8,8 @@
   outcomes of :data:`gdil.plan.FAULTS`;
 - :mod:`gdil.live.judge`: :class:`LiveJudge`, the books from what a robot knows;
 - :mod:`gdil.live.task`: :class:`LiveTask`, a task with its status and live view;
+- :mod:`gdil.live.view`: :class:`ViewWorker`, which builds and publishes that view
+  off the loop's thread, once the robot moves;
 - :mod:`gdil.live.markers`, :mod:`gdil.live.goals`: markers as plain data; the
   controller's interpolation and libfranka's checks of a goal;
 - :mod:`gdil.live.simrobot`: :class:`SimRobot`, gdil's MuJoCo scene as such a robot;
@@ -25,6 +27,7 @@ from .link import DepthSample, GoalHandle, GoalStatus, JointSample, RobotLink, T
 from .markers import Marker
 from .ros_install import APT_INSTALL, RosUnavailableError, ros1_unavailable
 from .task import LiveTask, Status
+from .view import ViewWorker
 
 __all__ = [
     "APT_INSTALL",
@@ -42,6 +45,7 @@ __all__ = [
     "RosUnavailableError",
     "Status",
     "TrajectoryGoal",
+    "ViewWorker",
     "check_goal",
     "controller_reference",
     "ros1_unavailable",

@@ -88,7 +88,10 @@ class ViewWorker:
         """Stop the worker after what it has (released: the builds only)."""
         if self._thread is not None and self._thread.is_alive():
             self.release()
-            self._queue.put(None)
+            try:
+                self._queue.put(None, timeout=5.0)
+            except queue.Full:  # (a daemon thread: it ends with the process)
+                return
             self._thread.join(timeout=5.0)
 
     def _run(self) -> None:
