@@ -113,6 +113,7 @@ class Ros1Sim:
         self.state_period = 1.0 / state_rate
         self.encoding = encoding
         self.base_limits = robot.limits
+        #: (kind, goal handle, what the check found for a goal to start) for the loop
         self.requests: deque[tuple[str, Any, Any]] = deque()
         #: per trajectory goal, wall s: its conversion, the limit check and the acceptance
         self.timing: dict[str, list[float]] = {"convert": [], "check": [], "accept": []}
@@ -199,11 +200,11 @@ class Ros1Sim:
         self.requests.append(("start", gh, checked))
 
     def _on_cancel(self, gh) -> None:
-        self.requests.append(("cancel", gh, time.monotonic()))
+        self.requests.append(("cancel", gh, None))
 
     def _gripper(self, kind: str):
         def on_goal(gh) -> None:
-            self.requests.append((kind, gh, time.monotonic()))
+            self.requests.append((kind, gh, None))
 
         return on_goal
 
