@@ -26,7 +26,7 @@ from .._validation import as_float_array
 from ..errors import GdilError
 from ..geometry import hand_yaw
 from ..learn.gmm import GaussianMixture
-from .clearance import hand_clearance
+from .clearance import PANDA_HAND, hand_clearance
 from .config import GraspConfig
 from .footprint import fill_holes
 from .geometry import GraspBox, eig_sym2
@@ -34,6 +34,9 @@ from .kloop import GmmFitter, KLoopResult, RetryFitter, run_kloop
 from .singulation import singulation_parts
 
 DEFAULT_L_MAX = 0.08
+
+#: How far below the TCP the finger pads reach (m): the Panda hand's (gdil.grasp.clearance).
+FINGER_TIP = -min(b.bottom for b in PANDA_HAND.boxes if b.finger)
 
 
 # ============================================================================ results
@@ -652,7 +655,11 @@ class GraspDetector:
                 cands,
             )
         if best is not None and not best.fingers_clear:
-            widths = [2.0 * self.jaw_extent(c.box, xy) for c in cands]
+            # what the fingers come down on: the points above their tips (a mug's
+            # inside, far below its rim, leaves room for a finger)
+            widths = [
+                2.0 * self.jaw_extent(c.box, pts[pts[:, 2] > c.z - FINGER_TIP, :2]) for c in cands
+            ]
             if cfg.too_wide is not None and min(widths) > cfg.too_wide:
                 return bad(
                     f"wider than the gripper opens: {1e2 * min(widths):.1f} cm across the "
