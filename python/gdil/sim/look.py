@@ -15,10 +15,9 @@ import mujoco
 import numpy as np
 
 from ..errors import NumericalError
-from ..perception.camera import looking_down
+from ..perception.camera import Intrinsics, looking_down
 from ..robot.franka import panda
 from ..robot.model import Robot
-from ..perception.camera import Intrinsics
 from .arm import find_arm
 from .camera import camera_pose, intrinsics, make_renderer, render_depth, render_geoms, render_rgb
 from .ik import site_pose
