@@ -34,7 +34,7 @@
 //! [`PAR_THRESHOLD`] grid points) and the particles are evaluated serially, so
 //! the result does not depend on the number of threads.
 
-use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
+use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
 use rayon::prelude::*;
 
 use crate::check;
@@ -280,8 +280,13 @@ fn jacobian(chain: &Chain, q: &Q) -> (SMatrix<f64, 6, DOF>, Matrix3<f64>, Vector
 pub fn null_vector_of(j: &SMatrix<f64, 6, DOF>, prev: Option<&Q>) -> Q {
     let mut n = [0.0; DOF];
     for (k, nk) in n.iter_mut().enumerate() {
-        let minor = Matrix6::from_fn(|r, c| j[(r, if c < k { c } else { c + 1 })]);
-        let det = minor.determinant();
+        let mut minor = [[0.0; 6]; 6];
+        for (r, row) in minor.iter_mut().enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = j[(r, if c < k { c } else { c + 1 })];
+            }
+        }
+        let det = det6(minor);
         *nk = if k % 2 == 0 { det } else { -det };
     }
     let norm = n.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -297,6 +302,49 @@ pub fn null_vector_of(j: &SMatrix<f64, 6, DOF>, prev: Option<&Q>) -> Q {
         out = out.map(|v| -v);
     }
     out
+}
+
+/// Determinant of a row-major 6×6 matrix, bit for bit `Matrix6::determinant`
+/// of nalgebra 0.35 (an LU with partial pivoting, `LU::new` then
+/// `LU::determinant`) without its generic views: the pivot is the first
+/// largest |a_ri| (r ≥ i), a zero pivot column is skipped, the multipliers
+/// are `a_ri · (1/pivot)`, the update `a_rk + (−a_ik)·c_r`, and the result
+/// `Π u_ii` in order, negated for an odd number of row swaps.
+#[inline]
+fn det6(mut a: [[f64; 6]; 6]) -> f64 {
+    let mut odd = false;
+    for i in 0..6 {
+        let mut piv = i;
+        let mut best = a[i][i].abs();
+        for (r, row) in a.iter().enumerate().skip(i + 1) {
+            let v = row[i].abs();
+            if v > best {
+                best = v;
+                piv = r;
+            }
+        }
+        let diag = a[piv][i];
+        if diag == 0.0 {
+            continue;
+        }
+        if piv != i {
+            a.swap(i, piv);
+            odd = !odd;
+        }
+        let inv = 1.0 / diag;
+        let top = a[i];
+        for row in a.iter_mut().skip(i + 1) {
+            let c = row[i] * inv;
+            for k in i + 1..6 {
+                row[k] += -top[k] * c;
+            }
+        }
+    }
+    let mut res = 1.0;
+    for (i, row) in a.iter().enumerate() {
+        res *= row[i];
+    }
+    if odd { -res } else { res }
 }
 
 /// `(I − J⁺J) prev`, normalised, at a singular J.
@@ -680,18 +728,7 @@ impl Objective<'_> {
     /// `None` off the grid or next to an invalid point.
     #[inline]
     fn interp(&self, i: usize, s: f64) -> Option<(Q, f64)> {
-        let jn = self.grid.steps;
-        let w = 2 * jn + 1;
-        let g = s / self.step + jn as f64;
-        if !(g >= 0.0 && g <= (2 * jn) as f64) {
-            return None;
-        }
-        let i0 = (g.floor() as usize).min(2 * jn - 1);
-        let f = g - i0 as f64;
-        let a = i * w + i0;
-        if !(self.grid.valid[a] && self.grid.valid[a + 1]) {
-            return None;
-        }
+        let (a, f) = self.locate(i, s)?;
         let (qa, qb) = (
             &self.grid.q[a * DOF..(a + 1) * DOF],
             &self.grid.q[(a + 1) * DOF..(a + 2) * DOF],
@@ -701,6 +738,27 @@ impl Objective<'_> {
             q[k] = (1.0 - f) * qa[k] + f * qb[k];
         }
         Some((q, (1.0 - f) * self.grid.d[a] + f * self.grid.d[a + 1]))
+    }
+
+    /// Grid cell of waypoint `i` at offset `s`: the flat index `a` of its
+    /// lower point and the fraction `f` towards `a + 1`, or `None` off the
+    /// grid or next to an invalid point.
+    #[inline]
+    fn locate(&self, i: usize, s: f64) -> Option<(usize, f64)> {
+        let jn = self.grid.steps;
+        let w = 2 * jn + 1;
+        let g = s / self.step + jn as f64;
+        if !(g >= 0.0 && g <= (2 * jn) as f64) {
+            return None;
+        }
+        // g ≥ 0, so truncation is the floor.
+        let i0 = (g as usize).min(2 * jn - 1);
+        let f = g - i0 as f64;
+        let a = i * w + i0;
+        if !(self.grid.valid[a] && self.grid.valid[a + 1]) {
+            return None;
+        }
+        Some((a, f))
     }
 
     fn offset(&self, i: usize, c: &[f64]) -> f64 {
@@ -722,16 +780,22 @@ impl Objective<'_> {
         let mut energy = 0.0;
         let mut prev = self.q_s;
         for i in 0..m {
-            match self.interp(i, self.offset(i, c)) {
+            let s = self.offset(i, c);
+            if invalid > 0 {
+                // Past the first invalid waypoint only the count matters.
+                if self.locate(i, s).is_none() {
+                    invalid += 1;
+                }
+                continue;
+            }
+            match self.interp(i, s) {
                 None => invalid += 1,
                 Some((q, d)) => {
-                    if invalid == 0 {
-                        let l = dist(&q, &prev);
-                        d_sum += d;
-                        len += l;
-                        energy += l * l;
-                        prev = q;
-                    }
+                    let l = dist(&q, &prev);
+                    d_sum += d;
+                    len += l;
+                    energy += l * l;
+                    prev = q;
                 }
             }
         }
@@ -1226,6 +1290,34 @@ mod tests {
             solve_path(&ch, &t, &d, &q0(), &u, &[0], &cfg, &stop),
             Err(GdilError::Interrupted)
         ));
+    }
+
+    #[test]
+    fn det6_is_nalgebras_determinant_bit_for_bit() {
+        use nalgebra::Matrix6;
+        let mut x = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for t in 0..2000 {
+            let mut m = Matrix6::from_fn(|_, _| next());
+            match t % 5 {
+                // Ties of |pivot|, a zero column, a zero row, rank deficiency.
+                1 => m[(3, 0)] = -m[(0, 0)],
+                2 => m.column_mut(2).fill(0.0),
+                3 => m.row_mut(4).fill(0.0),
+                4 => {
+                    let c = m.column(1).into_owned();
+                    m.set_column(5, &(c * 3.0));
+                }
+                _ => {}
+            }
+            let a: [[f64; 6]; 6] = std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]));
+            assert_eq!(det6(a).to_bits(), m.determinant().to_bits(), "case {t}");
+        }
     }
 
     #[test]
