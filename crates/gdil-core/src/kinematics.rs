@@ -128,6 +128,38 @@ pub struct FixedState<const N: usize> {
     pub mass: SMatrix<f64, N, N>,
 }
 
+/// Joint frames of one forward pass ([`Chain::frames_fixed_unchecked`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frames<const N: usize> {
+    rot: [Matrix3<f64>; N],
+    org: [Vector3<f64>; N],
+    /// End-effector rotation (base frame).
+    pub rotation: Matrix3<f64>,
+    /// End-effector position (base frame).
+    pub translation: Vector3<f64>,
+}
+
+impl<const N: usize> Frames<N> {
+    /// The 6×N Jacobian, as [`FixedState::jacobian`].
+    #[inline]
+    pub fn jacobian(&self) -> SMatrix<f64, 6, N> {
+        let mut jac = SMatrix::<f64, 6, N>::zeros();
+        Chain::fill_jacobian(&self.rot, &self.org, &self.translation, &mut jac);
+        jac
+    }
+
+    /// The N×N mass matrix of `chain` (the chain of the forward pass), as
+    /// [`FixedState::mass`].
+    #[inline]
+    pub fn mass(&self, chain: &Chain) -> SMatrix<f64, N, N> {
+        let mut mass = SMatrix::<f64, N, N>::zeros();
+        if chain.links.len() >= N {
+            chain.fill_mass(&self.rot, &self.org, &mut mass);
+        }
+        mass
+    }
+}
+
 impl<const N: usize> FixedState<N> {
     /// The end-effector pose as an isometry.
     pub fn pose(&self) -> Isometry3<f64> {
@@ -499,6 +531,25 @@ impl Chain {
             translation: p,
             jacobian: jac,
             mass,
+        }
+    }
+
+    /// The forward pass alone for a chain of exactly `N` joints: every joint
+    /// frame and the end-effector pose, from which [`Frames::jacobian`] and
+    /// [`Frames::mass`] give the same values, bit for bit, as
+    /// [`Chain::evaluate_fixed_unchecked`] at the same `q` (one forward pass
+    /// serves both, and the mass matrix only when it is needed). `q` must be
+    /// finite and `N == dof()`.
+    #[inline]
+    pub fn frames_fixed_unchecked<const N: usize>(&self, q: &[f64; N]) -> Frames<N> {
+        let mut rot = [Matrix3::zeros(); N];
+        let mut org = [Vector3::zeros(); N];
+        let (r, p) = self.forward::<N>(q, &mut rot, &mut org);
+        Frames {
+            rot,
+            org,
+            rotation: r,
+            translation: p,
         }
     }
 

@@ -41,7 +41,7 @@ use crate::check;
 use crate::error::{GdilError, Result};
 use crate::ik::{IkOptions, ik_dls_parts, log_rotation};
 use crate::interrupt::Interrupt;
-use crate::kinematics::{Chain, PAR_THRESHOLD};
+use crate::kinematics::{Chain, Frames, PAR_THRESHOLD};
 use crate::manipulability::{self, Kind};
 use crate::pso::pose::{Pose, pose_from_matrix, rotation_angle};
 use crate::pso::{self, PsoConfig};
@@ -402,7 +402,8 @@ fn to_q(s: &[f64]) -> Q {
 /// Damping-free DLS (Newton) from `q` onto the target: at most `iters`
 /// updates `Δq = Jᵀ(JJᵀ + 1e-12 I)⁻¹ e`, scaled to ‖Δq‖∞ ≤ 0.2, iterates
 /// clamped to the joint limits; `q` is left at the best iterate (as
-/// [`crate::ik::ik_dls`]). Returns whether both tolerances were met.
+/// [`crate::ik::ik_dls`]). Returns, when both tolerances were met, the joint
+/// frames at the final `q` (its last check), else `None`.
 fn project(
     chain: &Chain,
     target: &Pose,
@@ -410,27 +411,31 @@ fn project(
     iters: usize,
     pos_tol: f64,
     rot_tol: f64,
-) -> bool {
+) -> Option<Frames<DOF>> {
     let (lo, hi) = (chain.lower(), chain.upper());
     for k in 0..DOF {
         q[k] = q[k].clamp(lo[k], hi[k]);
     }
     let mut best_q = *q;
-    let mut converged = false;
     let mut best_score = f64::INFINITY;
     for it in 0..=iters {
-        let (j, r, p) = jacobian(chain, q);
+        let frames = chain.frames_fixed_unchecked(q);
+        let j = frames.jacobian();
+        let (r, p) = (frames.rotation, frames.translation);
         let ep = target.translation - p;
         let er = log_rotation(&(target.rotation * r.transpose()));
         let (pe, oe) = (ep.norm(), er.norm());
         let ok = pe < pos_tol && oe < rot_tol;
+        if ok {
+            // The best iterate (every earlier one failed a tolerance).
+            return Some(frames);
+        }
         let score = pe + oe;
-        if ok || score < best_score {
+        if score < best_score {
             best_score = score;
             best_q = *q;
-            converged = ok;
         }
-        if ok || it == iters || !score.is_finite() {
+        if it == iters || !score.is_finite() {
             break;
         }
         let e = Vector6::new(ep.x, ep.y, ep.z, er.x, er.y, er.z);
@@ -451,7 +456,7 @@ fn project(
         }
     }
     *q = best_q;
-    converged
+    None
 }
 
 /// Manipulability of `kind` at `q` along the unit direction `dir`.
@@ -460,6 +465,24 @@ fn manip_at(chain: &Chain, q: &Q, dir: &Vector3<f64>, cfg: &SelfMotionConfig) ->
     manipulability::of_state(
         &st.jacobian,
         &st.mass,
+        Some(dir),
+        cfg.manipulability,
+        cfg.rcond,
+    )
+}
+
+/// [`manip_at`] from the frames of a forward pass at `q` and their Jacobian
+/// `jac` (the same values, bit for bit, without a second forward pass).
+fn manip_of(
+    chain: &Chain,
+    frames: &Frames<DOF>,
+    jac: &SMatrix<f64, 6, DOF>,
+    dir: &Vector3<f64>,
+    cfg: &SelfMotionConfig,
+) -> Result<f64> {
+    manipulability::of_state(
+        jac,
+        &frames.mass(chain),
         Some(dir),
         cfg.manipulability,
         cfg.rcond,
@@ -573,39 +596,58 @@ fn trace_waypoint(
     let jn = cfg.steps;
     let (lo, hi) = (chain.lower(), chain.upper());
     let within = |q: &Q| (0..DOF).all(|k| q[k] >= lo_m[k] && q[k] <= hi_m[k]);
-    let mut put = |idx: usize, q: &Q, valid: bool| -> Result<()> {
+    let mut put = |idx: usize, q: &Q, d: f64, valid: bool| {
         out_q[idx * DOF..(idx + 1) * DOF].copy_from_slice(q);
-        out_d[idx] = manip_at(chain, q, dir, cfg)?;
+        out_d[idx] = d;
         out_v[idx] = valid;
-        Ok(())
     };
-    put(jn, q_nom, within(q_nom))?;
+    // One forward pass per grid point serves its D and the next null vector:
+    // the projection's converged check is at the point itself.
+    let f_nom = chain.frames_fixed_unchecked(q_nom);
+    let j_nom = f_nom.jacobian();
+    put(
+        jn,
+        q_nom,
+        manip_of(chain, &f_nom, &j_nom, dir, cfg)?,
+        within(q_nom),
+    );
     for sigma in [1.0_f64, -1.0] {
         let mut q = *q_nom;
+        let mut jac = j_nom;
         let mut n_prev = n0.map(|v| sigma * v);
-        let mut alive = true;
+        // D of the point where the trace died (its q repeats to the end).
+        let mut dead: Option<f64> = None;
         for j in 1..=jn {
             let idx = if sigma > 0.0 { jn + j } else { jn - j };
-            if alive {
-                let n = null_vector_of(&jacobian(chain, &q).0, Some(&n_prev));
-                for k in 0..DOF {
-                    q[k] += cfg.step * n[k];
+            if let Some(d) = dead {
+                put(idx, &q, d, false);
+                continue;
+            }
+            let n = null_vector_of(&jac, Some(&n_prev));
+            for k in 0..DOF {
+                q[k] += cfg.step * n[k];
+            }
+            let frames = project(
+                chain,
+                target,
+                &mut q,
+                cfg.project_iters,
+                cfg.project_position_tol,
+                cfg.project_orientation_tol,
+            );
+            n_prev = n;
+            let clamped = (0..DOF).any(|k| q[k] <= lo[k] || q[k] >= hi[k]);
+            match frames {
+                Some(f) if !clamped => {
+                    jac = f.jacobian();
+                    put(idx, &q, manip_of(chain, &f, &jac, dir, cfg)?, within(&q));
                 }
-                let converged = project(
-                    chain,
-                    target,
-                    &mut q,
-                    cfg.project_iters,
-                    cfg.project_position_tol,
-                    cfg.project_orientation_tol,
-                );
-                n_prev = n;
-                let clamped = (0..DOF).any(|k| q[k] <= lo[k] || q[k] >= hi[k]);
-                if !converged || clamped {
-                    alive = false;
+                _ => {
+                    let d = manip_at(chain, &q, dir, cfg)?;
+                    dead = Some(d);
+                    put(idx, &q, d, false);
                 }
             }
-            put(idx, &q, alive && within(&q))?;
         }
     }
     Ok(())
@@ -961,7 +1003,7 @@ pub fn solve_path(
             } else {
                 q_nom[i]
             };
-            project(
+            let frames = project(
                 chain,
                 pose,
                 &mut q,
@@ -969,12 +1011,21 @@ pub fn solve_path(
                 cfg.final_position_tol,
                 cfg.final_orientation_tol,
             );
-            let (r, p) = chain.fk_parts(&q)?;
+            let (r, p, d) = match frames {
+                Some(f) => (
+                    f.rotation,
+                    f.translation,
+                    manip_of(chain, &f, &f.jacobian(), &dirs[a + i], cfg)?,
+                ),
+                None => {
+                    let (r, p) = chain.fk_parts(&q)?;
+                    (r, p, manip_at(chain, &q, &dirs[a + i], cfg)?)
+                }
+            };
             let pe = (pose.translation - p).norm();
             let oe = rotation_angle(&(pose.rotation.transpose() * r));
             out.q.extend_from_slice(&q);
-            out.manipulability
-                .push(manip_at(chain, &q, &dirs[a + i], cfg)?);
+            out.manipulability.push(d);
             out.position_error.push(pe);
             out.orientation_error.push(oe);
             out.converged
