@@ -278,16 +278,11 @@ fn jacobian(chain: &Chain, q: &Q) -> (SMatrix<f64, 6, DOF>, Matrix3<f64>, Vector
 /// (nearly) singular (`‖n‖ < 1e-9 Π‖rows‖`), `(I − J⁺J) prev` normalised
 /// instead (`prev` itself if that vanishes too; e_1 without `prev`).
 pub fn null_vector_of(j: &SMatrix<f64, 6, DOF>, prev: Option<&Q>) -> Q {
+    let rows: [[f64; DOF]; 6] = std::array::from_fn(|r| std::array::from_fn(|c| j[(r, c)]));
+    let dets = minor_dets(&rows);
     let mut n = [0.0; DOF];
     for (k, nk) in n.iter_mut().enumerate() {
-        let mut minor = [[0.0; 6]; 6];
-        for (r, row) in minor.iter_mut().enumerate() {
-            for (c, v) in row.iter_mut().enumerate() {
-                *v = j[(r, if c < k { c } else { c + 1 })];
-            }
-        }
-        let det = det6(minor);
-        *nk = if k % 2 == 0 { det } else { -det };
+        *nk = if k % 2 == 0 { dets[k] } else { -dets[k] };
     }
     let norm = n.iter().map(|v| v * v).sum::<f64>().sqrt();
     let scale: f64 = (0..6).map(|r| j.row(r).norm()).product();
@@ -309,8 +304,9 @@ pub fn null_vector_of(j: &SMatrix<f64, 6, DOF>, prev: Option<&Q>) -> Q {
 /// `LU::determinant`) without its generic views: the pivot is the first
 /// largest |a_ri| (r ≥ i), a zero pivot column is skipped, the multipliers
 /// are `a_ri · (1/pivot)`, the update `a_rk + (−a_ik)·c_r`, and the result
-/// `Π u_ii` in order, negated for an odd number of row swaps.
-#[inline]
+/// `Π u_ii` in order, negated for an odd number of row swaps. The reference
+/// of [`minor_dets`] (tests only).
+#[cfg(test)]
 fn det6(mut a: [[f64; 6]; 6]) -> f64 {
     let mut odd = false;
     for i in 0..6 {
@@ -345,6 +341,68 @@ fn det6(mut a: [[f64; 6]; 6]) -> f64 {
         res *= row[i];
     }
     if odd { -res } else { res }
+}
+
+/// One LU step of [`det6`] on the columns `> col` of `a` (the pivot column
+/// `col`, rows `i..`): returns whether the rows were swapped.
+#[inline(always)]
+fn lu_step<const W: usize>(a: &mut [[f64; W]; 6], i: usize, col: usize) -> bool {
+    let mut piv = i;
+    let mut best = a[i][col].abs();
+    for (r, row) in a.iter().enumerate().skip(i + 1) {
+        let v = row[col].abs();
+        if v > best {
+            best = v;
+            piv = r;
+        }
+    }
+    let diag = a[piv][col];
+    if diag == 0.0 {
+        return false;
+    }
+    let swapped = piv != i;
+    if swapped {
+        a.swap(i, piv);
+    }
+    let inv = 1.0 / diag;
+    let top = a[i];
+    for row in a.iter_mut().skip(i + 1) {
+        let c = row[col] * inv;
+        for k in col + 1..W {
+            row[k] += -top[k] * c;
+        }
+    }
+    swapped
+}
+
+/// The 7 determinants `det(J without column k)` of a row-major 6×7 matrix,
+/// each bit for bit [`det6`] of its minor, with the elimination shared: the
+/// first `k` LU steps of minor `k` pivot on columns `0..k` of J, which every
+/// minor `k' ≥ k` shares (the pivots, swaps and multipliers depend only on
+/// those columns, and each other column is updated element by element), so
+/// they run once on the whole matrix and each minor continues from there.
+fn minor_dets(j: &[[f64; DOF]; 6]) -> [f64; DOF] {
+    let mut out = [0.0; DOF];
+    // Shared prefix: `a` after k steps, its swap parity and Π u_ii so far.
+    let mut a = *j;
+    let mut odd = false;
+    let mut prod = 1.0;
+    for (k, o) in out.iter_mut().enumerate() {
+        // Minor k: steps k..6 pivot on columns k+1..7.
+        let mut b = a;
+        let mut odd_b = odd;
+        let mut res = prod;
+        for i in k..6 {
+            odd_b ^= lu_step(&mut b, i, i + 1);
+            res *= b[i][i + 1];
+        }
+        *o = if odd_b { -res } else { res };
+        if k < 6 {
+            odd ^= lu_step(&mut a, k, k);
+            prod *= a[k][k];
+        }
+    }
+    out
 }
 
 /// `(I − J⁺J) prev`, normalised, at a singular J.
@@ -1368,6 +1426,38 @@ mod tests {
             }
             let a: [[f64; 6]; 6] = std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]));
             assert_eq!(det6(a).to_bits(), m.determinant().to_bits(), "case {t}");
+        }
+    }
+
+    #[test]
+    fn minor_dets_are_det6_of_each_minor_bit_for_bit() {
+        let mut x = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for t in 0..3000 {
+            let mut j: [[f64; 7]; 6] = std::array::from_fn(|_| std::array::from_fn(|_| next()));
+            let c = t % 7;
+            match (t / 7) % 6 {
+                // Ties of |pivot|, a zero column, a zero row, dependent
+                // columns, small integers (exact cancellations, signed zeros).
+                1 => j[3][c] = -j[0][c],
+                2 => (0..6).for_each(|r| j[r][c] = 0.0),
+                3 => j[t % 6] = [0.0; 7],
+                4 => (0..6).for_each(|r| j[r][(c + 1) % 7] = 2.0 * j[r][c]),
+                5 => j.iter_mut().flatten().for_each(|v| *v = (*v * 3.0).round()),
+                _ => {}
+            }
+            let dets = minor_dets(&j);
+            for (k, d) in dets.iter().enumerate() {
+                let m: [[f64; 6]; 6] = std::array::from_fn(|r| {
+                    std::array::from_fn(|cc| j[r][if cc < k { cc } else { cc + 1 }])
+                });
+                assert_eq!(d.to_bits(), det6(m).to_bits(), "case {t}, minor {k}");
+            }
         }
     }
 
