@@ -18,7 +18,6 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-
 from gdil import _core
 from gdil.cli import main
 from gdil.robot.self_motion import SelfMotionConfig
