@@ -20,7 +20,11 @@ use gdil_core::manipulability::Kind;
 use gdil_core::panda;
 use gdil_core::pso::PsoConfig;
 use gdil_core::self_motion::{self, PathSolution, SelfMotionConfig};
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::{Rotation3, Vector3};
+
+#[allow(dead_code)]
+#[path = "../../../benches/bench_self_motion.rs"]
+mod bench_self_motion;
 
 struct Fnv(u64);
 
@@ -100,32 +104,7 @@ fn line(n: usize, starts: &[usize]) -> Path {
 
 /// `benches/bench_self_motion.rs::pick_place_path` from the home configuration.
 fn pick_place() -> Path {
-    let corners = [
-        [0.45, -0.2, 0.40],
-        [0.45, -0.2, 0.20],
-        [0.45, -0.2, 0.40],
-        [0.50, 0.2, 0.40],
-        [0.50, 0.2, 0.20],
-        [0.50, 0.2, 0.40],
-        [0.40, 0.0, 0.45],
-    ];
-    let lens = [20usize, 20, 20, 20, 20, 15];
-    let r = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
-    let (mut t, mut d, mut u, mut starts) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for (j, &m) in lens.iter().enumerate() {
-        starts.push(u.len());
-        let a = Vector3::from(corners[j]);
-        let b = Vector3::from(corners[j + 1]);
-        let dir = (b - a).normalize();
-        for i in 0..m {
-            let s = i as f64 / (m - 1) as f64;
-            let mut pose = [0.0; 16];
-            write_pose(&r, &(a + (b - a) * s), &mut pose);
-            t.extend_from_slice(&pose);
-            d.extend_from_slice(dir.as_slice());
-            u.push(s);
-        }
-    }
+    let (t, d, u, starts) = bench_self_motion::pick_place_path();
     Path {
         t,
         d,
