@@ -34,14 +34,14 @@
 //! [`PAR_THRESHOLD`] grid points) and the particles are evaluated serially, so
 //! the result does not depend on the number of threads.
 
-use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3, Vector6};
+use nalgebra::{Matrix3, SMatrix, Vector3, Vector6};
 use rayon::prelude::*;
 
 use crate::check;
 use crate::error::{GdilError, Result};
 use crate::ik::{IkOptions, ik_dls_parts, log_rotation};
 use crate::interrupt::Interrupt;
-use crate::kinematics::{Chain, PAR_THRESHOLD};
+use crate::kinematics::{Chain, Frames, PAR_THRESHOLD};
 use crate::manipulability::{self, Kind};
 use crate::pso::pose::{Pose, pose_from_matrix, rotation_angle};
 use crate::pso::{self, PsoConfig};
@@ -278,11 +278,11 @@ fn jacobian(chain: &Chain, q: &Q) -> (SMatrix<f64, 6, DOF>, Matrix3<f64>, Vector
 /// (nearly) singular (`‖n‖ < 1e-9 Π‖rows‖`), `(I − J⁺J) prev` normalised
 /// instead (`prev` itself if that vanishes too; e_1 without `prev`).
 pub fn null_vector_of(j: &SMatrix<f64, 6, DOF>, prev: Option<&Q>) -> Q {
+    let rows: [[f64; DOF]; 6] = std::array::from_fn(|r| std::array::from_fn(|c| j[(r, c)]));
+    let dets = minor_dets(&rows);
     let mut n = [0.0; DOF];
     for (k, nk) in n.iter_mut().enumerate() {
-        let minor = Matrix6::from_fn(|r, c| j[(r, if c < k { c } else { c + 1 })]);
-        let det = minor.determinant();
-        *nk = if k % 2 == 0 { det } else { -det };
+        *nk = if k % 2 == 0 { dets[k] } else { -dets[k] };
     }
     let norm = n.iter().map(|v| v * v).sum::<f64>().sqrt();
     let scale: f64 = (0..6).map(|r| j.row(r).norm()).product();
@@ -295,6 +295,112 @@ pub fn null_vector_of(j: &SMatrix<f64, 6, DOF>, prev: Option<&Q>) -> Q {
         && dot(&out, p) < 0.0
     {
         out = out.map(|v| -v);
+    }
+    out
+}
+
+/// Determinant of a row-major 6×6 matrix, bit for bit `Matrix6::determinant`
+/// of nalgebra 0.35 (an LU with partial pivoting, `LU::new` then
+/// `LU::determinant`) without its generic views: the pivot is the first
+/// largest |a_ri| (r ≥ i), a zero pivot column is skipped, the multipliers
+/// are `a_ri · (1/pivot)`, the update `a_rk + (−a_ik)·c_r`, and the result
+/// `Π u_ii` in order, negated for an odd number of row swaps. The reference
+/// of [`minor_dets`] (tests only).
+#[cfg(test)]
+fn det6(mut a: [[f64; 6]; 6]) -> f64 {
+    let mut odd = false;
+    for i in 0..6 {
+        let mut piv = i;
+        let mut best = a[i][i].abs();
+        for (r, row) in a.iter().enumerate().skip(i + 1) {
+            let v = row[i].abs();
+            if v > best {
+                best = v;
+                piv = r;
+            }
+        }
+        let diag = a[piv][i];
+        if diag == 0.0 {
+            continue;
+        }
+        if piv != i {
+            a.swap(i, piv);
+            odd = !odd;
+        }
+        let inv = 1.0 / diag;
+        let top = a[i];
+        for row in a.iter_mut().skip(i + 1) {
+            let c = row[i] * inv;
+            for k in i + 1..6 {
+                row[k] += -top[k] * c;
+            }
+        }
+    }
+    let mut res = 1.0;
+    for (i, row) in a.iter().enumerate() {
+        res *= row[i];
+    }
+    if odd { -res } else { res }
+}
+
+/// One LU step of [`det6`] on the columns `> col` of `a` (the pivot column
+/// `col`, rows `i..`): returns whether the rows were swapped.
+#[inline(always)]
+fn lu_step<const W: usize>(a: &mut [[f64; W]; 6], i: usize, col: usize) -> bool {
+    let mut piv = i;
+    let mut best = a[i][col].abs();
+    for (r, row) in a.iter().enumerate().skip(i + 1) {
+        let v = row[col].abs();
+        if v > best {
+            best = v;
+            piv = r;
+        }
+    }
+    let diag = a[piv][col];
+    if diag == 0.0 {
+        return false;
+    }
+    let swapped = piv != i;
+    if swapped {
+        a.swap(i, piv);
+    }
+    let inv = 1.0 / diag;
+    let top = a[i];
+    for row in a.iter_mut().skip(i + 1) {
+        let c = row[col] * inv;
+        for k in col + 1..W {
+            row[k] += -top[k] * c;
+        }
+    }
+    swapped
+}
+
+/// The 7 determinants `det(J without column k)` of a row-major 6×7 matrix,
+/// each bit for bit [`det6`] of its minor, with the elimination shared: the
+/// first `k` LU steps of minor `k` pivot on columns `0..k` of J, which every
+/// minor `k' ≥ k` shares (the pivots, swaps and multipliers depend only on
+/// those columns, and each other column is updated element by element), so
+/// they run once on the whole matrix and each minor continues from there.
+fn minor_dets(j: &[[f64; DOF]; 6]) -> [f64; DOF] {
+    let mut out = [0.0; DOF];
+    // Shared prefix: `a` after k steps, its swap parity and Π u_ii so far.
+    let mut a = *j;
+    let mut odd = false;
+    let mut prod = 1.0;
+    for (k, o) in out.iter_mut().enumerate() {
+        // Minor k: steps k..6 pivot on columns k+1..7.
+        let mut b = a;
+        let mut odd_b = odd;
+        let mut res = prod;
+        for i in k..6 {
+            odd_b ^= lu_step(&mut b, i, i + 1);
+            res *= b[i][i + 1];
+        }
+        *o = if odd_b { -res } else { res };
+        if k < 6 {
+            odd ^= lu_step(&mut a, k, k);
+            prod *= a[k][k];
+        }
     }
     out
 }
@@ -354,7 +460,8 @@ fn to_q(s: &[f64]) -> Q {
 /// Damping-free DLS (Newton) from `q` onto the target: at most `iters`
 /// updates `Δq = Jᵀ(JJᵀ + 1e-12 I)⁻¹ e`, scaled to ‖Δq‖∞ ≤ 0.2, iterates
 /// clamped to the joint limits; `q` is left at the best iterate (as
-/// [`crate::ik::ik_dls`]). Returns whether both tolerances were met.
+/// [`crate::ik::ik_dls`]). Returns, when both tolerances were met, the joint
+/// frames at the final `q` (its last check), else `None`.
 fn project(
     chain: &Chain,
     target: &Pose,
@@ -362,27 +469,31 @@ fn project(
     iters: usize,
     pos_tol: f64,
     rot_tol: f64,
-) -> bool {
+) -> Option<Frames<DOF>> {
     let (lo, hi) = (chain.lower(), chain.upper());
     for k in 0..DOF {
         q[k] = q[k].clamp(lo[k], hi[k]);
     }
     let mut best_q = *q;
-    let mut converged = false;
     let mut best_score = f64::INFINITY;
     for it in 0..=iters {
-        let (j, r, p) = jacobian(chain, q);
+        let frames = chain.frames_fixed_unchecked(q);
+        let j = frames.jacobian();
+        let (r, p) = (frames.rotation, frames.translation);
         let ep = target.translation - p;
         let er = log_rotation(&(target.rotation * r.transpose()));
         let (pe, oe) = (ep.norm(), er.norm());
         let ok = pe < pos_tol && oe < rot_tol;
+        if ok {
+            // The best iterate (every earlier one failed a tolerance).
+            return Some(frames);
+        }
         let score = pe + oe;
-        if ok || score < best_score {
+        if score < best_score {
             best_score = score;
             best_q = *q;
-            converged = ok;
         }
-        if ok || it == iters || !score.is_finite() {
+        if it == iters || !score.is_finite() {
             break;
         }
         let e = Vector6::new(ep.x, ep.y, ep.z, er.x, er.y, er.z);
@@ -403,7 +514,7 @@ fn project(
         }
     }
     *q = best_q;
-    converged
+    None
 }
 
 /// Manipulability of `kind` at `q` along the unit direction `dir`.
@@ -412,6 +523,24 @@ fn manip_at(chain: &Chain, q: &Q, dir: &Vector3<f64>, cfg: &SelfMotionConfig) ->
     manipulability::of_state(
         &st.jacobian,
         &st.mass,
+        Some(dir),
+        cfg.manipulability,
+        cfg.rcond,
+    )
+}
+
+/// [`manip_at`] from the frames of a forward pass at `q` and their Jacobian
+/// `jac` (the same values, bit for bit, without a second forward pass).
+fn manip_of(
+    chain: &Chain,
+    frames: &Frames<DOF>,
+    jac: &SMatrix<f64, 6, DOF>,
+    dir: &Vector3<f64>,
+    cfg: &SelfMotionConfig,
+) -> Result<f64> {
+    manipulability::of_state(
+        jac,
+        &frames.mass(chain),
         Some(dir),
         cfg.manipulability,
         cfg.rcond,
@@ -525,39 +654,58 @@ fn trace_waypoint(
     let jn = cfg.steps;
     let (lo, hi) = (chain.lower(), chain.upper());
     let within = |q: &Q| (0..DOF).all(|k| q[k] >= lo_m[k] && q[k] <= hi_m[k]);
-    let mut put = |idx: usize, q: &Q, valid: bool| -> Result<()> {
+    let mut put = |idx: usize, q: &Q, d: f64, valid: bool| {
         out_q[idx * DOF..(idx + 1) * DOF].copy_from_slice(q);
-        out_d[idx] = manip_at(chain, q, dir, cfg)?;
+        out_d[idx] = d;
         out_v[idx] = valid;
-        Ok(())
     };
-    put(jn, q_nom, within(q_nom))?;
+    // One forward pass per grid point serves its D and the next null vector:
+    // the projection's converged check is at the point itself.
+    let f_nom = chain.frames_fixed_unchecked(q_nom);
+    let j_nom = f_nom.jacobian();
+    put(
+        jn,
+        q_nom,
+        manip_of(chain, &f_nom, &j_nom, dir, cfg)?,
+        within(q_nom),
+    );
     for sigma in [1.0_f64, -1.0] {
         let mut q = *q_nom;
+        let mut jac = j_nom;
         let mut n_prev = n0.map(|v| sigma * v);
-        let mut alive = true;
+        // D of the point where the trace died (its q repeats to the end).
+        let mut dead: Option<f64> = None;
         for j in 1..=jn {
             let idx = if sigma > 0.0 { jn + j } else { jn - j };
-            if alive {
-                let n = null_vector_of(&jacobian(chain, &q).0, Some(&n_prev));
-                for k in 0..DOF {
-                    q[k] += cfg.step * n[k];
+            if let Some(d) = dead {
+                put(idx, &q, d, false);
+                continue;
+            }
+            let n = null_vector_of(&jac, Some(&n_prev));
+            for k in 0..DOF {
+                q[k] += cfg.step * n[k];
+            }
+            let frames = project(
+                chain,
+                target,
+                &mut q,
+                cfg.project_iters,
+                cfg.project_position_tol,
+                cfg.project_orientation_tol,
+            );
+            n_prev = n;
+            let clamped = (0..DOF).any(|k| q[k] <= lo[k] || q[k] >= hi[k]);
+            match frames {
+                Some(f) if !clamped => {
+                    jac = f.jacobian();
+                    put(idx, &q, manip_of(chain, &f, &jac, dir, cfg)?, within(&q));
                 }
-                let converged = project(
-                    chain,
-                    target,
-                    &mut q,
-                    cfg.project_iters,
-                    cfg.project_position_tol,
-                    cfg.project_orientation_tol,
-                );
-                n_prev = n;
-                let clamped = (0..DOF).any(|k| q[k] <= lo[k] || q[k] >= hi[k]);
-                if !converged || clamped {
-                    alive = false;
+                _ => {
+                    let d = manip_at(chain, &q, dir, cfg)?;
+                    dead = Some(d);
+                    put(idx, &q, d, false);
                 }
             }
-            put(idx, &q, alive && within(&q))?;
         }
     }
     Ok(())
@@ -680,18 +828,7 @@ impl Objective<'_> {
     /// `None` off the grid or next to an invalid point.
     #[inline]
     fn interp(&self, i: usize, s: f64) -> Option<(Q, f64)> {
-        let jn = self.grid.steps;
-        let w = 2 * jn + 1;
-        let g = s / self.step + jn as f64;
-        if !(g >= 0.0 && g <= (2 * jn) as f64) {
-            return None;
-        }
-        let i0 = (g.floor() as usize).min(2 * jn - 1);
-        let f = g - i0 as f64;
-        let a = i * w + i0;
-        if !(self.grid.valid[a] && self.grid.valid[a + 1]) {
-            return None;
-        }
+        let (a, f) = self.locate(i, s)?;
         let (qa, qb) = (
             &self.grid.q[a * DOF..(a + 1) * DOF],
             &self.grid.q[(a + 1) * DOF..(a + 2) * DOF],
@@ -701,6 +838,27 @@ impl Objective<'_> {
             q[k] = (1.0 - f) * qa[k] + f * qb[k];
         }
         Some((q, (1.0 - f) * self.grid.d[a] + f * self.grid.d[a + 1]))
+    }
+
+    /// Grid cell of waypoint `i` at offset `s`: the flat index `a` of its
+    /// lower point and the fraction `f` towards `a + 1`, or `None` off the
+    /// grid or next to an invalid point.
+    #[inline]
+    fn locate(&self, i: usize, s: f64) -> Option<(usize, f64)> {
+        let jn = self.grid.steps;
+        let w = 2 * jn + 1;
+        let g = s / self.step + jn as f64;
+        if !(g >= 0.0 && g <= (2 * jn) as f64) {
+            return None;
+        }
+        // g ≥ 0, so truncation is the floor.
+        let i0 = (g as usize).min(2 * jn - 1);
+        let f = g - i0 as f64;
+        let a = i * w + i0;
+        if !(self.grid.valid[a] && self.grid.valid[a + 1]) {
+            return None;
+        }
+        Some((a, f))
     }
 
     fn offset(&self, i: usize, c: &[f64]) -> f64 {
@@ -722,16 +880,22 @@ impl Objective<'_> {
         let mut energy = 0.0;
         let mut prev = self.q_s;
         for i in 0..m {
-            match self.interp(i, self.offset(i, c)) {
+            let s = self.offset(i, c);
+            if invalid > 0 {
+                // Past the first invalid waypoint only the count matters.
+                if self.locate(i, s).is_none() {
+                    invalid += 1;
+                }
+                continue;
+            }
+            match self.interp(i, s) {
                 None => invalid += 1,
                 Some((q, d)) => {
-                    if invalid == 0 {
-                        let l = dist(&q, &prev);
-                        d_sum += d;
-                        len += l;
-                        energy += l * l;
-                        prev = q;
-                    }
+                    let l = dist(&q, &prev);
+                    d_sum += d;
+                    len += l;
+                    energy += l * l;
+                    prev = q;
                 }
             }
         }
@@ -897,7 +1061,7 @@ pub fn solve_path(
             } else {
                 q_nom[i]
             };
-            project(
+            let frames = project(
                 chain,
                 pose,
                 &mut q,
@@ -905,12 +1069,21 @@ pub fn solve_path(
                 cfg.final_position_tol,
                 cfg.final_orientation_tol,
             );
-            let (r, p) = chain.fk_parts(&q)?;
+            let (r, p, d) = match frames {
+                Some(f) => (
+                    f.rotation,
+                    f.translation,
+                    manip_of(chain, &f, &f.jacobian(), &dirs[a + i], cfg)?,
+                ),
+                None => {
+                    let (r, p) = chain.fk_parts(&q)?;
+                    (r, p, manip_at(chain, &q, &dirs[a + i], cfg)?)
+                }
+            };
             let pe = (pose.translation - p).norm();
             let oe = rotation_angle(&(pose.rotation.transpose() * r));
             out.q.extend_from_slice(&q);
-            out.manipulability
-                .push(manip_at(chain, &q, &dirs[a + i], cfg)?);
+            out.manipulability.push(d);
             out.position_error.push(pe);
             out.orientation_error.push(oe);
             out.converged
@@ -1226,6 +1399,66 @@ mod tests {
             solve_path(&ch, &t, &d, &q0(), &u, &[0], &cfg, &stop),
             Err(GdilError::Interrupted)
         ));
+    }
+
+    #[test]
+    fn det6_is_nalgebras_determinant_bit_for_bit() {
+        use nalgebra::Matrix6;
+        let mut x = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for t in 0..2000 {
+            let mut m = Matrix6::from_fn(|_, _| next());
+            match t % 5 {
+                // Ties of |pivot|, a zero column, a zero row, rank deficiency.
+                1 => m[(3, 0)] = -m[(0, 0)],
+                2 => m.column_mut(2).fill(0.0),
+                3 => m.row_mut(4).fill(0.0),
+                4 => {
+                    let c = m.column(1).into_owned();
+                    m.set_column(5, &(c * 3.0));
+                }
+                _ => {}
+            }
+            let a: [[f64; 6]; 6] = std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]));
+            assert_eq!(det6(a).to_bits(), m.determinant().to_bits(), "case {t}");
+        }
+    }
+
+    #[test]
+    fn minor_dets_are_det6_of_each_minor_bit_for_bit() {
+        let mut x = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for t in 0..3000 {
+            let mut j: [[f64; 7]; 6] = std::array::from_fn(|_| std::array::from_fn(|_| next()));
+            let c = t % 7;
+            match (t / 7) % 6 {
+                // Ties of |pivot|, a zero column, a zero row, dependent
+                // columns, small integers (exact cancellations, signed zeros).
+                1 => j[3][c] = -j[0][c],
+                2 => (0..6).for_each(|r| j[r][c] = 0.0),
+                3 => j[t % 6] = [0.0; 7],
+                4 => (0..6).for_each(|r| j[r][(c + 1) % 7] = 2.0 * j[r][c]),
+                5 => j.iter_mut().flatten().for_each(|v| *v = (*v * 3.0).round()),
+                _ => {}
+            }
+            let dets = minor_dets(&j);
+            for (k, d) in dets.iter().enumerate() {
+                let m: [[f64; 6]; 6] = std::array::from_fn(|r| {
+                    std::array::from_fn(|cc| j[r][if cc < k { cc } else { cc + 1 }])
+                });
+                assert_eq!(d.to_bits(), det6(m).to_bits(), "case {t}, minor {k}");
+            }
+        }
     }
 
     #[test]
