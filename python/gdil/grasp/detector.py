@@ -654,13 +654,13 @@ class GraspDetector:
                 kl,
                 cands,
             )
-        if best is not None and not best.fingers_clear:
+        if best is not None and not best.fingers_clear and cfg.too_wide is not None:
             # what the fingers come down on: the points above their tips (a mug's
             # inside, far below its rim, leaves room for a finger)
             widths = [
                 2.0 * self.jaw_extent(c.box, pts[pts[:, 2] > c.z - FINGER_TIP, :2]) for c in cands
             ]
-            if cfg.too_wide is not None and min(widths) > cfg.too_wide:
+            if min(widths) > cfg.too_wide:
                 return bad(
                     f"wider than the gripper opens: {1e2 * min(widths):.1f} cm across the "
                     f"jaws at the narrowest of {len(cands)} candidate(s) (too_wide "
@@ -670,6 +670,7 @@ class GraspDetector:
                     kl,
                     cands,
                 )
+        if best is not None and not best.fingers_clear:
             notes.append("no candidate leaves both fingers clear; best blocked one kept")
         if best is None or not best.ik_success or not best.d > 0:
             return bad(

@@ -21,10 +21,11 @@ plane known:
    (``scipy.ndimage.label``); then the boundary pixels above the support join
    the nearest region within ``grow_pixels`` whose point is within
    ``grow_distance`` of theirs (edges, the crease's own band).
-5. **Small regions** (fewer than ``min_pixels``, or seen over less than
-   ``min_area``: a handle seen apart, a patch between two creases, the flying
-   pixels along an object's edge) join the neighbouring region they share the most
-   border with where the depth is continuous, or are dropped. Regions lifted
+5. **Small regions** (fewer than ``min_pixels``: a handle seen apart, a patch
+   between two creases) join the neighbouring region they share the most
+   border with where the depth is continuous, or are dropped; so is, at the
+   end, a region seen over less than ``min_area`` (the flying pixels along an
+   object's edge). Regions lifted
    off every support (a bottle's neck, a mug's rim) join a neighbour only
    where they are attached along their width (``part_contact``). A region
    seen inside another (a bottle's cap inside its shoulder, a mug's inside in
@@ -575,8 +576,7 @@ def _merge_parts(
 ) -> np.ndarray:
     """Merge the parts of objects seen apart into their object, four rounds over:
 
-    - a region smaller than ``min_pixels`` (or, with ``area``, the m^2 each pixel
-      covers, than ``min_area``) joins the neighbour it shares the most
+    - a region smaller than ``min_pixels`` joins the neighbour it shares the most
       continuous-depth contacts with (at least 3; the larger on ties); so does a
       region lifted off every support (its lowest pixel more than ``stand_height``
       above it: a handle, a bottle's neck), when those contacts number at least
@@ -587,7 +587,8 @@ def _merge_parts(
       bowl's inside, seen across a jump from the rim), joins it.
 
     With ``within`` (a previous labelling) merges stay inside its regions. Small
-    regions left alone at the end are dropped.
+    regions left alone at the end are dropped, and so, with ``area`` (the m^2 each
+    pixel covers), are regions covering less than ``min_area``.
     """
     inner = np.zeros(regions.shape, dtype=bool)  # pixels of parts found inside another
     # a region keeps its pixels (and its masks, shape and hull) until it grows: merges
@@ -597,11 +598,6 @@ def _merge_parts(
     if n == 0:
         return regions
     sizes = np.bincount(regions.ravel(), minlength=n + 1)
-    areas = (
-        np.full(n + 1, np.inf)
-        if area is None
-        else np.bincount(regions.ravel(), weights=area.ravel(), minlength=n + 1)
-    )
     with np.errstate(invalid="ignore"):
         stands = np.bincount(regions[lift <= cfg.stand_height], minlength=n + 1) > 0
     for round_ in range(4):
@@ -663,8 +659,11 @@ def _merge_parts(
         n = int(to.max(initial=0))
         stands = np.bincount(to, weights=stands[present], minlength=n + 1) > 0
         sizes = np.bincount(to, weights=sizes[present], minlength=n + 1).astype(np.int64)
-        areas = np.bincount(to, weights=areas[present], minlength=n + 1)
-    regions[(sizes[regions] < cfg.min_pixels) | (areas[regions] < cfg.min_area)] = 0
+    drop = sizes[regions] < cfg.min_pixels
+    if area is not None:  # merges only join regions: sum each final region's pixels
+        covered = np.bincount(regions.ravel(), weights=area.ravel(), minlength=n + 1)
+        drop |= covered[regions] < cfg.min_area
+    regions[drop] = 0
     if holders is not None:
         holders.update(int(r) for r in np.unique(regions[inner]) if r > 0)
     return regions
