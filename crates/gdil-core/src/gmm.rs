@@ -48,6 +48,17 @@ use crate::interrupt::Interrupt;
 /// Points per parallel work item (fixed: results do not depend on thread count).
 pub const CHUNK: usize = 1024;
 
+/// Fewest points for which one EM pass is split over rayon workers. Below it a
+/// pass (a few tens of µs) costs less than handing it to the pool and waiting
+/// for it, so the chunks run in order on the calling thread; the partial sums
+/// are the same chunks added in the same order, so the result is the same bits.
+pub const PAR_MIN_POINTS: usize = 8 * CHUNK;
+
+/// Whether a pass over `n` points runs on the rayon pool.
+fn parallel(n: usize) -> bool {
+    n >= PAR_MIN_POINTS && rayon::current_num_threads() > 1
+}
+
 /// How the starting responsibilities are drawn (sklearn's `init_params`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Init {
@@ -720,6 +731,10 @@ mod soa {
     /// Interleaved accumulators per reduction.
     pub(super) const LANES: usize = 4;
 
+    /// Largest K that the one-pass E-step [`e_chunk_fused`] handles (its
+    /// accumulators live in fixed-size stack arrays); larger K take [`e_chunk`].
+    pub(super) const MAX_FUSED_K: usize = 16;
+
     #[inline(always)]
     fn lane_sum(a: &[f64; LANES]) -> f64 {
         (a[0] + a[1]) + (a[2] + a[3])
@@ -743,12 +758,122 @@ mod soa {
             .chunks_exact(D * D)
             .map(|m| std::array::from_fn(|i| std::array::from_fn(|j| m[i * D + j])))
             .collect();
-        let parts: Vec<Moments> = resp
-            .par_chunks_mut(CHUNK * k)
-            .enumerate()
-            .map(|(ci, rc)| e_chunk_dispatch::<D>(ci, rc, xt, n, k, &cst, &mu, &u))
-            .collect();
+        let f =
+            |(ci, rc): (usize, &mut [f64])| e_chunk_dispatch::<D>(ci, rc, xt, n, k, &cst, &mu, &u);
+        let parts: Vec<Moments> = if parallel(n) {
+            resp.par_chunks_mut(CHUNK * k).enumerate().map(f).collect()
+        } else {
+            resp.chunks_mut(CHUNK * k).enumerate().map(f).collect()
+        };
         reduce_moments(parts, k, D)
+    }
+
+    /// The E-step of one chunk in one pass over its points (see [`e_chunk`]):
+    /// per block of [`LANES`] points, the weighted log-probabilities of all
+    /// K ≤ [`MAX_FUSED_K`] components, their maximum, the shifted exponentials
+    /// and their sum, the responsibilities and the first moments stay in
+    /// registers and stack arrays, and only the responsibilities are stored.
+    /// Every value is computed by the same operations in the same order as in
+    /// [`e_chunk`] (per point: components in order; per reduction: point i into
+    /// lane i mod [`LANES`], points in order), so both give the same bits.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn e_chunk_fused<const D: usize>(
+        ci: usize,
+        rc: &mut [f64],
+        xt: &[f64],
+        n: usize,
+        k: usize,
+        cst: &[f64],
+        mu: &[[f64; D]],
+        u: &[[[f64; D]; D]],
+    ) -> Moments {
+        let start = ci * CHUNK;
+        let l = rc.len() / k;
+        let cols: [&[f64]; D] = std::array::from_fn(|j| &xt[j * n + start..j * n + start + l]);
+        let mut prod = LogProduct::new();
+        let mut mx_acc = [0.0; LANES];
+        let mut acc_n = [[0.0; LANES]; MAX_FUSED_K];
+        let mut acc_x = [[[0.0; LANES]; D]; MAX_FUSED_K];
+        let mut v = [[0.0; LANES]; MAX_FUSED_K];
+        let blocks = l / LANES * LANES;
+        let mut i0 = 0;
+        while i0 < l {
+            // the lanes of this block that hold points (all but in the last block)
+            let w = if i0 < blocks { LANES } else { l - i0 };
+            let xb: [[f64; LANES]; D] = std::array::from_fn(|j| {
+                std::array::from_fn(|t| if t < w { cols[j][i0 + t] } else { 0.0 })
+            });
+            let mut mx = [f64::NEG_INFINITY; LANES];
+            for c in 0..k {
+                let (m, uc, cc) = (&mu[c], &u[c], cst[c]);
+                for t in 0..LANES {
+                    let diff: [f64; D] = std::array::from_fn(|j| xb[j][t] - m[j]);
+                    let mut maha = 0.0;
+                    for j in 0..D {
+                        let mut y = 0.0;
+                        for a in 0..=j {
+                            y += diff[a] * uc[a][j];
+                        }
+                        maha += y * y;
+                    }
+                    let vt = cc - 0.5 * maha;
+                    v[c][t] = vt;
+                    mx[t] = if vt > mx[t] { vt } else { mx[t] };
+                }
+            }
+            let mut sum = [0.0; LANES];
+            for c in 0..k {
+                for t in 0..LANES {
+                    let e = exp_neg_v(v[c][t] - mx[t]);
+                    v[c][t] = e;
+                    sum[t] += e;
+                }
+            }
+            for t in 0..w {
+                prod.push(sum[t]);
+                mx_acc[t] += mx[t];
+            }
+            let inv: [f64; LANES] = std::array::from_fn(|t| 1.0 / sum[t]);
+            if w == LANES {
+                for c in 0..k {
+                    let rk = &mut rc[c * l + i0..c * l + i0 + LANES];
+                    for t in 0..LANES {
+                        let g = v[c][t] * inv[t];
+                        rk[t] = g;
+                        acc_n[c][t] += g;
+                        for j in 0..D {
+                            acc_x[c][j][t] += g * xb[j][t];
+                        }
+                    }
+                }
+            } else {
+                for c in 0..k {
+                    for t in 0..w {
+                        let g = v[c][t] * inv[t];
+                        rc[c * l + i0 + t] = g;
+                        acc_n[c][t] += g;
+                        for j in 0..D {
+                            acc_x[c][j][t] += g * xb[j][t];
+                        }
+                    }
+                }
+            }
+            i0 += LANES;
+        }
+        let mut nk = vec![0.0; k];
+        let mut sx = vec![0.0; k * D];
+        for c in 0..k {
+            nk[c] = lane_sum(&acc_n[c]);
+            for j in 0..D {
+                sx[c * D + j] = lane_sum(&acc_x[c][j]);
+            }
+        }
+        Moments {
+            sum_lpn: lane_sum(&mx_acc) + prod.ln(),
+            nk,
+            sx,
+        }
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -870,12 +995,39 @@ mod soa {
         mu: &[[f64; D]],
         u: &[[[f64; D]; D]],
     ) -> Moments {
+        let fused = k <= MAX_FUSED_K;
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { e_chunk_avx2::<D>(ci, rc, xt, n, k, cst, mu, u) };
+            return unsafe {
+                if fused {
+                    e_chunk_fused_avx2::<D>(ci, rc, xt, n, k, cst, mu, u)
+                } else {
+                    e_chunk_avx2::<D>(ci, rc, xt, n, k, cst, mu, u)
+                }
+            };
+        }
+        if fused {
+            return e_chunk_fused::<D>(ci, rc, xt, n, k, cst, mu, u);
         }
         e_chunk::<D>(ci, rc, xt, n, k, cst, mu, u)
+    }
+
+    /// [`e_chunk_fused`] compiled for AVX2 (no FMA, as [`e_chunk_avx2`]).
+    #[cfg(target_arch = "x86_64")]
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx2")]
+    fn e_chunk_fused_avx2<const D: usize>(
+        ci: usize,
+        rc: &mut [f64],
+        xt: &[f64],
+        n: usize,
+        k: usize,
+        cst: &[f64],
+        mu: &[[f64; D]],
+        u: &[[[f64; D]; D]],
+    ) -> Moments {
+        e_chunk_fused::<D>(ci, rc, xt, n, k, cst, mu, u)
     }
 
     pub(super) fn scatter<const D: usize>(
@@ -885,11 +1037,12 @@ mod soa {
         means: &[f64],
         resp: &[f64],
     ) -> Vec<f64> {
-        let parts: Vec<Vec<f64>> = resp
-            .par_chunks(CHUNK * k)
-            .enumerate()
-            .map(|(ci, rc)| s_chunk_dispatch::<D>(ci, rc, xt, n, k, means))
-            .collect();
+        let f = |(ci, rc): (usize, &[f64])| s_chunk_dispatch::<D>(ci, rc, xt, n, k, means);
+        let parts: Vec<Vec<f64>> = if parallel(n) {
+            resp.par_chunks(CHUNK * k).enumerate().map(f).collect()
+        } else {
+            resp.chunks(CHUNK * k).enumerate().map(f).collect()
+        };
         let mut tot = vec![0.0; k * D * D];
         for s in parts {
             for (a, b) in tot.iter_mut().zip(&s) {
@@ -916,7 +1069,22 @@ mod soa {
             let m = &means[c * D..(c + 1) * D];
             let mut acc = [[[0.0; LANES]; D]; D];
             let blocks = l / LANES * LANES;
-            let mut add = |i: usize, t: usize| {
+            // whole blocks: the LANES points side by side (one vector per term)
+            for i0 in (0..blocks).step_by(LANES) {
+                let g: [f64; LANES] = std::array::from_fn(|t| rk[i0 + t]);
+                let diff: [[f64; LANES]; D] =
+                    std::array::from_fn(|j| std::array::from_fn(|t| cols[j][i0 + t] - m[j]));
+                for a in 0..D {
+                    let ga: [f64; LANES] = std::array::from_fn(|t| g[t] * diff[a][t]);
+                    for b in 0..=a {
+                        for t in 0..LANES {
+                            acc[a][b][t] += ga[t] * diff[b][t];
+                        }
+                    }
+                }
+            }
+            for i in blocks..l {
+                let t = i % LANES;
                 let g = rk[i];
                 let diff: [f64; D] = std::array::from_fn(|j| cols[j][i] - m[j]);
                 for a in 0..D {
@@ -925,14 +1093,6 @@ mod soa {
                         acc[a][b][t] += ga * diff[b];
                     }
                 }
-            };
-            for i0 in (0..blocks).step_by(LANES) {
-                for t in 0..LANES {
-                    add(i0 + t, t);
-                }
-            }
-            for i in blocks..l {
-                add(i, i % LANES);
             }
             for a in 0..D {
                 for b in 0..=a {

@@ -275,16 +275,40 @@ def _planar(points: object) -> np.ndarray:
     return p[np.isfinite(p).all(axis=1), :2]
 
 
-def _others(planar: list[np.ndarray], i: int, reach: float) -> np.ndarray:
+def _others(
+    planar: list[np.ndarray],
+    i: int,
+    reach: float,
+    bounds: list[tuple[np.ndarray, np.ndarray] | None] | None = None,
+) -> np.ndarray:
     """Planar points (m, 2) of every object but the i-th within ``reach`` of its
-    bounding box (the only ones a finger of a grasp on it can come down on)."""
+    bounding box (the only ones a finger of a grasp on it can come down on).
+
+    ``bounds`` (from :func:`_bounds`) lets objects whose bounding box lies
+    outside that window be skipped without testing their points (they would
+    contribute none).
+    """
     own = planar[i]
     if not len(own):
         return np.zeros((0, 2))
     lo, hi = own.min(axis=0) - reach, own.max(axis=0) + reach
-    rest = [p[np.all((p >= lo) & (p <= hi), axis=1)] for j, p in enumerate(planar) if j != i]
-    rest = [p for p in rest if len(p)]
+    rest = []
+    for j, p in enumerate(planar):
+        if j == i:
+            continue
+        if bounds is not None:
+            b = bounds[j]
+            if b is None or (b[1] < lo).any() or (b[0] > hi).any():
+                continue
+        p = p[np.all((p >= lo) & (p <= hi), axis=1)]
+        if len(p):
+            rest.append(p)
     return np.vstack(rest) if rest else np.zeros((0, 2))
+
+
+def _bounds(planar: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray] | None]:
+    """Per object the (min, max) corners of its planar points (None when empty)."""
+    return [(p.min(axis=0), p.max(axis=0)) if len(p) else None for p in planar]
 
 
 def _fixture_array(fixtures: object) -> np.ndarray | None:
@@ -470,6 +494,8 @@ class GraspDetector:
         planar = [_planar(pts) for _, pts in items]
         cfg = self.config
         reach = 0.5 * self.l_max + cfg.finger_thickness + cfg.finger_width
+        bounds = _bounds(planar)
+        others = [_others(planar, i, reach, bounds) for i in range(len(items))]
         objs = tuple(
             self.detect_object(
                 pts,
@@ -477,16 +503,14 @@ class GraspDetector:
                 key=key,
                 ee_pose=ee,
                 table_z=table_z,
-                obstacles=_others(planar, i, reach),
+                obstacles=others[i],
                 fixtures=fixtures,
             )
             for i, (key, pts) in enumerate(items)
         )
         if cfg.singulate:  # a clump not graspable whole: its part on top (grasp.singulation)
             objs = tuple(
-                self.singulate(o, q0, ee, table_z, _others(planar, i, reach), fixtures)
-                if _clumped(o)
-                else o
+                self.singulate(o, q0, ee, table_z, others[i], fixtures) if _clumped(o) else o
                 for i, o in enumerate(objs)
             )
         order = sorted(

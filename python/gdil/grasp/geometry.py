@@ -175,9 +175,11 @@ def _sat_overlap(a: GraspBox, b: GraspBox, tol: float) -> bool:
         return False
     ca, cb = a.corners, b.corners
     for axis in (a.v_max, a.v_min, b.v_max, b.v_min):
-        pa, pb = ca @ axis, cb @ axis
-        lo = max(pa.min(), pb.min())
-        hi = min(pa.max(), pb.max())
+        # the projections as numpy computes them (BLAS matrix-vector products),
+        # their extremes by Python's min/max (exact, and cheaper on 4 values)
+        pa, pb = (ca @ axis).tolist(), (cb @ axis).tolist()
+        lo = max(min(pa), min(pb))
+        hi = min(max(pa), max(pb))
         if hi - lo <= tol:  # separated or only touching along this axis
             return False
     return True
@@ -251,14 +253,27 @@ def boxes_overlap(
 
 
 def criterion2(
-    boxes: list[GraspBox], eps_area: float = 0.0, iou: float = 0.0
+    boxes: list[GraspBox],
+    eps_area: float = 0.0,
+    iou: float = 0.0,
+    memo: dict[tuple[GraspBox, GraspBox], bool] | None = None,
 ) -> tuple[bool, list[tuple[int, int]]]:
-    """Criterion 2, S_O: no two boxes overlap. Returns ``(S_O, overlapping pairs)``."""
-    pairs = [
-        (i, j)
-        for (i, a), (j, b) in combinations(enumerate(boxes), 2)
-        if boxes_overlap(a, b, eps_area, iou)
-    ]
+    """Criterion 2, S_O: no two boxes overlap. Returns ``(S_O, overlapping pairs)``.
+
+    ``memo`` caches the outcome per pair of boxes (with the same ``eps_area`` and
+    ``iou``) across calls, for repeated tests of mostly unchanged boxes
+    (:func:`trim_joints`).
+    """
+    pairs = []
+    for (i, a), (j, b) in combinations(enumerate(boxes), 2):
+        if memo is None:
+            hit = boxes_overlap(a, b, eps_area, iou)
+        else:
+            hit = memo.get((a, b))
+            if hit is None:
+                hit = memo[(a, b)] = boxes_overlap(a, b, eps_area, iou)
+        if hit:
+            pairs.append((i, j))
     return (not pairs), pairs
 
 
@@ -306,7 +321,11 @@ def shorten(box: GraspBox, cut: float, sign: float) -> GraspBox:
 
 
 def trim_joints(
-    boxes: list[GraspBox], max_frac: float, eps_area: float = 0.0, iou: float = 0.0
+    boxes: list[GraspBox],
+    max_frac: float,
+    eps_area: float = 0.0,
+    iou: float = 0.0,
+    memo: dict[tuple[GraspBox, GraspBox], bool] | None = None,
 ) -> tuple[list[GraspBox], bool]:
     """Remove the small overlaps of neighbouring boxes at the joint of two sub-parts.
 
@@ -323,6 +342,8 @@ def trim_joints(
     Args:
         boxes: the boxes of one fit.
         max_frac: largest total fraction of a box's W that may be cut, in [0, 1).
+        memo: pair outcomes of :func:`criterion2` already known (same
+            ``eps_area``, ``iou``), e.g. from the test that found the overlap.
 
     Returns:
         ``(boxes, ok)``: the trimmed boxes and whether no pair overlaps any more
@@ -331,8 +352,10 @@ def trim_joints(
     orig = list(boxes)
     out = list(boxes)
     budget = [max_frac * b.W for b in orig]
+    if memo is None:
+        memo = {}  # only the cut box changes from one pass to the next
     for _ in range(4 * len(out)):  # each pass clears at least one pair or stops
-        ok, pairs = criterion2(out, eps_area, iou)
+        ok, pairs = criterion2(out, eps_area, iou, memo)
         if ok:
             return out, True
         i, j = pairs[0]
@@ -348,5 +371,5 @@ def trim_joints(
             return orig, False
         _, k, cut, sign = best
         out[k] = shorten(out[k], cut, sign)
-    ok, _ = criterion2(out, eps_area, iou)
+    ok, _ = criterion2(out, eps_area, iou, memo)
     return (out, True) if ok else (orig, False)

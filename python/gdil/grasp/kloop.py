@@ -163,9 +163,10 @@ def _step(
     s_w, fill = _flags(K, boxes, **fl)
     if K == 1:
         return KStep(K, weights, means, covs, boxes, s_w, True, (), fill=fill, attempt=attempt)
-    s_o, pairs = criterion2(list(boxes), eps_area, iou)
+    memo: dict[tuple[GraspBox, GraspBox], bool] = {}
+    s_o, pairs = criterion2(list(boxes), eps_area, iou, memo)
     if not s_o and joint_trim is not None and joint_trim > 0:
-        trimmed, ok = trim_joints(list(boxes), joint_trim, eps_area, iou)
+        trimmed, ok = trim_joints(list(boxes), joint_trim, eps_area, iou, memo)
         if ok:
             new = tuple(trimmed)
             s_w2, fill2 = _flags(K, new, **fl)
