@@ -768,8 +768,11 @@ mod soa {
         reduce_moments(parts, k, D)
     }
 
+    /// Points per block of the one-pass E-step: two groups of [`LANES`].
+    const BLOCK: usize = 2 * LANES;
+
     /// The E-step of one chunk in one pass over its points (see [`e_chunk`]):
-    /// per block of [`LANES`] points, the weighted log-probabilities of all
+    /// per block of [`BLOCK`] points, the weighted log-probabilities of all
     /// K ≤ [`MAX_FUSED_K`] components, their maximum, the shifted exponentials
     /// and their sum, the responsibilities and the first moments stay in
     /// registers and stack arrays, and only the responsibilities are stored.
@@ -795,19 +798,19 @@ mod soa {
         let mut mx_acc = [0.0; LANES];
         let mut acc_n = [[0.0; LANES]; MAX_FUSED_K];
         let mut acc_x = [[[0.0; LANES]; D]; MAX_FUSED_K];
-        let mut v = [[0.0; LANES]; MAX_FUSED_K];
-        let blocks = l / LANES * LANES;
+        let mut v = [[0.0; BLOCK]; MAX_FUSED_K];
+        let whole = l / BLOCK * BLOCK;
         let mut i0 = 0;
         while i0 < l {
-            // the lanes of this block that hold points (all but in the last block)
-            let w = if i0 < blocks { LANES } else { l - i0 };
-            let xb: [[f64; LANES]; D] = std::array::from_fn(|j| {
+            // the slots of this block that hold points (all but in the last block)
+            let w = if i0 < whole { BLOCK } else { l - i0 };
+            let xb: [[f64; BLOCK]; D] = std::array::from_fn(|j| {
                 std::array::from_fn(|t| if t < w { cols[j][i0 + t] } else { 0.0 })
             });
-            let mut mx = [f64::NEG_INFINITY; LANES];
+            let mut mx = [f64::NEG_INFINITY; BLOCK];
             for c in 0..k {
                 let (m, uc, cc) = (&mu[c], &u[c], cst[c]);
-                for t in 0..LANES {
+                for t in 0..BLOCK {
                     let diff: [f64; D] = std::array::from_fn(|j| xb[j][t] - m[j]);
                     let mut maha = 0.0;
                     for j in 0..D {
@@ -822,9 +825,9 @@ mod soa {
                     mx[t] = if vt > mx[t] { vt } else { mx[t] };
                 }
             }
-            let mut sum = [0.0; LANES];
+            let mut sum = [0.0; BLOCK];
             for c in 0..k {
-                for t in 0..LANES {
+                for t in 0..BLOCK {
                     let e = exp_neg_v(v[c][t] - mx[t]);
                     v[c][t] = e;
                     sum[t] += e;
@@ -832,18 +835,22 @@ mod soa {
             }
             for t in 0..w {
                 prod.push(sum[t]);
-                mx_acc[t] += mx[t];
+                mx_acc[t % LANES] += mx[t];
             }
-            let inv: [f64; LANES] = std::array::from_fn(|t| 1.0 / sum[t]);
-            if w == LANES {
+            let inv: [f64; BLOCK] = std::array::from_fn(|t| 1.0 / sum[t]);
+            if w == BLOCK {
                 for c in 0..k {
-                    let rk = &mut rc[c * l + i0..c * l + i0 + LANES];
-                    for t in 0..LANES {
-                        let g = v[c][t] * inv[t];
-                        rk[t] = g;
-                        acc_n[c][t] += g;
+                    let g: [f64; BLOCK] = std::array::from_fn(|t| v[c][t] * inv[t]);
+                    rc[c * l + i0..c * l + i0 + BLOCK].copy_from_slice(&g);
+                    // lane t takes point t, then point t + LANES (the points' order)
+                    for h in 0..BLOCK / LANES {
+                        for t in 0..LANES {
+                            acc_n[c][t] += g[h * LANES + t];
+                        }
                         for j in 0..D {
-                            acc_x[c][j][t] += g * xb[j][t];
+                            for t in 0..LANES {
+                                acc_x[c][j][t] += g[h * LANES + t] * xb[j][h * LANES + t];
+                            }
                         }
                     }
                 }
@@ -852,14 +859,14 @@ mod soa {
                     for t in 0..w {
                         let g = v[c][t] * inv[t];
                         rc[c * l + i0 + t] = g;
-                        acc_n[c][t] += g;
+                        acc_n[c][t % LANES] += g;
                         for j in 0..D {
-                            acc_x[c][j][t] += g * xb[j][t];
+                            acc_x[c][j][t % LANES] += g * xb[j][t];
                         }
                     }
                 }
             }
-            i0 += LANES;
+            i0 += BLOCK;
         }
         let mut nk = vec![0.0; k];
         let mut sx = vec![0.0; k * D];
@@ -997,6 +1004,11 @@ mod soa {
     ) -> Moments {
         let fused = k <= MAX_FUSED_K;
         #[cfg(target_arch = "x86_64")]
+        if fused && std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            return unsafe { e_chunk_fused_avx512::<D>(ci, rc, xt, n, k, cst, mu, u) };
+        }
+        #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2 (checked just above).
             return unsafe {
@@ -1011,6 +1023,24 @@ mod soa {
             return e_chunk_fused::<D>(ci, rc, xt, n, k, cst, mu, u);
         }
         e_chunk::<D>(ci, rc, xt, n, k, cst, mu, u)
+    }
+
+    /// [`e_chunk_fused`] compiled for AVX-512F (8 points per vector; FMA is
+    /// never emitted for separate `*` and `+`, so the rounding is the same).
+    #[cfg(target_arch = "x86_64")]
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx512f")]
+    fn e_chunk_fused_avx512<const D: usize>(
+        ci: usize,
+        rc: &mut [f64],
+        xt: &[f64],
+        n: usize,
+        k: usize,
+        cst: &[f64],
+        mu: &[[f64; D]],
+        u: &[[[f64; D]; D]],
+    ) -> Moments {
+        e_chunk_fused::<D>(ci, rc, xt, n, k, cst, mu, u)
     }
 
     /// [`e_chunk_fused`] compiled for AVX2 (no FMA, as [`e_chunk_avx2`]).
@@ -1172,6 +1202,108 @@ mod soa {
             let s1 = s_chunk::<3>(0, &r1, &xt, n, 3, &p.means);
             let s2 = unsafe { s_chunk_avx2::<3>(0, &r1, &xt, n, 3, &p.means) };
             assert_eq!(s1, s2);
+        }
+
+        /// Points on a 2-D or 3-D grid-like pattern, column-major, and a K-component
+        /// mixture spread over them (some components far from most points).
+        fn case<const D: usize>(n: usize, k: usize) -> (Vec<f64>, Params) {
+            let xt: Vec<f64> = (0..D * n)
+                .map(|i| ((i * 7919) % 1013) as f64 / 9700.0)
+                .collect();
+            let w: Vec<f64> = (0..k).map(|c| (c + 1) as f64).collect();
+            let tot: f64 = w.iter().sum();
+            let w = w.into_iter().map(|v| v / tot).collect();
+            let means: Vec<f64> = (0..k * D).map(|i| ((i * 31) % 17) as f64 / 170.0).collect();
+            let mut covs = Vec::new();
+            for c in 0..k {
+                let s = 1e-4 * (1.0 + c as f64);
+                for a in 0..D {
+                    for b in 0..D {
+                        covs.push(if a == b { s } else { 0.3 * s / D as f64 });
+                    }
+                }
+            }
+            (xt, Params::from_covariances(w, means, covs, D).unwrap())
+        }
+
+        fn consts<const D: usize>(p: &Params) -> (Vec<f64>, Vec<[f64; D]>, Vec<[[f64; D]; D]>) {
+            let mu = p
+                .means
+                .chunks_exact(D)
+                .map(|m| std::array::from_fn(|i| m[i]))
+                .collect();
+            let u = p
+                .prec_chol
+                .chunks_exact(D * D)
+                .map(|m| std::array::from_fn(|i| std::array::from_fn(|j| m[i * D + j])))
+                .collect();
+            (log_consts(p, D), mu, u)
+        }
+
+        fn same(a: &Moments, b: &Moments) {
+            assert_eq!(a.sum_lpn.to_bits(), b.sum_lpn.to_bits());
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a.nk), bits(&b.nk));
+            assert_eq!(bits(&a.sx), bits(&b.sx));
+        }
+
+        fn fused_matches<const D: usize>() {
+            // whole blocks, a ragged last block, a chunk shorter than one block
+            for &(n, k) in &[(1024, 8), (1021, 3), (5, 2), (1000, 1), (777, MAX_FUSED_K)] {
+                let (xt, p) = case::<D>(n, k);
+                let (cst, mu, u) = consts::<D>(&p);
+                let mut r0 = vec![0.0; n * k];
+                let m0 = e_chunk::<D>(0, &mut r0, &xt, n, k, &cst, &mu, &u);
+                let mut r1 = vec![0.0; n * k];
+                let m1 = e_chunk_fused::<D>(0, &mut r1, &xt, n, k, &cst, &mu, &u);
+                assert_eq!(r0, r1, "D = {D}, n = {n}, k = {k}");
+                same(&m0, &m1);
+                let mut r2 = vec![0.0; n * k];
+                let m2 = e_chunk_dispatch::<D>(0, &mut r2, &xt, n, k, &cst, &mu, &u);
+                assert_eq!(r0, r2);
+                same(&m0, &m2);
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    let mut r3 = vec![0.0; n * k];
+                    let m3 =
+                        unsafe { e_chunk_fused_avx512::<D>(0, &mut r3, &xt, n, k, &cst, &mu, &u) };
+                    assert_eq!(r0, r3);
+                    same(&m0, &m3);
+                }
+                // the vectorised scatter adds the same terms into the same lanes
+                let s = s_chunk::<D>(0, &r0, &xt, n, k, &p.means);
+                let mut want = vec![0.0; k * D * D];
+                for c in 0..k {
+                    let m = &p.means[c * D..(c + 1) * D];
+                    let mut acc = [[[0.0; LANES]; D]; D];
+                    for i in 0..n {
+                        let g = r0[c * n + i];
+                        let diff: [f64; D] = std::array::from_fn(|j| xt[j * n + i] - m[j]);
+                        for a in 0..D {
+                            let ga = g * diff[a];
+                            for b in 0..=a {
+                                acc[a][b][i % LANES] += ga * diff[b];
+                            }
+                        }
+                    }
+                    for a in 0..D {
+                        for b in 0..=a {
+                            let v = lane_sum(&acc[a][b]);
+                            want[c * D * D + a * D + b] = v;
+                            want[c * D * D + b * D + a] = v;
+                        }
+                    }
+                }
+                assert_eq!(s, want);
+                assert_eq!(s, s_chunk_dispatch::<D>(0, &r0, &xt, n, k, &p.means));
+            }
+        }
+
+        #[test]
+        fn one_pass_e_step_is_bit_identical_to_the_multi_pass_one() {
+            fused_matches::<1>();
+            fused_matches::<2>();
+            fused_matches::<3>();
+            fused_matches::<4>();
         }
     }
 }
@@ -1856,7 +1988,8 @@ mod tests {
 
     #[test]
     fn thread_count_does_not_change_result() {
-        let n = 5000;
+        // above PAR_MIN_POINTS: with two threads the passes run on the pool
+        let n = PAR_MIN_POINTS + 1500;
         let x = blobs(n, 3, 11);
         let mut o = FitOptions::new(4);
         o.tol = 0.0;
