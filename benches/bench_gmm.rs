@@ -1,5 +1,6 @@
-//! GMM fit by EM (20,000 3-D points, K = 4, 100 iterations) and GMR predict
-//! (100,000 queries, K = 10, 1 → 3 dims).
+//! GMM fit by EM (20,000 3-D points, K = 4, 100 iterations; and the grasp
+//! detector's planar fit: 2,300 2-D points, K = 8, 3 inits, tol 1e-4) and GMR
+//! predict (100,000 queries, K = 10, 1 → 3 dims).
 
 use std::hint::black_box;
 
@@ -36,6 +37,30 @@ pub fn benches(c: &mut Criterion) {
     };
     c.bench_function("gmm_fit_20k_3d_k4_100it", |b| {
         b.iter(|| gmm::fit(black_box(&x), n, d, &opts, &Never))
+    });
+
+    // The K-loop's fit of a large object (issue 24's real frame): the footprint
+    // of a 12 x 9 cm box with a notch, one point per 2 mm cell (2,339 points).
+    let mut xy = Vec::new();
+    for i in 0..60 {
+        for j in 0..45 {
+            let (u, v) = (i as f64 * 0.002, j as f64 * 0.002);
+            if !(i > 40 && j > 25) {
+                xy.extend_from_slice(&[0.4 + u + 0.0003 * (j % 3) as f64, -0.05 + v]);
+            }
+        }
+    }
+    let n2 = xy.len() / 2;
+    let planar = FitOptions {
+        n_components: 8,
+        tol: 1e-4,
+        max_iter: 200,
+        n_init: 3,
+        seed: 0,
+        ..FitOptions::default()
+    };
+    c.bench_function("gmm_fit_planar_2d_k8_3init", |b| {
+        b.iter(|| gmm::fit(black_box(&xy), n2, 2, &planar, &Never))
     });
 
     // GMR: a 4-D mixture (1 input → 3 outputs), K = 10, 100,000 queries.
