@@ -623,6 +623,33 @@ def test_trim_joints_never_lengthens_and_respects_budget(rng):
             assert out == boxes
 
 
+def test_criterion2_memo_and_neighbour_window_change_nothing(rng):
+    """The speed-ups of issue 24 are exact: memoised pair outcomes give the same
+    Criterion-2 answers, trimming with a shared memo the same boxes, and the
+    bounding-box pre-filter of ``_others`` the same neighbour points."""
+    from gdil.grasp.detector import _bounds, _others
+    from gdil.grasp.geometry import trim_joints
+
+    for _ in range(150):
+        boxes = [
+            GraspBox(
+                *rng.uniform(-0.03, 0.03, 2),
+                rng.uniform(-1.5, 1.5),
+                *sorted(rng.uniform(0.005, 0.07, 2), reverse=True),
+            )
+            for _ in range(int(rng.integers(2, 7)))
+        ]
+        memo: dict = {}
+        assert criterion2(boxes, 0.0, 0.0, memo) == criterion2(boxes)
+        assert criterion2(boxes, 0.0, 0.0, memo) == criterion2(boxes)  # from the memo
+        assert trim_joints(boxes, 0.2, memo=memo) == trim_joints(boxes, 0.2)
+    planar = [rng.uniform(-0.3, 0.3, 2) + rng.normal(0, 0.03, (200, 2)) for _ in range(8)]
+    planar.append(np.zeros((0, 2)))
+    bounds = _bounds(planar)
+    for i in range(len(planar)):
+        np.testing.assert_array_equal(_others(planar, i, 0.072, bounds), _others(planar, i, 0.072))
+
+
 def test_kloop_records_trimmed_boxes(rng, fitter):
     # an L whose two arm components overlap at the corner (the scene's seed-1173 L)
     from _grasp_shapes import spec_cloud

@@ -80,6 +80,35 @@ def test_parity_with_sklearn(name, max_iter):
     assert gm.aic(X) == pytest.approx(ref.aic(X), rel=1e-10)
 
 
+def _footprint(seed: int = 0) -> np.ndarray:
+    """A grasp detector's planar input: an L-shaped footprint, one point per 2 mm
+    cell (2,336 points: two whole chunks and a ragged third)."""
+    i, j = np.meshgrid(np.arange(60), np.arange(45), indexing="ij")
+    keep = ~((i > 40) & (j > 25))
+    xy = np.c_[0.4 + 0.002 * i[keep], -0.05 + 0.002 * j[keep]]
+    return xy + np.random.default_rng(seed).normal(0.0, 2e-4, xy.shape)
+
+
+@pytest.mark.parametrize("k", [2, 5, 8])
+def test_parity_with_sklearn_on_a_planar_footprint(k):
+    """K = 2…8 on 2,300 table-plane points (metres), as the K loop fits them: the
+    one-pass E-step gives sklearn's numbers to rounding."""
+    X = _footprint()
+    rng = np.random.default_rng(k)
+    m0 = X[rng.choice(len(X), k, replace=False)]
+    ref = sk_mixture.GaussianMixture(
+        k, means_init=m0, init_params="k-means++", tol=0, max_iter=25, random_state=0
+    ).fit(X)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        gm = gdil.GaussianMixture(k, means_init=m0, tol=0, max_iter=25).fit(X)
+    np.testing.assert_allclose(gm.weights_, ref.weights_, rtol=1e-7)
+    assert _rel(gm.means_, ref.means_) < 1e-9
+    for c_g, c_r in zip(gm.covariances_, ref.covariances_, strict=True):
+        assert _rel(c_g, c_r) < 1e-6
+    assert abs(gm.lower_bound_ - ref.lower_bound_) <= 1e-9 * abs(ref.lower_bound_)
+
+
 def test_parity_with_all_inits_given_and_convergence_rule():
     X, k = DATASETS["blobs2d"]
     ref0 = sk_mixture.GaussianMixture(k, random_state=0).fit(X)
@@ -321,7 +350,8 @@ def test_two_python_threads_get_the_serial_answers():
 _SUBPROC = """
 import numpy as np, gdil
 rng = np.random.default_rng(0)
-X = rng.normal(size=(5000, 3)) @ np.diag([1.0, 2.0, 0.3])
+# more points than the pool threshold (8 chunks): the passes run on 2 workers
+X = rng.normal(size=(9000, 3)) @ np.diag([1.0, 2.0, 0.3])
 gm = gdil.GaussianMixture(4, tol=0, max_iter=30, n_init=2, random_state=11).fit(X)
 print(np.concatenate([gm.weights_, gm.means_.ravel(), gm.covariances_.ravel(),
                       [gm.lower_bound_]]).tobytes().hex())
