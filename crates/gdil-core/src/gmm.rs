@@ -1098,17 +1098,21 @@ mod soa {
         for (c, rk) in rc.chunks_exact(l).enumerate() {
             let m = &means[c * D..(c + 1) * D];
             let mut acc = [[[0.0; LANES]; D]; D];
-            let blocks = l / LANES * LANES;
-            // whole blocks: the LANES points side by side (one vector per term)
-            for i0 in (0..blocks).step_by(LANES) {
-                let g: [f64; LANES] = std::array::from_fn(|t| rk[i0 + t]);
-                let diff: [[f64; LANES]; D] =
+            let blocks = l / BLOCK * BLOCK;
+            // whole blocks: BLOCK points side by side (one vector per term); lane t
+            // takes point t, then point t + LANES (the points' order)
+            for i0 in (0..blocks).step_by(BLOCK) {
+                let g: [f64; BLOCK] = std::array::from_fn(|t| rk[i0 + t]);
+                let diff: [[f64; BLOCK]; D] =
                     std::array::from_fn(|j| std::array::from_fn(|t| cols[j][i0 + t] - m[j]));
                 for a in 0..D {
-                    let ga: [f64; LANES] = std::array::from_fn(|t| g[t] * diff[a][t]);
+                    let ga: [f64; BLOCK] = std::array::from_fn(|t| g[t] * diff[a][t]);
                     for b in 0..=a {
-                        for t in 0..LANES {
-                            acc[a][b][t] += ga[t] * diff[b][t];
+                        let p: [f64; BLOCK] = std::array::from_fn(|t| ga[t] * diff[b][t]);
+                        for h in 0..BLOCK / LANES {
+                            for t in 0..LANES {
+                                acc[a][b][t] += p[h * LANES + t];
+                            }
                         }
                     }
                 }
@@ -1135,6 +1139,20 @@ mod soa {
         out
     }
 
+    /// [`s_chunk`] compiled for AVX-512F (no FMA for separate `*` and `+`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn s_chunk_avx512<const D: usize>(
+        ci: usize,
+        rc: &[f64],
+        xt: &[f64],
+        n: usize,
+        k: usize,
+        means: &[f64],
+    ) -> Vec<f64> {
+        s_chunk::<D>(ci, rc, xt, n, k, means)
+    }
+
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn s_chunk_avx2<const D: usize>(
@@ -1156,6 +1174,11 @@ mod soa {
         k: usize,
         means: &[f64],
     ) -> Vec<f64> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            return unsafe { s_chunk_avx512::<D>(ci, rc, xt, n, k, means) };
+        }
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2 (checked just above).
@@ -1295,6 +1318,7 @@ mod soa {
                 }
                 assert_eq!(s, want);
                 assert_eq!(s, s_chunk_dispatch::<D>(0, &r0, &xt, n, k, &p.means));
+                assert_eq!(s, unsafe { s_chunk_avx2::<D>(0, &r0, &xt, n, k, &p.means) });
             }
         }
 
