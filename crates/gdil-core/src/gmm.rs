@@ -25,13 +25,18 @@
 //!   bound wins (the first on ties).
 //!
 //! Parallelism: the E- and M-step passes run over fixed chunks of
-//! [`CHUNK`] points with rayon; every chunk yields its own partial sums and the
-//! partials are added in chunk order, so the result is bit-identical for any
-//! number of threads. For d ≤ 4 the passes run on a column-major copy of X with
+//! [`CHUNK`] points; every chunk yields its own partial sums and the partials
+//! are added in chunk order, so the result is bit-identical for any number of
+//! threads. From [`PAR_MIN_POINTS`] points on, the chunks of a pass go to the
+//! rayon pool; below, they run in order on the calling thread (a pass over a
+//! few thousand points costs less than the hand-off to the pool and back, twice
+//! per iteration). For d ≤ 4 the passes run on a column-major copy of X with
 //! component-major responsibilities, fixed-lane accumulators, an inlined `exp`
-//! and one logarithm per chunk; they are compiled twice (baseline and AVX2, no
-//! FMA), and both builds round identically, so the CPU does not change the result
-//! either.
+//! and one logarithm per chunk; for K ≤ 16 the E-step (Eq. 7, with the sums of
+//! Eqs. 5, 9 and 12) is one pass over blocks of 8 points, as is the scatter of
+//! Eq. 10. The kernels are compiled for baseline x86-64, AVX2 and AVX-512F,
+//! never with FMA, and all builds round identically, so the CPU does not change
+//! the result either.
 
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations
 
@@ -771,7 +776,9 @@ mod soa {
     /// Points per block of the one-pass E-step: two groups of [`LANES`].
     const BLOCK: usize = 2 * LANES;
 
-    /// The E-step of one chunk in one pass over its points (see [`e_chunk`]):
+    /// The E-step (Eq. 7: responsibilities by log-sum-exp; Eq. 5: the summed
+    /// log-likelihood; Eqs. 12 and 9: N_k and Σ_n γ(n,k) x_n) of one chunk in one
+    /// pass over its points (see [`e_chunk`]):
     /// per block of [`BLOCK`] points, the weighted log-probabilities of all
     /// K ≤ [`MAX_FUSED_K`] components, their maximum, the shifted exponentials
     /// and their sum, the responsibilities and the first moments stay in
@@ -1139,7 +1146,8 @@ mod soa {
         out
     }
 
-    /// [`s_chunk`] compiled for AVX-512F (no FMA for separate `*` and `+`).
+    /// [`s_chunk`] (the scatter of Eq. 10) compiled for AVX-512F (no FMA for
+    /// separate `*` and `+`).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     fn s_chunk_avx512<const D: usize>(
@@ -1249,6 +1257,7 @@ mod soa {
             (xt, Params::from_covariances(w, means, covs, D).unwrap())
         }
 
+        #[allow(clippy::type_complexity)]
         fn consts<const D: usize>(p: &Params) -> (Vec<f64>, Vec<[f64; D]>, Vec<[[f64; D]; D]>) {
             let mu = p
                 .means
