@@ -1673,16 +1673,48 @@ fn fit_impl<const D: usize>(
 ) -> Result<FitResult> {
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let mut best: Option<RunResult> = None;
-    for _ in 0..opts.n_init {
-        intr.check()?;
-        let p0 = initialize::<D>(x, n, d, opts, &mut rng)?;
-        let r = run_em::<D>(x, n, d, opts, p0, intr)?;
+    let mut keep = |r: RunResult| {
         let better = match &best {
             None => true,
             Some(b) => r.lower_bound > b.lower_bound || b.lower_bound == f64::NEG_INFINITY,
         };
         if better {
             best = Some(r);
+        }
+    };
+    if opts.n_init > 1 && !parallel(n) && rayon::current_num_threads() > 1 {
+        // Restarts side by side: the generator is used by the initialisations
+        // only, so they are drawn first, in order; the EM runs (whose passes
+        // stay on their thread below PAR_MIN_POINTS) are then independent, and
+        // their results are taken in order, so the fit and the error reported
+        // (the first in the serial order) are the serial ones.
+        let mut starts = Vec::with_capacity(opts.n_init);
+        let mut init_err = None;
+        for _ in 0..opts.n_init {
+            intr.check()?;
+            match initialize::<D>(x, n, d, opts, &mut rng) {
+                Ok(p0) => starts.push(p0),
+                Err(e) => {
+                    init_err = Some(e);
+                    break;
+                }
+            }
+        }
+        let runs: Vec<Result<RunResult>> = starts
+            .into_par_iter()
+            .map(|p0| run_em::<D>(x, n, d, opts, p0, intr))
+            .collect();
+        for r in runs {
+            keep(r?);
+        }
+        if let Some(e) = init_err {
+            return Err(e);
+        }
+    } else {
+        for _ in 0..opts.n_init {
+            intr.check()?;
+            let p0 = initialize::<D>(x, n, d, opts, &mut rng)?;
+            keep(run_em::<D>(x, n, d, opts, p0, intr)?);
         }
     }
     let b = best.ok_or_else(|| GdilError::invalid("n_init", "must be at least 1"))?;
@@ -2038,6 +2070,35 @@ mod tests {
         let a = one.install(|| fit(&x, n, 3, &o, &Never).unwrap());
         let b = two.install(|| fit(&x, n, 3, &o, &Never).unwrap());
         assert_eq!(a, b);
+    }
+
+    #[test]
+    fn parallel_restarts_give_the_serial_fit() {
+        // below PAR_MIN_POINTS with two threads the n_init restarts run side by side
+        let n = 2300;
+        let x = blobs(n, 2, 7);
+        let mut o = FitOptions::new(5);
+        o.n_init = 3;
+        o.tol = 1e-4;
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let two = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let a = one.install(|| fit(&x, n, 2, &o, &Never).unwrap());
+        let b = two.install(|| fit(&x, n, 2, &o, &Never).unwrap());
+        assert_eq!(a, b);
+        // an error is the serial one too (a restart that cannot start: n = K, all one point)
+        let same = vec![1.0; 2 * 6];
+        let mut o = FitOptions::new(6);
+        o.n_init = 3;
+        o.reg_covar = 0.0;
+        let ea = one.install(|| fit(&same, 6, 2, &o, &Never)).unwrap_err();
+        let eb = two.install(|| fit(&same, 6, 2, &o, &Never)).unwrap_err();
+        assert_eq!(ea.to_string(), eb.to_string());
     }
 
     #[test]
