@@ -980,23 +980,31 @@ mod soa {
         }
     }
 
-    /// The same chunk kernel compiled for AVX2 (no FMA: every lane rounds exactly
-    /// like the scalar SSE2 code, so results do not depend on the CPU).
-    #[cfg(target_arch = "x86_64")]
-    #[allow(clippy::too_many_arguments)]
-    #[target_feature(enable = "avx2")]
-    fn e_chunk_avx2<const D: usize>(
-        ci: usize,
-        rc: &mut [f64],
-        xt: &[f64],
-        n: usize,
-        k: usize,
-        cst: &[f64],
-        mu: &[[f64; D]],
-        u: &[[[f64; D]; D]],
-    ) -> Moments {
-        e_chunk::<D>(ci, rc, xt, n, k, cst, mu, u)
+    /// Defines `$name`, `$kernel` compiled with the target feature `$feat` (never with
+    /// FMA: Rust does not contract a separate `*` and `+`, so every lane rounds
+    /// like the scalar SSE2 code and results do not depend on the CPU).
+    macro_rules! e_kernel_with {
+        ($name:ident, $kernel:ident, $feat:literal) => {
+            #[cfg(target_arch = "x86_64")]
+            #[allow(clippy::too_many_arguments)]
+            #[target_feature(enable = $feat)]
+            fn $name<const D: usize>(
+                ci: usize,
+                rc: &mut [f64],
+                xt: &[f64],
+                n: usize,
+                k: usize,
+                cst: &[f64],
+                mu: &[[f64; D]],
+                u: &[[[f64; D]; D]],
+            ) -> Moments {
+                $kernel::<D>(ci, rc, xt, n, k, cst, mu, u)
+            }
+        };
     }
+    e_kernel_with!(e_chunk_avx2, e_chunk, "avx2");
+    e_kernel_with!(e_chunk_fused_avx2, e_chunk_fused, "avx2");
+    e_kernel_with!(e_chunk_fused_avx512, e_chunk_fused, "avx512f");
 
     #[allow(clippy::too_many_arguments)]
     fn e_chunk_dispatch<const D: usize>(
@@ -1030,41 +1038,6 @@ mod soa {
             return e_chunk_fused::<D>(ci, rc, xt, n, k, cst, mu, u);
         }
         e_chunk::<D>(ci, rc, xt, n, k, cst, mu, u)
-    }
-
-    /// [`e_chunk_fused`] compiled for AVX-512F (8 points per vector; FMA is
-    /// never emitted for separate `*` and `+`, so the rounding is the same).
-    #[cfg(target_arch = "x86_64")]
-    #[allow(clippy::too_many_arguments)]
-    #[target_feature(enable = "avx512f")]
-    fn e_chunk_fused_avx512<const D: usize>(
-        ci: usize,
-        rc: &mut [f64],
-        xt: &[f64],
-        n: usize,
-        k: usize,
-        cst: &[f64],
-        mu: &[[f64; D]],
-        u: &[[[f64; D]; D]],
-    ) -> Moments {
-        e_chunk_fused::<D>(ci, rc, xt, n, k, cst, mu, u)
-    }
-
-    /// [`e_chunk_fused`] compiled for AVX2 (no FMA, as [`e_chunk_avx2`]).
-    #[cfg(target_arch = "x86_64")]
-    #[allow(clippy::too_many_arguments)]
-    #[target_feature(enable = "avx2")]
-    fn e_chunk_fused_avx2<const D: usize>(
-        ci: usize,
-        rc: &mut [f64],
-        xt: &[f64],
-        n: usize,
-        k: usize,
-        cst: &[f64],
-        mu: &[[f64; D]],
-        u: &[[[f64; D]; D]],
-    ) -> Moments {
-        e_chunk_fused::<D>(ci, rc, xt, n, k, cst, mu, u)
     }
 
     pub(super) fn scatter<const D: usize>(
