@@ -14,6 +14,7 @@ from gdil.perception.organized import OrganizedConfig, _grow_square, _holes, _me
 from gdil.perception.scoring import score_instances
 from gdil.perception.segmentation import PerceptionConfig, segment_depth
 from gdil.sim import Bin, box, build_scene, clutter_scene, cylinder
+from gdil.sim.household import mug
 from gdil.sim.look import look_frame
 from scipy import ndimage
 
@@ -146,6 +147,10 @@ def test_config_checks():
         PerceptionConfig(organized={"jump": 0.01})
     with pytest.raises(InvalidInputError, match="jump"):
         OrganizedConfig(jump=-1.0)
+    with pytest.raises(InvalidInputError, match="face_hug"):
+        OrganizedConfig(face_hug=0.0)
+    with pytest.raises(InvalidInputError, match="fill_inside"):
+        OrganizedConfig(fill_inside="yes")
     with pytest.raises(InvalidInputError, match="rgb"):
         segment_depth(np.full((240, 320), 0.6), K, np.eye(4), ORGANIZED, rgb=np.zeros((10, 10, 3)))
 
@@ -260,3 +265,45 @@ def test_grow_square_matches_maximum_filter():
         for r in (1, 2):
             expected = ndimage.maximum_filter(mask.view(np.uint8), size=2 * r + 1).view(bool)
             np.testing.assert_array_equal(_grow_square(mask, r), expected)
+
+
+@pytest.mark.parametrize(("x", "y"), [(0.5, 0.0), (0.45, -0.1)])
+def test_a_mug_seen_from_above_is_one_object(x, y):
+    # its floor, level with the table's band, and its inner wall, cut apart by the
+    # rim's shadows, are one object; without the cavity rules they are not
+    scene = build_scene([mug("m", x=x, y=y)])
+    depth, rgb, body, robot, Kc, T = _look(scene)
+    apart = PerceptionConfig(
+        method="organized", organized=OrganizedConfig(fill_inside=False, face_hug=None)
+    )
+    for seed in (0, 1):
+        noisy = DepthNoise.realsense(seed=seed)(depth, Kc)
+        seg = segment_depth(noisy, Kc, T, ORGANIZED, exclude=robot)
+        old = segment_depth(noisy, Kc, T, apart, exclude=robot)
+        iou, iou_old = (_score(scene, s, body, noisy, robot).iou["m"] for s in (seg, old))
+        assert len(seg) == 1 and iou >= 0.65 and iou > iou_old + 0.03, (len(seg), iou, iou_old)
+        assert seg.n_fixtures == 0
+
+
+def test_a_side_seen_apart_from_its_top_joins_it_not_the_fixtures():
+    # a wall-shaped region (a strip 5 cm long, 5 mm thick) along a box's edge, no
+    # higher than the box's top, is the box's side; the same strip 30 cm long is a wall
+    from gdil.perception.organized import _faces_to_objects
+
+    h, w = 40, 120
+    regions = np.zeros((h, w), dtype=np.int32)
+    xs, ys = np.meshgrid(np.arange(w) * 0.002, np.arange(h) * 0.002)
+    pb = np.stack([xs, ys, np.full((h, w), 0.05)])
+    regions[5:25, 10:35] = 1  # the box's top: 5 x 4 cm
+    regions[26:29, 10:35] = 2  # its side below the edge: 5 cm x 6 mm
+    pb[2][26:29, 10:35] = 0.03
+    cfg = OrganizedConfig()
+    out = regions.copy()
+    _faces_to_objects(out, pb, cfg)
+    assert (out[26:29, 10:35] == 1).all()
+    long = regions.copy()
+    long[26:29, 10:] = 2  # 22 cm long, but the box's footprint holds a fifth of it
+    pb[2][26:29, 10:] = 0.03
+    out = long.copy()
+    _faces_to_objects(out, pb, cfg)
+    assert (out[26:29, 40:] == 2).all()
