@@ -6,9 +6,15 @@ from __future__ import annotations
 import gdil
 import numpy as np
 import pytest
-from gdil.errors import InvalidInputError, ShapeError
+from gdil.errors import InvalidInputError, NumericalError, ShapeError
 from gdil.learn import demos
-from gdil.plan.timing import JointCurve, TimingConfig, rest_to_rest_duration, time_scale
+from gdil.plan.timing import (
+    JointCurve,
+    TimingConfig,
+    keep_inside,
+    rest_to_rest_duration,
+    time_scale,
+)
 from gdil.plan.trajectory import JointTrajectory, path_length, reversals_per_100
 from gdil.plan.tsril import TSRIL, GraspTarget, TSRILConfig, _half_turn
 from gdil.robot import PoseOptimizer, PoseOptimizerConfig, RobotLimits, panda_limits
@@ -164,6 +170,34 @@ def test_zigzag_fails_check_until_time_scaled(robot):
     cons = gdil.robots.panda(limits="conservative").limits
     t3, _ = time_scale(t, q, {"s": slice(0, len(t))}, cons, (), cfg)
     assert t3[-1] > t2[-1]
+
+
+def test_waypoints_held_at_a_limit_are_pulled_in_until_the_curve_stays_inside(robot):
+    # joint 3 rises to its upper limit, is held there (as stage 2 holds a joint a
+    # pose needs more range of) and leaves: the quintic curve overshoots the limit
+    lo, hi = robot.limits.lower, robot.limits.upper
+    n = 115
+    t = np.linspace(0.0, 6.0, n)
+    q = np.tile(robot.q_home, (n, 1))
+    q[:, 2] = np.minimum(1.4 * hi[2] * np.sin(np.linspace(0, np.pi, n)), hi[2])
+    before = _traj(t, q, (40,)).check(robot.limits)
+    assert before.position_margin[2] < 0
+    Q, moved = keep_inside(t, q, robot.limits, (40,))
+    assert moved
+    after = _traj(t, Q, (40,)).check(robot.limits)
+    assert after.position_margin.min() >= 0.0
+    changed = np.abs(Q - q) > 0
+    assert not changed[:, [0, 1, 3, 4, 5, 6]].any()  # only the joint that left its limit
+    assert (q[changed.any(axis=1), 2] > hi[2] - 0.05).all()  # only its waypoints near it
+    assert np.abs(Q - q).max() < 0.05
+    # a path clear of its limits comes back as it is
+    q_in = q.copy()
+    q_in[:, 2] = np.minimum(q_in[:, 2], hi[2] - 0.3)
+    same, moved = keep_inside(t, q_in, robot.limits, (40,))
+    assert same is q_in and not moved
+    # a curve still outside after the rounds is an error, not a silent plan
+    with pytest.raises(NumericalError, match="joint 3: .* leaves its position limits"):
+        keep_inside(t, q, robot.limits, (40,), max_rounds=0)
 
 
 @pytest.mark.parametrize("rests", [(), (4, 9)])

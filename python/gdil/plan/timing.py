@@ -48,7 +48,14 @@ from .. import _core
 from ..errors import InvalidInputError
 from ..robot.limits import RobotLimits
 
-__all__ = ["JointCurve", "TimingConfig", "peak_ratios", "rest_to_rest_duration", "time_scale"]
+__all__ = [
+    "JointCurve",
+    "TimingConfig",
+    "keep_inside",
+    "peak_ratios",
+    "rest_to_rest_duration",
+    "time_scale",
+]
 
 Curve = Literal["quintic", "cubic"]
 
@@ -314,3 +321,76 @@ def time_scale(
                     total[k] *= s
         tt, curve = rebuild()
     return tt, {name: float(total[k]) for k, name in enumerate(names)}
+
+
+def keep_inside(
+    times: np.ndarray,
+    q: np.ndarray,
+    limits: RobotLimits,
+    rests: Sequence[int] = (),
+    config: TimingConfig | None = None,
+    max_rounds: int = 8,
+    band: float = 0.25,
+) -> tuple[np.ndarray, bool]:
+    """Waypoints whose joint curve stays inside the position limits at ``rate_hz``.
+
+    An interpolating spline overshoots where its waypoints run along a limit
+    and leave it (stage 2 holds a joint there when a pose needs more range;
+    up to 0.15 rad on the clutter scenes): the waypoints stay inside, the curve
+    between them does not, and a controller refuses it (libfranka's position
+    limits) or, in simulation, the joint stops at its range and the arm leaves
+    its path. Each round, a joint whose curve leaves its limits by ``v`` has its
+    waypoints clipped ``v`` (plus 1 mm) further inside, from the original ones,
+    so only the waypoints at the limit move, by about what the curve overshot.
+    The curve is sampled beside the waypoints within ``band`` (rad) of a limit
+    (a curve through waypoints farther in does not overshoot that far), so a
+    path clear of its limits costs one comparison.
+
+    Args:
+        times: array, shape (n,): waypoint times (s); q: array, shape (n, dof).
+        limits: :class:`RobotLimits`; rests, config: as :class:`JointCurve` and
+            :func:`time_scale`.
+
+    Returns:
+        (waypoints (n, dof), whether any moved): ``q`` itself when the curve
+        is already inside.
+
+    Raises:
+        NumericalError: still outside after ``max_rounds`` (or pulled in by more
+            than a quarter of a joint's range): no curve through these poses fits.
+    """
+    from ..errors import NumericalError
+
+    cfg = config or TimingConfig()
+    t = np.asarray(times, dtype=float)
+    q0 = np.asarray(q, dtype=float)
+    lo, hi = np.asarray(limits.lower, dtype=float), np.asarray(limits.upper, dtype=float)
+    # only near a limit can the curve leave it: sample (at rate_hz) the intervals
+    # beside the waypoints within ``band`` of one
+    close = (np.minimum(q0 - lo, hi - q0) < band).any(axis=1)
+    if not close.any():
+        return q0, False
+    idx = np.flatnonzero(close)
+    a = np.clip(idx - 1, 0, len(t) - 1)
+    b = np.clip(idx + 1, 0, len(t) - 1)
+    step = 1.0 / cfg.rate_hz
+    ts = np.unique(
+        np.concatenate([np.arange(t[i], t[j] + step, step) for i, j in zip(a, b, strict=True)])
+    )
+    ts = ts[ts <= t[-1]]
+    Q, pull = q0, np.zeros(q0.shape[1])
+    for _ in range(max_rounds + 1):
+        pos = JointCurve(t, Q, rests, cfg.curve).evaluate(ts, order=0)[0]
+        over = np.maximum(pos - hi, lo - pos).max(axis=0)  # per joint, > 0: outside
+        bad = over > 0.0
+        if not bad.any():
+            return Q, Q is not q0
+        pull[bad] += over[bad] + 1e-3
+        if np.any(pull > 0.25 * (hi - lo)):
+            break
+        Q = np.clip(q0, lo + pull, hi - pull)
+    worst = int(np.argmax(over))
+    raise NumericalError(
+        f"joint {worst + 1}: the curve through the waypoints leaves its position limits by "
+        f"{over[worst]:.3f} rad however they are pulled in (no curve through these poses fits)"
+    )

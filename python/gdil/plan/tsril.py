@@ -41,7 +41,7 @@ import numpy as np
 
 from .. import _core
 from .._validation import as_float_array, check_config
-from ..errors import InvalidInputError, NotFittedError, ShapeError
+from ..errors import InvalidInputError, NotFittedError, NumericalError, ShapeError
 from ..geometry import _orthonormalize, slerp_rotations, top_down_rotation
 from ..learn.dmp import DMP, DMPConfig
 from ..learn.dtw import align
@@ -50,7 +50,7 @@ from ..robot.model import IkConfig
 from ..robot.pose_optimizer import PoseOptimizer, PoseOptimizerConfig
 from ..robot.posture import score_starts
 from ..robot.self_motion import SelfMotionConfig, SelfMotionOptimizer
-from .timing import JointCurve, TimingConfig, time_scale
+from .timing import JointCurve, TimingConfig, keep_inside, time_scale
 from .trajectory import GripperEvent, JointTrajectory
 
 __all__ = [
@@ -748,7 +748,22 @@ class TSRIL:
         # curve fits margin × limits at 1 kHz (gdil.plan.timing).
         limits = cfg.limits if cfg.limits is not None else robot.limits
         t_scale = time.perf_counter()
-        times, scale = time_scale(times, Q, slices, limits, rests, cfg.timing)
+        planned, held = times, Q
+        times, scale = time_scale(planned, Q, slices, limits, rests, cfg.timing)
+        # the curve between waypoints held at a limit overshoots it: pull them in (and
+        # time the curve again, which changes its shape a little) until it stays inside
+        for _ in range(4):
+            Q2, pulled = keep_inside(times, Q, limits, rests, cfg.timing)
+            if not pulled:
+                break
+            Q = Q2
+            times, scale = time_scale(planned, Q, slices, limits, rests, cfg.timing)
+        else:
+            raise NumericalError("the joint curve did not settle inside the position limits")
+        if Q is not held:  # what the moved waypoints reach now
+            D = np.asarray(robot.manipulability(Q, dirs), dtype=float)
+            f2 = _core.pose_errors(robot.chain, Q, poses)[0]
+            pe, oe = _pose_errors(np.asarray(robot.fk(Q)), poses)
         curve = JointCurve(times, Q, rests, cfg.timing.curve)
         qd = curve.evaluate(times, order=1)[1]
         scaling_s = time.perf_counter() - t_scale
@@ -790,6 +805,15 @@ class TSRIL:
         names = ", ".join(s.name for s in self.segments)
         fitted = "fitted" if hasattr(self, "dmps_") else "not fitted"
         return f"TSRIL([{names}], {fitted})"
+
+
+def _pose_errors(fk: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position (m) and orientation (rad) errors (each (n,)) of FK poses (n, 4, 4)
+    against the waypoints' (n, 4, 4)."""
+    pe = np.linalg.norm(fk[:, :3, 3] - poses[:, :3, 3], axis=1)
+    rel = np.einsum("nji,njk->nik", fk[:, :3, :3], poses[:, :3, :3])
+    cos = (np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0
+    return pe, np.arccos(np.clip(cos, -1.0, 1.0))
 
 
 def replace_config(config: TSRILConfig, **changes: object) -> TSRILConfig:
