@@ -10,6 +10,7 @@ mod dmp;
 mod dtw;
 mod gmm;
 mod gmr;
+mod image;
 mod posture;
 mod pso;
 mod robot;
@@ -30,5 +31,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     posture::register(m)?;
     timing::register(m)?;
     self_motion::register(m)?;
+    image::register(m)?;
     Ok(())
 }

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
+from . import _kernels
 from .camera import Intrinsics, _rays
 
 
@@ -60,6 +61,8 @@ def depth_jumps(
     side, an object's rim or a thin part in front, stays whole); ``both`` marks
     both pixels and the pixels beside one without depth.
     """
+    if _kernels.applies((depth, np.float32), (valid, bool)) and _kernels.weak(relative):
+        return _kernels._core.depth_jumps_f32(depth, valid, relative)  # same values, one pass
     d = np.where(valid, depth, 0)
     far = np.zeros(d.shape, dtype=bool)
     both = np.zeros(d.shape, dtype=bool)
@@ -96,6 +99,13 @@ def surface_normals(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Unit normals (3, H, W) in the optical frame, turned toward the camera, and the
     smoothed points (3, H, W) they belong to; NaN where a difference lacks depth."""
+    su, sv = (_kernels.scale_f32(f / (2 * step)) for f in (intrinsics.fx, intrinsics.fy))
+    fast = _kernels.applies((depth, np.float32), (valid, bool)) and None not in (su, sv)
+    if fast and depth.shape == (intrinsics.height, intrinsics.width):
+        # the same values in one pass (float32, scipy's box filter): gdil._core
+        K = intrinsics
+        args = (float(K.fx), float(K.fy), float(K.cx), float(K.cy), window, step, su, sv)
+        return _kernels._core.surface_normals_f32(depth, valid, *args)
     z = smooth_depth(depth, valid, window)
     rx, ry = _ray_images(intrinsics, z.dtype)
     s = step

@@ -52,6 +52,7 @@ from scipy import ndimage
 from scipy.spatial import ConvexHull, QhullError
 
 from .._validation import check_config
+from . import _kernels
 from .camera import Intrinsics, _rays
 from .normals import concavity, depth_jumps, surface_normals
 from .supports import SupportPlane, remove_supports
@@ -186,6 +187,15 @@ def _below(c: np.ndarray, threshold: float) -> np.ndarray:
         return ok & (num < threshold * den)
 
 
+def _creases(points: np.ndarray, normals: np.ndarray, step: int, threshold: float) -> np.ndarray:
+    """Pixels on a crease: :func:`_below` ``threshold`` the concavity across the rows or
+    the columns (:func:`gdil.perception.normals.concavity`)."""
+    if _kernels.applies((points, np.float32), (normals, np.float32)) and _kernels.weak(threshold):
+        return _kernels._core.creases(points, normals, step, threshold)  # the same, one pass
+    cu, cv = concavity(points, normals, step)
+    return _below(cu, threshold) | _below(cv, threshold)
+
+
 def _roi(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
     rows, cols = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
     r0, r1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, mask.shape[0])
@@ -208,6 +218,8 @@ def _color_edges(rgb: np.ndarray, threshold: float, step: int) -> np.ndarray:
     """Pixels (H, W) beside a colour edge: chromaticity or brightness of pixels
     ``step`` apart differ by more than ``threshold`` (shading changes brightness
     slowly, so a step of 1-2 pixels sees object borders, not gradients)."""
+    if _kernels.ENABLED and rgb.dtype == np.uint8 and rgb.ndim == 3 and rgb.shape[2] == 3:
+        return _kernels._core.color_edges(rgb, float(threshold), step)  # the same, in Rust
     c = ndimage.uniform_filter(rgb.astype(np.float64) / 255.0, size=(3, 3, 1), mode="nearest")
     s = c.sum(axis=2, keepdims=True)
     chroma = c[..., :2] / np.maximum(s, 1e-3)
@@ -288,8 +300,7 @@ def segment_surfaces(
     for sp in supports:
         lift = np.minimum(lift, _lift(z_s, pb, sp))
     # 3. boundaries: the far side of depth jumps, creases
-    cu, cv = concavity(p_s, n_c, cfg.step)
-    crease = _below(cu, -cfg.concave) | _below(cv, -cfg.concave)
+    crease = _creases(p_s, n_c, cfg.step, -cfg.concave)
     boundary = far | crease | ~ar
     # 4.-5. regions, their boundary bands, small, lifted and enclosed parts merged
     blind = ar | ~vr  # unlabelled pixels here hide what is there: no depth, a boundary
@@ -298,7 +309,7 @@ def segment_surfaces(
     # 6. fixtures by size; then colour edges split what is left (fixtures' faces differ
     # in shading, objects standing together in colour)
     fixture = np.zeros(regions.shape, dtype=bool)
-    for rid, sl in enumerate(ndimage.find_objects(regions), start=1):
+    for rid, sl in enumerate(_kernels.find_objects(regions), start=1):
         if sl is None:
             continue
         m = regions[sl] == rid
@@ -325,7 +336,7 @@ def segment_surfaces(
     index = np.full(n_max + 1, -1, dtype=np.int32)
     partial, first = [], []
     k = 0
-    for rid, sl in enumerate(ndimage.find_objects(regions), start=1):
+    for rid, sl in enumerate(_kernels.find_objects(regions), start=1):
         if sl is None:
             continue
         m = regions[sl] == rid
@@ -376,7 +387,7 @@ def _split_necks(regions: np.ndarray, neck: int, min_core: int, skip=()) -> np.n
     give every pixel to its nearest core."""
     out = regions.copy()
     nxt = int(regions.max(initial=0)) + 1
-    for rid, sl in enumerate(ndimage.find_objects(regions), start=1):
+    for rid, sl in enumerate(_kernels.find_objects(regions), start=1):
         if sl is None or rid in skip:
             continue
         m = regions[sl] == rid
@@ -537,6 +548,10 @@ def _lift(z: np.ndarray, pb: np.ndarray, support: SupportPlane) -> np.ndarray:
 def _pair_counts(a: np.ndarray, b: np.ndarray, n1: int, weights: np.ndarray | None = None):
     """Distinct pairs (a, b) of labels < n1 and how often each occurs (sorted by a, then
     b); with ``weights`` (integer), their sum over each pair's occurrences."""
+    if _kernels.ENABLED:  # the same, by sorting the keys (no n1 x n1 table): gdil._core
+        a, b = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
+        w = None if weights is None else np.asarray(weights, dtype=np.int64)
+        return _kernels._core.pair_counts(a, b, n1, w)
     key = a.astype(np.int64) * n1 + b
     if n1 * n1 <= 4_000_000:
         cnt = np.bincount(key, weights=weights, minlength=n1 * n1)
@@ -550,6 +565,8 @@ def _pair_counts(a: np.ndarray, b: np.ndarray, n1: int, weights: np.ndarray | No
 
 def _contacts(regions: np.ndarray, depth: np.ndarray, jump: float):
     """Region pairs (a, b, count) of 4-neighbour pixels with continuous depth, both ways."""
+    if _kernels.applies((regions, np.int32), (depth, np.float32)) and _kernels.weak(jump):
+        return _kernels._core.region_contacts(regions, depth, jump)  # the same, in one pass
     n1 = int(regions.max(initial=0)) + 1
     ka, kb = [], []
     for a, b, da, db in (
@@ -619,7 +636,7 @@ def _merge_parts(
             firsts = np.r_[True, s_[1:] != s_[:-1]]
             parent[s_[firsts]] = d_[firsts]
         enclosed, seen_only = [], []
-        slices = ndimage.find_objects(regions)
+        slices = _kernels.find_objects(regions)
         for i, j, seen in _enclosed(regions, sizes, blind):
             # enclosed where seen only: a part over its object's footprint (a cap over
             # the shoulder), not an object beside a taller one, in its shadow
@@ -772,18 +789,10 @@ def _over(hull: np.ndarray, x: np.ndarray, y: np.ndarray, share: float = 0.9) ->
     return bool(np.mean(d <= -0.003) >= share)
 
 
-#: Offsets (dy, dx) to the pixels 2 away: the ring :func:`_enclosed` looks at.
-_RING = [(dy, dx) for dy in (-2, 0, 2) for dx in (-2, 0, 2) if (dy, dx) != (0, 0)]
-
-
-def _enclosed(regions: np.ndarray, sizes: np.ndarray, blind=None, share: float = 0.7):
-    """(region, encloser, seen) triples: at least ``share`` of the pixels 2 away from a
-    region's border (unlabelled ones included) lie in one other, larger region; or,
-    with ``blind`` ((H, W) pixels where an unlabelled pixel hides what is there: no
-    depth, a jump's band), at least ``share`` of those that are seen (``seen``
-    True: the cap of a bottle, its shadow on the shoulder around it)."""
+def _ring_pairs(regions: np.ndarray, blind, n1: int):
+    """(region, other, count) of :func:`_enclosed`'s ring: the labels 2 pixels away from
+    each labelled pixel near a border (``n1``: unlabelled and ``blind``)."""
     h, w = regions.shape
-    n1 = int(regions.max(initial=0)) + 1
     # only the pixels within 2 of a border (a 4-neighbour of another label) matter
     edge = np.zeros(regions.shape, dtype=bool)
     dx = regions[:, 1:] != regions[:, :-1]
@@ -811,7 +820,24 @@ def _enclosed(regions: np.ndarray, sizes: np.ndarray, blind=None, share: float =
         m = (a != b) & (b >= 0)
         ka.append(a[m])
         kb.append(b[m])
-    src, dst, cnt = _pair_counts(np.concatenate(ka), np.concatenate(kb), n1 + 1)
+    return _pair_counts(np.concatenate(ka), np.concatenate(kb), n1 + 1)
+
+
+#: Offsets (dy, dx) to the pixels 2 away: the ring :func:`_enclosed` looks at.
+_RING = [(dy, dx) for dy in (-2, 0, 2) for dx in (-2, 0, 2) if (dy, dx) != (0, 0)]
+
+
+def _enclosed(regions: np.ndarray, sizes: np.ndarray, blind=None, share: float = 0.7):
+    """(region, encloser, seen) triples: at least ``share`` of the pixels 2 away from a
+    region's border (unlabelled ones included) lie in one other, larger region; or,
+    with ``blind`` ((H, W) pixels where an unlabelled pixel hides what is there: no
+    depth, a jump's band), at least ``share`` of those that are seen (``seen``
+    True: the cap of a bottle, its shadow on the shoulder around it)."""
+    n1 = int(regions.max(initial=0)) + 1
+    if _kernels.applies((regions, np.int32)) and (blind is None or blind.dtype == bool):
+        src, dst, cnt = _kernels._core.ring_pairs(regions, blind)  # the same, in one pass
+    else:
+        src, dst, cnt = _ring_pairs(regions, blind, n1)
     total = np.bincount(src, weights=cnt, minlength=n1)
     unseen = np.bincount(src[dst == n1], weights=cnt[dst == n1], minlength=n1)
     out = []
