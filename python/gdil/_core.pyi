@@ -28,6 +28,15 @@ __all__ = [
     "self_motion_grid",
     "score_starts",
     "curve_limit_ratios",
+    "box_filter",
+    "surface_normals_f32",
+    "depth_jumps_f32",
+    "creases",
+    "color_edges",
+    "label_boxes",
+    "pair_counts",
+    "region_contacts",
+    "ring_pairs",
 ]
 
 __version__: str
@@ -375,3 +384,62 @@ def curve_limit_ratios(
     degrees[i]; piece i from starts[i]; at rest outside span), evaluated bit for
     bit as scipy's BSpline; returns (velocity, acceleration, jerk) ratios, each (m,).
     """
+
+# --- organised-image segmentation kernels (crates/gdil-py/src/image.rs) ---
+# Bit for bit the numpy/scipy code of gdil.perception.normals / organized (float32).
+
+def box_filter(image: _Array, size: int) -> _Array:
+    """scipy.ndimage.uniform_filter(image, size, mode="nearest") of a float32 or
+    float64 image (h, w), bit for bit; same dtype."""
+
+def surface_normals_f32(
+    depth: npt.NDArray[np.float32],
+    valid: npt.NDArray[np.bool_],
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    window: int,
+    step: int,
+    scale_u: float,
+    scale_v: float,
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+    """(normals (3, h, w), smoothed points (3, h, w)) of normals.surface_normals;
+    scale_u, scale_v: fx / 2 step, fy / 2 step as numpy applies them."""
+
+def depth_jumps_f32(
+    depth: npt.NDArray[np.float32], valid: npt.NDArray[np.bool_], relative: float
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """(far, both) of normals.depth_jumps on float32 depth (h, w)."""
+
+def creases(
+    points: npt.NDArray[np.float32],
+    normals: npt.NDArray[np.float32],
+    step: int,
+    threshold: float,
+) -> npt.NDArray[np.bool_]:
+    """organized._below(threshold) of normals.concavity along either axis, (h, w)."""
+
+def color_edges(rgb: npt.NDArray[np.uint8], threshold: float, step: int) -> npt.NDArray[np.bool_]:
+    """organized._color_edges of an (h, w, 3) uint8 image."""
+
+def label_boxes(labels: npt.NDArray[np.int32]) -> npt.NDArray[np.int64]:
+    """(max, 4) bounding boxes (r0, r1, c0, c1) of labels 1..max; -1 rows: no pixels."""
+
+def pair_counts(
+    a: npt.NDArray[np.int64],
+    b: npt.NDArray[np.int64],
+    n1: int,
+    weights: npt.NDArray[np.int64] | None = None,
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """Distinct pairs (a, b) in 0..n1, sorted, and their counts (or summed weights)."""
+
+def region_contacts(
+    labels: npt.NDArray[np.int32], depth: npt.NDArray[np.float32], jump: float
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """organized._contacts: continuous-depth 4-neighbour region pairs, both ways."""
+
+def ring_pairs(
+    labels: npt.NDArray[np.int32], blind: npt.NDArray[np.bool_] | None = None
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """organized._enclosed's ring: (region, label 2 px away, count); max + 1: unseen."""

@@ -259,7 +259,7 @@ pub fn depth_jumps(
     let mut fa = vec![false; n];
     let mut fb = vec![false; n];
     let mut e = vec![false; n];
-    for off in [1, w] {
+    for (off, along_rows) in [(1, true), (w, false)] {
         if off >= n {
             continue;
         }
@@ -277,7 +277,7 @@ pub fn depth_jumps(
             *y = jump & (b > a);
             *z = jump | (va != vb);
         }
-        if off == 1 {
+        if along_rows {
             // a row's last pixel has no right neighbour
             for k in (w - 1..m).step_by(w) {
                 fa[k] = false;
@@ -314,6 +314,9 @@ fn convexity(
     let n = h * w;
     let mut c = vec![f32::NAN; n];
     let len = cols.len();
+    if len == 0 {
+        return c;
+    }
     fn sl(a: &[f32], from: usize, len: usize) -> &[f32] {
         &a[from..from + len]
     }
@@ -323,25 +326,25 @@ fn convexity(
         // equal-length slices: the loop below has no bounds checks and vectorises
         let (plo, phi) = (
             [
-                sl(points, 0 * n + lo, len),
-                sl(points, 1 * n + lo, len),
+                sl(points, lo, len),
+                sl(points, n + lo, len),
                 sl(points, 2 * n + lo, len),
             ],
             [
-                sl(points, 0 * n + hi, len),
-                sl(points, 1 * n + hi, len),
+                sl(points, hi, len),
+                sl(points, n + hi, len),
                 sl(points, 2 * n + hi, len),
             ],
         );
         let (nlo, nhi) = (
             [
-                sl(normals, 0 * n + lo, len),
-                sl(normals, 1 * n + lo, len),
+                sl(normals, lo, len),
+                sl(normals, n + lo, len),
                 sl(normals, 2 * n + lo, len),
             ],
             [
-                sl(normals, 0 * n + hi, len),
-                sl(normals, 1 * n + hi, len),
+                sl(normals, hi, len),
+                sl(normals, n + hi, len),
                 sl(normals, 2 * n + hi, len),
             ],
         );

@@ -34,17 +34,25 @@ pub fn bounding_boxes(labels: &[i32], h: usize, w: usize) -> Result<Vec<Option<[
     let n = labels.iter().copied().max().unwrap_or(0).max(0) as usize;
     let mut boxes: Vec<Option<[usize; 4]>> = vec![None; n];
     for r in 0..h {
-        for (c, &l) in labels[r * w..(r + 1) * w].iter().enumerate() {
+        let row = &labels[r * w..(r + 1) * w];
+        // labels come in runs along a row: one update per run
+        let mut c = 0;
+        while c < w {
+            let l = row[c];
+            let start = c;
+            while c < w && row[c] == l {
+                c += 1;
+            }
             if l <= 0 {
                 continue;
             }
             let b = &mut boxes[l as usize - 1];
             match b {
-                None => *b = Some([r, r + 1, c, c + 1]),
+                None => *b = Some([r, r + 1, start, c]),
                 Some(bb) => {
                     bb[1] = r + 1; // rows come in order
-                    bb[2] = bb[2].min(c);
-                    bb[3] = bb[3].max(c + 1);
+                    bb[2] = bb[2].min(start);
+                    bb[3] = bb[3].max(c);
                 }
             }
         }
@@ -70,6 +78,12 @@ pub fn pair_counts(a: &[i64], b: &[i64], n1: i64, weights: Option<&[i64]>) -> Re
             expected: format!("({},) like a", a.len()),
             got: format!("({},)", wt.len()),
         });
+    }
+    if !(1..=i64::from(i32::MAX)).contains(&n1) {
+        return Err(GdilError::invalid(
+            "n1",
+            format!("must lie in 1..=2^31 - 1, got {n1}"),
+        ));
     }
     if let Some(bad) = a.iter().chain(b).find(|&&v| v < 0 || v >= n1) {
         return Err(GdilError::invalid(
@@ -102,10 +116,33 @@ pub fn pair_counts(a: &[i64], b: &[i64], n1: i64, weights: Option<&[i64]>) -> Re
     Ok(out)
 }
 
-/// Counts of ordered pairs in a dense `n1 × n1` table when it is small, else sorted keys.
-fn count_pairs(keys: Vec<(i64, i64)>, n1: i64) -> Result<Pairs> {
-    let (a, b): (Vec<i64>, Vec<i64>) = keys.into_iter().unzip();
-    pair_counts(&a, &b, n1, None)
+/// Label pairs as they are found, a run of the same pair stored once with its count
+/// (neighbouring pixels mostly see the same pair: far fewer keys to sort).
+#[derive(Default)]
+struct Keys {
+    a: Vec<i64>,
+    b: Vec<i64>,
+    count: Vec<i64>,
+}
+
+impl Keys {
+    fn push(&mut self, a: i64, b: i64) {
+        if let (Some(&la), Some(&lb), Some(c)) =
+            (self.a.last(), self.b.last(), self.count.last_mut())
+            && la == a
+            && lb == b
+        {
+            *c += 1;
+            return;
+        }
+        self.a.push(a);
+        self.b.push(b);
+        self.count.push(1);
+    }
+
+    fn counted(self, n1: i64) -> Result<Pairs> {
+        pair_counts(&self.a, &self.b, n1, Some(&self.count))
+    }
 }
 
 /// `organized._contacts`: region pairs (both ways) of 4-neighbour pixels of two
@@ -115,14 +152,15 @@ pub fn contacts(labels: &[i32], depth: &[f32], h: usize, w: usize, jump: f32) ->
     check_len("labels", labels.len(), h * w)?;
     check_len("depth", depth.len(), h * w)?;
     let n1 = i64::from(labels.iter().copied().max().unwrap_or(0).max(0)) + 1;
-    let mut keys = Vec::new();
+    let mut fwd = Keys::default();
+    let mut back = Keys::default();
     let mut pair = |ka: usize, kb: usize| {
         let (a, b) = (labels[ka], labels[kb]);
         if a != b && a > 0 && b > 0 {
             let (da, db) = (depth[ka], depth[kb]);
             if (da - db).abs() <= jump * da.min(db) {
-                keys.push((i64::from(a), i64::from(b)));
-                keys.push((i64::from(b), i64::from(a)));
+                fwd.push(i64::from(a), i64::from(b));
+                back.push(i64::from(b), i64::from(a));
             }
         }
     };
@@ -137,7 +175,10 @@ pub fn contacts(labels: &[i32], depth: &[f32], h: usize, w: usize, jump: f32) ->
             }
         }
     }
-    count_pairs(keys, n1)
+    fwd.a.extend(back.a);
+    fwd.b.extend(back.b);
+    fwd.count.extend(back.count);
+    fwd.counted(n1)
 }
 
 /// The ring of `organized._enclosed`: for every labelled pixel within 2 pixels
@@ -182,7 +223,7 @@ pub fn ring_pairs(labels: &[i32], blind: Option<&[bool]>, h: usize, w: usize) ->
             i64::from(l)
         }
     };
-    let mut keys = Vec::new();
+    let mut keys = Keys::default();
     for i in 0..h {
         for j in 0..w {
             let k = i * w + j;
@@ -201,13 +242,13 @@ pub fn ring_pairs(labels: &[i32], blind: Option<&[bool]>, h: usize, w: usize) ->
                     }
                     let b = seen_label(y as usize * w + x as usize);
                     if a != b && b >= 0 {
-                        keys.push((a, b));
+                        keys.push(a, b);
                     }
                 }
             }
         }
     }
-    count_pairs(keys, n1 + 1)
+    keys.counted(n1 + 1)
 }
 
 #[cfg(test)]
