@@ -24,6 +24,10 @@ Usage::
     python benches/perception_eval.py [--n 200] [--noise] [--ransac]
     python benches/perception_eval.py --clutter [--n 200] [--sizes 640x480,1280x720]
         [--methods euclidean,organized,organized+rgb] [--clean] [--cache DIR]
+
+A method ``+numpy`` (e.g. ``organized+numpy``, ``organized+rgb+numpy``) runs the
+organised segmentation without its Rust kernels (the numpy reference they match
+bit for bit), for timing them side by side in one run.
 """
 
 from __future__ import annotations
@@ -37,7 +41,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported (headless
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
-from gdil.perception import DepthNoise, Intrinsics  # noqa: E402
+from gdil.perception import DepthNoise, Intrinsics, _kernels  # noqa: E402
 from gdil.perception.scoring import score_instances  # noqa: E402
 from gdil.perception.segmentation import (  # noqa: E402
     PerceptionConfig,
@@ -146,9 +150,11 @@ def clutter_frame(seed: int, size: tuple[int, int] = (640, 480), cache: Path | N
     return out
 
 
-def _method(name: str) -> tuple[PerceptionConfig, bool]:
-    base, _, extra = name.partition("+")
-    return PerceptionConfig(method=base), extra == "rgb"
+def _method(name: str) -> tuple[PerceptionConfig, bool, bool]:
+    """``method[+rgb][+numpy]``: the config, whether the colour image is given, and
+    whether the Rust kernels run (``+numpy``: the numpy reference, for timing them)."""
+    base, *extra = name.split("+")
+    return PerceptionConfig(method=base), "rgb" in extra, "numpy" not in extra
 
 
 def evaluate_clutter(
@@ -185,11 +191,12 @@ def evaluate_clutter(
             objects = dict(zip(f["obj_ids"].tolist(), f["obj_names"].tolist(), strict=True))
             fixtures = dict(zip(f["fx_ids"].tolist(), f["fx_names"].tolist(), strict=True))
             for name in methods:
-                cfg, use_rgb = _method(name)
+                cfg, use_rgb, _kernels.ENABLED = _method(name)
                 rgb = f["rgb"] if use_rgb else None
                 t0 = time.process_time()
                 seg = segment_depth(depth, K, f["T"], cfg, exclude=f["robot"], rgb=rgb)
                 res[name]["times"][size].append(time.process_time() - t0)
+                _kernels.ENABLED = True
                 if si:
                     continue
                 sc = score_instances(
