@@ -326,14 +326,16 @@ def segment_surfaces(
     regions = _regions(boundary, ar, dr, lift, cfg, xy=pb[:2], blind=blind, area=area)
     # 6. fixtures by size; then colour edges split what is left (fixtures' faces differ
     # in shading, objects standing together in colour)
-    if cfg.face_hug is not None:
-        _faces_to_objects(regions, pb, cfg)
+    told = _faces_to_objects(regions, pb, cfg) if cfg.face_hug is not None else {}
     fixture = np.zeros(regions.shape, dtype=bool)
     for rid, sl in enumerate(_kernels.find_objects(regions), start=1):
         if sl is None:
             continue
         m = regions[sl] == rid
-        if _is_fixture(pb[0][sl][m], pb[1][sl][m], cfg):
+        is_fixture = told.get(rid)
+        if is_fixture is None:
+            is_fixture = _is_fixture(pb[0][sl][m], pb[1][sl][m], cfg)
+        if is_fixture:
             fixture[sl] |= m
             out.n_fixtures += 1
         elif _on_support(pb[2][sl][m], supports):
@@ -403,43 +405,41 @@ def _regions(
     return regions
 
 
-def _faces_to_objects(regions: np.ndarray, pb: np.ndarray, cfg: OrganizedConfig) -> None:
+def _faces_to_objects(regions: np.ndarray, pb: np.ndarray, cfg: OrganizedConfig) -> dict:
     """A region shaped like a wall (thin footprint, :func:`_is_fixture`) but no longer
     than an object, whose footprint hugs a neighbouring object's (``face_hug`` of its
     points within ``face_hug`` m of that object's hull in the table plane) and which
     rises no higher than it, is that object's side seen apart from its top (a mug's
     outer wall below the rim's edge) and joins it (in place). A bin's or a mount's
     wall is longer than the objects beside it and does not hug one. ``pb``: (3, H, W)
-    base-frame points."""
-    slices = ndimage.find_objects(regions)
-    shape: dict[int, tuple] = {}
+    base-frame points. Returns ``{region: is a fixture}`` of the regions it left as
+    they were, for the fixture step not to tell them again."""
+    slices = _kernels.find_objects(regions)
+    seen: dict[int, tuple] = {}
 
-    def info(rid):
-        if rid not in shape:
+    def info(rid):  # (fixture, x, y, z) of a region, told once
+        if rid not in seen:
             m = regions[slices[rid - 1]] == rid
-            x, y = pb[0][slices[rid - 1]][m], pb[1][slices[rid - 1]][m]
-            z = pb[2][slices[rid - 1]][m]
-            fixture = _is_fixture(x, y, cfg)
-            long = _extent(x, y) > cfg.max_object_size
-            top = float(np.percentile(z, 95)) if z.size else -np.inf
-            shape[rid] = fixture, long, x, y, top
-        return shape[rid]
+            x, y, z = (c[slices[rid - 1]][m] for c in pb)
+            seen[rid] = _is_fixture(x, y, cfg), x, y, z
+        return seen[rid]
 
     h, w = regions.shape
     for rid, sl in enumerate(slices, start=1):
         if sl is None:
             continue
-        fixture, long, x, y, top = info(rid)
-        if not fixture or long or x.size < 3:
+        fixture, x, y, z = info(rid)
+        if not fixture or x.size < 3 or _extent(x, y) > cfg.max_object_size:
             continue
         r0, r1 = max(sl[0].start - 3, 0), min(sl[0].stop + 3, h)
         c0, c1 = max(sl[1].start - 3, 0), min(sl[1].stop + 3, w)
         win = regions[r0:r1, c0:c1]
         near = ndimage.binary_dilation(win == rid, iterations=3)
         cand, cnt = np.unique(win[near & (win > 0) & (win != rid)], return_counts=True)
+        top = float(np.percentile(z, 95))
         for o in cand[np.argsort(-cnt, kind="stable")]:
-            o_fixture, _, ox, oy, otop = info(int(o))
-            if o_fixture or ox.size < 3 or top > otop + 0.01:
+            o_fixture, ox, oy, oz = info(int(o))
+            if o_fixture or ox.size < 3 or top > float(np.percentile(oz, 95)) + 0.01:
                 continue
             hull = _hull(ox, oy)
             if hull is None:
@@ -447,7 +447,15 @@ def _faces_to_objects(regions: np.ndarray, pb: np.ndarray, cfg: OrganizedConfig)
             d = (hull[:, :2] @ np.vstack([x, y]).astype(np.float64) + hull[:, 2:]).max(axis=0)
             if np.mean(d <= cfg.face_hug) >= 0.9:
                 regions[sl][regions[sl] == rid] = o
+                so = slices[o - 1]  # it grew: its box takes in the face's, tell it again
+                slices[o - 1] = tuple(
+                    slice(min(a.start, b.start), max(a.stop, b.stop))
+                    for a, b in zip(so, sl, strict=True)
+                )
+                seen.pop(rid)
+                seen.pop(int(o))
                 break
+    return {rid: v[0] for rid, v in seen.items()}
 
 
 def _join_cavities(regions: np.ndarray, closers: np.ndarray, pb: np.ndarray, cfg) -> None:
@@ -459,7 +467,7 @@ def _join_cavities(regions: np.ndarray, closers: np.ndarray, pb: np.ndarray, cfg
     standing around a lower one are longer together than one object."""
     h, w = regions.shape
     reach = 40  # pixels around a region where its ring is looked for
-    for rid, sl in enumerate(ndimage.find_objects(regions), start=1):
+    for rid, sl in enumerate(_kernels.find_objects(regions), start=1):
         if sl is None:
             continue
         r0, r1 = max(sl[0].start - reach, 0), min(sl[0].stop + reach, h)
@@ -504,7 +512,7 @@ def _fill_inside(regions: np.ndarray, closers: np.ndarray, fixture: np.ndarray) 
     through its rim. The ring may be closed by ``closers`` (unlabelled pixels
     without depth or on a boundary: the rim's shadow); a hole holding another
     region or a ``fixture``'s pixels is not filled."""
-    for rid, sl in enumerate(ndimage.find_objects(regions), start=1):
+    for rid, sl in enumerate(_kernels.find_objects(regions), start=1):
         if sl is None:
             continue
         win = regions[sl]
