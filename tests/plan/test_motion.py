@@ -175,7 +175,7 @@ def test_zigzag_fails_check_until_time_scaled(robot):
 def test_waypoints_held_at_a_limit_are_pulled_in_until_the_curve_stays_inside(robot):
     # joint 3 rises to its upper limit, is held there (as stage 2 holds a joint a
     # pose needs more range of) and leaves: the quintic curve overshoots the limit
-    lo, hi = robot.limits.lower, robot.limits.upper
+    hi = robot.limits.upper
     n = 115
     t = np.linspace(0.0, 6.0, n)
     q = np.tile(robot.q_home, (n, 1))
