@@ -225,7 +225,9 @@ def test_the_live_loop_places_every_object_with_accepted_goals(live, tmp_path_fa
             300,
             "the second pick",
         )
-        time.sleep(3.0)  # RViz draws at a few frames per second in software
+        # RViz draws at a few frames per second in software; much later the hand covers
+        # the object's boxes (it reaches it about 3 s into the pick)
+        time.sleep(1.5)
         _screenshot(env, out / "live.png")
         SHOT["live"] = out / "live.png"
     worker.join(400)

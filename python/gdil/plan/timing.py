@@ -45,7 +45,7 @@ import numpy as np
 from scipy.interpolate import BSpline, CubicSpline, make_interp_spline
 
 from .. import _core
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, NumericalError
 from ..robot.limits import RobotLimits
 
 __all__ = [
@@ -359,8 +359,6 @@ def keep_inside(
         NumericalError: still outside after ``max_rounds`` (or pulled in by more
             than a quarter of a joint's range): no curve through these poses fits.
     """
-    from ..errors import NumericalError
-
     cfg = config or TimingConfig()
     t = np.asarray(times, dtype=float)
     q0 = np.asarray(q, dtype=float)
