@@ -463,8 +463,10 @@ def _join_cavities(regions: np.ndarray, closers: np.ndarray, pb: np.ndarray, cfg
     depth or on a boundary), lower than the ring's top by ``stand_height`` or more,
     where the ring's regions and it are no longer together than an object, is a
     cavity's floor: a mug's or a bowl's inside seen from above, its walls cut apart
-    by the shadows of its rim. They join into one region (in place). Objects
-    standing around a lower one are longer together than one object."""
+    by the shadows of its rim, when the ring's regions are thin arcs (each fills at
+    most half its box) and the floor lies over their footprint. They join into one
+    region (in place). Objects standing around a lower one are longer together than
+    one object, their tops fill their boxes, and the lower one stands beside them."""
     h, w = regions.shape
     reach = 40  # pixels around a region where its ring is looked for
     for rid, sl in enumerate(_kernels.find_objects(regions), start=1):
@@ -497,7 +499,8 @@ def _join_cavities(regions: np.ndarray, closers: np.ndarray, pb: np.ndarray, cfg
         if _extent(x[every], y[every]) > cfg.max_object_size:
             continue
         # walls, not objects' tops: each a thin arc, filling little of its box
-        if any(_fill(x[win == k], y[win == k]) > 0.5 for k in ring_ids if (win == k).sum() >= 3):
+        arcs = (win == r for r in ring_ids)
+        if any(_fill(x[a], y[a]) > 0.5 for a in arcs if a.sum() >= 3):
             continue
         # the floor lies over the walls' footprint (an object beside taller ones does not)
         hull = _hull(x[walls], y[walls])

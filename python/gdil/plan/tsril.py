@@ -762,8 +762,7 @@ class TSRIL:
             raise NumericalError("the joint curve did not settle inside the position limits")
         if Q is not held:  # what the moved waypoints reach now
             D = np.asarray(robot.manipulability(Q, dirs), dtype=float)
-            f2 = _core.pose_errors(robot.chain, Q, poses)[0]
-            pe, oe = _pose_errors(np.asarray(robot.fk(Q)), poses)
+            f2, pe, oe = _core.pose_errors(robot.chain, Q, poses)
         curve = JointCurve(times, Q, rests, cfg.timing.curve)
         qd = curve.evaluate(times, order=1)[1]
         scaling_s = time.perf_counter() - t_scale
@@ -805,15 +804,6 @@ class TSRIL:
         names = ", ".join(s.name for s in self.segments)
         fitted = "fitted" if hasattr(self, "dmps_") else "not fitted"
         return f"TSRIL([{names}], {fitted})"
-
-
-def _pose_errors(fk: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Position (m) and orientation (rad) errors (each (n,)) of FK poses (n, 4, 4)
-    against the waypoints' (n, 4, 4)."""
-    pe = np.linalg.norm(fk[:, :3, 3] - poses[:, :3, 3], axis=1)
-    rel = np.einsum("nji,njk->nik", fk[:, :3, :3], poses[:, :3, :3])
-    cos = (np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0
-    return pe, np.arccos(np.clip(cos, -1.0, 1.0))
 
 
 def replace_config(config: TSRILConfig, **changes: object) -> TSRILConfig:
